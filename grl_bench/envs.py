@@ -1,0 +1,165 @@
+"""Task protocol, task registry and ``make_env`` (DESIGN.md §1, §5).
+
+Task families are found through the ``grl_bench.tasks`` entry-point group: each
+entry point is a function returning a list of :class:`TaskSpec`. This module never
+imports ``tasks`` itself — the same door a third-party package uses.
+
+Every env made here carries a :class:`TaskInfo` on ``env.unwrapped.task_info``: what
+an agent may learn about the task (observation scales, the hand-made discrete set
+f_A⁺, the opaque primitive set, the oracle policy, how it is scored).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from grl_bench.kernel import Array
+
+ENTRY_POINT_GROUP = "grl_bench.tasks"
+
+
+class PrimitiveActions:
+    """An opaque set of n primitive actions, exposed to agents as indices 0..n−1 only.
+
+    ``execute(i)`` returns the action vector the env must be sent for index i; a
+    learning agent that claims to use opaque primitives (seed §4) must treat that
+    vector as a black box and never use it as a feature.
+    """
+
+    def __init__(self, vectors: Array) -> None:
+        self._vectors = np.asarray(vectors, dtype=np.float64)
+        self._vectors.setflags(write=False)
+
+    def __len__(self) -> int:
+        return int(self._vectors.shape[0])
+
+    def execute(self, index: int) -> Array:
+        """The env action of primitive ``index``."""
+        if not 0 <= index < len(self):
+            raise IndexError(f"primitive index {index} not in [0, {len(self)})")
+        return self._vectors[index]
+
+
+@dataclass(frozen=True)
+class TaskInfo:
+    """What an agent may know about a task, handed over by the env.
+
+    Attributes:
+        obs_scale: per-dimension scale s_d; the kernel sees φ(s) = s / obs_scale, so a
+            unit lengthscale resolves what matters for the reward.
+        discrete_actions: the hand-made set f_A⁺ as rows of action vectors (Ch. 7 baseline),
+            or None when the task has none.
+        primitives: the opaque primitive set (seed §4).
+        oracle: a scripted controller, observation → action, or None.
+        score: ``"return"`` (sum of rewards) or ``"spl"`` (navigation).
+        action_low: lower bound of every action coordinate.
+        action_high: upper bound of every action coordinate.
+    """
+
+    obs_scale: Array
+    discrete_actions: Array | None
+    primitives: PrimitiveActions
+    oracle: Callable[[Array], Array] | None
+    score: str = "return"
+    action_low: float = -1.0
+    action_high: float = 1.0
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One registered task id.
+
+    Attributes:
+        id: versioned id, e.g. ``grl_bench/PointMass-d4-v0``.
+        family: task family (``point_mass``, ``reacher``, ``navigation``, ``external``).
+        entry_point: ``module:EnvClass`` of the Gymnasium env.
+        action_dim: d_a.
+        kwargs: constructor arguments of the env.
+        max_episode_steps: control steps per episode.
+        default_action_repeat: control steps one decision is held for, by default.
+        tags: e.g. ``benchmarking``, ``testing``.
+        reference_policy: which policy gives the top of the normalised score
+            (``oracle`` or ``published_max``).
+    """
+
+    id: str
+    family: str
+    entry_point: str
+    action_dim: int
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    max_episode_steps: int = 1000
+    default_action_repeat: int = 8
+    tags: tuple[str, ...] = ()
+    reference_policy: str = "oracle"
+
+
+@functools.cache
+def task_registry() -> dict[str, TaskSpec]:
+    """All task specs from the ``grl_bench.tasks`` entry points, by id."""
+    specs: dict[str, TaskSpec] = {}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        for spec in ep.load()():
+            if spec.id in specs:
+                raise RuntimeError(f"task id {spec.id!r} registered twice (entry point {ep.name!r})")
+            specs[spec.id] = spec
+    return specs
+
+
+def task_spec(task_id: str) -> TaskSpec:
+    """The spec of ``task_id``; a clear error listing valid ids otherwise."""
+    reg = task_registry()
+    if task_id in reg:
+        return reg[task_id]
+    ext = _external_spec(task_id)
+    if ext is not None:
+        return ext
+    raise KeyError(f"unknown task id {task_id!r}; valid ids: {', '.join(sorted(reg))}")
+
+
+def _external_spec(task_id: str) -> TaskSpec | None:
+    """Specs for ``dm_control/<domain>-<task>-v0`` and other Gymnasium Box-action ids."""
+    for ep in entry_points(group="grl_bench.external"):
+        spec = ep.load()(task_id)
+        if spec is not None:
+            return spec
+    return None
+
+
+def register_gymnasium_envs() -> None:
+    """Register every spec with Gymnasium (lazy string entry points: no task import here)."""
+    for spec in task_registry().values():
+        if spec.id not in gymnasium.registry:
+            gymnasium.register(
+                id=spec.id,
+                entry_point=spec.entry_point,
+                max_episode_steps=spec.max_episode_steps,
+                kwargs=dict(spec.kwargs),
+            )
+
+
+def make_env(task_id: str, **kwargs: Any) -> gymnasium.Env:
+    """A Gymnasium env for any grl-bench id (own or external) with ``task_info`` attached."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    spec = task_spec(task_id)
+    if spec.id not in gymnasium.registry:
+        gymnasium.register(
+            id=spec.id, entry_point=spec.entry_point, max_episode_steps=spec.max_episode_steps,
+            kwargs=dict(spec.kwargs),
+        )
+    env = gymnasium.make(spec.id, **kwargs)
+    if not isinstance(getattr(env.unwrapped, "task_info", None), TaskInfo):
+        raise TypeError(f"env of {task_id!r} has no TaskInfo on env.unwrapped.task_info")
+    return env
+
+
+def task_info(env: gymnasium.Env) -> TaskInfo:
+    """The :class:`TaskInfo` of a grl-bench env."""
+    return env.unwrapped.task_info  # type: ignore[no-any-return, attr-defined]

@@ -1,0 +1,119 @@
+"""The ARD RBF kernel of the reinforcement field (DESIGN.md §3).
+
+k(z, z') = σ_f² exp(-½ Σ_d (z_d − z'_d)² / ℓ_d²)
+
+Hyperparameters live in log space, as in scikit-learn's kernel module:
+``log_lengthscales`` (one per input dimension) and ``log_signal_variance``
+(log σ_f²). Gram blocks are computed with matrix products on the scaled inputs
+z/ℓ, never with a Python loop over points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def _as_2d(x: Array) -> Array:
+    x = np.asarray(x, dtype=np.float64)
+    return x[None, :] if x.ndim == 1 else x
+
+
+@dataclass
+class ARDRBFKernel:
+    """Squared-exponential kernel with one lengthscale per input dimension.
+
+    Attributes:
+        log_lengthscales: log ℓ_d, shape (d,).
+        log_signal_variance: log σ_f².
+    """
+
+    log_lengthscales: Array
+    log_signal_variance: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.log_lengthscales = np.array(self.log_lengthscales, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(self.log_lengthscales)) or not np.isfinite(self.log_signal_variance):
+            raise ValueError(
+                f"kernel hyperparameters must be finite, got log ℓ={self.log_lengthscales}, "
+                f"log σ_f²={self.log_signal_variance}"
+            )
+
+    @classmethod
+    def from_lengthscales(cls, lengthscales: Array, signal_variance: float = 1.0) -> ARDRBFKernel:
+        """Build from positive lengthscales ℓ and σ_f² (not logs)."""
+        ls = np.asarray(lengthscales, dtype=np.float64)
+        if np.any(ls <= 0) or signal_variance <= 0:
+            raise ValueError(f"lengthscales and signal variance must be > 0, got {ls}, {signal_variance}")
+        return cls(np.log(ls), float(np.log(signal_variance)))
+
+    @property
+    def dim(self) -> int:
+        """Input dimension d."""
+        return int(self.log_lengthscales.shape[0])
+
+    @property
+    def lengthscales(self) -> Array:
+        """ℓ, shape (d,)."""
+        return np.exp(self.log_lengthscales)
+
+    @property
+    def signal_variance(self) -> float:
+        """σ_f² = k(z, z)."""
+        return float(np.exp(self.log_signal_variance))
+
+    @property
+    def theta(self) -> Array:
+        """All hyperparameters in log space: [log ℓ_1..log ℓ_d, log σ_f²]."""
+        return np.concatenate([self.log_lengthscales, [self.log_signal_variance]])
+
+    def with_theta(self, theta: Array) -> ARDRBFKernel:
+        """A copy with hyperparameters ``theta`` (log space, layout of :attr:`theta`)."""
+        theta = np.asarray(theta, dtype=np.float64)
+        return ARDRBFKernel(theta[:-1].copy(), float(theta[-1]))
+
+    def sq_dist(self, X: Array, Y: Array) -> Array:
+        """Scaled squared distances Σ_d (x_d − y_d)²/ℓ_d², shape (n, m), via matrix products."""
+        inv = np.exp(-self.log_lengthscales)
+        A = _as_2d(X) * inv
+        B = _as_2d(Y) * inv
+        d2 = (A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T)
+        return np.maximum(d2, 0.0)
+
+    def __call__(self, X: Array, Y: Array | None = None) -> Array:
+        """Gram block k(X, Y), shape (n, m)."""
+        Y = X if Y is None else Y
+        return self.signal_variance * np.exp(-0.5 * self.sq_dist(X, Y))
+
+    def diag(self, X: Array) -> Array:
+        """k(x, x) for every row of X."""
+        return np.full(_as_2d(X).shape[0], self.signal_variance)
+
+    def weighted_input_gradient(self, X: Array, Y: Array, weights: Array, dims: slice) -> Array:
+        """Σ_j w_j ∂k(x, y_j)/∂x[dims] for every row x of X, shape (n, len(dims)).
+
+        ∂k(x, y)/∂x_d = −k(x, y)(x_d − y_d)/ℓ_d², so the weighted sum is
+        −[(K w)·x_d − (K ∘ w) Y_d] / ℓ_d²: two matrix products, no (n, m, d) tensor.
+        """
+        X = _as_2d(X)
+        Y = _as_2d(Y)
+        Kw = self(X, Y) * np.asarray(weights)[None, :]
+        inv_l2 = np.exp(-2.0 * self.log_lengthscales[dims])
+        return -(Kw.sum(1)[:, None] * X[:, dims] - Kw @ Y[:, dims]) * inv_l2
+
+    def gradient_theta(self, X: Array) -> tuple[Array, Array]:
+        """K = k(X, X) and ∂K/∂θ for θ in log space, shape (n, n, d+1).
+
+        ∂K/∂log ℓ_d = K ∘ (x_d − x'_d)²/ℓ_d²;  ∂K/∂log σ_f² = K.
+        Used only by the ARD fit on a bounded subset (n ≤ a few hundred).
+        """
+        X = _as_2d(X)
+        K = self(X)
+        scaled = X * np.exp(-self.log_lengthscales)
+        diff2 = (scaled[:, None, :] - scaled[None, :, :]) ** 2
+        grads = np.concatenate([K[:, :, None] * diff2, K[:, :, None]], axis=2)
+        return K, grads

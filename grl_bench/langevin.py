@@ -1,0 +1,112 @@
+"""Batched Langevin sampling of actions from the field (seed §2.1–2.2, DESIGN.md §3).
+
+    θ_k = reflect(θ_{k−1} + ε ∇_θ Q⁺(s, θ_{k−1}) + √(2ελ) ξ_k),   ξ_k ~ N(0, I)
+
+This is the unadjusted Langevin algorithm for π(θ|s) ∝ exp(Q⁺(s, θ)/λ) with step
+h = ελ on log π. ``reflect`` folds a point back into the action box [low, high]^d
+(mirror images), so chains never leave it. With ``metropolis=True`` each proposal is
+accepted with the MALA probability, which makes π exactly stationary; the proposal
+density of the reflected Gaussian is the sum over its nearest mirror images in each
+dimension (images further than one box width away are dropped, negligible while
+√(2ελ) is small against the box).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from grl_bench.kernel import Array
+
+ValueAndGrad = Callable[[Array], tuple[Array, Array]]
+"""θ (C, d) → (Q⁺ (C,), ∇_θ Q⁺ (C, d)) at a fixed state."""
+
+
+def reflect(theta: Array, low: float | Array, high: float | Array) -> Array:
+    """Fold points into [low, high] by mirror reflection at the bounds (any distance)."""
+    width = np.asarray(high) - np.asarray(low)
+    t = np.mod(theta - low, 2.0 * width)
+    return low + np.where(t > width, 2.0 * width - t, t)
+
+
+def _log_reflected_normal(x: Array, mean: Array, std: float, low: float, high: float) -> Array:
+    """log density at x of reflect(N(mean, std² I)), summed over dims (nearest images)."""
+    w = high - low
+    images = np.stack([x, 2 * low - x, 2 * high - x, x + 2 * w, x - 2 * w])
+    dens = np.exp(-0.5 * ((images - mean[None]) / std) ** 2).sum(0)
+    return (np.log(np.maximum(dens, 1e-300)) - np.log(std * np.sqrt(2 * np.pi))).sum(-1)
+
+
+@dataclass(frozen=True)
+class LangevinChain:
+    """A sampled chain: points (K+1, C, d), field values (K+1, C), MALA acceptance rate."""
+
+    points: Array
+    values: Array
+    acceptance: float
+
+    @property
+    def final(self) -> Array:
+        """The chains' last points θ_K, shape (C, d)."""
+        return self.points[-1]
+
+
+@dataclass(frozen=True)
+class LangevinSampler:
+    """Batched (MA)LA sampler in a box.
+
+    Attributes:
+        step_size: ε (the gradient step; the noise scale is √(2ελ)).
+        temperature: λ of π ∝ exp(Q⁺/λ).
+        n_steps: K, Langevin steps per action.
+        metropolis: apply the MALA accept/reject correction.
+        low: lower bound of every action coordinate.
+        high: upper bound of every action coordinate.
+    """
+
+    step_size: float = 0.05
+    temperature: float = 0.1
+    n_steps: int = 10
+    metropolis: bool = False
+    low: float = -1.0
+    high: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.step_size <= 0 or self.temperature <= 0:
+            raise ValueError(f"step_size and temperature must be > 0, got {self.step_size}, {self.temperature}")
+        if self.n_steps < 0:
+            raise ValueError(f"n_steps must be >= 0, got {self.n_steps}")
+        if not self.low < self.high:
+            raise ValueError(f"need low < high, got [{self.low}, {self.high}]")
+
+    def sample(self, value_and_grad: ValueAndGrad, theta0: Array, rng: np.random.Generator) -> LangevinChain:
+        """Run K steps from ``theta0`` (C, d); returns the whole chain."""
+        eps, lam = self.step_size, self.temperature
+        std = float(np.sqrt(2 * eps * lam))
+        theta = reflect(np.asarray(theta0, dtype=np.float64), self.low, self.high)
+        q, g = value_and_grad(theta)
+        pts = [theta]
+        vals = [q]
+        accepted = 0
+        for _ in range(self.n_steps):
+            mean = theta + eps * g
+            prop = reflect(mean + std * rng.standard_normal(theta.shape), self.low, self.high)
+            q_p, g_p = value_and_grad(prop)
+            if self.metropolis:
+                log_fwd = _log_reflected_normal(prop, mean, std, self.low, self.high)
+                log_bwd = _log_reflected_normal(theta, prop + eps * g_p, std, self.low, self.high)
+                log_a = (q_p - q) / lam + log_bwd - log_fwd
+                acc = np.log(rng.random(theta.shape[0])) < log_a
+                theta = np.where(acc[:, None], prop, theta)
+                q = np.where(acc, q_p, q)
+                g = np.where(acc[:, None], g_p, g)
+                accepted += int(acc.sum())
+            else:
+                theta, q, g = prop, q_p, g_p
+                accepted += theta.shape[0]
+            pts.append(theta)
+            vals.append(q)
+        total = self.n_steps * theta.shape[0]
+        return LangevinChain(np.stack(pts), np.stack(vals), accepted / total if total else 1.0)
