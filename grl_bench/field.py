@@ -35,7 +35,7 @@ from typing import Literal, Protocol
 import numpy as np
 import scipy.linalg
 
-from grl_bench.kernel import Array, ARDRBFKernel
+from grl_bench.kernel import ARDRBFKernel, Array
 
 EvictionName = Literal["lru", "loo"]
 EVICTION_RULES: tuple[str, ...] = ("lru", "loo")

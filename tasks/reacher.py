@@ -1,8 +1,319 @@
-"""Placeholder: being written (issue 3)."""
+"""Planar N-link reacher — dm_control's reacher generalised to d_a = N joints.
 
-from grl_bench.envs import TaskSpec
+Ids: ``grl_bench/Reacher-{2,3,5,8}link-v0``.
+
+A chain of N capsule links (radius 0.01 m, default density) of equal length L/N, with
+a fixed total length L = 0.21 m, hangs from a base at the origin and moves in the
+horizontal plane. Every joint is an unlimited hinge about z with dm_control's reacher
+settings (damping 0.01, motor gear 0.05, ctrlrange [−1, 1], timestep 0.02 s, contacts
+off), so one action coordinate is one joint's torque; with damping this strong the
+arm is close to velocity-controlled (top joint speed ≈ gear/damping = 5 rad/s). A
+fingertip site sits at the end of the last link; the target is a geom moved per
+episode. N = 2 is dm_control's reacher with equal links and an unlimited wrist.
+
+Observation (float64, shape (3N + 2,))
+
+    | index        | meaning                                        | unit  |
+    |--------------|------------------------------------------------|-------|
+    | 0 .. N−1     | cos q_j, joint angle q_j relative to its parent | —     |
+    | N .. 2N−1    | sin q_j                                         | —     |
+    | 2N .. 3N−1   | joint velocity q̇_j                              | rad/s |
+    | 3N, 3N+1     | target − fingertip, x and y                     | m     |
+
+Action (shape (N,), box [−1, 1]^N): motor control of each hinge (torque 0.05·a N·m),
+base joint first.
+
+Reward per control step, in [0, 1]:
+``tolerance(‖target − fingertip‖, bounds=(0, 0.02), margin=0.21, sigmoid="gaussian")``
+— dm_control's ``rewards.tolerance``. The zone radius 0.02 m is between reacher-hard's
+and reacher-easy's (0.015 and 0.05, plus dm_control's 0.01 finger radius); the margin
+equals the arm length L, so the reward is 0.1 at one arm length outside the zone and
+shapes the whole workspace: the d_a axis then measures action inference, not a
+needle-in-a-haystack search (DESIGN.md §9, lesson 4). No control cost; ``info``
+carries the distance.
+
+Start: every joint angle uniform in [−π, π), velocities 0; target at a radius uniform
+in [0.05, 0.19] m (the annulus of dm_control's reacher, its outer edge L − 0.02 so the
+whole reward zone is within reach) and an angle uniform in [0, 2π), all drawn from the
+env's seeded generator.
+Episode end: never terminates; truncated after 1000 control steps (20 s), by Gymnasium's
+TimeLimit from the registration. Default action repeat 4 (PlaNet's choice for
+dm_control's reacher): 250 decisions of 0.08 s per episode.
+
+Discrete set f_A⁺ (Ch. 7 baseline): {0} ∪ {±e_i}, 2N + 1 actions — hold still, or drive
+one joint at full torque either way.
+Opaque primitives: max(16, 4N) fixed vectors (±e_i and ±e_i/2, then random directions
+scaled to the box), shuffled with a fixed seed, exposed as indices only.
+Oracle: damped-least-squares IK on the fingertip Jacobian computed from the observed
+angles, Δq = Jᵀ(JJᵀ + λ²I)⁻¹(target − fingertip), then a = clip(K_P Δq − K_D q̇).
+Observation scales for the kernel: each scale is the change that moves the fingertip by
+about one zone radius (0.02 m) — 0.02 m for target − fingertip; 0.02 / r_j for cos q_j
+and sin q_j, r_j = L (N − j)/N the distance from joint j to the stretched fingertip;
+0.02 / (r_j · 0.08 s) for q̇_j, the speed that moves the fingertip 0.02 m in one
+decision.
+
+Version history:
+    v0: initial version.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium
+import mujoco
+import numpy as np
+from dm_control import mjcf
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import rewards
+
+from grl_bench.envs import PrimitiveActions, TaskInfo, TaskSpec
+from grl_bench.kernel import Array
+from grl_bench.rewards import tolerance_gaussian
+
+LINKS = (2, 3, 5, 8)
+ARM_LENGTH = 0.21
+LINK_RADIUS = 0.01
+TARGET_SIZE = 0.02
+MARGIN = ARM_LENGTH
+TARGET_RADIUS = (0.05, ARM_LENGTH - TARGET_SIZE)
+TIMESTEP = 0.02
+ACTION_REPEAT = 4
+DLS_DAMPING = 0.02
+KP, KD = 8.0, 0.0
+
+
+def _check_links(n: int) -> None:
+    if n not in LINKS:
+        raise ValueError(f"n={n} is not one of {LINKS}")
+
+
+def make_model(n: int) -> mjcf.RootElement:
+    """The MJCF model of the n-link reacher, built with PyMJCF."""
+    _check_links(n)
+    link = ARM_LENGTH / n
+    root = mjcf.RootElement(model=f"reacher_{n}link")
+    root.option.timestep = TIMESTEP
+    root.option.flag.contact = "disable"
+    root.default.joint.set_attributes(type="hinge", axis=[0, 0, 1], damping=0.01)
+    root.default.motor.set_attributes(gear=[0.05], ctrlrange=[-1, 1], ctrllimited=True)
+    root.default.geom.set_attributes(contype=0, conaffinity=0)
+    wb = root.worldbody
+    wb.add("light", name="light", pos=[0, 0, 1])
+    wb.add("camera", name="fixed", pos=[0, 0, 0.75])
+    wb.add("geom", name="ground", type="plane", size=[0.3, 0.3, 0.1], rgba=[0.3, 0.4, 0.5, 1])
+    wb.add("geom", name="root", type="cylinder", fromto=[0, 0, 0, 0, 0, 0.02], size=[0.011],
+           rgba=[0.3, 0.3, 0.3, 1])
+    parent = wb
+    for i in range(n):
+        body = parent.add("body", name=f"link{i}", pos=[0, 0, 0.01] if i == 0 else [link, 0, 0])
+        body.add("joint", name=f"joint{i}")
+        body.add("geom", name=f"link{i}", type="capsule", fromto=[0, 0, 0, link, 0, 0], size=[LINK_RADIUS],
+                 rgba=[0.7, 0.5, 0.3, 1])
+        parent = body
+    parent.add("site", name="fingertip", pos=[link, 0, 0], size=[0.01], rgba=[0.3, 0.7, 0.3, 1])
+    wb.add("geom", name="target", type="sphere", pos=[0, 0, 0.01], size=[TARGET_SIZE], rgba=[0.6, 0.3, 0.3, 0.5])
+    for i in range(n):
+        root.actuator.add("motor", name=f"motor{i}", joint=f"joint{i}")
+    return root
+
+
+class ReacherPhysics(dm_mujoco.Physics):
+    """Physics of the n-link reacher: named geometry queries only."""
+
+    def set_target(self, target: Array) -> None:
+        """Place the target geom at ``target`` (x, y) and update the kinematics."""
+        self.named.model.geom_pos["target", :2] = target
+        mujoco.mj_kinematics(self.model.ptr, self.data.ptr)
+
+    def target(self) -> Array:
+        """The target's (x, y)."""
+        return self.named.data.geom_xpos["target", :2].copy()
+
+    def fingertip(self) -> Array:
+        """The fingertip's (x, y)."""
+        return self.named.data.site_xpos["fingertip", :2].copy()
+
+    def finger_to_target(self) -> Array:
+        """target − fingertip, in the plane."""
+        return self.target() - self.fingertip()
+
+    def finger_to_target_dist(self) -> float:
+        """‖target − fingertip‖."""
+        return float(np.linalg.norm(self.finger_to_target()))
+
+
+class ReacherTask(base.Task):
+    """dm_control Task of the family (used by ``control.Environment`` and the perf benchmark)."""
+
+    def initialize_episode(self, physics: ReacherPhysics) -> None:
+        """Random joint angles and target, as in the Gymnasium env."""
+        n = physics.model.nu
+        physics.data.qpos[:] = self.random.uniform(-np.pi, np.pi, n)
+        physics.data.qvel[:] = 0.0
+        physics.set_target(target_position(self.random.uniform(*TARGET_RADIUS), self.random.uniform(0, 2 * np.pi)))
+        super().initialize_episode(physics)
+
+    def get_observation(self, physics: ReacherPhysics) -> dict[str, Array]:
+        """cos q, sin q, q̇ and target − fingertip (flattened in that order)."""
+        qpos = physics.position()
+        return {
+            "joint_cos": np.cos(qpos),
+            "joint_sin": np.sin(qpos),
+            "velocity": physics.velocity().copy(),
+            "to_target": physics.finger_to_target(),
+        }
+
+    def get_reward(self, physics: ReacherPhysics) -> float:
+        """dm_control tolerance on the fingertip-to-target distance."""
+        return float(rewards.tolerance(physics.finger_to_target_dist(), bounds=(0, TARGET_SIZE), margin=MARGIN))
+
+
+def target_position(radius: float, angle: float) -> Array:
+    """The (x, y) of a target at polar (radius, angle) about the base."""
+    return np.array([radius * math.cos(angle), radius * math.sin(angle)])
+
+
+def make_physics(n: int) -> ReacherPhysics:
+    """A Physics of the n-link model."""
+    root = make_model(n)
+    return ReacherPhysics.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+
+
+def dm_control_environment(n: int, seed: int | None = None) -> control.Environment:
+    """The same task as a dm_control ``control.Environment`` (1000 steps)."""
+    return control.Environment(make_physics(n), ReacherTask(random=seed), time_limit=1000 * TIMESTEP)
+
+
+def discrete_actions(n: int) -> Array:
+    """f_A⁺: {0, ±e_i} (module docstring)."""
+    eye = np.eye(n)
+    return np.array([np.zeros(n)] + [s * eye[i] for i in range(n) for s in (1.0, -1.0)])
+
+
+def primitive_vectors(n: int) -> Array:
+    """The opaque primitive set's vectors (fixed seed)."""
+    rng = np.random.default_rng(2000 + n)
+    count = max(16, 4 * n)
+    eye = np.eye(n)
+    vecs = [s * eye[i] for i in range(n) for s in (1.0, -1.0, 0.5, -0.5)][:count]
+    while len(vecs) < count:
+        v = rng.standard_normal(n)
+        vecs.append(v / np.abs(v).max())
+    vecs_a = np.array(vecs)
+    return vecs_a[rng.permutation(count)]
+
+
+def lever_arms(n: int) -> Array:
+    """r_j = L (n − j)/n: distance from joint j to the fingertip of the stretched arm."""
+    return ARM_LENGTH * (n - np.arange(n)) / n
+
+
+def observation_scale(n: int) -> Array:
+    """Per-dimension observation scales (module docstring)."""
+    r = lever_arms(n)
+    decision = ACTION_REPEAT * TIMESTEP
+    return np.concatenate([TARGET_SIZE / r, TARGET_SIZE / r, TARGET_SIZE / (r * decision), np.full(2, TARGET_SIZE)])
+
+
+def fingertip_jacobian(cos_q: Array, sin_q: Array) -> Array:
+    """∂ fingertip / ∂q (shape (2, n)) from the joint angles' cos and sin."""
+    n = cos_q.shape[0]
+    phi = np.cumsum(np.arctan2(sin_q, cos_q))
+    link = ARM_LENGTH / n
+    # fingertip = Σ_k link·(cos φ_k, sin φ_k), φ_k = Σ_{j≤k} q_j, so column j sums links k ≥ j.
+    jx = -link * np.cumsum(np.sin(phi)[::-1])[::-1]
+    jy = link * np.cumsum(np.cos(phi)[::-1])[::-1]
+    return np.stack([jx, jy])
+
+
+def oracle_policy(obs: Array) -> Array:
+    """Damped-least-squares IK plus velocity damping, from the observation alone."""
+    n = (obs.shape[0] - 2) // 3
+    jac = fingertip_jacobian(obs[:n], obs[n:2 * n])
+    err = obs[3 * n:]
+    dq = jac.T @ np.linalg.solve(jac @ jac.T + DLS_DAMPING**2 * np.eye(2), err)
+    return np.clip(KP * dq - KD * obs[2 * n:3 * n], -1.0, 1.0)
+
+
+class ReacherEnv(gymnasium.Env[Array, Array]):
+    """Gymnasium env of the family: a lean loop over the dm_control Physics (spec: module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, n: int = 2, render_mode: str | None = None) -> None:
+        _check_links(n)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is not one of (None, 'rgb_array')")
+        self.n = n
+        self.render_mode = render_mode
+        self.physics = make_physics(n)
+        self._model = self.physics.model.ptr
+        self._data = self.physics.data.ptr
+        self._tip_xpos = self._data.site_xpos[self.physics.model.name2id("fingertip", "site")]
+        self._target = np.zeros(2)
+        self._link_ids = [self.physics.model.name2id(f"link{i}", "body") for i in range(n)]
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (3 * n + 2,), np.float64)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (n,), np.float64)
+        self.task_info = TaskInfo(
+            obs_scale=observation_scale(n),
+            discrete_actions=discrete_actions(n),
+            primitives=PrimitiveActions(primitive_vectors(n)),
+            oracle=oracle_policy,
+        )
+
+    def _obs(self, to_target: Array) -> Array:
+        qpos = self._data.qpos
+        return np.concatenate([np.cos(qpos), np.sin(qpos), self._data.qvel, to_target])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Array, dict]:
+        """Random joint angles and target (module docstring)."""
+        super().reset(seed=seed)
+        mujoco.mj_resetData(self._model, self._data)
+        self._data.qpos[:] = self.np_random.uniform(-np.pi, np.pi, self.n)
+        self._target = target_position(self.np_random.uniform(*TARGET_RADIUS), self.np_random.uniform(0, 2 * np.pi))
+        self.physics.set_target(self._target)
+        mujoco.mj_forward(self._model, self._data)
+        return self._obs(self._target - self._tip_xpos[:2]), {}
+
+    def step(self, action: Array) -> tuple[Array, float, bool, bool, dict]:
+        """One control step (one physics step of 0.02 s)."""
+        self._data.ctrl[:] = action
+        mujoco.mj_step(self._model, self._data)
+        # mj_step leaves the kinematics at the pre-step state; bring the fingertip up to date.
+        mujoco.mj_kinematics(self._model, self._data)
+        to_target = self._target - self._tip_xpos[:2]
+        dist = math.sqrt(to_target @ to_target)
+        reward = tolerance_gaussian(dist, 0.0, TARGET_SIZE, MARGIN)
+        return self._obs(to_target), reward, False, False, {"distance": dist}
+
+    def render(self) -> Array | None:  # type: ignore[override]
+        """An RGB frame from the fixed camera (needs MUJOCO_GL=egl or similar)."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self.physics.render(height=240, width=320, camera_id="fixed")
+
+    def body_poses(self) -> tuple[list[str], Array, Array]:
+        """(names, xpos (n, 3), xquat (n, 4) wxyz) of the link bodies, for recordings."""
+        names = [f"link{i}" for i in range(self.n)]
+        return names, self._data.xpos[self._link_ids].copy(), self._data.xquat[self._link_ids].copy()
 
 
 def task_specs() -> list[TaskSpec]:
-    """No ids yet."""
-    return []
+    """Entry point of the ``grl_bench.tasks`` group for this family."""
+    return [
+        TaskSpec(
+            id=f"grl_bench/Reacher-{n}link-v0",
+            family="reacher",
+            entry_point="tasks.reacher:ReacherEnv",
+            action_dim=n,
+            kwargs={"n": n},
+            max_episode_steps=1000,
+            default_action_repeat=ACTION_REPEAT,
+            tags=("benchmarking", "testing") if n == 2 else ("benchmarking",),
+        )
+        for n in LINKS
+    ]

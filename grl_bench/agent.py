@@ -1,0 +1,164 @@
+"""The agent protocol, the agent registry and hyperparameter overrides (DESIGN.md §2, §4).
+
+Agents are found through the ``grl_bench.agents`` entry-point group (name → class);
+this module never imports ``agents``. An agent learns about its task only from the
+:class:`~grl_bench.envs.TaskInfo` and the spaces of the env it is handed.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import functools
+import pickle
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+
+from grl_bench.envs import TaskInfo, task_info
+from grl_bench.kernel import Array
+from grl_bench.langevin import LangevinChain
+
+ENTRY_POINT_GROUP = "grl_bench.agents"
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentConfig:
+    """Base of every agent's frozen hyperparameter dataclass (no fields of its own)."""
+
+
+class Agent(abc.ABC):
+    """An agent: ``act`` then ``update`` in SARSA order (the runner chooses a′ before updating).
+
+    Subclasses set ``name`` and ``Config`` and implement :meth:`act` and :meth:`update`.
+    """
+
+    name: ClassVar[str] = "agent"
+    Config: ClassVar[type[AgentConfig]] = AgentConfig
+    description: ClassVar[str] = ""
+
+    def __init__(self, env: gymnasium.Env, config: AgentConfig | None = None, seed: int = 0) -> None:
+        self.config = config if config is not None else self.Config()
+        if not isinstance(self.config, self.Config):
+            raise TypeError(f"{self.name} needs a {self.Config.__name__}, got {type(self.config).__name__}")
+        space = env.action_space
+        if not isinstance(space, gymnasium.spaces.Box):
+            raise TypeError(f"{self.name} needs a Box action space, got {space}")
+        self.obs_dim = int(np.prod(env.observation_space.shape))
+        self.action_dim = int(np.prod(space.shape))
+        self.info: TaskInfo = task_info(env)
+        self.rng = np.random.default_rng(seed)
+        self.last_chain: LangevinChain | None = None
+
+    def features(self, obs: Array) -> Array:
+        """φ(s) = s / obs_scale, after checking ``obs`` is finite."""
+        obs = np.asarray(obs, dtype=np.float64)
+        if not np.all(np.isfinite(obs)):
+            raise ValueError(f"observation must be finite, got {obs}")
+        return obs / self.info.obs_scale
+
+    @abc.abstractmethod
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """The action θ ∈ [-1, 1]^d_a for observation ``obs`` (greedy: evaluation mode)."""
+
+    def update(
+        self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array, terminated: bool,
+        episode_end: bool = False,
+    ) -> dict[str, float]:
+        """Learn from one decision; returns diagnostics (e.g. ``td_error``).
+
+        ``terminated``: s′ is terminal (no bootstrap); ``episode_end``: the episode ends
+        here (terminated or truncated), a boundary for n-step returns.
+        """
+        return {}
+
+    def end_episode(self) -> None:
+        """Called by the runner when a training episode ends."""
+
+    @property
+    def particle_count(self) -> int:
+        """Particles in the agent's memory (0 for agents without a field)."""
+        return 0
+
+    # ------------------------------------------------------------ persistence
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly (subclasses extend)."""
+        return {"rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.rng.bit_generator.state = state["rng"]
+
+    def save(self, path: str | Path) -> None:
+        """Pickle :meth:`state_dict` to ``path`` atomically."""
+        from grl_bench.io import atomic_write_bytes
+
+        atomic_write_bytes(Path(path), pickle.dumps({"agent": self.name, "state": self.state_dict()}))
+
+    def load(self, path: str | Path) -> None:
+        """Restore a state written by :meth:`save` (same agent and task)."""
+        blob = pickle.loads(Path(path).read_bytes())
+        if blob.get("agent") != self.name:
+            raise ValueError(f"{path} holds a {blob.get('agent')!r} agent, not {self.name!r}")
+        self.load_state_dict(blob["state"])
+
+
+@functools.cache
+def agent_registry() -> dict[str, type[Agent]]:
+    """Agent classes from the ``grl_bench.agents`` entry points, by name."""
+    return {ep.name: ep.load() for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def agent_class(name: str) -> type[Agent]:
+    """The class of agent ``name``; a clear error listing valid names otherwise."""
+    reg = agent_registry()
+    if name not in reg:
+        raise KeyError(f"unknown agent {name!r}; valid agents: {', '.join(sorted(reg))}")
+    return reg[name]
+
+
+def parse_overrides(config_cls: type[AgentConfig], items: dict[str, Any] | list[str] | None) -> AgentConfig:
+    """Build a config from ``key=value`` strings or a dict, checking keys and types."""
+    fields = {f.name: f for f in dataclasses.fields(config_cls)}
+    pairs: dict[str, Any] = {}
+    if isinstance(items, dict):
+        pairs = dict(items)
+    else:
+        for item in items or []:
+            if "=" not in item:
+                raise ValueError(f"agent option {item!r} is not key=value")
+            k, v = item.split("=", 1)
+            pairs[k.strip()] = v.strip()
+    out: dict[str, Any] = {}
+    for k, v in pairs.items():
+        if k not in fields:
+            raise ValueError(f"unknown option {k!r} for {config_cls.__name__}; valid: {', '.join(sorted(fields))}")
+        out[k] = _coerce(fields[k], v)
+    return config_cls(**out)
+
+
+def _coerce(f: dataclasses.Field[Any], v: Any) -> Any:
+    if not isinstance(v, str):
+        return v
+    typ = str(f.type)
+    try:
+        if typ.startswith("bool"):
+            if v.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return v.lower() in ("true", "1")
+        if typ.startswith("int"):
+            return int(v)
+        if typ.startswith("float"):
+            return float(v)
+    except ValueError:
+        raise ValueError(f"option {f.name}={v!r} is not a valid {typ}") from None
+    return v
+
+
+def make_agent(name: str, env: gymnasium.Env, seed: int = 0, overrides: dict[str, Any] | list[str] | None = None) -> Agent:
+    """Construct agent ``name`` for ``env`` with hyperparameter ``overrides``."""
+    cls = agent_class(name)
+    return cls(env, parse_overrides(cls.Config, overrides), seed=seed)

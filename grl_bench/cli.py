@@ -1,0 +1,154 @@
+"""The ``grl-bench`` command line: list, run, demo, references (and the harness commands)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+DEMO = {"task": "grl_bench/PointMass-d2-v0", "agent": "continuous_rf_sarsa", "steps": 20000, "seed": 0}
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from grl_bench.agent import agent_registry
+    from grl_bench.envs import task_registry
+
+    print(f"{'task id':40s} {'d_a':>4s}  {'family':11s} tags")
+    for spec in sorted(task_registry().values(), key=lambda s: (s.family, s.action_dim, s.id)):
+        print(f"{spec.id:40s} {spec.action_dim:4d}  {spec.family:11s} {', '.join(spec.tags)}")
+    try:
+        from tasks.external import EXTERNAL_IDS  # type: ignore[attr-defined]
+    except ImportError:
+        EXTERNAL_IDS = []
+    from grl_bench.envs import task_spec
+
+    for tid in EXTERNAL_IDS:
+        spec = task_spec(tid)
+        print(f"{spec.id:40s} {spec.action_dim:4d}  {spec.family:11s} {', '.join(spec.tags)}")
+    print()
+    print(f"{'agent':24s} description")
+    for name, cls in sorted(agent_registry().items()):
+        print(f"{name:24s} {cls.description}")
+    return 0
+
+
+def _check_writable(out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    if not os.access(out, os.W_OK):
+        raise SystemExit(f"error: output directory {out} is not writable")
+
+
+def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[str], action_repeat: int | None,
+         eval_every: int, eval_episodes: int, record: str | None, progress: bool) -> int:
+    from grl_bench.agent import agent_class, parse_overrides
+    from grl_bench.envs import task_spec
+    from grl_bench.runner import RunConfig, run
+
+    try:
+        task_spec(task)
+        parse_overrides(agent_class(agent).Config, options)
+        overrides = dict(o.split("=", 1) for o in options)
+        cfg = RunConfig(task=task, agent=agent, seed=seed, steps=steps, action_repeat=action_repeat,
+                        eval_every=eval_every, eval_episodes=eval_episodes, agent_options=overrides)
+    except (KeyError, ValueError, TypeError) as exc:
+        print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+        return 2
+    _check_writable(out)
+    recorder = None
+    if record:
+        from grl_bench.recording import RerunRecorder, check_record_path
+
+        check_record_path(record)
+        recorder = RerunRecorder(record, task)
+    result = run(cfg, out_dir=out, recorder=recorder, progress=progress)
+    fin = result["final"]
+    norm = fin["normalised_score"]
+    print(f"{cfg.run_name}: final score {fin['mean_score']:.3f}"
+          + (f" (normalised {norm:.3f})" if norm is not None else "")
+          + f", {result['env_steps']} env steps, {result['decisions']} decisions, {result['particles']} particles,"
+          f" {result['timings']['total_s']:.1f} s")
+    print(f"result: {result['path']}")
+    if record:
+        print(f"recording: {record}  (open with: rerun {record})")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    return _run(args.task, args.agent, args.seed, args.steps, Path(args.out), args.option or [], args.action_repeat,
+                args.eval_every, args.eval_episodes, args.record, not args.no_progress)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    record = None if args.no_record else str(out / "demo.rrd")
+    return _run(DEMO["task"], DEMO["agent"], DEMO["seed"], args.steps, out, [], None, 5000, 3, record, True)
+
+
+def _cmd_references(args: argparse.Namespace) -> int:
+    from grl_bench.envs import task_registry
+    from grl_bench.references import REFERENCES_PATH, measure_references
+
+    ids = args.tasks or sorted(task_registry())
+    if not args.tasks:
+        try:
+            from tasks.external import EXTERNAL_IDS  # type: ignore[attr-defined]
+
+            ids += list(EXTERNAL_IDS)
+        except ImportError:
+            pass
+    refs = measure_references(ids, episodes=args.episodes, seed=args.seed)
+    for tid in ids:
+        e = refs[tid]
+        top = e.get("top")
+        print(f"{tid:40s} random {e['random']['mean']:9.3f}  top {top if top is None else f'{top:9.3f}'}"
+              f"  ({e['top_source']})")
+    print(f"written: {REFERENCES_PATH}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    p = argparse.ArgumentParser(prog="grl-bench", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("list", help="task ids (with d_a and tags) and agents")
+    s.set_defaults(fn=_cmd_list)
+
+    s = sub.add_parser("run", help="train and evaluate one agent on one task")
+    s.add_argument("--task", required=True)
+    s.add_argument("--agent", required=True)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--steps", type=int, default=20000, help="budget in env (control) steps")
+    s.add_argument("--out", default="results")
+    s.add_argument("--action-repeat", type=int, default=None)
+    s.add_argument("--eval-every", type=int, default=5000)
+    s.add_argument("--eval-episodes", type=int, default=5)
+    s.add_argument("--option", "-o", action="append", help="agent hyperparameter key=value (repeatable)")
+    s.add_argument("--record", default=None, help="write a rerun recording (.rrd) of the run")
+    s.add_argument("--no-progress", action="store_true")
+    s.set_defaults(fn=_cmd_run)
+
+    s = sub.add_parser("demo", help="the default main job: a short recorded run")
+    s.add_argument("--out", default="results/demo")
+    s.add_argument("--steps", type=int, default=DEMO["steps"])
+    s.add_argument("--no-record", action="store_true")
+    s.set_defaults(fn=_cmd_demo)
+
+    s = sub.add_parser("references", help="measure random/oracle reference scores into grl_bench/references.json")
+    s.add_argument("--tasks", nargs="*", default=None)
+    s.add_argument("--episodes", type=int, default=20)
+    s.add_argument("--seed", type=int, default=12345)
+    s.set_defaults(fn=_cmd_references)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script."""
+    args = build_parser().parse_args(argv)
+    return int(args.fn(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

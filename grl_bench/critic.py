@@ -1,0 +1,246 @@
+"""The particle critic shared by the field agents: TD on Q⁺ with MemoryUpdate (seed §2.3–2.4).
+
+One decision's update (SARSA order, seed §2.4 steps 4–6):
+
+    Q_t = Q⁺(s_t, θ_t),  Q_{t+1} = Q⁺(s_{t+1}, θ_{t+1})
+    y_t = clip(r_t + γ Q_{t+1})          (no bootstrap when s_{t+1} is terminal)
+    δ_t = y_t − Q_t
+    Ω ← MemoryUpdate(((s_t, θ_t), y_t), δ_t, k, τ, Ω)
+
+Departures from the seed's pseudocode, all options of :class:`FieldConfig` (the
+``seed`` preset turns the optional ones off):
+
+* **Target clipping** to [r_min/(1−γ), r_max/(1−γ)], with r_min/r_max the decision
+  rewards seen so far: the GP mean is not an averaging operator and unclipped
+  bootstrapping diverged in the prototype (DESIGN.md §9, lesson 2).
+* **Replay with n-step returns**: after the online update, ``replay_per_step`` stored
+  transitions are drawn uniformly and reinforced with their n-step SARSA return
+  Σ_k γ^k r_{j+k} + γ^n Q⁺(s_{j+n}, θ_{j+n}) under the current field (lesson 5).
+* **Periodic ARD** every ``ard_every`` updates on a random subset of ``ard_subset``
+  particles, noise σ_n² held fixed (a fitted σ_n² fell to where bootstrapping diverged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from grl_bench.ard import ARDBounds, fit_ard
+from grl_bench.field import EVICTION_RULES, AssociateOrInsert, ReinforcementField
+from grl_bench.kernel import ARDRBFKernel, Array
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    """Hyperparameters of the particle critic (shared by every field agent)."""
+
+    gamma: float = 0.95
+    """Discount per decision."""
+    capacity: int = 1000
+    """N_max, particles kept in memory."""
+    noise_variance: float = 0.5
+    """σ_n² of the GP, in value units (≈0.5 keeps bootstrapping stable)."""
+    signal_variance: float = 4.0
+    """Initial σ_f² of the kernel (ARD refits it)."""
+    prior_mean: float = 0.0
+    """m₀; 0 because an optimistic prior mean stops exploitation (DESIGN.md §9)."""
+    state_lengthscale: float = 1.0
+    """Initial lengthscale of every state dim, in units of the task's observation scale."""
+    action_lengthscale: float = 0.5
+    """Initial lengthscale of every action dim (the box is [-1, 1])."""
+    tau: float = 0.6
+    """Association threshold τ of MemoryUpdate."""
+    eta: float = 0.5
+    """Step η of associated particles toward the target."""
+    eviction: str = "lru"
+    """Eviction rule at capacity: 'lru' or 'loo' (grl_bench.field)."""
+    clip_targets: bool = True
+    """Clip TD targets to the value range implied by the rewards seen."""
+    replay_per_step: int = 4
+    """Replayed transitions per decision (0 = the seed's purely online update)."""
+    n_step: int = 8
+    """n of the replayed n-step returns."""
+    replay_capacity: int = 20000
+    """Transitions kept for replay."""
+    ard_every: int = 500
+    """Run ARD every this many updates (0 = never)."""
+    ard_subset: int = 200
+    """Particles used by one ARD fit."""
+
+    def __post_init__(self) -> None:
+        checks = {
+            "gamma": 0.0 <= self.gamma < 1.0,
+            "capacity": self.capacity >= 1,
+            "noise_variance": self.noise_variance > 0,
+            "signal_variance": self.signal_variance > 0,
+            "state_lengthscale": self.state_lengthscale > 0,
+            "action_lengthscale": self.action_lengthscale > 0,
+            "tau": 0.0 < self.tau <= 1.0,
+            "eta": 0.0 < self.eta <= 1.0,
+            "replay_per_step": self.replay_per_step >= 0,
+            "n_step": self.n_step >= 1,
+            "replay_capacity": self.replay_capacity >= 1,
+            "ard_every": self.ard_every >= 0,
+            "ard_subset": self.ard_subset >= 2,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        if self.eviction not in EVICTION_RULES:
+            raise ValueError(f"eviction={self.eviction!r} is not one of {EVICTION_RULES}")
+
+
+SEED_PRESET = {"replay_per_step": 0, "n_step": 1}
+"""Overrides that make a field agent follow the seed's pseudocode literally (online, 1-step)."""
+
+
+class TransitionReplay:
+    """A ring buffer of decisions (z_t, r_t, z_{t+1}, terminal, episode end) for n-step replay."""
+
+    def __init__(self, capacity: int, dim: int) -> None:
+        self.capacity = capacity
+        self.z = np.zeros((capacity, dim))
+        self.z_next = np.zeros((capacity, dim))
+        self.r = np.zeros(capacity)
+        self.terminal = np.zeros(capacity, dtype=bool)
+        self.boundary = np.zeros(capacity, dtype=bool)
+        self.size = 0
+        self.head = 0  # next write position
+
+    def add(self, z: Array, r: float, z_next: Array, terminal: bool, boundary: bool) -> None:
+        """Store one decision; ``boundary`` marks the last decision of an episode."""
+        h = self.head
+        self.z[h], self.r[h], self.z_next[h] = z, r, z_next
+        self.terminal[h], self.boundary[h] = terminal, boundary or terminal
+        self.head = (h + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def nstep_targets(self, idx: Array, field: ReinforcementField, gamma: float, n: int) -> tuple[Array, Array]:
+        """(z_j, Σ_k γ^k r_{j+k} + γ^m Q⁺(z_{j+m})) for each j in ``idx`` (m ≤ n, stops at episode ends)."""
+        newest = (self.head - 1) % self.capacity
+        G = np.zeros(len(idx))
+        boot_z = np.zeros((len(idx), self.z.shape[1]))
+        boot_w = np.zeros(len(idx))
+        for b, j in enumerate(idx):
+            for k in range(n):
+                i = (j + k) % self.capacity
+                G[b] += gamma**k * self.r[i]
+                if self.terminal[i]:
+                    break
+                if self.boundary[i] or k == n - 1 or i == newest:
+                    boot_z[b], boot_w[b] = self.z_next[i], gamma ** (k + 1)
+                    break
+        boot = boot_w * field.value(boot_z) if field.size else boot_w * field.prior_mean
+        return self.z[np.asarray(idx)], G + boot
+
+
+class FieldCritic:
+    """Q⁺ over particles, trained by field TD with MemoryUpdate (module docstring)."""
+
+    def __init__(self, state_dim: int, action_dim: int, config: FieldConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.rng = rng
+        self.state_dim = state_dim
+        self.action_dim = action_dim
+        ls = np.concatenate([np.full(state_dim, config.state_lengthscale), np.full(action_dim, config.action_lengthscale)])
+        kernel = ARDRBFKernel.from_lengthscales(ls, config.signal_variance)
+        self.field = ReinforcementField(
+            kernel, state_dim, config.capacity, config.noise_variance, config.prior_mean, config.eviction  # type: ignore[arg-type]
+        )
+        self.memory_update = AssociateOrInsert(config.tau, config.eta)
+        self.replay = TransitionReplay(config.replay_capacity, state_dim + action_dim) if config.replay_per_step else None
+        self.r_min = np.inf
+        self.r_max = -np.inf
+        self.updates = 0
+        self.inserts = 0
+
+    def value(self, phi_s: Array, theta: Array) -> Array:
+        """Q⁺(φ(s), θ) for a batch of actions at one state (θ: (C, d_a))."""
+        theta = np.atleast_2d(theta)
+        return self.field.value(np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta]))
+
+    def value_and_grad_fn(self, phi_s: Array):  # noqa: ANN201
+        """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler."""
+
+        def f(theta: Array) -> tuple[Array, Array]:
+            Z = np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta])
+            return self.field.value_and_action_gradient(Z)
+
+        return f
+
+    def clip(self, y: float | Array) -> float | Array:
+        """Clip targets to [r_min/(1−γ), r_max/(1−γ)] (when enabled and rewards were seen)."""
+        if not self.config.clip_targets or not np.isfinite(self.r_min):
+            return y
+        g = 1.0 - self.config.gamma
+        return np.clip(y, min(self.r_min, 0.0) / g, max(self.r_max, 0.0) / g)
+
+    def td_target(self, r: float, phi_s2: Array, theta2: Array, terminated: bool) -> float:
+        """y = clip(r + γ Q⁺(s′, θ′)), without bootstrap at a terminal state."""
+        boot = 0.0 if terminated else self.config.gamma * float(self.value(phi_s2, theta2)[0])
+        return float(self.clip(r + boot))
+
+    def reinforce(self, z: Array, y: float) -> tuple[float, str]:
+        """MemoryUpdate with the particle (z, y); returns (δ, what was done)."""
+        delta = y - float(self.field.value(z)[0])
+        report = self.memory_update(self.field, z, y, delta)
+        self.inserts += report.kind == "insert"
+        return delta, report.kind
+
+    def update(
+        self, phi_s: Array, theta: Array, r: float, phi_s2: Array, theta2: Array, terminated: bool, episode_end: bool
+    ) -> dict[str, float]:
+        """One SARSA decision update, then replay and the ARD schedule."""
+        if not np.isfinite(r):
+            raise ValueError(f"reward must be finite, got {r}")
+        self.r_min, self.r_max = min(self.r_min, r), max(self.r_max, r)
+        z = np.concatenate([phi_s, theta])
+        y = self.td_target(r, phi_s2, theta2, terminated)
+        delta, _ = self.reinforce(z, y)
+        cfg = self.config
+        if self.replay is not None:
+            self.replay.add(z, r, np.concatenate([phi_s2, theta2]), terminated, episode_end)
+            idx = self.rng.integers(0, self.replay.size, size=cfg.replay_per_step)
+            # the newest slots are replayed from their stored position in the ring
+            idx = (self.replay.head - self.replay.size + idx) % self.replay.capacity
+            Zr, Yr = self.replay.nstep_targets(idx, self.field, cfg.gamma, cfg.n_step)
+            for zj, yj in zip(Zr, np.atleast_1d(self.clip(Yr)), strict=True):
+                self.reinforce(zj, float(yj))
+        self.updates += 1
+        if cfg.ard_every and self.updates % cfg.ard_every == 0:
+            self.fit_hyperparameters()
+        return {"td_error": delta, "particles": float(self.field.size)}
+
+    def fit_hyperparameters(self) -> float | None:
+        """ARD on a random subset of the memory (DESIGN.md §3); returns the LML or None."""
+        n = self.field.size
+        if n < 10:
+            return None
+        m = min(n, self.config.ard_subset)
+        sub = self.rng.choice(n, size=m, replace=False)
+        Z = self.field.memory.Z[sub]
+        y = self.field.memory.q[sub] - self.field.prior_mean
+        kernel, _, lml = fit_ard(self.field.kernel, self.field.noise_variance, Z, y, ARDBounds())
+        self.field.set_kernel(kernel)
+        return lml
+
+    def state_dict(self) -> dict[str, object]:
+        """Field, replay and counters."""
+        rep = None
+        if self.replay is not None:
+            r = self.replay
+            rep = {k: getattr(r, k).copy() for k in ("z", "z_next", "r", "terminal", "boundary")}
+            rep.update(size=r.size, head=r.head)
+        return {"field": self.field.state_dict(), "replay": rep, "r_min": self.r_min, "r_max": self.r_max,
+                "updates": self.updates, "inserts": self.inserts}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.field.load_state_dict(state["field"])  # type: ignore[arg-type]
+        rep = state["replay"]
+        if rep is not None and self.replay is not None:
+            for k, v in rep.items():  # type: ignore[attr-defined]
+                setattr(self.replay, k, v.copy() if isinstance(v, np.ndarray) else v)
+        self.r_min, self.r_max = float(state["r_min"]), float(state["r_max"])  # type: ignore[arg-type]
+        self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]

@@ -1,0 +1,35 @@
+"""Held random actions: the undirected exploration that made 2-D work in the prototype
+(DESIGN.md §9, lesson 4) — with probability ``prob`` per decision a uniform random θ is
+drawn and held for ``length`` decisions. Not in the seed; an option of the agents."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grl_bench.kernel import Array
+
+
+class HeldRandomExploration:
+    """State of the held-random-action schedule."""
+
+    def __init__(self, prob: float, length: int, action_dim: int, low: float, high: float) -> None:
+        if not 0.0 <= prob <= 1.0 or length < 1:
+            raise ValueError(f"need 0 <= prob <= 1 and length >= 1, got prob={prob}, length={length}")
+        self.prob, self.length = prob, length
+        self.action_dim, self.low, self.high = action_dim, low, high
+        self.remaining = 0
+        self.action = np.zeros(action_dim)
+
+    def next(self, rng: np.random.Generator) -> Array | None:
+        """The held action for this decision, or None when the agent should act itself."""
+        if self.remaining == 0 and self.prob > 0 and rng.random() < self.prob:
+            self.remaining = self.length
+            self.action = rng.uniform(self.low, self.high, self.action_dim)
+        if self.remaining > 0:
+            self.remaining -= 1
+            return self.action.copy()
+        return None
+
+    def reset(self) -> None:
+        """Stop holding (episode end)."""
+        self.remaining = 0
