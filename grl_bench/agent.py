@@ -107,17 +107,27 @@ class Agent(abc.ABC):
 
 
 @functools.cache
+def _agent_entry_points() -> dict[str, Any]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def agent_names() -> list[str]:
+    """Names of every registered agent (nothing is imported)."""
+    return sorted(_agent_entry_points())
+
+
 def agent_registry() -> dict[str, type[Agent]]:
-    """Agent classes from the ``grl_bench.agents`` entry points, by name."""
-    return {ep.name: ep.load() for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    """Agent classes by name (imports every agent module)."""
+    return {name: agent_class(name) for name in agent_names()}
 
 
+@functools.cache
 def agent_class(name: str) -> type[Agent]:
     """The class of agent ``name``; a clear error listing valid names otherwise."""
-    reg = agent_registry()
-    if name not in reg:
-        raise KeyError(f"unknown agent {name!r}; valid agents: {', '.join(sorted(reg))}")
-    return reg[name]
+    eps = _agent_entry_points()
+    if name not in eps:
+        raise KeyError(f"unknown agent {name!r}; valid agents: {', '.join(sorted(eps))}")
+    return eps[name].load()  # type: ignore[no-any-return]
 
 
 def parse_overrides(config_cls: type[AgentConfig], items: dict[str, Any] | list[str] | None) -> AgentConfig:

@@ -11,7 +11,7 @@ DEMO = {"task": "grl_bench/PointMass-d2-v0", "agent": "continuous_rf_sarsa", "st
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from grl_bench.agent import agent_registry
+    from grl_bench.agent import agent_class, agent_names
     from grl_bench.envs import task_registry
 
     print(f"{'task id':40s} {'d_a':>4s}  {'family':11s} tags")
@@ -28,8 +28,12 @@ def _cmd_list(args: argparse.Namespace) -> int:
         print(f"{spec.id:40s} {spec.action_dim:4d}  {spec.family:11s} {', '.join(spec.tags)}")
     print()
     print(f"{'agent':24s} description")
-    for name, cls in sorted(agent_registry().items()):
-        print(f"{name:24s} {cls.description}")
+    for name in agent_names():
+        try:
+            desc = agent_class(name).description
+        except ImportError as exc:
+            desc = f"(unavailable: {exc})"
+        print(f"{name:24s} {desc}")
     return 0
 
 

@@ -149,12 +149,21 @@ def make_env(task_id: str, **kwargs: Any) -> gymnasium.Env:
     """A Gymnasium env for any grl-bench id (own or external) with ``task_info`` attached."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     spec = task_spec(task_id)
-    if spec.id not in gymnasium.registry:
-        gymnasium.register(
-            id=spec.id, entry_point=spec.entry_point, max_episode_steps=spec.max_episode_steps,
-            kwargs=dict(spec.kwargs),
-        )
-    env = gymnasium.make(spec.id, **kwargs)
+    if spec.family == "external":
+        # Built by the adapter's ``module:function``, never registered here: external ids are
+        # the sources' own (shimmy registers ``dm_control/...``), so ours would clash.
+        import importlib
+
+        module_name, _, function_name = spec.entry_point.partition(":")
+        make = getattr(importlib.import_module(module_name), function_name)
+        env = make(**{**spec.kwargs, **kwargs})
+    else:
+        if spec.id not in gymnasium.registry:
+            gymnasium.register(
+                id=spec.id, entry_point=spec.entry_point, max_episode_steps=spec.max_episode_steps,
+                kwargs=dict(spec.kwargs),
+            )
+        env = gymnasium.make(spec.id, **kwargs)
     if not isinstance(getattr(env.unwrapped, "task_info", None), TaskInfo):
         raise TypeError(f"env of {task_id!r} has no TaskInfo on env.unwrapped.task_info")
     return env

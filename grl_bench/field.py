@@ -188,7 +188,10 @@ class ReinforcementField:
         if not np.all(np.isfinite(dq)):
             raise ValueError(f"value change must be finite, got {dq}")
         n = self.size
-        self.memory.values[idx] += dq
+        if np.any((idx < 0) | (idx >= n)):
+            raise IndexError(f"particle indices {idx} out of range [0, {n})")
+        dq = np.broadcast_to(dq, idx.shape)
+        np.add.at(self.memory.values, idx, dq)  # repeated indices accumulate, as in P[:, J] Δq
         self._alpha[:n] += self._P[:n, idx] @ dq
         self.memory.touch(idx)
 

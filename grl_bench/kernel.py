@@ -78,9 +78,12 @@ class ARDRBFKernel:
 
     def sq_dist(self, X: Array, Y: Array) -> Array:
         """Scaled squared distances Σ_d (x_d − y_d)²/ℓ_d², shape (n, m), via matrix products."""
+        X, Y = _as_2d(X), _as_2d(Y)
+        if X.shape[1] != self.dim or Y.shape[1] != self.dim:
+            raise ValueError(f"points must have dim {self.dim}, got shapes {X.shape} and {Y.shape}")
         inv = np.exp(-self.log_lengthscales)
-        A = _as_2d(X) * inv
-        B = _as_2d(Y) * inv
+        A = X * inv
+        B = Y * inv
         d2 = (A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T)
         return np.maximum(d2, 0.0)
 

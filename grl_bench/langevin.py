@@ -26,9 +26,12 @@ ValueAndGrad = Callable[[Array], tuple[Array, Array]]
 
 def reflect(theta: Array, low: float | Array, high: float | Array) -> Array:
     """Fold points into [low, high] by mirror reflection at the bounds (any distance)."""
+    theta = np.asarray(theta, dtype=np.float64)
     width = np.asarray(high) - np.asarray(low)
     t = np.mod(theta - low, 2.0 * width)
-    return low + np.where(t > width, 2.0 * width - t, t)
+    folded = low + np.where(t > width, 2.0 * width - t, t)
+    # exactly the identity inside (the fold alone moves interior points by an ulp)
+    return np.where((theta >= low) & (theta <= high), theta, np.clip(folded, low, high))
 
 
 def _log_reflected_normal(x: Array, mean: Array, std: float, low: float, high: float) -> Array:

@@ -1,8 +1,893 @@
-"""Placeholder: being written (issue 3)."""
+"""2-D navigation — the GRL paper's domain (Chiu & Huber 2022, Fig. 1/4) as a MuJoCo arena.
 
-from grl_bench.envs import TaskSpec
+Ids: ``grl_bench/Navigation-Polar-v0`` (d_a = 2) and ``grl_bench/Navigation-Waypoints{2,4,8}-v0``
+(d_a = 2K = 4, 8, 16).
+
+A disk-shaped agent (radius 0.04 m, mass 1 kg, slide joints x and y, frictionless contacts)
+moves in a walled 2 m × 2 m arena, [−1, 1]² m, from a start region in the lower left to a
+flag in the upper right. The straight line between them is blocked by an L-shaped trap whose
+open side faces the start, so greedy descent of the Euclidean distance to the flag runs into
+the trap's inner corner and stays there; a shelf to the right of the trap makes the way round
+its lower end a second dead end. The only way to the flag is the corridor between the trap's
+top bar and a baffle on the left wall, then east to the flag.
+
+Arena (metres; rectangles ``(x_min, x_max, y_min, y_max)``; also :func:`obstacle_map`)
+
+    | element    | geometry                                    |
+    |------------|---------------------------------------------|
+    | arena      | [−1, 1] × [−1, 1], walls 0.05 thick outside |
+    | trap_top   | (−0.35, 0.45, 0.25, 0.35)                   |
+    | trap_side  | (0.35, 0.45, −0.45, 0.35)                   |
+    | shelf      | (0.45, 1.00, −0.10, 0.00)                   |
+    | baffle     | (−1.00, −0.65, 0.25, 0.35)                  |
+    | start      | square of half-size 0.1 around (−0.7, −0.7) |
+    | flag       | fixed disk of radius 0.08 around (0.7, 0.7) |
+
+The corridor between baffle and trap_top is 0.3 m wide (0.22 m free for the agent's centre).
+
+The action operator (the paper's "action operator": action parameters θ → a motion)
+turns θ into a polyline of relative waypoints starting at the agent's position; one
+``env.step()`` is **one decision**: 50 physics steps of 0.01 s (0.5 s) in which two position
+servos (kp = 900 N/m, kv = 60 N·s/m, critically damped for 1 kg, force limit ±60 N per axis)
+track a reference that runs along the polyline with a smoothstep time law (40 steps) and then
+holds its end (10 steps), so the agent is back near rest when the next decision is taken.
+The reference ignores obstacles — walls stop the body, and the body slides along them. Hence
+``default_action_repeat = 1``: the operator is itself the temporal abstraction.
+
+Operators (action box [−1, 1]^d_a, r_max = 0.25 m)
+
+    | id            | d_a | θ                        | motion                                             |
+    |---------------|-----|--------------------------|----------------------------------------------------|
+    | Polar         | 2   | (θ_0, θ_1)               | straight move of Δr = r_max (θ_0 + 1)/2 ∈ [0, r_max] |
+    |               |     |                          | at absolute heading φ = π θ_1 ∈ [−π, π] (from +x, ccw) |
+    | WaypointsK    | 2K  | (θ_0x, θ_0y, …, θ_Kx, θ_Ky) | K offsets (r_max/K)·(θ_kx, θ_ky), traversed in order |
+
+The heading is absolute, not a change of heading: the observation carries no orientation,
+so a relative heading would make the transition depend on the previous decision (a hidden
+state); with an absolute heading the paper's (Δr, Δθ) is a displacement in polar form and
+the task stays Markov in the observation. The ±π seam of θ_1 points west, away from the
+directions the task needs. Waypoint offsets are scaled by r_max/K, so a decision reaches as
+far at every K (at most √2·r_max along a diagonal, r_max along an axis) and the oracle needs
+the same number of decisions at every K: the d_a axis changes how the motion is described,
+not how far it goes.
+
+Observation (float64, shape (4,))
+
+    | index | meaning               | unit |
+    |-------|-----------------------|------|
+    | 0, 1  | agent position (x, y) | m    |
+    | 2, 3  | agent velocity        | m/s  |
+
+The flag is fixed, so the position alone locates it; no flag-relative copy is added (it would
+only count the position twice in the kernel's distance).
+
+Reward per decision, in [0, 1]: 1 on the decision in which the agent's centre enters the flag
+disk (``rewards.tolerance(dist_to_flag, bounds=(0, 0.08), margin=0)``), 0 otherwise; ``info``
+carries it as ``reward_flag``. No dense shaping: success terminates the episode, and with
+rewards confined to [0, 1] any positive per-step term would make lingering near the flag
+outscore arriving at it (a per-step cost would leave [0, 1]); a Euclidean shaping term would
+also reward walking into the trap. A discount γ < 1 makes shorter paths worth more.
+
+Start: uniform in the start square, velocity 0, drawn from the env's seeded generator
+(``reset(options={"start": (x, y)})`` places it explicitly).
+Episode end: terminated when the flag is reached (the decision stops at the physics step that
+enters the flag); truncated after 150 decisions by Gymnasium's TimeLimit from the registration.
+
+``info`` at every step: ``is_success`` (flag reached), ``path_length`` (length of the path the
+agent's centre travelled this episode, summed over physics steps), ``shortest_path_length``
+(the planner's shortest path from this episode's start to the flag disk), ``reward_flag``.
+Score: SPL = S · l / max(p, l) (Anderson et al. 2018), :func:`spl`.
+
+Planner: an exact visibility graph (:class:`VisibilityGraphPlanner`) on the configuration
+space. Each rectangle grown by the agent's radius c is a rounded rectangle; the planner uses
+the octagon *inscribed* in it (the rectangle grown by c along the axes, corners cut by the
+chords between the arc ends). Every collision-free path of the agent's centre avoids the
+octagons, so the planner's length is a lower bound on any path the body can take — and it is
+tight (the octagon's chords lie within 0.3 c of the arcs). Vertices: the octagons' corners
+inside the arena; edges: segments that enter no octagon's interior; all-pairs shortest paths
+between vertices are computed once (Floyd–Warshall), so a query costs one visibility test from
+the start and one to the goal. The shortest path to the flag disk is the one to its centre
+minus its radius (the disk is convex and free).
+
+Discrete set f_A⁺ (Ch. 7 baseline): the 12 clock directions 0°, 30°, …, 330° (from +x,
+counter-clockwise) at full step r_max — Polar: (1, φ/π) with φ wrapped to [−π, π);
+WaypointsK: every offset (cos φ, sin φ), i.e. K collinear waypoints, r_max in all.
+Opaque primitives: max(32, 4 d_a) fixed vectors — f_A⁺'s 12 moves at full and at half step,
+then uniform random vectors in the box — shuffled with a fixed seed, exposed as indices only.
+Oracle (observation only): plans from the observed position on a map inflated by
+0.075 m (≥ √2 × the radius, so that the cut corners of its octagons keep the body off the
+obstacles), caches the plan while the agent stays where the last action should have taken
+it, and emits the action that advances along the plan — Polar: straight to the next waypoint
+(at most r_max); WaypointsK: K offsets along the plan, each as long as the box allows and
+stopping at plan vertices.
+Observation scales for the kernel: 0.1 m for positions (the corridor is 3 units wide), 0.5 m/s
+for velocities (the agent is nearly at rest between decisions).
+
+Version history:
+    v0: initial version.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium
+import mujoco
+import numpy as np
+from dm_control import mjcf
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import rewards
+from dm_env import specs
+
+from grl_bench.envs import PrimitiveActions, TaskInfo, TaskSpec
+from grl_bench.kernel import Array
+
+WAYPOINT_COUNTS = (2, 4, 8)
+R_MAX = 0.25
+BODY_RADIUS = 0.04
+BODY_MASS = 1.0
+BODY_HEIGHT = 0.04
+TIMESTEP = 0.01
+N_SUBSTEPS = 50
+N_MOVE = 40
+KP, KV = 900.0, 60.0
+FORCE_LIMIT = 60.0
+MAX_DECISIONS = 150
+ORACLE_CLEARANCE = 0.075
+ORACLE_REPLAN_DISTANCE = 0.05
+ORACLE_WAYPOINT_TOLERANCE = 0.01
+CLOCK_DIRECTIONS = np.deg2rad(np.arange(0.0, 360.0, 30.0))
+
+
+# --------------------------------------------------------------------------- arena
+
+
+@dataclass(frozen=True)
+class Rect:
+    """An axis-aligned rectangle [x_min, x_max] × [y_min, y_max] (metres)."""
+
+    name: str
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        """Centre (x, y)."""
+        return (0.5 * (self.x_min + self.x_max), 0.5 * (self.y_min + self.y_max))
+
+    @property
+    def half_size(self) -> tuple[float, float]:
+        """Half extents (x, y)."""
+        return (0.5 * (self.x_max - self.x_min), 0.5 * (self.y_max - self.y_min))
+
+    def as_array(self) -> Array:
+        """(x_min, x_max, y_min, y_max)."""
+        return np.array([self.x_min, self.x_max, self.y_min, self.y_max])
+
+
+@dataclass(frozen=True)
+class ArenaLayout:
+    """The arena's geometry: what a planner, a heatmap recorder or a test may draw.
+
+    Attributes:
+        bounds: the free floor, as a rectangle (the walls lie outside it).
+        walls: the four outer walls.
+        obstacles: the interior box obstacles.
+        flag: flag centre (x, y).
+        flag_radius: success radius around the flag centre.
+        start_centre: centre of the start square.
+        start_half_size: half-size of the start square.
+        body_radius: the agent's radius (obstacles are inflated by it for planning).
+    """
+
+    bounds: Rect
+    walls: tuple[Rect, ...]
+    obstacles: tuple[Rect, ...]
+    flag: tuple[float, float]
+    flag_radius: float
+    start_centre: tuple[float, float]
+    start_half_size: float
+    body_radius: float
+
+    def rectangles(self) -> tuple[Rect, ...]:
+        """Walls and obstacles together."""
+        return self.walls + self.obstacles
+
+    def rectangle_array(self) -> Array:
+        """All walls and obstacles as rows (x_min, x_max, y_min, y_max)."""
+        return np.stack([r.as_array() for r in self.rectangles()])
+
+
+def _walls(half: float, thickness: float) -> tuple[Rect, ...]:
+    out = half + thickness
+    return (
+        Rect("wall_south", -out, out, -out, -half),
+        Rect("wall_north", -out, out, half, out),
+        Rect("wall_west", -out, -half, -half, half),
+        Rect("wall_east", half, out, -half, half),
+    )
+
+
+ARENA = ArenaLayout(
+    bounds=Rect("floor", -1.0, 1.0, -1.0, 1.0),
+    walls=_walls(1.0, 0.05),
+    obstacles=(
+        Rect("trap_top", -0.35, 0.45, 0.25, 0.35),
+        Rect("trap_side", 0.35, 0.45, -0.45, 0.35),
+        Rect("shelf", 0.45, 1.0, -0.10, 0.0),
+        Rect("baffle", -1.0, -0.65, 0.25, 0.35),
+    ),
+    flag=(0.7, 0.7),
+    flag_radius=0.08,
+    start_centre=(-0.7, -0.7),
+    start_half_size=0.1,
+    body_radius=BODY_RADIUS,
+)
+
+
+def obstacle_map() -> ArenaLayout:
+    """The arena's geometry (walls and obstacles as rectangles, flag, start, bounds)."""
+    return ARENA
+
+
+# --------------------------------------------------------------------------- planner
+
+
+def inscribed_octagon(rect: Rect, clearance: float) -> Array:
+    """The octagon inscribed in ``rect`` grown by a disk of radius ``clearance`` (8 × 2, ccw)."""
+    c = clearance
+    x0, x1, y0, y1 = rect.x_min, rect.x_max, rect.y_min, rect.y_max
+    return np.array([
+        [x1 + c, y0], [x1 + c, y1], [x1, y1 + c], [x0, y1 + c],
+        [x0 - c, y1], [x0 - c, y0], [x0, y0 - c], [x1, y0 - c],
+    ])
+
+
+class VisibilityGraphPlanner:
+    """Shortest paths of a disk of radius ``clearance`` among the layout's rectangles.
+
+    Exact for the inscribed-octagon obstacles (module docstring), hence a tight lower bound
+    on the length of any collision-free path of the disk's centre.
+    """
+
+    _EPS = 1e-9
+
+    def __init__(self, layout: ArenaLayout = ARENA, clearance: float = BODY_RADIUS) -> None:
+        self.layout = layout
+        self.clearance = float(clearance)
+        polys = np.stack([inscribed_octagon(r, clearance) for r in layout.rectangles()])
+        edges = np.roll(polys, -1, axis=1) - polys
+        normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
+        normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+        self._normals = normals  # (P, 8, 2), outward
+        self._offsets = np.einsum("pkd,pkd->pk", normals, polys) - self._EPS  # inside: n·x < offset
+        b = layout.bounds
+        verts = polys.reshape(-1, 2)
+        in_arena = ((verts[:, 0] >= b.x_min + clearance - 1e-12) & (verts[:, 0] <= b.x_max - clearance + 1e-12)
+                    & (verts[:, 1] >= b.y_min + clearance - 1e-12) & (verts[:, 1] <= b.y_max - clearance + 1e-12))
+        verts = verts[in_arena]
+        verts = verts[~self._inside_any(verts)]
+        self.vertices = np.unique(np.round(verts, 12), axis=0)
+        n = len(self.vertices)
+        ii, jj = np.triu_indices(n, 1)
+        clear = self.segments_clear(self.vertices[ii], self.vertices[jj])
+        dist = np.full((n, n), np.inf)
+        np.fill_diagonal(dist, 0.0)
+        lengths = np.linalg.norm(self.vertices[ii] - self.vertices[jj], axis=1)
+        dist[ii[clear], jj[clear]] = lengths[clear]
+        dist[jj[clear], ii[clear]] = lengths[clear]
+        nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
+        for k in range(n):  # Floyd–Warshall, vectorised over (i, j)
+            via = dist[:, k:k + 1] + dist[k:k + 1, :]
+            better = via < dist
+            dist = np.where(better, via, dist)
+            nxt = np.where(better, nxt[:, k:k + 1], nxt)
+        self._dist = dist
+        self._next = nxt
+
+    def _inside_any(self, points: Array) -> Array:
+        """Whether each point (n, 2) lies in the interior of some octagon."""
+        proj = np.einsum("pkd,nd->npk", self._normals, points)
+        return np.any(np.all(proj < self._offsets[None], axis=2), axis=1)
+
+    def is_free(self, point: Array) -> bool:
+        """Whether ``point`` is outside every inflated obstacle and inside the arena."""
+        p = np.asarray(point, dtype=np.float64).reshape(1, 2)
+        b, c = self.layout.bounds, self.clearance
+        inside_bounds = b.x_min + c <= p[0, 0] <= b.x_max - c and b.y_min + c <= p[0, 1] <= b.y_max - c
+        return bool(inside_bounds and not self._inside_any(p)[0])
+
+    def segments_clear(self, p: Array, q: Array) -> Array:
+        """Whether each segment p_i → q_i (arrays (n, 2)) avoids every octagon's interior.
+
+        Cyrus–Beck clipping against each octagon's half-planes; touching a vertex or running
+        along an edge is allowed.
+        """
+        p = np.atleast_2d(p)
+        q = np.atleast_2d(q)
+        d = q - p
+        num = self._offsets[None] - np.einsum("pkd,nd->npk", self._normals, p)  # (n, P, 8)
+        den = np.einsum("pkd,nd->npk", self._normals, d)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = num / den
+        upper = np.where(den > 0, ratio, np.inf)
+        lower = np.where(den < 0, ratio, -np.inf)
+        parallel_out = (den == 0) & (num <= 0)
+        t_hi = np.minimum(upper.min(axis=2), 1.0)
+        t_lo = np.maximum(lower.max(axis=2), 0.0)
+        blocked = (t_hi - t_lo > 1e-9) & ~parallel_out.any(axis=2)
+        return ~blocked.any(axis=1)
+
+    def _exit_point(self, point: Array) -> Array:
+        """``point`` itself when free; else the nearest free point on the boundary of the
+        octagons that contain it (the agent may sit just inside an inflated obstacle)."""
+        p = np.asarray(point, dtype=np.float64)
+        if self.is_free(p):
+            return p
+        b, c = self.layout.bounds, self.clearance
+        q = np.clip(p, [b.x_min + c, b.y_min + c], [b.x_max - c, b.y_max - c])
+        candidates = [q]
+        for _ in range(3):
+            new = []
+            for x in candidates:
+                proj = np.einsum("pkd,d->pk", self._normals, x)
+                inside = np.all(proj < self._offsets, axis=1)
+                for pi in np.flatnonzero(inside):
+                    for k in range(8):
+                        depth = self._offsets[pi, k] - proj[pi, k] + 2 * self._EPS
+                        new.append(x + depth * self._normals[pi, k])
+            free = [x for x in candidates + new if self.is_free(x)]
+            if free:
+                return min(free, key=lambda x: float(np.linalg.norm(x - p)))
+            candidates = new
+        raise ValueError(f"no free point near {p.tolist()}")
+
+    def shortest_path(self, start: Sequence[float] | Array, goal: Sequence[float] | Array) -> tuple[Array, float]:
+        """(waypoints (n, 2) from start to goal, length); (start only, inf) when unreachable."""
+        s_raw = np.asarray(start, dtype=np.float64)
+        s = self._exit_point(s_raw)
+        g = self._exit_point(np.asarray(goal, dtype=np.float64))
+        head = [s_raw] if not np.allclose(s, s_raw) else []
+        lead = float(np.linalg.norm(s - s_raw))
+        if self.segments_clear(s, g)[0]:
+            best, path = float(np.linalg.norm(g - s)), [s, g]
+        else:
+            best, path = math.inf, [s]
+        n = len(self.vertices)
+        if n:
+            s_clear = self.segments_clear(np.repeat(s[None], n, 0), self.vertices)
+            g_clear = self.segments_clear(self.vertices, np.repeat(g[None], n, 0))
+            ds = np.where(s_clear, np.linalg.norm(self.vertices - s, axis=1), np.inf)
+            dg = np.where(g_clear, np.linalg.norm(self.vertices - g, axis=1), np.inf)
+            total = ds[:, None] + self._dist + dg[None, :]
+            i, j = np.unravel_index(int(np.argmin(total)), total.shape)
+            if total[i, j] < best:
+                best = float(total[i, j])
+                path = [s]
+                k = int(i)
+                path.append(self.vertices[k])
+                while k != j:
+                    k = int(self._next[k, j])
+                    path.append(self.vertices[k])
+                path.append(g)
+        if not math.isfinite(best):
+            return np.array([s_raw]), math.inf
+        return np.array(head + path), best + lead
+
+
+_PLANNERS: dict[float, VisibilityGraphPlanner] = {}
+
+
+def planner(clearance: float = BODY_RADIUS) -> VisibilityGraphPlanner:
+    """The (cached) planner of the arena for a disk of radius ``clearance``."""
+    if clearance not in _PLANNERS:
+        _PLANNERS[clearance] = VisibilityGraphPlanner(ARENA, clearance)
+    return _PLANNERS[clearance]
+
+
+def shortest_path(start: Sequence[float] | Array, goal: Sequence[float] | Array,
+                  clearance: float = BODY_RADIUS) -> tuple[Array, float]:
+    """(waypoints, length) of the shortest path of the agent's centre from start to goal."""
+    return planner(clearance).shortest_path(start, goal)
+
+
+def shortest_path_to_flag(start: Sequence[float] | Array) -> float:
+    """Length of the shortest path from ``start`` into the flag disk (to its centre − radius)."""
+    _, length = shortest_path(start, ARENA.flag)
+    return max(0.0, length - ARENA.flag_radius)
+
+
+def spl(success: bool | Array, shortest: float | Array, taken: float | Array) -> float | Array:
+    """Success weighted by path length, S · l / max(p, l) (Anderson et al. 2018), per episode.
+
+    Scalars give a float, arrays an array; l = p = 0 with success counts as 1.
+    """
+    s = np.asarray(success, dtype=np.float64)
+    l_ = np.asarray(shortest, dtype=np.float64)
+    p = np.asarray(taken, dtype=np.float64)
+    denom = np.maximum(p, l_)
+    out = np.where(denom > 0, s * l_ / np.where(denom > 0, denom, 1.0), s)
+    return float(out) if out.ndim == 0 else out
+
+
+# --------------------------------------------------------------------------- model
+
+
+def make_model(layout: ArenaLayout = ARENA) -> mjcf.RootElement:
+    """The MJCF model of the arena and the agent, built with PyMJCF."""
+    root = mjcf.RootElement(model="navigation")
+    root.option.timestep = TIMESTEP
+    root.option.integrator = "implicitfast"
+    root.option.gravity = [0, 0, 0]
+    root.default.geom.set_attributes(condim=1, friction=[0, 0, 0])
+    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
+    wb = root.worldbody
+    wb.add("light", name="light", pos=[0, 0, 3], dir=[0, 0, -1])
+    b = layout.bounds
+    wb.add("geom", name="floor", type="plane", size=[1.2, 1.2, 0.1], rgba=[0.85, 0.85, 0.8, 1],
+           contype=0, conaffinity=0)
+    h = 0.05
+    for rect, rgba in [(w, [0.4, 0.4, 0.45, 1]) for w in layout.walls] + \
+                      [(o, [0.55, 0.3, 0.25, 1]) for o in layout.obstacles]:
+        (cx, cy), (hx, hy) = rect.centre, rect.half_size
+        wb.add("geom", name=rect.name, type="box", pos=[cx, cy, h], size=[hx, hy, h], rgba=rgba)
+    sx, sy = layout.start_centre
+    wb.add("geom", name="start", type="box", pos=[sx, sy, 0.001],
+           size=[layout.start_half_size, layout.start_half_size, 0.001], rgba=[0.3, 0.5, 0.9, 0.4],
+           contype=0, conaffinity=0)
+    fx, fy = layout.flag
+    wb.add("geom", name="flag", type="cylinder", pos=[fx, fy, 0.002], size=[layout.flag_radius, 0.002],
+           rgba=[0.2, 0.8, 0.3, 0.6], contype=0, conaffinity=0)
+    wb.add("geom", name="flag_pole", type="capsule", fromto=[fx, fy, 0, fx, fy, 0.25], size=[0.008],
+           rgba=[0.9, 0.2, 0.2, 1], contype=0, conaffinity=0)
+    agent = wb.add("body", name="agent", pos=[0, 0, BODY_HEIGHT])
+    agent.add("joint", name="slide_x", type="slide", axis=[1, 0, 0])
+    agent.add("joint", name="slide_y", type="slide", axis=[0, 1, 0])
+    agent.add("geom", name="agent", type="sphere", size=[layout.body_radius], mass=BODY_MASS,
+              rgba=[0.95, 0.75, 0.2, 1])
+    for axis in ("x", "y"):
+        root.actuator.add("position", name=f"servo_{axis}", joint=f"slide_{axis}", kp=KP, kv=KV,
+                          ctrllimited=False, forcelimited=True, forcerange=[-FORCE_LIMIT, FORCE_LIMIT])
+    span = max(b.x_max - b.x_min, b.y_max - b.y_min) / 2 + 0.1
+    wb.add("camera", name="top", pos=[0.5 * (b.x_min + b.x_max), 0.5 * (b.y_min + b.y_max),
+                                      span / math.tan(math.radians(22.5))], fovy=45)
+    return root
+
+
+class NavigationPhysics(dm_mujoco.Physics):
+    """Physics of the arena: named geometry queries only."""
+
+    def body_position(self) -> Array:
+        """The agent's (x, y)."""
+        return self.data.qpos[:2].copy()
+
+    def body_velocity(self) -> Array:
+        """The agent's (ẋ, ẏ)."""
+        return self.data.qvel[:2].copy()
+
+    def flag_position(self) -> Array:
+        """The flag centre (x, y), read from the flag geom."""
+        return self.named.model.geom_pos["flag", :2].copy()
+
+    def body_to_flag_distance(self) -> float:
+        """Distance from the agent's centre to the flag centre."""
+        return float(np.linalg.norm(self.flag_position() - self.data.qpos[:2]))
+
+
+def make_physics() -> NavigationPhysics:
+    """A Physics of the arena."""
+    root = make_model()
+    return NavigationPhysics.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+
+
+# --------------------------------------------------------------------------- action operators
+
+
+class PolarOperator:
+    """θ = (θ_0, θ_1) → one straight move of Δr = r_max (θ_0 + 1)/2 at heading π θ_1."""
+
+    action_dim = 2
+    name = "polar"
+
+    def path(self, start: Array, action: Array) -> Array:
+        """The commanded polyline (2 × 2) from ``start``."""
+        dr = R_MAX * 0.5 * (action[0] + 1.0)
+        phi = math.pi * action[1]
+        return np.array([start, start + dr * np.array([math.cos(phi), math.sin(phi)])])
+
+    @staticmethod
+    def _clock(angles: Array, step: float) -> Array:
+        heading = (np.mod(angles + np.pi, 2 * np.pi) - np.pi) / np.pi
+        return np.stack([np.full_like(angles, 2 * step - 1.0), heading], axis=1)
+
+    def discrete_actions(self) -> Array:
+        """f_A⁺: the 12 clock directions at full step."""
+        return self._clock(CLOCK_DIRECTIONS, 1.0)
+
+    def structured_primitives(self) -> Array:
+        """The 12 clock moves at full and at half step."""
+        return np.concatenate([self._clock(CLOCK_DIRECTIONS, 1.0), self._clock(CLOCK_DIRECTIONS, 0.5)])
+
+    def action_along(self, plan: Array) -> tuple[Array, Array, int]:
+        """(action, commanded end point, plan vertices consumed) advancing along ``plan``
+        (rows: current position, then the remaining waypoints)."""
+        if len(plan) < 2:
+            return np.array([-1.0, 0.0]), plan[0], 0
+        delta = plan[1] - plan[0]
+        dist = float(np.linalg.norm(delta))
+        if dist <= R_MAX:
+            dr, used = dist, 1
+        else:
+            dr, used = R_MAX, 0
+        phi = math.atan2(delta[1], delta[0])
+        action = np.array([2.0 * dr / R_MAX - 1.0, phi / math.pi])
+        return np.clip(action, -1.0, 1.0), self.path(plan[0], action)[-1], used
+
+
+class WaypointsOperator:
+    """θ ∈ [−1, 1]^{2K} → K relative waypoints, offset k = (r_max/K)·(θ_{2k}, θ_{2k+1})."""
+
+    name = "waypoints"
+
+    def __init__(self, k: int) -> None:
+        if k not in WAYPOINT_COUNTS:
+            raise ValueError(f"k={k} is not one of {WAYPOINT_COUNTS}")
+        self.k = k
+        self.action_dim = 2 * k
+        self.step = R_MAX / k
+
+    def path(self, start: Array, action: Array) -> Array:
+        """The commanded polyline ((K + 1) × 2) from ``start``."""
+        offsets = self.step * action.reshape(self.k, 2)
+        return np.concatenate([start[None], start + np.cumsum(offsets, axis=0)])
+
+    def _clock(self, step: float) -> Array:
+        dirs = np.stack([np.cos(CLOCK_DIRECTIONS), np.sin(CLOCK_DIRECTIONS)], axis=1)
+        return step * np.tile(dirs, (1, self.k))
+
+    def discrete_actions(self) -> Array:
+        """f_A⁺: the 12 clock directions, all K waypoints along the same heading (r_max in all)."""
+        return self._clock(1.0)
+
+    def structured_primitives(self) -> Array:
+        """The 12 clock moves at full and at half step."""
+        return np.concatenate([self._clock(1.0), self._clock(0.5)])
+
+    def action_along(self, plan: Array) -> tuple[Array, Array, int]:
+        """(action, commanded end point, plan vertices consumed) advancing along ``plan``:
+        each offset as long as the box allows, never past the next plan vertex."""
+        p = plan[0].copy()
+        idx = 1
+        offsets = np.zeros((self.k, 2))
+        for i in range(self.k):
+            if idx >= len(plan):
+                break
+            delta = plan[idx] - p
+            dist = float(np.linalg.norm(delta))
+            if dist < 1e-12:
+                idx += 1
+                continue
+            u = delta / dist
+            reach = self.step / max(abs(u[0]), abs(u[1]))
+            if dist <= reach:
+                offsets[i] = delta
+                p = plan[idx].copy()
+                idx += 1
+            else:
+                offsets[i] = reach * u
+                p = p + offsets[i]
+        action = np.clip(offsets.reshape(-1) / self.step, -1.0, 1.0)
+        return action, p, idx - 1
+
+
+Operator = PolarOperator | WaypointsOperator
+
+
+def make_operator(operator: str, k: int | None = None) -> Operator:
+    """The action operator ``"polar"`` or ``"waypoints"`` (with K = ``k``)."""
+    if operator == "polar":
+        if k not in (None, 1):
+            raise ValueError(f"the polar operator takes no k (got k={k})")
+        return PolarOperator()
+    if operator == "waypoints":
+        if k is None:
+            raise ValueError(f"the waypoints operator needs k, one of {WAYPOINT_COUNTS}")
+        return WaypointsOperator(k)
+    raise ValueError(f"operator={operator!r} is not one of ('polar', 'waypoints')")
+
+
+def primitive_vectors(op: Operator) -> Array:
+    """The opaque primitive set's vectors (fixed seed)."""
+    rng = np.random.default_rng(2000 + op.action_dim)
+    n = max(32, 4 * op.action_dim)
+    base_vecs = op.structured_primitives()
+    extra = rng.uniform(-1.0, 1.0, (n - len(base_vecs), op.action_dim))
+    vecs = np.concatenate([base_vecs, extra])
+    return vecs[rng.permutation(n)]
+
+
+# --------------------------------------------------------------------------- servo execution
+
+
+def reference_controls(polyline: Array) -> Array:
+    """Servo set-points (N_SUBSTEPS × 2) that move the reference along ``polyline``.
+
+    Arc length s(τ) = L (3τ² − 2τ³) over N_MOVE steps, then the end is held. A position servo
+    with kv exerts kp (u − q) − kv q̇; the set-point u = ref + (kv/kp) reḟ turns that into
+    PD tracking with velocity feed-forward, kp (ref − q) + kv (reḟ − q̇).
+    """
+    seg = np.diff(polyline, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    keep = seg_len > 1e-12
+    end = polyline[-1]
+    u = np.empty((N_SUBSTEPS, 2))
+    u[N_MOVE:] = end
+    if not keep.any():
+        u[:N_MOVE] = polyline[0]
+        return u
+    seg, seg_len = seg[keep], seg_len[keep]
+    pts = np.concatenate([polyline[:1], polyline[:1] + np.cumsum(seg, axis=0)])
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    total = cum[-1]
+    tau = np.arange(1, N_MOVE + 1) / N_MOVE
+    s = total * (3 * tau**2 - 2 * tau**3)
+    s_dot = total * 6 * tau * (1 - tau) / (N_MOVE * TIMESTEP)
+    ref = np.stack([np.interp(s, cum, pts[:, 0]), np.interp(s, cum, pts[:, 1])], axis=1)
+    idx = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    tangent = seg[idx] / seg_len[idx, None]
+    u[:N_MOVE] = ref + (KV / KP) * s_dot[:, None] * tangent
+    return u
+
+
+def execute_decision(model: mujoco.MjModel, data: mujoco.MjData, controls: Array,
+                     flag: tuple[float, float], flag_radius: float) -> tuple[float, bool]:
+    """Step the physics through one decision's set-points with ``mujoco.mj_step``.
+
+    Stops at the first physics step whose end state has the agent's centre in the flag disk.
+    Returns (length of the path the centre travelled, whether the flag was reached).
+    """
+    qpos = data.qpos
+    ctrl = data.ctrl
+    fx, fy = flag
+    r2 = flag_radius * flag_radius
+    x, y = float(qpos[0]), float(qpos[1])
+    length = 0.0
+    reached = False
+    for ux, uy in controls.tolist():
+        ctrl[0] = ux
+        ctrl[1] = uy
+        mujoco.mj_step(model, data)
+        nx, ny = float(qpos[0]), float(qpos[1])
+        length += math.hypot(nx - x, ny - y)
+        x, y = nx, ny
+        if (x - fx) ** 2 + (y - fy) ** 2 <= r2:
+            reached = True
+            break
+    mujoco.mj_forward(model, data)
+    return length, reached
+
+
+def sample_start(rng: np.random.Generator, layout: ArenaLayout = ARENA) -> Array:
+    """A start position uniform in the start square."""
+    return np.asarray(layout.start_centre) + rng.uniform(-layout.start_half_size, layout.start_half_size, 2)
+
+
+# --------------------------------------------------------------------------- dm_control task
+
+
+class NavigationTask(base.Task):
+    """dm_control Task of the family: one ``before_step`` runs one decision's servo steps.
+
+    Use it with ``control.Environment(..., n_sub_steps=0, legacy_step=False)`` (as
+    :func:`dm_control_environment` does): the operator runs the physics inside ``before_step``,
+    so the Environment's own ``physics.step(0)`` adds nothing. Decisions are capped here.
+    """
+
+    def __init__(self, operator: Operator, max_decisions: int = MAX_DECISIONS,
+                 random: int | np.random.RandomState | None = None) -> None:
+        super().__init__(random=random)
+        self.operator = operator
+        self.max_decisions = max_decisions
+        self._decisions = 0
+
+    def initialize_episode(self, physics: NavigationPhysics) -> None:
+        """Random start in the start square, at rest."""
+        start = np.asarray(ARENA.start_centre) + self.random.uniform(-ARENA.start_half_size,
+                                                                     ARENA.start_half_size, 2)
+        physics.data.qpos[:2] = start
+        physics.data.qvel[:] = 0.0
+        physics.data.ctrl[:] = start
+        self._decisions = 0
+        super().initialize_episode(physics)
+
+    def action_spec(self, physics: NavigationPhysics) -> specs.BoundedArray:
+        """θ ∈ [−1, 1]^d_a (not the actuators: the operator maps θ to set-points)."""
+        return specs.BoundedArray((self.operator.action_dim,), np.float64, -1.0, 1.0, name="theta")
+
+    def before_step(self, action: Array, physics: NavigationPhysics) -> None:
+        """Run the action operator: one decision of servo steps."""
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        polyline = self.operator.path(physics.body_position(), a)
+        execute_decision(physics.model.ptr, physics.data.ptr, reference_controls(polyline),
+                         ARENA.flag, ARENA.flag_radius)
+        self._decisions += 1
+
+    def get_observation(self, physics: NavigationPhysics) -> OrderedDict[str, Array]:
+        """Position and velocity."""
+        return OrderedDict(position=physics.body_position(), velocity=physics.body_velocity())
+
+    def get_reward(self, physics: NavigationPhysics) -> float:
+        """1 in the flag disk, 0 outside (``tolerance`` with zero margin)."""
+        return float(rewards.tolerance(physics.body_to_flag_distance(), bounds=(0, ARENA.flag_radius), margin=0))
+
+    def get_termination(self, physics: NavigationPhysics) -> float | None:
+        """0 (terminal) at the flag, 1 (truncation) at the decision cap, else None."""
+        if physics.body_to_flag_distance() <= ARENA.flag_radius:
+            return 0.0
+        if self._decisions >= self.max_decisions:
+            return 1.0
+        return None
+
+
+def dm_control_environment(operator: str = "polar", k: int | None = None,
+                           seed: int | None = None) -> control.Environment:
+    """The same task as a dm_control ``control.Environment`` (one step = one decision)."""
+    return control.Environment(make_physics(), NavigationTask(make_operator(operator, k), random=seed),
+                               n_sub_steps=0, legacy_step=False)
+
+
+# --------------------------------------------------------------------------- oracle
+
+
+class PlannerOracle:
+    """Follows the planner's path from the observed position (observation → action).
+
+    The plan (clearance 0.075 m) is cached and reused while the agent is within 5 cm of where
+    the previous action should have taken it; otherwise (a new episode, a collision) it replans.
+    """
+
+    def __init__(self, operator: Operator, clearance: float = ORACLE_CLEARANCE) -> None:
+        self.operator = operator
+        self.clearance = clearance
+        self._plan: Array | None = None
+        self._expected: Array | None = None
+
+    def __call__(self, obs: Array) -> Array:
+        """The action that advances along the plan from ``obs[:2]``."""
+        pos = np.asarray(obs, dtype=np.float64)[:2]
+        if (self._plan is None or self._expected is None
+                or float(np.linalg.norm(pos - self._expected)) > ORACLE_REPLAN_DISTANCE):
+            waypoints, _ = shortest_path(pos, ARENA.flag, self.clearance)
+            self._plan = waypoints[1:]
+        remaining = self._plan
+        while len(remaining) > 1 and float(np.linalg.norm(remaining[0] - pos)) <= ORACLE_WAYPOINT_TOLERANCE:
+            remaining = remaining[1:]
+        plan = np.concatenate([pos[None], remaining])
+        action, end, used = self.operator.action_along(plan)
+        self._plan = remaining[used:] if used < len(remaining) else remaining[-1:]
+        self._expected = end
+        return action
+
+
+# --------------------------------------------------------------------------- gymnasium env
+
+
+class NavigationEnv(gymnasium.Env[Array, Array]):
+    """Gymnasium env of the family: a lean loop over the dm_control Physics (spec: module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+
+    def __init__(self, operator: str = "polar", k: int | None = None, render_mode: str | None = None) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is not one of (None, 'rgb_array')")
+        self.operator = make_operator(operator, k)
+        self.render_mode = render_mode
+        self.physics = make_physics()
+        self._model = self.physics.model.ptr
+        self._data = self.physics.data.ptr
+        self._agent_id = self.physics.model.name2id("agent", "body")
+        self._path_length = 0.0
+        self._shortest = 0.0
+        d_a = self.operator.action_dim
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (4,), np.float64)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (d_a,), np.float64)
+        self.task_info = TaskInfo(
+            obs_scale=np.array([0.1, 0.1, 0.5, 0.5]),
+            discrete_actions=self.operator.discrete_actions(),
+            primitives=PrimitiveActions(primitive_vectors(self.operator)),
+            oracle=PlannerOracle(self.operator),
+            score="spl",
+        )
+
+    def _obs(self) -> Array:
+        d = self._data
+        return np.array([d.qpos[0], d.qpos[1], d.qvel[0], d.qvel[1]])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Array, dict]:
+        """Random start in the start square (or ``options["start"]``), at rest."""
+        super().reset(seed=seed)
+        if options is not None and "start" in options:
+            start = np.asarray(options["start"], dtype=np.float64).reshape(2)
+            if not planner().is_free(start):
+                raise ValueError(f"start {start.tolist()} is not free space of the arena")
+        else:
+            start = sample_start(self.np_random)
+        mujoco.mj_resetData(self._model, self._data)
+        self._data.qpos[:2] = start
+        self._data.ctrl[:] = start
+        mujoco.mj_forward(self._model, self._data)
+        self._path_length = 0.0
+        self._shortest = shortest_path_to_flag(start)
+        return self._obs(), self._info(False)
+
+    def _info(self, success: bool) -> dict[str, Any]:
+        return {"is_success": success, "path_length": self._path_length,
+                "shortest_path_length": self._shortest, "reward_flag": float(success)}
+
+    def step(self, action: Array) -> tuple[Array, float, bool, bool, dict]:
+        """One decision: the operator's motion, 50 physics steps (or fewer, if the flag is reached)."""
+        a = np.asarray(action, dtype=np.float64).reshape(self.operator.action_dim)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action {a.tolist()} is not finite")
+        a = np.clip(a, -1.0, 1.0)
+        polyline = self.operator.path(self._data.qpos[:2].copy(), a)
+        length, reached = execute_decision(self._model, self._data, reference_controls(polyline),
+                                           ARENA.flag, ARENA.flag_radius)
+        self._path_length += length
+        return self._obs(), float(reached), reached, False, self._info(reached)
+
+    def render(self) -> Array | None:  # type: ignore[override]
+        """An RGB frame from the top-down camera (needs MUJOCO_GL=egl or similar)."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self.physics.render(height=320, width=320, camera_id="top")
+
+    def body_poses(self) -> tuple[list[str], Array, Array]:
+        """(names, xpos (1, 3), xquat (1, 4) wxyz) of the agent, for recordings."""
+        i = [self._agent_id]
+        return ["agent"], self._data.xpos[i].copy(), self._data.xquat[i].copy()
+
+    def obstacle_map(self) -> ArenaLayout:
+        """The arena's geometry (walls, obstacles, flag, start region, bounds)."""
+        return ARENA
+
+    def shortest_path(self, start: Sequence[float] | Array,
+                      goal: Sequence[float] | Array) -> tuple[Array, float]:
+        """The planner's (waypoints, length) for the agent from ``start`` to ``goal``."""
+        return shortest_path(start, goal)
 
 
 def task_specs() -> list[TaskSpec]:
-    """No ids yet."""
-    return []
+    """Entry point of the ``grl_bench.tasks`` group for this family."""
+    polar = TaskSpec(
+        id="grl_bench/Navigation-Polar-v0",
+        family="navigation",
+        entry_point="tasks.navigation:NavigationEnv",
+        action_dim=2,
+        kwargs={"operator": "polar"},
+        max_episode_steps=MAX_DECISIONS,
+        default_action_repeat=1,
+        tags=("benchmarking", "testing"),
+    )
+    waypoints = [
+        TaskSpec(
+            id=f"grl_bench/Navigation-Waypoints{k}-v0",
+            family="navigation",
+            entry_point="tasks.navigation:NavigationEnv",
+            action_dim=2 * k,
+            kwargs={"operator": "waypoints", "k": k},
+            max_episode_steps=MAX_DECISIONS,
+            default_action_repeat=1,
+            tags=("benchmarking",),
+        )
+        for k in WAYPOINT_COUNTS
+    ]
+    return [polar, *waypoints]

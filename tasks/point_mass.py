@@ -18,7 +18,7 @@ Observation (float64, shape (2d,))
 Action (shape (d,), box [−1, 1]^d): motor control of each slide joint (force 0.1·a N).
 
 Reward per control step, in [0, 1]:
-``tolerance(‖target − q‖ / √(d/2), bounds=(0, 0.02), margin=0.3, sigmoid="gaussian")``
+``tolerance(‖target − q‖ / √(d/2), bounds=(0, 0.02), margin=0.2, sigmoid="gaussian")``
 — dm_control's ``rewards.tolerance``; the distance is normalised by √(d/2) so that a
 given per-lane accuracy earns the same reward at every d, and the margin shapes the
 reward so the d_a axis measures action inference, not a needle-in-a-haystack search
@@ -60,7 +60,7 @@ from grl_bench.rewards import tolerance_gaussian
 
 DIMS = (2, 4, 8, 16)
 TARGET_SIZE = 0.02
-MARGIN = 0.3
+MARGIN = 0.2
 JOINT_RANGE = 0.29
 LANE_SPACING = 0.7
 KP, KD = 20.0, 2.0
