@@ -111,6 +111,25 @@ def _cmd_references(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_recommend(args: argparse.Namespace) -> int:
+    from grl_bench.envs import make_env, task_info
+    from grl_bench.recommend import recommend
+
+    try:
+        env = make_env(args.task)
+    except KeyError as exc:
+        print(f"error: {exc.args[0]}", file=sys.stderr)
+        return 2
+    n_prim = len(task_info(env).primitives) if args.primitives else None
+    rec = recommend(env.action_space, n_prim)
+    print(f"task {args.task}: action space {env.action_space}")
+    for i, step in enumerate(rec.branch):
+        print(f"{'  ' * i}└─ {step}")
+    alt = f" (or {', '.join(rec.alternatives)})" if rec.alternatives else ""
+    print(f"recommended agent: {rec.agent}{alt}   [seed §8.1 decision tree]")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     p = argparse.ArgumentParser(prog="grl-bench", description=__doc__)
@@ -144,6 +163,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--episodes", type=int, default=20)
     s.add_argument("--seed", type=int, default=12345)
     s.set_defaults(fn=_cmd_references)
+
+    s = sub.add_parser("recommend", help="the seed's §8.1 decision tree for a task's action spec")
+    s.add_argument("--task", required=True)
+    s.add_argument("--primitives", action="store_true", help="ask about the task's opaque primitive set")
+    s.set_defaults(fn=_cmd_recommend)
     return p
 
 

@@ -121,7 +121,10 @@ def task_spec(task_id: str) -> TaskSpec:
     ext = _external_spec(task_id)
     if ext is not None:
         return ext
-    raise KeyError(f"unknown task id {task_id!r}; valid ids: {', '.join(sorted(reg))}")
+    raise KeyError(
+        f"unknown task id {task_id!r}; valid ids: {', '.join(sorted(reg))}, "
+        "dm_control/<domain>-<task>-v0 (dm_control suite), or a registered Gymnasium id with a Box action space"
+    )
 
 
 def _external_spec(task_id: str) -> TaskSpec | None:

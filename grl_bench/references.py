@@ -72,6 +72,11 @@ def measure_references(task_ids: list[str], episodes: int = 20, seed: int = 1234
                            "mean_return": float(np.mean(ev["returns"]))}
         if "oracle" in entry:
             entry["top"], entry["top_source"] = entry["oracle"]["mean"], "oracle (measured)"
+        elif spec.reference_policy == "reward_threshold":
+            import gymnasium
+
+            entry["top"] = float(gymnasium.spec(tid).reward_threshold)  # type: ignore[arg-type]
+            entry["top_source"] = "Gymnasium reward_threshold of the id (published)"
         else:
             source = tid.split("/")[0]
             top = PUBLISHED_MAX.get(source)

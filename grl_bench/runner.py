@@ -39,7 +39,7 @@ import numpy as np
 from grl_bench.agent import Agent, make_agent
 from grl_bench.envs import make_env, task_info, task_spec
 from grl_bench.io import atomic_write_json
-from grl_bench.references import normalise
+from grl_bench.references import normalise, reference_pair  # noqa: F401  (re-exported for tests)
 
 RESULT_SCHEMA = "grl-bench/run/v1"
 

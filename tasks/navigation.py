@@ -16,7 +16,7 @@ Arena (metres; rectangles ``(x_min, x_max, y_min, y_max)``; also :func:`obstacle
     | element    | geometry                                    |
     |------------|---------------------------------------------|
     | arena      | [−1, 1] × [−1, 1], walls 0.05 thick outside |
-    | trap_top   | (−0.35, 0.45, 0.25, 0.35)                   |
+    | trap_top   | (−0.35, 0.35, 0.25, 0.35)                   |
     | trap_side  | (0.35, 0.45, −0.45, 0.35)                   |
     | shelf      | (0.45, 1.00, −0.10, 0.00)                   |
     | baffle     | (−1.00, −0.65, 0.25, 0.35)                  |
@@ -94,12 +94,12 @@ counter-clockwise) at full step r_max — Polar: (1, φ/π) with φ wrapped to [
 WaypointsK: every offset (cos φ, sin φ), i.e. K collinear waypoints, r_max in all.
 Opaque primitives: max(32, 4 d_a) fixed vectors — f_A⁺'s 12 moves at full and at half step,
 then uniform random vectors in the box — shuffled with a fixed seed, exposed as indices only.
-Oracle (observation only): plans from the observed position on a map inflated by
-0.075 m (≥ √2 × the radius, so that the cut corners of its octagons keep the body off the
-obstacles), caches the plan while the agent stays where the last action should have taken
-it, and emits the action that advances along the plan — Polar: straight to the next waypoint
-(at most r_max); WaypointsK: K offsets along the plan, each as long as the box allows and
-stopping at plan vertices.
+Oracle (observation only): plans from the observed position with the planner's safe variant
+(clearance 0.05 m, octagons circumscribed about the grown rectangles, so the body keeps 1 cm
+off every obstacle), caches the plan while the agent stays where the last action should have
+taken it, and emits the action that advances along the plan — Polar: straight to the next
+waypoint (at most r_max); WaypointsK: K offsets along the plan, each as long as the box
+allows and stopping at plan vertices.
 Observation scales for the kernel: 0.1 m for positions (the corridor is 3 units wide), 0.5 m/s
 for velocities (the agent is nearly at rest between decisions).
 
@@ -139,7 +139,7 @@ N_MOVE = 40
 KP, KV = 900.0, 60.0
 FORCE_LIMIT = 60.0
 MAX_DECISIONS = 150
-ORACLE_CLEARANCE = 0.075
+ORACLE_CLEARANCE = 0.05
 ORACLE_REPLAN_DISTANCE = 0.05
 ORACLE_WAYPOINT_TOLERANCE = 0.01
 CLOCK_DIRECTIONS = np.deg2rad(np.arange(0.0, 360.0, 30.0))
@@ -220,7 +220,7 @@ ARENA = ArenaLayout(
     bounds=Rect("floor", -1.0, 1.0, -1.0, 1.0),
     walls=_walls(1.0, 0.05),
     obstacles=(
-        Rect("trap_top", -0.35, 0.45, 0.25, 0.35),
+        Rect("trap_top", -0.35, 0.35, 0.25, 0.35),
         Rect("trap_side", 0.35, 0.45, -0.45, 0.35),
         Rect("shelf", 0.45, 1.0, -0.10, 0.0),
         Rect("baffle", -1.0, -0.65, 0.25, 0.35),
@@ -241,29 +241,40 @@ def obstacle_map() -> ArenaLayout:
 # --------------------------------------------------------------------------- planner
 
 
-def inscribed_octagon(rect: Rect, clearance: float) -> Array:
-    """The octagon inscribed in ``rect`` grown by a disk of radius ``clearance`` (8 × 2, ccw)."""
+def grown_octagon(rect: Rect, clearance: float, circumscribed: bool = False) -> Array:
+    """An octagon approximating ``rect`` grown by a disk of radius ``clearance`` (8 × 2, ccw).
+
+    Inscribed (default): the corners cut by the chords between the arc ends, so the octagon
+    lies inside the grown rectangle. Circumscribed: the corners cut by the 45° tangents of
+    the arcs, so the octagon contains it.
+    """
     c = clearance
+    t = c * (math.sqrt(2.0) - 1.0) if circumscribed else 0.0
     x0, x1, y0, y1 = rect.x_min, rect.x_max, rect.y_min, rect.y_max
     return np.array([
-        [x1 + c, y0], [x1 + c, y1], [x1, y1 + c], [x0, y1 + c],
-        [x0 - c, y1], [x0 - c, y0], [x0, y0 - c], [x1, y0 - c],
+        [x1 + c, y0 - t], [x1 + c, y1 + t], [x1 + t, y1 + c], [x0 - t, y1 + c],
+        [x0 - c, y1 + t], [x0 - c, y0 - t], [x0 - t, y0 - c], [x1 + t, y0 - c],
     ])
 
 
 class VisibilityGraphPlanner:
     """Shortest paths of a disk of radius ``clearance`` among the layout's rectangles.
 
-    Exact for the inscribed-octagon obstacles (module docstring), hence a tight lower bound
-    on the length of any collision-free path of the disk's centre.
+    Exact for the octagon obstacles (:func:`grown_octagon`). With inscribed octagons (the
+    default) the length is a tight lower bound on any collision-free path of the disk's
+    centre; with circumscribed ones every path it returns is collision-free.
     """
 
     _EPS = 1e-9
 
-    def __init__(self, layout: ArenaLayout = ARENA, clearance: float = BODY_RADIUS) -> None:
+    def __init__(self, layout: ArenaLayout = ARENA, clearance: float = BODY_RADIUS,
+                 circumscribed: bool = False) -> None:
+        if not clearance > 0:
+            raise ValueError(f"clearance={clearance} must be > 0")
         self.layout = layout
         self.clearance = float(clearance)
-        polys = np.stack([inscribed_octagon(r, clearance) for r in layout.rectangles()])
+        self.circumscribed = circumscribed
+        polys = np.stack([grown_octagon(r, clearance, circumscribed) for r in layout.rectangles()])
         edges = np.roll(polys, -1, axis=1) - polys
         normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
         normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
@@ -383,20 +394,22 @@ class VisibilityGraphPlanner:
         return np.array(head + path), best + lead
 
 
-_PLANNERS: dict[float, VisibilityGraphPlanner] = {}
+_PLANNERS: dict[tuple[float, bool], VisibilityGraphPlanner] = {}
 
 
-def planner(clearance: float = BODY_RADIUS) -> VisibilityGraphPlanner:
+def planner(clearance: float = BODY_RADIUS, circumscribed: bool = False) -> VisibilityGraphPlanner:
     """The (cached) planner of the arena for a disk of radius ``clearance``."""
-    if clearance not in _PLANNERS:
-        _PLANNERS[clearance] = VisibilityGraphPlanner(ARENA, clearance)
-    return _PLANNERS[clearance]
+    key = (float(clearance), bool(circumscribed))
+    if key not in _PLANNERS:
+        _PLANNERS[key] = VisibilityGraphPlanner(ARENA, clearance, circumscribed)
+    return _PLANNERS[key]
 
 
 def shortest_path(start: Sequence[float] | Array, goal: Sequence[float] | Array,
-                  clearance: float = BODY_RADIUS) -> tuple[Array, float]:
-    """(waypoints, length) of the shortest path of the agent's centre from start to goal."""
-    return planner(clearance).shortest_path(start, goal)
+                  clearance: float = BODY_RADIUS, circumscribed: bool = False) -> tuple[Array, float]:
+    """(waypoints, length) of the shortest path of the agent's centre from start to goal
+    (the lower-bound planner by default; :class:`VisibilityGraphPlanner`)."""
+    return planner(clearance, circumscribed).shortest_path(start, goal)
 
 
 def shortest_path_to_flag(start: Sequence[float] | Array) -> float:
@@ -425,7 +438,7 @@ def make_model(layout: ArenaLayout = ARENA) -> mjcf.RootElement:
     """The MJCF model of the arena and the agent, built with PyMJCF."""
     root = mjcf.RootElement(model="navigation")
     root.option.timestep = TIMESTEP
-    root.option.integrator = "implicitfast"
+    root.option.integrator = "Euler"
     root.option.gravity = [0, 0, 0]
     root.default.geom.set_attributes(condim=1, friction=[0, 0, 0])
     root.visual.headlight.ambient = [0.4, 0.4, 0.4]
@@ -620,7 +633,7 @@ def primitive_vectors(op: Operator) -> Array:
 def reference_controls(polyline: Array) -> Array:
     """Servo set-points (N_SUBSTEPS × 2) that move the reference along ``polyline``.
 
-    Arc length s(τ) = L (3τ² − 2τ³) over N_MOVE steps, then the end is held. A position servo
+    Arc length s(τ) = L (3τ² − 2τ³), τ = i/N_MOVE for steps i < N_MOVE, then the end is held. A position servo
     with kv exerts kp (u − q) − kv q̇; the set-point u = ref + (kv/kp) reḟ turns that into
     PD tracking with velocity feed-forward, kp (ref − q) + kv (reḟ − q̇).
     """
@@ -637,13 +650,15 @@ def reference_controls(polyline: Array) -> Array:
     pts = np.concatenate([polyline[:1], polyline[:1] + np.cumsum(seg, axis=0)])
     cum = np.concatenate([[0.0], np.cumsum(seg_len)])
     total = cum[-1]
-    tau = np.arange(1, N_MOVE + 1) / N_MOVE
+    tau = np.arange(N_MOVE) / N_MOVE  # set-point of the state at the start of each step
     s = total * (3 * tau**2 - 2 * tau**3)
-    s_dot = total * 6 * tau * (1 - tau) / (N_MOVE * TIMESTEP)
+    duration = N_MOVE * TIMESTEP
+    s_dot = total * 6 * tau * (1 - tau) / duration
+    s_ddot = total * 6 * (1 - 2 * tau) / duration**2
     ref = np.stack([np.interp(s, cum, pts[:, 0]), np.interp(s, cum, pts[:, 1])], axis=1)
     idx = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
     tangent = seg[idx] / seg_len[idx, None]
-    u[:N_MOVE] = ref + (KV / KP) * s_dot[:, None] * tangent
+    u[:N_MOVE] = ref + ((KV * s_dot + BODY_MASS * s_ddot) / KP)[:, None] * tangent
     return u
 
 
@@ -750,7 +765,7 @@ def dm_control_environment(operator: str = "polar", k: int | None = None,
 class PlannerOracle:
     """Follows the planner's path from the observed position (observation → action).
 
-    The plan (clearance 0.075 m) is cached and reused while the agent is within 5 cm of where
+    The plan (clearance 0.05 m, circumscribed octagons) is cached and reused while the agent is within 5 cm of where
     the previous action should have taken it; otherwise (a new episode, a collision) it replans.
     """
 
@@ -765,7 +780,7 @@ class PlannerOracle:
         pos = np.asarray(obs, dtype=np.float64)[:2]
         if (self._plan is None or self._expected is None
                 or float(np.linalg.norm(pos - self._expected)) > ORACLE_REPLAN_DISTANCE):
-            waypoints, _ = shortest_path(pos, ARENA.flag, self.clearance)
+            waypoints, _ = shortest_path(pos, ARENA.flag, self.clearance, circumscribed=True)
             self._plan = waypoints[1:]
         remaining = self._plan
         while len(remaining) > 1 and float(np.linalg.norm(remaining[0] - pos)) <= ORACLE_WAYPOINT_TOLERANCE:

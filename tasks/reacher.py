@@ -82,8 +82,8 @@ MARGIN = 0.1
 TARGET_RADIUS = (0.05, ARM_LENGTH - TARGET_SIZE)
 TIMESTEP = 0.02
 ACTION_REPEAT = 4
-DLS_DAMPING = 0.02
-KP, KD = 8.0, 0.0
+DLS_DAMPING = 0.05
+KP, KD = 3.0, 0.05
 
 
 def _check_links(n: int) -> None:

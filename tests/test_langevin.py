@@ -87,14 +87,17 @@ def test_reflect_maps_every_real_into_the_box_and_is_identity_inside() -> None:
         np.testing.assert_allclose(reflect(low - d, low, high), low + d, atol=1e-12)
         np.testing.assert_allclose(reflect(high + d, low, high), high - d, atol=1e-12)
         np.testing.assert_allclose(reflect(x + 2 * w, low, high), y, atol=1e-9)
-    # random bounds, hitting the mirror points low + k·w where round-off used to land
-    # an ulp outside the box
+    # random bounds, at the bounds themselves and their mirror images: low + (high − low)
+    # is not always high in floating point, and the fold used to land an ulp outside
     for _ in range(300):
         low, high = np.sort(rng.uniform(-3, 3, 2))
         w = high - low
-        x = np.concatenate([rng.uniform(-20, 20, 200), low + w * np.arange(-11, 12)])
+        x = np.concatenate([rng.uniform(-20, 20, 100), [low, high], low + 2 * w * np.arange(-5, 6) + w])
         y = reflect(x, low, high)
         assert np.all((y >= low) & (y <= high))
+        assert reflect(np.array(high), low, high) == high and reflect(np.array(low), low, high) == low
+        grid = np.linspace(low, high, 101)
+        np.testing.assert_array_equal(reflect(grid, low, high), grid)
     # per-dimension bounds broadcast
     lo, hi = np.array([-1.0, 0.0]), np.array([1.0, 0.25])
     y = reflect(rng.uniform(-9, 9, (500, 2)), lo, hi)

@@ -1,0 +1,97 @@
+"""Every agent: runs on one id of each family, save → load → continue is exact, beats random.
+
+Learning *quality* is measured by benchmarks/; here only the property "beats the random
+reference at a fixed seed within a small budget" is asserted, on the easy tasks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import grl_bench
+from grl_bench.agent import agent_class, agent_names, make_agent, parse_overrides
+from grl_bench.envs import task_registry
+from grl_bench.runner import RunConfig, run
+
+LEARNERS = [n for n in agent_names() if n not in ("random", "oracle")]
+FAMILY_IDS = ["grl_bench/PointMass-d2-v0", "grl_bench/Reacher-2link-v0", "grl_bench/Navigation-Polar-v0"]
+SMOKE_IDS = [t for t in FAMILY_IDS if t in task_registry()]
+
+
+@pytest.mark.parametrize("name", agent_names())
+def test_config_is_frozen_validated_and_documented(name: str) -> None:
+    cls = agent_class(name)
+    cfg = cls.Config()
+    assert dataclasses.is_dataclass(cfg)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.__setattr__("gamma", 0.5)
+    assert cls.__module__.startswith("agents.") and (__import__(cls.__module__, fromlist=["_"]).__doc__ or "")
+    fields = dataclasses.fields(cfg)
+    if fields:
+        with pytest.raises(ValueError, match="unknown option"):
+            parse_overrides(cls.Config, ["no_such_option=1"])
+
+
+@pytest.mark.parametrize("task_id", SMOKE_IDS)
+@pytest.mark.parametrize("name", agent_names())
+def test_runs_a_tiny_budget_on_every_family(name: str, task_id: str) -> None:
+    res = run(RunConfig(task=task_id, agent=name, seed=0, steps=600, eval_every=600, eval_episodes=1,
+                        max_eval_steps=60))
+    assert res["env_steps"] == 600
+    assert np.isfinite(res["final"]["mean_score"])
+
+
+def _drive(agent, env, decisions: int, obs, action):  # noqa: ANN001, ANN202
+    """The runner's SARSA loop, recording the actions."""
+    actions = []
+    for _ in range(decisions):
+        next_obs, r, term, trunc, _ = env.step(action)
+        next_action = agent.act(next_obs)
+        agent.update(obs, action, float(r), next_obs, next_action, bool(term), bool(term or trunc))
+        actions.append(np.array(next_action))
+        if term or trunc:
+            agent.end_episode()
+            next_obs, _ = env.reset()
+            next_action = agent.act(next_obs)
+        obs, action = next_obs, next_action
+    return actions, obs, action
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_save_load_continue_gives_the_same_actions(name: str, tmp_path: Path) -> None:
+    task = "grl_bench/PointMass-d2-v0"
+    env_a, env_b = grl_bench.make_env(task), grl_bench.make_env(task)
+    agent = make_agent(name, env_a, seed=7)
+    obs, _ = env_a.reset(seed=5)
+    env_b.reset(seed=5)
+    action = agent.act(obs)
+    _, obs, action = _drive(agent, env_a, 150, obs, action)
+    agent.save(tmp_path / "agent.pkl")
+    env_b.unwrapped.physics.data.qpos[:] = env_a.unwrapped.physics.data.qpos
+    env_b.unwrapped.physics.data.qvel[:] = env_a.unwrapped.physics.data.qvel
+    env_b.unwrapped._target = env_a.unwrapped._target.copy()
+    env_b.unwrapped.np_random.bit_generator.state = env_a.unwrapped.np_random.bit_generator.state
+    env_b.unwrapped._elapsed_steps = getattr(env_a.unwrapped, "_elapsed_steps", 0)
+    env_b._elapsed_steps = env_a._elapsed_steps  # TimeLimit
+    restored = make_agent(name, env_b, seed=999)
+    restored.load(tmp_path / "agent.pkl")
+    cont_a, *_ = _drive(agent, env_a, 60, obs.copy(), action.copy())
+    cont_b, *_ = _drive(restored, env_b, 60, obs.copy(), action.copy())
+    for x, y in zip(cont_a, cont_b, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+BEATS_RANDOM_BUDGET = {"grl_bench/PointMass-d2-v0": 15000, "grl_bench/Navigation-Polar-v0": 3000}
+
+
+@pytest.mark.parametrize("task_id", [t for t in BEATS_RANDOM_BUDGET if t in task_registry()])
+@pytest.mark.parametrize("name", LEARNERS)
+def test_beats_random_at_a_fixed_seed(name: str, task_id: str) -> None:
+    res = run(RunConfig(task=task_id, agent=name, seed=0, steps=BEATS_RANDOM_BUDGET[task_id],
+                        eval_every=BEATS_RANDOM_BUDGET[task_id], eval_episodes=5))
+    best = max(c["normalised_score"] for c in res["curve"][1:])
+    assert best > 0.1, f"{name} on {task_id}: normalised {best:.3f} (random = 0)"
