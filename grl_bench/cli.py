@@ -130,6 +130,48 @@ def _cmd_recommend(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from grl_bench.bench import execute, plan
+
+    try:
+        configs = plan(args.suite, args.families, args.tasks, args.agents, args.seeds, args.steps)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if not configs:
+        print(f"error: suite {args.suite!r} has no runs for these filters", file=sys.stderr)
+        return 2
+    counts = execute(configs, args.out, workers=args.workers, executor=args.executor, ray_address=args.ray_address,
+                     progress=not args.no_progress)
+    print(f"bench: {counts['done']} run, {counts['skipped']} skipped (already done), {counts['failed']} failed")
+    return 1 if counts["failed"] else 0
+
+
+def _cmd_leaderboard(args: argparse.Namespace) -> int:
+    import platform
+
+    from grl_bench.leaderboard import render_leaderboards
+    from grl_bench.runner import git_commit, package_versions
+
+    provenance = {"commit": git_commit(), "suite": args.suite, "command": " ".join(["grl-bench", *sys.argv[1:]]),
+                  "machine": f"{platform.platform()} ({os.cpu_count()} cores)", "versions": package_versions(),
+                  "results_dir": str(args.results_dir)}
+    written, problems = render_leaderboards(Path(args.results_dir), Path(args.out), provenance,
+                                            published_path=Path(args.published))
+    for p in problems:
+        print(f"skipped: {p}", file=sys.stderr)
+    for w in written:
+        print(f"written: {w}")
+    return 0
+
+
+def _cmd_regress(args: argparse.Namespace) -> int:
+    from grl_bench.bench import regress
+
+    command = " ".join(["grl-bench", *sys.argv[1:]]) if sys.argv[0].endswith("grl-bench") else "grl-bench regress"
+    return regress(args.suite, Path(args.baseline), Path(args.out), args.workers, args.update, command)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     p = argparse.ArgumentParser(prog="grl-bench", description=__doc__)
@@ -163,6 +205,35 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--episodes", type=int, default=20)
     s.add_argument("--seed", type=int, default=12345)
     s.set_defaults(fn=_cmd_references)
+
+    s = sub.add_parser("bench", help="run a sweep suite (resumable) with a local pool or Ray")
+    s.add_argument("--suite", required=True, help="smoke, standard or full")
+    s.add_argument("--families", nargs="*", default=None, help="task families (default: all with a sweep spec)")
+    s.add_argument("--tasks", nargs="*", default=None)
+    s.add_argument("--agents", nargs="*", default=None)
+    s.add_argument("--seeds", nargs="*", type=int, default=None)
+    s.add_argument("--steps", type=int, default=None, help="override the suite's budget")
+    s.add_argument("--out", required=True)
+    s.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)))
+    s.add_argument("--executor", default="local", help="local or ray")
+    s.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: local Ray)")
+    s.add_argument("--no-progress", action="store_true")
+    s.set_defaults(fn=_cmd_bench)
+
+    s = sub.add_parser("leaderboard", help="render Markdown leaderboards and plots from result files")
+    s.add_argument("results_dir")
+    s.add_argument("--out", default="leaderboards")
+    s.add_argument("--suite", default="standard", help="suite name recorded in the provenance")
+    s.add_argument("--published", default="leaderboards/published_scores.json")
+    s.set_defaults(fn=_cmd_leaderboard)
+
+    s = sub.add_parser("regress", help="rerun a suite and fail if a score fell below its baseline")
+    s.add_argument("--suite", default="smoke")
+    s.add_argument("--baseline", default="leaderboards/regression.json")
+    s.add_argument("--out", default="results/regress")
+    s.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)))
+    s.add_argument("--update", action="store_true", help="write the baseline instead of checking (commit it)")
+    s.set_defaults(fn=_cmd_regress)
 
     s = sub.add_parser("recommend", help="the seed's §8.1 decision tree for a task's action spec")
     s.add_argument("--task", required=True)

@@ -172,7 +172,7 @@ class ReinforcementField:
         if self.size == 0:
             return prior
         Kx = self.kernel(Z, self.memory.Z)
-        return np.maximum(prior - np.einsum("ij,jk,ik->i", Kx, self.precision, Kx), 0.0)
+        return np.maximum(prior - ((Kx @ self.precision) * Kx).sum(1), 0.0)
 
     def association(self, z: Array) -> Array:
         """a_i = k(z, z_i)/σ_f² ∈ (0, 1] for every particle, shape (N,)."""

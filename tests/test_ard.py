@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.optimize
 import scipy.stats
 
 from grl_bench.ard import ARDBounds, fit_ard, log_marginal_likelihood
@@ -111,3 +112,23 @@ def test_fit_ard_respects_bounds() -> None:
         assert lml >= start - 1e-9
         # the data want a short dim-0 lengthscale: the fit sits on the lower bound
         assert k.lengthscales[0] == pytest.approx(1.0, rel=1e-6)
+
+
+@pytest.mark.parametrize("bad_x", ["worse", "nan"])
+def test_fit_ard_falls_back_to_the_clipped_start_when_the_optimiser_fails(
+    bad_x: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    Z, y = _data(5, n=12, d=2)
+    bounds = ARDBounds(lengthscale=(0.1, 5.0))
+    k0 = ARDRBFKernel.from_lengthscales([0.01, 1.0], 1.0)  # ℓ_0 below its bound
+
+    def broken(fun, x0, **kw):  # type: ignore[no-untyped-def]
+        x = np.full_like(x0, np.nan) if bad_x == "nan" else x0 + 3.0
+        return scipy.optimize.OptimizeResult(x=x, fun=fun(x0)[0] + 5.0, success=False)
+
+    monkeypatch.setattr(scipy.optimize, "minimize", broken)
+    for fit_noise in (False, True):
+        k, nv, lml = fit_ard(k0, 0.3, Z, y, bounds=bounds, fit_noise=fit_noise)
+        np.testing.assert_allclose(k.lengthscales, [0.1, 1.0])
+        assert k.signal_variance == pytest.approx(1.0) and nv == pytest.approx(0.3)
+        assert lml == pytest.approx(log_marginal_likelihood(k, nv, Z, y)[0], rel=1e-12)

@@ -301,8 +301,12 @@ def test_state_dict_round_trips_exactly(eviction: str) -> None:
         Zq = rng.uniform(-1, 1, (10, D))
         np.testing.assert_array_equal(target.value(Zq), f.value(Zq))
         np.testing.assert_array_equal(target.action_gradient(Zq), f.action_gradient(Zq))
-        # the state is a snapshot: later changes of either side do not leak through
-        assert state["P"] is not s2["P"]
+        # the state is a snapshot: later changes of the loaded field do not leak into it
+        snapshot = {k: np.copy(v) for k, v in state.items()}
+        target.insert(rng.uniform(-1, 1, D), 1.0)
+        target.set_value(0, -3.0)
+        for k, v in snapshot.items():
+            np.testing.assert_array_equal(state[k], v, err_msg=k)
     # the loaded field evolves identically (same evictions, same refreshes)
     a = f
     b = make_field(capacity=8, eviction=eviction, refresh_every=13)

@@ -17,7 +17,8 @@ def _loop_gram(kernel: ARDRBFKernel, X: np.ndarray, Y: np.ndarray) -> np.ndarray
     out = np.empty((X.shape[0], Y.shape[0]))
     for i, x in enumerate(X):
         for j, y in enumerate(Y):
-            out[i, j] = kernel.signal_variance * np.exp(-0.5 * sum(((x[d] - y[d]) / ell[d]) ** 2 for d in range(len(x))))
+            r2 = sum(((x[d] - y[d]) / ell[d]) ** 2 for d in range(len(x)))
+            out[i, j] = kernel.signal_variance * np.exp(-0.5 * r2)
     return out
 
 

@@ -120,7 +120,9 @@ def test_chains_stay_in_the_box(metropolis: bool) -> None:
 
 
 # ------------------------------------------------------------ the stationary law
-def _mala_ks(sampler: LangevinSampler, vg: langevin.ValueAndGrad = value_and_grad, seed: int = 0) -> tuple[float, float]:
+def _mala_ks(
+    sampler: LangevinSampler, vg: langevin.ValueAndGrad = value_and_grad, seed: int = 0
+) -> tuple[float, float]:
     """KS distance of thinned MALA samples (from uniform starts, after burn-in) and acceptance."""
     rng = np.random.default_rng(seed)
     chain = sampler.sample(vg, rng.uniform(-1, 1, (N_CHAINS, 1)), rng)

@@ -1,0 +1,298 @@
+"""Sweeps as data, the local and Ray executors, resume, and CI regression scores (issue 5).
+
+A *sweep spec* is a JSON file per task family in ``grl_bench/sweeps/`` (``point_mass.json``,
+``reacher.json``, ``navigation.json``, ``external.json``) holding suites
+(``smoke``/``standard``/``full``), each a grid tasks × agents × seeds × budget × action
+repeat. :func:`plan` expands it into :class:`~grl_bench.runner.RunConfig` s.
+
+Execution rules:
+
+* **One result file per run**, ``<out>/<run_name>.json``, written atomically by the
+  *driver* (workers return the result), so a killed worker never leaves a partial file and
+  a cluster needs no shared filesystem.
+* **Resume**: a run whose result file exists, validates and has the same config is never
+  rerun; an interrupted run (no valid file) is rerun from scratch (runs are short; no
+  mid-run checkpoints). Stale temporary files of a killed writer are removed at start.
+* **Local executor**: a process pool (spawn) with one BLAS/OpenMP thread per worker, set
+  in the environment before the workers import numpy.
+* **Ray executor**: ``ray.init(address=...)`` joins an existing cluster (or starts a local
+  instance when no address is given) and runs the same :func:`run_one` as a remote task
+  with ``num_cpus=1`` and the same one-thread environment.
+
+Regression (``grl-bench regress``): the smoke suite's final normalised score per
+(task, agent), mean over seeds, must not fall below the baseline's mean by more than
+``max(k · std_seeds, floor)`` (k = 2, floor = 0.05 normalised units; the std is the
+baseline's spread over seeds). Updating the baseline is the explicit ``--update``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+import time
+from collections.abc import Iterable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grl_bench.io import atomic_write_json
+from grl_bench.runner import RunConfig, git_commit, load_result, package_versions
+
+SWEEPS_DIR = Path(__file__).with_name("sweeps")
+SUITES = ("smoke", "standard", "full")
+EXECUTORS = ("local", "ray")
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                     "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
+REGRESSION_SCHEMA = "grl-bench/regression/v1"
+
+
+def sweep_families() -> list[str]:
+    """Task families that have a sweep spec."""
+    return sorted(p.stem for p in SWEEPS_DIR.glob("*.json"))
+
+
+def load_sweep(family: str) -> dict[str, Any]:
+    """The sweep spec of ``family``."""
+    path = SWEEPS_DIR / f"{family}.json"
+    if not path.exists():
+        raise ValueError(f"no sweep spec for family {family!r}; valid: {', '.join(sweep_families())}")
+    return json.loads(path.read_text())  # type: ignore[no-any-return]
+
+
+def plan(suite: str, families: Iterable[str] | None = None, tasks: Iterable[str] | None = None,
+         agents: Iterable[str] | None = None, seeds: Iterable[int] | None = None,
+         steps: int | None = None) -> list[RunConfig]:
+    """Expand a suite into run configs, optionally restricted/overridden from the CLI."""
+    if suite not in SUITES:
+        raise ValueError(f"unknown suite {suite!r}; valid: {', '.join(SUITES)}")
+    fams = list(families) if families else sweep_families()
+    task_filter = set(tasks) if tasks else None
+    agent_filter = list(agents) if agents else None
+    out: list[RunConfig] = []
+    for fam in fams:
+        spec = load_sweep(fam)["suites"].get(suite)
+        if spec is None:
+            continue
+        for task in spec["tasks"]:
+            if task_filter is not None and task not in task_filter:
+                continue
+            for agent in agent_filter or spec["agents"]:
+                for seed in (list(seeds) if seeds is not None else spec["seeds"]):
+                    budget = steps or spec["steps"]
+                    out.append(RunConfig(
+                        task=task, agent=agent, seed=int(seed), steps=int(budget),
+                        action_repeat=spec.get("action_repeat"),
+                        eval_every=min(int(spec.get("eval_every", budget)), int(budget)),
+                        eval_episodes=int(spec.get("eval_episodes", 5)),
+                        max_eval_steps=spec.get("max_eval_steps"),
+                        agent_options=dict(spec.get("agent_options", {}).get(agent, {})),
+                    ))
+    if task_filter:
+        known = {c.task for c in out}
+        missing = task_filter - known
+        if missing:
+            raise ValueError(f"tasks {sorted(missing)} are not in suite {suite!r} of {fams}")
+    return out
+
+
+def result_path(out_dir: Path, cfg: RunConfig) -> Path:
+    """Where the result of ``cfg`` lives."""
+    return Path(out_dir) / f"{cfg.run_name}.json"
+
+
+def _config_matches(data: dict[str, Any], cfg: RunConfig) -> bool:
+    c = data["config"]
+    want = dataclasses.asdict(cfg)
+    return all(c.get(k) == want[k] for k in ("task", "agent", "seed", "steps", "eval_every", "eval_episodes",
+                                              "agent_options")) and (
+        cfg.action_repeat is None or c.get("action_repeat") == cfg.action_repeat)
+
+
+def is_done(out_dir: Path, cfg: RunConfig) -> bool:
+    """True when a valid result with the same config exists."""
+    path = result_path(out_dir, cfg)
+    if not path.exists():
+        return False
+    try:
+        return _config_matches(load_result(path), cfg)
+    except ValueError:
+        return False
+
+
+def run_one(cfg_dict: dict[str, Any]) -> dict[str, Any]:
+    """Worker body (local pool and Ray): one run, returned — the driver writes it."""
+    for k, v in SINGLE_THREAD_ENV.items():
+        os.environ.setdefault(k, v)
+    from grl_bench.runner import run
+
+    return run(RunConfig(**cfg_dict))
+
+
+def _clean_stale_tmp(out_dir: Path) -> None:
+    for p in Path(out_dir).glob(".*.json.*.tmp"):
+        p.unlink(missing_ok=True)
+
+
+def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, executor: str = "local",
+            ray_address: str | None = None, progress: bool = True) -> dict[str, int]:
+    """Run every config not already done; returns counts of done/skipped/failed runs."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    _clean_stale_tmp(out)
+    todo = [c for c in configs if not is_done(out, c)]
+    skipped = len(configs) - len(todo)
+    print(f"bench: {len(configs)} runs, {skipped} already done, {len(todo)} to run with {workers} "
+          f"{executor} worker(s) → {out}", flush=True)
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), desc="sweep", unit="run", dynamic_ncols=True, file=sys.stderr)
+    counts = {"done": 0, "skipped": skipped, "failed": 0}
+
+    def finish(cfg: RunConfig, result: dict[str, Any] | None, err: BaseException | None) -> None:
+        if result is not None:
+            result.pop("path", None)
+            atomic_write_json(result_path(out, cfg), result)
+            counts["done"] += 1
+            fin = result["final"]
+            norm = fin["normalised_score"]
+            line = (f"  {cfg.run_name}: score {fin['mean_score']:.3f}"
+                    + (f" (normalised {norm:.3f})" if norm is not None else "")
+                    + f" in {result['timings']['total_s']:.1f} s")
+        else:
+            counts["failed"] += 1
+            line = f"  {cfg.run_name}: FAILED ({type(err).__name__}: {err})"
+        if bar is not None:
+            bar.write(line)
+            bar.update(1)
+        else:
+            print(line, flush=True)
+
+    if executor == "local":
+        _execute_local(todo, workers, finish)
+    else:
+        _execute_ray(todo, workers, ray_address, finish)
+    if bar is not None:
+        bar.close()
+    return counts
+
+
+def _execute_local(todo: list[RunConfig], workers: int, finish: Any) -> None:
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    # children are spawned: they read these before importing numpy
+    os.environ.update({k: v for k, v in SINGLE_THREAD_ENV.items() if k != "MUJOCO_GL"})
+    os.environ.setdefault("MUJOCO_GL", SINGLE_THREAD_ENV["MUJOCO_GL"])
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(run_one, dataclasses.asdict(c)): c for c in todo}
+        for fut in cf.as_completed(futures):
+            cfg = futures[fut]
+            try:
+                finish(cfg, fut.result(), None)
+            except cf.process.BrokenProcessPool:
+                raise SystemExit("bench: a worker process died (killed?); rerun the same command to resume") from None
+            except Exception as exc:  # noqa: BLE001 — one failed run must not stop the sweep
+                finish(cfg, None, exc)
+
+
+def _execute_ray(todo: list[RunConfig], workers: int, address: str | None, finish: Any) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit("bench: --executor ray needs ray (pip install 'grl-bench[ray]')") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        kwargs: dict[str, Any] = {"runtime_env": {"env_vars": SINGLE_THREAD_ENV}, "include_dashboard": False,
+                                  "log_to_driver": False}
+        if address:
+            ray.init(address=address, **kwargs)
+        else:
+            ray.init(num_cpus=workers, **kwargs)
+    remote = ray.remote(num_cpus=1, max_retries=0)(run_one)
+    refs = {remote.remote(dataclasses.asdict(c)): c for c in todo}
+    pending = list(refs)
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            cfg = refs[ready[0]]
+            try:
+                finish(cfg, ray.get(ready[0]), None)
+            except Exception as exc:  # noqa: BLE001
+                finish(cfg, None, exc)
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+# ---------------------------------------------------------------------- regression
+def final_scores(out_dir: Path, configs: list[RunConfig]) -> dict[str, list[float]]:
+    """{"task|agent": [final score per seed]} — normalised where references exist, raw otherwise."""
+    scores: dict[str, list[float]] = {}
+    for cfg in configs:
+        data = load_result(result_path(out_dir, cfg))
+        fin = data["final"]
+        value = fin["normalised_score"] if fin["normalised_score"] is not None else fin["mean_score"]
+        scores.setdefault(f"{cfg.task}|{cfg.agent}", []).append(float(value))
+    return scores
+
+
+def write_baseline(path: Path, suite: str, scores: dict[str, list[float]], command: str) -> None:
+    """Write the regression baseline (explicit command; commit its output)."""
+    entries = {k: {"mean": float(np.mean(v)), "std": float(np.std(v)), "scores": v} for k, v in sorted(scores.items())}
+    atomic_write_json(path, {"schema": REGRESSION_SCHEMA, "suite": suite, "git_commit": git_commit(),
+                             "date": datetime.now(UTC).isoformat(timespec="seconds"), "command": command,
+                             "versions": package_versions(),
+                             "tolerance": {"k_std": 2.0, "floor": 0.05}, "entries": entries})
+
+
+def check_regression(baseline_path: Path, scores: dict[str, list[float]]) -> tuple[bool, list[str]]:
+    """Compare ``scores`` with the baseline; returns (ok, table lines)."""
+    base = json.loads(Path(baseline_path).read_text())
+    if base.get("schema") != REGRESSION_SCHEMA:
+        raise ValueError(f"{baseline_path}: schema {base.get('schema')!r} is not {REGRESSION_SCHEMA!r}")
+    k, floor = base["tolerance"]["k_std"], base["tolerance"]["floor"]
+    ok = True
+    lines = [f"{'task|agent':58s} {'baseline':>9s} {'tol':>6s} {'now':>9s}  status"]
+    for key, entry in base["entries"].items():
+        tol = max(k * entry["std"], floor)
+        if key not in scores:
+            lines.append(f"{key:58s} {entry['mean']:9.3f} {tol:6.3f} {'—':>9s}  MISSING")
+            ok = False
+            continue
+        now = float(np.mean(scores[key]))
+        fell = now < entry["mean"] - tol
+        ok &= not fell
+        lines.append(f"{key:58s} {entry['mean']:9.3f} {tol:6.3f} {now:9.3f}  {'FELL' if fell else 'ok'}")
+    return ok, lines
+
+
+def regress(suite: str, baseline: Path, out_dir: Path, workers: int, update: bool, command: str) -> int:
+    """Rerun ``suite`` into ``out_dir`` and gate on (or --update) the baseline."""
+    configs = plan(suite)
+    t0 = time.perf_counter()
+    counts = execute(configs, out_dir, workers=workers, progress=False)
+    if counts["failed"]:
+        print(f"regress: {counts['failed']} run(s) failed", file=sys.stderr)
+        return 1
+    scores = final_scores(out_dir, configs)
+    if update:
+        write_baseline(baseline, suite, scores, command)
+        print(f"regress: baseline written to {baseline} ({len(scores)} entries, {time.perf_counter() - t0:.0f} s)")
+        return 0
+    if not Path(baseline).exists():
+        print(f"regress: no baseline at {baseline}; create it with --update", file=sys.stderr)
+        return 1
+    ok, lines = check_regression(baseline, scores)
+    print("\n".join(lines))
+    print(f"regress: {'PASSED' if ok else 'FAILED'} ({time.perf_counter() - t0:.0f} s)")
+    return 0 if ok else 1
