@@ -41,6 +41,7 @@ gradient and the ridge regression of the mean onto target actions.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -296,3 +297,53 @@ def actor_gradient(actor: GaussianActor, phi: Array, u: Array, td_error: float, 
         return actor.grad_log_prob(phi, u) * (float(q_fn(phi, theta[None])[0]) - v)
     G = actor.grad_log_prob(np.broadcast_to(phi, (n_samples, phi.shape[-1])), U)
     return ((q - v) @ G) / n_samples
+
+
+@dataclass(frozen=True)
+class ActorConfig:
+    """Hyperparameters of the Gaussian actor and its update (mixed into the agent configs that use it)."""
+
+    actor_lr: float = 0.01
+    """β, the actor's step size."""
+    optimizer: str = "adam"
+    """Actor step rule: 'adam' or 'sgd' (the seed's plain gradient step)."""
+    advantage: str = "td"
+    """A_t: 'td' (δ, the seed's pseudocode), 'q_minus_v' (Q⁺ − V̂) or 'expected' (averaged over samples)."""
+    advantage_samples: int = 16
+    """Fresh actor samples per decision for V̂(s) ('q_minus_v' and 'expected')."""
+    n_fourier: int = 64
+    """D, random Fourier features of the actor (0 = constant + linear features only)."""
+    fourier_lengthscale: float = 3.0
+    """ℓ of the RBF kernel the Fourier features approximate, in units of φ(s)."""
+    init_std: float = 0.5
+    """σ of the actor at initialisation."""
+    std_min: float = 0.05
+    """σ_min, the entropy floor of the actor."""
+    std_max: float = 1.0
+    """σ_max, the ceiling of the actor's σ."""
+    actor_warmup: int = 0
+    """Decisions before the first actor update."""
+
+    def _check_actor(self) -> None:
+        for name, ok in {
+            "actor_lr": self.actor_lr > 0,
+            "advantage_samples": self.advantage_samples >= 2,
+            "n_fourier": self.n_fourier >= 0,
+            "fourier_lengthscale": self.fourier_lengthscale > 0,
+            "std_min": self.std_min > 0,
+            "std_max": self.std_max > self.std_min,
+            "init_std": self.std_min < self.init_std < self.std_max,
+            "actor_warmup": self.actor_warmup >= 0,
+        }.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer={self.optimizer!r} is not one of {OPTIMIZERS}")
+        if self.advantage not in ADVANTAGES:
+            raise ValueError(f"advantage={self.advantage!r} is not one of {ADVANTAGES}")
+
+    def make_actor(self, obs_dim: int, action_dim: int, rng: np.random.Generator, low: float,
+                   high: float) -> GaussianActor:
+        """The actor these hyperparameters describe."""
+        return GaussianActor(obs_dim, action_dim, rng, self.n_fourier, self.fourier_lengthscale, self.init_std,
+                             self.std_min, self.std_max, low, high, self.optimizer)

@@ -276,9 +276,10 @@ def check_regression(baseline_path: Path, scores: dict[str, list[float]]) -> tup
     return ok, lines
 
 
-def regress(suite: str, baseline: Path, out_dir: Path, workers: int, update: bool, command: str) -> int:
-    """Rerun ``suite`` into ``out_dir`` and gate on (or --update) the baseline."""
-    configs = plan(suite)
+def regress(suite: str, baseline: Path, out_dir: Path, workers: int, update: bool, command: str,
+            configs: list[RunConfig] | None = None) -> int:
+    """Rerun ``suite`` (or ``configs``) into ``out_dir`` and gate on (or --update) the baseline."""
+    configs = configs if configs is not None else plan(suite)
     t0 = time.perf_counter()
     counts = execute(configs, out_dir, workers=workers, progress=False)
     if counts["failed"]:

@@ -31,21 +31,23 @@ turns θ into a polyline of relative waypoints starting at the agent's position;
 servos (kp = 900 N/m, kv = 60 N·s/m, critically damped for 1 kg, force limit ±60 N per axis)
 track a reference that runs along the polyline with a smoothstep time law (40 steps) and then
 holds its end (10 steps), so the agent is back near rest when the next decision is taken.
-The reference ignores obstacles — walls stop the body, and the body slides along them. Hence
+The reference ignores obstacles — walls stop the body (frictionless contacts, so it slides
+along them; about 1 mm of contact penetration under the full servo force; Euler integrator,
+gravity off). Hence
 ``default_action_repeat = 1``: the operator is itself the temporal abstraction.
 
 Operators (action box [−1, 1]^d_a, r_max = 0.25 m)
 
-    | id            | d_a | θ                        | motion                                             |
-    |---------------|-----|--------------------------|----------------------------------------------------|
-    | Polar         | 2   | (θ_0, θ_1)               | straight move of Δr = r_max (θ_0 + 1)/2 ∈ [0, r_max] |
-    |               |     |                          | at absolute heading φ = π θ_1 ∈ [−π, π] (from +x, ccw) |
-    | WaypointsK    | 2K  | (θ_0x, θ_0y, …, θ_Kx, θ_Ky) | K offsets (r_max/K)·(θ_kx, θ_ky), traversed in order |
+    | id         | d_a | θ                              | motion                                        |
+    |------------|-----|--------------------------------|-----------------------------------------------|
+    | Polar      | 2   | (θ_r, θ_φ)                     | straight move of Δr = r_max (θ_r + 1)/2 ∈ [0, r_max] |
+    |            |     |                                | at absolute heading φ = π θ_φ (from +x, ccw)  |
+    | WaypointsK | 2K  | (θ_1x, θ_1y, …, θ_Kx, θ_Ky)    | K offsets (r_max/K)·(θ_kx, θ_ky), in order    |
 
 The heading is absolute, not a change of heading: the observation carries no orientation,
 so a relative heading would make the transition depend on the previous decision (a hidden
 state); with an absolute heading the paper's (Δr, Δθ) is a displacement in polar form and
-the task stays Markov in the observation. The ±π seam of θ_1 points west, away from the
+the task stays Markov in the observation. The ±π seam of θ_φ points west, away from the
 directions the task needs. Waypoint offsets are scaled by r_max/K, so a decision reaches as
 far at every K (at most √2·r_max along a diagonal, r_max along an axis) and the oracle needs
 the same number of decisions at every K: the d_a axis changes how the motion is described,
@@ -66,7 +68,9 @@ disk (``rewards.tolerance(dist_to_flag, bounds=(0, 0.08), margin=0)``), 0 otherw
 carries it as ``reward_flag``. No dense shaping: success terminates the episode, and with
 rewards confined to [0, 1] any positive per-step term would make lingering near the flag
 outscore arriving at it (a per-step cost would leave [0, 1]); a Euclidean shaping term would
-also reward walking into the trap. A discount γ < 1 makes shorter paths worth more.
+also reward walking into the trap. A discount γ < 1 makes shorter paths worth more. The
+reward is sparse by design (the paper's domain): a uniform random policy reaches the flag in
+about 1% of episodes or fewer at every d_a (measured, 100 episodes per id).
 
 Start: uniform in the start square, velocity 0, drawn from the env's seeded generator
 (``reset(options={"start": (x, y)})`` places it explicitly).
@@ -505,7 +509,7 @@ def make_physics() -> NavigationPhysics:
 
 
 class PolarOperator:
-    """θ = (θ_0, θ_1) → one straight move of Δr = r_max (θ_0 + 1)/2 at heading π θ_1."""
+    """θ = (θ_r, θ_φ) → one straight move of Δr = r_max (θ_r + 1)/2 at heading φ = π θ_φ."""
 
     action_dim = 2
     name = "polar"
@@ -546,7 +550,7 @@ class PolarOperator:
 
 
 class WaypointsOperator:
-    """θ ∈ [−1, 1]^{2K} → K relative waypoints, offset k = (r_max/K)·(θ_{2k}, θ_{2k+1})."""
+    """θ ∈ [−1, 1]^{2K} → K relative waypoints, offset k = (r_max/K)·(θ_kx, θ_ky), k = 1..K."""
 
     name = "waypoints"
 

@@ -4,6 +4,7 @@ oracle's SPL, the action operators and the info fields the SPL score is computed
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -31,7 +32,11 @@ def _rect_distance(points: np.ndarray) -> np.ndarray:
     return np.hypot(dx, dy).min(axis=1)
 
 
-def _episode(env: nav.NavigationEnv, policy, seed: int | None = None, start=None) -> tuple[dict, list[float]]:
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def _episode(env: nav.NavigationEnv, policy: Policy, seed: int | None = None,
+             start: np.ndarray | None = None) -> tuple[dict, list[float]]:
     options = None if start is None else {"start": start}
     obs, info = env.reset(seed=seed, options=options)
     rewards = []
@@ -44,7 +49,7 @@ def _episode(env: nav.NavigationEnv, policy, seed: int | None = None, start=None
     return info, rewards
 
 
-def _greedy(env: nav.NavigationEnv):
+def _greedy(env: nav.NavigationEnv) -> Policy:
     """Full steps straight at the flag: greedy descent of the Euclidean distance."""
     def policy(obs: np.ndarray) -> np.ndarray:
         d = FLAG - obs[:2]
@@ -130,8 +135,9 @@ def test_walls_stop_the_body() -> None:
 
 # ------------------------------------------------------------------------- planner
 def test_planner_is_a_tight_lower_bound_of_a_fine_grid_path() -> None:
-    # 8-connected grid of 1 cm cells whose centres keep the body's radius off every rectangle:
-    # its paths are feasible for the body and at most 1/cos(22.5°) ≈ 1.082 times too long.
+    # 16-connected grid (king and knight moves) of 1 cm cells whose centres keep the body's
+    # radius off every rectangle: its paths are (up to the cell size) feasible for the body and
+    # at most 1/cos(atan(1/2)/2) ≈ 1.0275 times too long.
     h = 0.01
     xs = np.arange(-1.0 + h / 2, 1.0, h)
     gx, gy = np.meshgrid(xs, xs, indexing="ij")
@@ -140,7 +146,7 @@ def test_planner_is_a_tight_lower_bound_of_a_fine_grid_path() -> None:
     n = len(xs)
     ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     rows, cols, weights = [], [], []
-    for di, dj in [(1, 0), (0, 1), (1, 1), (1, -1)]:
+    for di, dj in [(1, 0), (0, 1), (1, 1), (1, -1), (1, 2), (2, 1), (1, -2), (2, -1)]:
         i2, j2 = ii + di, jj + dj
         ok = (i2 >= 0) & (i2 < n) & (j2 >= 0) & (j2 < n)
         a, b = (ii[ok], jj[ok]), (i2[ok], j2[ok])
@@ -159,7 +165,7 @@ def test_planner_is_a_tight_lower_bound_of_a_fine_grid_path() -> None:
         grid_len = dist[cell]
         _, length = nav.shortest_path(start, FLAG)
         assert length <= grid_len + h, "the planner's length is a lower bound"
-        assert grid_len <= 1.0824 * length + 2 * h, "and a tight one"
+        assert grid_len <= 1.0275 * length + 2 * h, "and a tight one"
 
 
 def test_planner_paths_keep_their_clearance() -> None:

@@ -1,0 +1,119 @@
+"""``rkhs_actor_critic``: a Gaussian actor on a particle critic (seed §3, Solution 2).
+
+Action selection (§3.2): θ_t ~ π_φ(·|s_t) = N(μ_φ(s_t), σ_φ(s_t)²) clipped to the box — one
+forward pass, no Langevin. Critic (§3.2, "unchanged"): the particle TD of
+:class:`grl_bench.critic.FieldCritic`, δ_t = r_t + γ Q⁺(s_{t+1}, θ_{t+1}) − Q⁺(s_t, θ_t) and
+MemoryUpdate. Actor (§3.2–3.3): φ ← φ + β ∇_φ log π_φ(θ_t|s_t) A_t.
+
+Rules the seed leaves open, chosen here:
+
+* **The actor** is not a neural network but :class:`grl_bench.actor.GaussianActor`: linear in
+  a fixed feature map of φ(s) — constant, φ(s) itself and D random Fourier features of an
+  RBF kernel (numpy, analytic gradients). μ is tanh-squashed into the box; log σ(s) is a
+  sigmoid between log σ_min and log σ_max, which is the **entropy floor** (log σ ≥ log σ_min
+  whatever the updates). The action sent is θ = clip(u), u ~ N(μ, σ²), and **log π is that
+  of the unclipped u** (kept in a :class:`~grl_bench.actor.SampleLedger` until update(s, θ)
+  arrives, SARSA order); this keeps the score-function gradient unbiased.
+* **Advantage** (``advantage``): ``"td"`` A = δ, as in the seed's pseudocode (default, and
+  the ``seed`` preset); ``"q_minus_v"`` A = Q⁺(s, θ) − V̂(s), V̂(s) the mean of Q⁺ over
+  ``advantage_samples`` fresh actor samples (the seed's §3.2 definition of A); ``"expected"``
+  the same advantage averaged over the fresh samples themselves (grl_bench.actor.actor_gradient).
+* **Step rule**: Adam with step β (``actor_lr``); ``optimizer="sgd"`` gives the seed's plain
+  φ ← φ + β g. The actor update uses δ computed before the critic's MemoryUpdate.
+* **Warm-up**: the actor is not updated for the first ``actor_warmup`` decisions, while
+  the critic's Q⁺ is still the prior.
+* **Greedy** evaluation acts with the mean μ_φ(s) (no sampling).
+* The critic's options (target clipping, n-step replay, ARD) as in grl_bench.critic; replay
+  trains the critic only (the actor's score function needs on-policy samples).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from grl_bench.actor import ActorConfig, SampleLedger, actor_gradient
+from grl_bench.agent import Agent
+from grl_bench.critic import FieldConfig, FieldCritic
+from grl_bench.kernel import Array
+
+
+@dataclass(frozen=True)
+class RKHSActorCriticConfig(ActorConfig, FieldConfig):
+    """The critic's hyperparameters (FieldConfig) and the actor's (ActorConfig)."""
+
+    def __post_init__(self) -> None:
+        FieldConfig.__post_init__(self)
+        self._check_actor()
+
+
+SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd"}
+"""The seed's pseudocode literally: online 1-step critic, A = δ, plain gradient step."""
+
+
+class RKHSActorCritic(Agent):
+    """Gaussian actor + particle critic (module docstring)."""
+
+    name = "rkhs_actor_critic"
+    Config = RKHSActorCriticConfig
+    description = "Solution 2 (§3): Gaussian actor by δ-weighted score function on a particle critic"
+
+    def __init__(self, env: gymnasium.Env, config: RKHSActorCriticConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: RKHSActorCriticConfig = self.config  # type: ignore[assignment]
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
+        self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
+                                    self.info.action_high)
+        self.ledger = SampleLedger()
+        self.decisions = 0
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """θ = clip(u), u ~ π_φ(·|s) when training; the mean μ_φ(s) when greedy."""
+        phi = self.features(obs)
+        if greedy:
+            return self.actor.mean(phi)
+        theta, u = self.actor.sample(phi, self.rng)
+        self.ledger.push(theta, u)
+        return theta
+
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """Critic TD with MemoryUpdate, then the actor's score-function step."""
+        cfg: RKHSActorCriticConfig = self.config  # type: ignore[assignment]
+        phi = self.features(obs)
+        action = np.asarray(action, dtype=np.float64)
+        u = self.ledger.lookup(action)
+        stats = self.critic.update(phi, action, reward, self.features(next_obs), next_action, terminated,
+                                   episode_end)
+        self.decisions += 1
+        if self.decisions > cfg.actor_warmup:
+            g = actor_gradient(self.actor, phi, u, stats["td_error"], cfg.advantage, self.critic.value, self.rng,
+                               cfg.advantage_samples)
+            self.actor.step(g, cfg.actor_lr)
+        stats["actor_std"] = float(np.exp(self.actor.log_std(phi)).mean())
+        return stats
+
+    def end_episode(self) -> None:
+        """Forget the pending samples."""
+        self.ledger.clear()
+
+    @property
+    def particle_count(self) -> int:
+        """Particles in the critic's Ω."""
+        return self.critic.field.size
+
+    def state_dict(self) -> dict[str, Any]:
+        """Generator, critic, actor, pending samples and the decision counter."""
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "actor": self.actor.state_dict(),
+                "ledger": self.ledger.state_dict(), "decisions": self.decisions}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        self.actor.load_state_dict(state["actor"])
+        self.ledger.load_state_dict(state["ledger"])
+        self.decisions = int(state["decisions"])

@@ -1,0 +1,142 @@
+"""The sweep harness: resume, SIGKILL safety, Ray = local, and the regression gate."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from grl_bench.bench import (
+    check_regression,
+    execute,
+    final_scores,
+    plan,
+    regress,
+    result_path,
+    write_baseline,
+)
+from grl_bench.runner import load_result
+
+TINY = dict(suite="smoke", families=["point_mass"], agents=["random", "continuous_rf_sarsa"], seeds=[0, 1], steps=400)
+
+
+def _tiny() -> list:
+    return plan(**TINY)  # type: ignore[arg-type]
+
+
+def test_plan_expands_the_grid_and_rejects_bad_names() -> None:
+    cfgs = _tiny()
+    assert len(cfgs) == 4 and {c.agent for c in cfgs} == {"random", "continuous_rf_sarsa"}
+    assert all(c.steps == 400 for c in cfgs)
+    with pytest.raises(ValueError, match="valid: smoke, standard, full"):
+        plan("huge")
+    with pytest.raises(ValueError, match="no sweep spec"):
+        plan("smoke", families=["nope"])
+
+
+def test_every_sweep_spec_names_real_tasks_and_agents() -> None:
+    from grl_bench.agent import agent_names
+    from grl_bench.envs import task_spec
+
+    for suite in ("smoke", "standard", "full"):
+        for cfg in plan(suite):
+            task_spec(cfg.task)
+            assert cfg.agent in agent_names(), cfg.agent
+
+
+def test_second_run_of_a_sweep_does_no_work(tmp_path: Path) -> None:
+    cfgs = _tiny()
+    first = execute(cfgs, tmp_path, workers=1, progress=False)
+    assert first == {"done": 4, "skipped": 0, "failed": 0}
+    stamps = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
+    second = execute(cfgs, tmp_path, workers=1, progress=False)
+    assert second == {"done": 0, "skipped": 4, "failed": 0}
+    assert stamps == {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def test_sigkilled_sweep_resumes_with_exactly_one_valid_result_per_run(tmp_path: Path) -> None:
+    args = [sys.executable, "-m", "grl_bench.cli", "bench", "--suite", "smoke", "--families", "point_mass",
+            "--agents", "continuous_rf_sarsa", "--seeds", "0", "1", "2", "3", "--steps", "3000", "--workers", "1",
+            "--out", str(tmp_path), "--no-progress"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while not list(tmp_path.glob("*.json")) and time.time() < deadline:
+        time.sleep(0.2)
+    assert list(tmp_path.glob("*.json")), "the sweep produced a first result"
+    workers = [c for c in _children(proc.pid) if b"grl_bench" in Path(f"/proc/{c}/cmdline").read_bytes()
+               or b"multiprocessing" in Path(f"/proc/{c}/cmdline").read_bytes()]
+    assert workers, "a worker process exists"
+    for w in workers:
+        os.kill(w, signal.SIGKILL)
+    proc.wait(timeout=60)
+    done_before = len(list(tmp_path.glob("*.json")))
+    assert done_before < 4, "the kill interrupted the sweep"
+    cfgs = plan("smoke", families=["point_mass"], agents=["continuous_rf_sarsa"], seeds=[0, 1, 2, 3], steps=3000)
+    counts = execute(cfgs, tmp_path, workers=1, progress=False)
+    assert counts["skipped"] == done_before and counts["done"] == 4 - done_before
+    files = sorted(tmp_path.glob("*.json"))
+    assert len(files) == 4
+    for cfg in cfgs:
+        assert load_result(result_path(tmp_path, cfg))["config"]["seed"] == cfg.seed
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")], "nothing half-written"
+
+
+def test_ray_executor_equals_local_executor(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    cfgs = plan(suite="smoke", families=["point_mass"], agents=["random", "continuous_rf_sarsa"], seeds=[0],
+                steps=300)
+    execute(cfgs, tmp_path / "local", workers=1, progress=False)
+    counts = execute(cfgs, tmp_path / "ray", workers=2, executor="ray", progress=False)
+    assert counts["done"] == 2
+    for cfg in cfgs:
+        a = load_result(result_path(tmp_path / "local", cfg))
+        b = load_result(result_path(tmp_path / "ray", cfg))
+        assert a["curve"] == b["curve"] and a["particles"] == b["particles"]
+
+
+def test_regression_gate_passes_unchanged_and_fails_when_raised(tmp_path: Path) -> None:
+    cfgs = _tiny()
+    base = tmp_path / "regression.json"
+    assert regress("smoke", base, tmp_path / "a", 1, True, "test --update", configs=cfgs) == 0
+    assert json.loads(base.read_text())["entries"]
+    assert regress("smoke", base, tmp_path / "b", 1, False, "test", configs=cfgs) == 0, "unchanged tree passes"
+    data = json.loads(base.read_text())
+    for e in data["entries"].values():
+        e["mean"] += 10.0  # above anything the code can reach
+    base.write_text(json.dumps(data))
+    assert regress("smoke", base, tmp_path / "b", 1, False, "test", configs=cfgs) == 1
+
+
+def test_check_regression_tolerance_from_seed_spread(tmp_path: Path) -> None:
+    base = tmp_path / "b.json"
+    write_baseline(base, "smoke", {"t|a": [0.5, 0.7]}, "cmd")  # mean 0.6, std 0.1 → tol 0.2
+    assert check_regression(base, {"t|a": [0.41]})[0]
+    ok, lines = check_regression(base, {"t|a": [0.39]})
+    assert not ok and "FELL" in lines[-1]
+    assert not check_regression(base, {})[0], "a missing entry fails"
+
+
+def test_final_scores_reads_normalised_values(tmp_path: Path) -> None:
+    cfgs = _tiny()[:1]
+    execute(cfgs, tmp_path, workers=1, progress=False)
+    scores = final_scores(tmp_path, cfgs)
+    assert list(scores) == [f"{cfgs[0].task}|{cfgs[0].agent}"]
