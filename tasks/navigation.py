@@ -129,7 +129,7 @@ from dm_control.suite import base
 from dm_control.utils import rewards
 from dm_env import specs
 
-from grl_bench.envs import PrimitiveActions, TaskInfo, TaskSpec
+from grl_bench.envs import PrimitiveActions, TaskInfo
 from grl_bench.kernel import Array
 
 WAYPOINT_COUNTS = (2, 4, 8)
@@ -883,30 +883,3 @@ class NavigationEnv(gymnasium.Env[Array, Array]):
         """The planner's (waypoints, length) for the agent from ``start`` to ``goal``."""
         return shortest_path(start, goal)
 
-
-def task_specs() -> list[TaskSpec]:
-    """Entry point of the ``grl_bench.tasks`` group for this family."""
-    polar = TaskSpec(
-        id="grl_bench/Navigation-Polar-v0",
-        family="navigation",
-        entry_point="tasks.navigation:NavigationEnv",
-        action_dim=2,
-        kwargs={"operator": "polar"},
-        max_episode_steps=MAX_DECISIONS,
-        default_action_repeat=1,
-        tags=("benchmarking", "testing"),
-    )
-    waypoints = [
-        TaskSpec(
-            id=f"grl_bench/Navigation-Waypoints{k}-v0",
-            family="navigation",
-            entry_point="tasks.navigation:NavigationEnv",
-            action_dim=2 * k,
-            kwargs={"operator": "waypoints", "k": k},
-            max_episode_steps=MAX_DECISIONS,
-            default_action_repeat=1,
-            tags=("benchmarking",),
-        )
-        for k in WAYPOINT_COUNTS
-    ]
-    return [polar, *waypoints]

@@ -54,7 +54,7 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import rewards
 
-from grl_bench.envs import PrimitiveActions, TaskInfo, TaskSpec
+from grl_bench.envs import PrimitiveActions, TaskInfo
 from grl_bench.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
@@ -237,19 +237,3 @@ class PointMassEnv(gymnasium.Env[Array, Array]):
         ids = [self.physics.model.name2id(n, "body") for n in names]
         return names, self._data.xpos[ids].copy(), self._data.xquat[ids].copy()
 
-
-def task_specs() -> list[TaskSpec]:
-    """Entry point of the ``grl_bench.tasks`` group for this family."""
-    return [
-        TaskSpec(
-            id=f"grl_bench/PointMass-d{d}-v0",
-            family="point_mass",
-            entry_point="tasks.point_mass:PointMassEnv",
-            action_dim=d,
-            kwargs={"d": d},
-            max_episode_steps=1000,
-            default_action_repeat=8,
-            tags=("benchmarking", "testing") if d == 2 else ("benchmarking",),
-        )
-        for d in DIMS
-    ]

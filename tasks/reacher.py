@@ -6,10 +6,10 @@ A chain of N capsule links (radius 0.01 m, default density) of equal length L/N,
 a fixed total length L = 0.21 m, hangs from a base at the origin and moves in the
 horizontal plane. Every joint is an unlimited hinge about z with dm_control's reacher
 settings (damping 0.01, motor gear 0.05, ctrlrange [−1, 1], timestep 0.02 s, contacts
-off), so one action coordinate is one joint's torque; with damping this strong the
-arm is close to velocity-controlled (top joint speed ≈ gear/damping = 5 rad/s). A
-fingertip site sits at the end of the last link; the target is a geom moved per
-episode. N = 2 is dm_control's reacher with equal links and an unlimited wrist.
+off), so one action coordinate is one joint's torque; a held torque settles to a joint
+speed of about gear·a/damping (≤ 5 rad/s) within one decision. A fingertip site sits at
+the end of the last link; the target is a geom moved per episode. N = 2 is dm_control's
+reacher with equal links and an unlimited wrist.
 
 Observation (float64, shape (3N + 2,))
 
@@ -24,13 +24,16 @@ Action (shape (N,), box [−1, 1]^N): motor control of each hinge (torque 0.05·
 base joint first.
 
 Reward per control step, in [0, 1]:
-``tolerance(‖target − fingertip‖, bounds=(0, 0.02), margin=0.21, sigmoid="gaussian")``
-— dm_control's ``rewards.tolerance``. The zone radius 0.02 m is between reacher-hard's
-and reacher-easy's (0.015 and 0.05, plus dm_control's 0.01 finger radius); the margin
-equals the arm length L, so the reward is 0.1 at one arm length outside the zone and
-shapes the whole workspace: the d_a axis then measures action inference, not a
-needle-in-a-haystack search (DESIGN.md §9, lesson 4). No control cost; ``info``
-carries the distance.
+``tolerance(‖target − fingertip‖, bounds=(0, 0.02), margin=0.1, sigmoid="gaussian")``
+— dm_control's ``rewards.tolerance``. The zone radius 0.02 m lies between reacher-hard's
+and reacher-easy's (0.015 and 0.05 m, plus dm_control's 0.01 m finger radius). The
+margin shapes the reward so that the d_a axis measures action inference, not a
+needle-in-a-haystack search (DESIGN.md §9, lesson 4): the reward is ≥ 0.1 within
+0.12 m of the target, about half the workspace's radius, so a fingertip sweeping its
+half of the workspace feels a gradient. It is not wider because a wider margin pays
+for doing nothing: with margin L = 0.21 m a random or motionless arm earns 40–65% of
+the oracle's return, with 0.1 m about 15–35%. No control cost; ``info`` carries the
+distance.
 
 Start: every joint angle uniform in [−π, π), velocities 0; target at a radius uniform
 in [0.05, 0.19] m (the annulus of dm_control's reacher, its outer edge L − 0.02 so the
@@ -44,8 +47,10 @@ Discrete set f_A⁺ (Ch. 7 baseline): {0} ∪ {±e_i}, 2N + 1 actions — hold s
 one joint at full torque either way.
 Opaque primitives: max(16, 4N) fixed vectors (±e_i and ±e_i/2, then random directions
 scaled to the box), shuffled with a fixed seed, exposed as indices only.
-Oracle: damped-least-squares IK on the fingertip Jacobian computed from the observed
-angles, Δq = Jᵀ(JJᵀ + λ²I)⁻¹(target − fingertip), then a = clip(K_P Δq − K_D q̇).
+Oracle: damped-least-squares IK on the fingertip Jacobian J(q) computed from the
+observed angles, Δq = Jᵀ(JJᵀ + λ²I)⁻¹(target − fingertip) with λ = 0.05 m, then
+a = clip(3 Δq − 0.05 q̇, −1, 1). The gains are stable with actions held for 1 to 4
+control steps; it enters the zone within ~50 control steps and stays there.
 Observation scales for the kernel: each scale is the change that moves the fingertip by
 about one zone radius (0.02 m) — 0.02 m for target − fingertip; 0.02 / r_j for cos q_j
 and sin q_j, r_j = L (N − j)/N the distance from joint j to the stretched fingertip;
@@ -70,7 +75,7 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import rewards
 
-from grl_bench.envs import PrimitiveActions, TaskInfo, TaskSpec
+from grl_bench.envs import PrimitiveActions, TaskInfo
 from grl_bench.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
@@ -92,7 +97,13 @@ def _check_links(n: int) -> None:
 
 
 def make_model(n: int) -> mjcf.RootElement:
-    """The MJCF model of the n-link reacher, built with PyMJCF."""
+    """The MJCF model of the n-link reacher, built with PyMJCF.
+
+    Its sensors lay out the observation: per joint the x axis of the link's frame in its
+    parent's frame, (cos q_j, sin q_j, 0); the joint velocities; and the fingertip's
+    position in the target geom's frame. That geom is turned half a turn about z, so
+    the last sensor reads (target − fingertip, 0).
+    """
     _check_links(n)
     link = ARM_LENGTH / n
     root = mjcf.RootElement(model=f"reacher_{n}link")
@@ -100,7 +111,6 @@ def make_model(n: int) -> mjcf.RootElement:
     root.option.flag.contact = "disable"
     root.default.joint.set_attributes(type="hinge", axis=[0, 0, 1], damping=0.01)
     root.default.motor.set_attributes(gear=[0.05], ctrlrange=[-1, 1], ctrllimited=True)
-    root.default.geom.set_attributes(contype=0, conaffinity=0)
     wb = root.worldbody
     wb.add("light", name="light", pos=[0, 0, 1])
     wb.add("camera", name="fixed", pos=[0, 0, 0.75])
@@ -114,24 +124,37 @@ def make_model(n: int) -> mjcf.RootElement:
         body.add("geom", name=f"link{i}", type="capsule", fromto=[0, 0, 0, link, 0, 0], size=[LINK_RADIUS],
                  rgba=[0.7, 0.5, 0.3, 1])
         parent = body
-    parent.add("site", name="fingertip", pos=[link, 0, 0], size=[0.01], rgba=[0.3, 0.7, 0.3, 1])
-    wb.add("geom", name="target", type="sphere", pos=[0, 0, 0.01], size=[TARGET_SIZE], rgba=[0.6, 0.3, 0.3, 0.5])
+    parent.add("site", name="fingertip", type="sphere", pos=[link, 0, 0], size=[0.01], rgba=[0.3, 0.7, 0.3, 1])
+    wb.add("geom", name="target", type="sphere", pos=[0, 0, 0.01], euler=[0, 0, 180], size=[TARGET_SIZE],
+           rgba=[0.6, 0.3, 0.3, 0.5])
     for i in range(n):
         root.actuator.add("motor", name=f"motor{i}", joint=f"joint{i}")
+    for i in range(n):
+        ref = {} if i == 0 else {"reftype": "xbody", "refname": f"link{i - 1}"}
+        root.sensor.add("framexaxis", name=f"joint{i}_axis", objtype="xbody", objname=f"link{i}", **ref)
+    for i in range(n):
+        root.sensor.add("jointvel", name=f"joint{i}_vel", joint=f"joint{i}")
+    root.sensor.add("framepos", name="to_target", objtype="site", objname="fingertip", reftype="geom",
+                    refname="target")
     return root
+
+
+def observation_index(n: int) -> Array:
+    """Where each observation entry sits in ``sensordata`` of the n-link model."""
+    axes = 3 * np.arange(n)
+    return np.concatenate([axes, axes + 1, 3 * n + np.arange(n), [4 * n, 4 * n + 1]]).astype(np.intp)
 
 
 class ReacherPhysics(dm_mujoco.Physics):
     """Physics of the n-link reacher: named geometry queries only."""
 
     def set_target(self, target: Array) -> None:
-        """Place the target geom at ``target`` (x, y) and update the kinematics."""
+        """Place the target geom at ``target`` (x, y)."""
         self.named.model.geom_pos["target", :2] = target
-        mujoco.mj_kinematics(self.model.ptr, self.data.ptr)
 
     def target(self) -> Array:
         """The target's (x, y)."""
-        return self.named.data.geom_xpos["target", :2].copy()
+        return self.named.model.geom_pos["target", :2].copy()
 
     def fingertip(self) -> Array:
         """The fingertip's (x, y)."""
@@ -224,7 +247,7 @@ def fingertip_jacobian(cos_q: Array, sin_q: Array) -> Array:
     n = cos_q.shape[0]
     phi = np.cumsum(np.arctan2(sin_q, cos_q))
     link = ARM_LENGTH / n
-    # fingertip = Σ_k link·(cos φ_k, sin φ_k), φ_k = Σ_{j≤k} q_j, so column j sums links k ≥ j.
+    # fingertip = Σ_k link·(cos φ_k, sin φ_k) with φ_k = Σ_{j≤k} q_j, so column j sums the links k ≥ j.
     jx = -link * np.cumsum(np.sin(phi)[::-1])[::-1]
     jy = link * np.cumsum(np.cos(phi)[::-1])[::-1]
     return np.stack([jx, jy])
@@ -234,8 +257,7 @@ def oracle_policy(obs: Array) -> Array:
     """Damped-least-squares IK plus velocity damping, from the observation alone."""
     n = (obs.shape[0] - 2) // 3
     jac = fingertip_jacobian(obs[:n], obs[n:2 * n])
-    err = obs[3 * n:]
-    dq = jac.T @ np.linalg.solve(jac @ jac.T + DLS_DAMPING**2 * np.eye(2), err)
+    dq = jac.T @ np.linalg.solve(jac @ jac.T + DLS_DAMPING**2 * np.eye(2), obs[3 * n:])
     return np.clip(KP * dq - KD * obs[2 * n:3 * n], -1.0, 1.0)
 
 
@@ -253,9 +275,12 @@ class ReacherEnv(gymnasium.Env[Array, Array]):
         self.physics = make_physics(n)
         self._model = self.physics.model.ptr
         self._data = self.physics.data.ptr
-        self._tip_xpos = self._data.site_xpos[self.physics.model.name2id("fingertip", "site")]
-        self._target = np.zeros(2)
+        self._ctrl = self._data.ctrl
+        self._sensordata = self._data.sensordata
+        self._obs_index = observation_index(n)
+        self._target_pos = self._model.geom_pos[self.physics.model.name2id("target", "geom")]
         self._link_ids = [self.physics.model.name2id(f"link{i}", "body") for i in range(n)]
+        mujoco.mj_forward(self._model, self._data)
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (3 * n + 2,), np.float64)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (n,), np.float64)
         self.task_info = TaskInfo(
@@ -265,30 +290,27 @@ class ReacherEnv(gymnasium.Env[Array, Array]):
             oracle=oracle_policy,
         )
 
-    def _obs(self, to_target: Array) -> Array:
-        qpos = self._data.qpos
-        return np.concatenate([np.cos(qpos), np.sin(qpos), self._data.qvel, to_target])
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Array, dict]:
         """Random joint angles and target (module docstring)."""
         super().reset(seed=seed)
         mujoco.mj_resetData(self._model, self._data)
         self._data.qpos[:] = self.np_random.uniform(-np.pi, np.pi, self.n)
-        self._target = target_position(self.np_random.uniform(*TARGET_RADIUS), self.np_random.uniform(0, 2 * np.pi))
-        self.physics.set_target(self._target)
+        radius = self.np_random.uniform(*TARGET_RADIUS)
+        self._target_pos[:2] = target_position(radius, self.np_random.uniform(0, 2 * np.pi))
         mujoco.mj_forward(self._model, self._data)
-        return self._obs(self._target - self._tip_xpos[:2]), {}
+        return self._sensordata[self._obs_index], {}
 
     def step(self, action: Array) -> tuple[Array, float, bool, bool, dict]:
         """One control step (one physics step of 0.02 s)."""
-        self._data.ctrl[:] = action
-        mujoco.mj_step(self._model, self._data)
-        # mj_step leaves the kinematics at the pre-step state; bring the fingertip up to date.
-        mujoco.mj_kinematics(self._model, self._data)
-        to_target = self._target - self._tip_xpos[:2]
-        dist = math.sqrt(to_target @ to_target)
+        self._ctrl[:] = action
+        # mj_step split as dm_control's Physics.step does: finish this state's step, then
+        # compute the new state's kinematics and sensors, which hold the observation.
+        mujoco.mj_step2(self._model, self._data)
+        mujoco.mj_step1(self._model, self._data)
+        obs = self._sensordata[self._obs_index]
+        dist = math.hypot(obs[-2], obs[-1])
         reward = tolerance_gaussian(dist, 0.0, TARGET_SIZE, MARGIN)
-        return self._obs(to_target), reward, False, False, {"distance": dist}
+        return obs, reward, False, False, {"distance": dist}
 
     def render(self) -> Array | None:  # type: ignore[override]
         """An RGB frame from the fixed camera (needs MUJOCO_GL=egl or similar)."""
@@ -301,19 +323,3 @@ class ReacherEnv(gymnasium.Env[Array, Array]):
         names = [f"link{i}" for i in range(self.n)]
         return names, self._data.xpos[self._link_ids].copy(), self._data.xquat[self._link_ids].copy()
 
-
-def task_specs() -> list[TaskSpec]:
-    """Entry point of the ``grl_bench.tasks`` group for this family."""
-    return [
-        TaskSpec(
-            id=f"grl_bench/Reacher-{n}link-v0",
-            family="reacher",
-            entry_point="tasks.reacher:ReacherEnv",
-            action_dim=n,
-            kwargs={"n": n},
-            max_episode_steps=1000,
-            default_action_repeat=ACTION_REPEAT,
-            tags=("benchmarking", "testing") if n == 2 else ("benchmarking",),
-        )
-        for n in LINKS
-    ]

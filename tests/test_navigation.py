@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import mujoco
 import numpy as np
 import pytest
 import scipy.sparse
@@ -254,10 +255,11 @@ def test_waypoints_are_traversed_in_order() -> None:
     env.reset(options={"start": start})
     trace = []
     controls = nav.reference_controls(env.operator.path(start, action))
+    model, data = env.physics.model.ptr, env.physics.data.ptr
     for u in controls:
-        env._data.ctrl[:] = u
-        nav.mujoco.mj_step(env._model, env._data)
-        trace.append(env._data.qpos[:2].copy())
+        data.ctrl[:] = u
+        mujoco.mj_step(model, data)
+        trace.append(data.qpos[:2].copy())
     trace = np.array(trace)
     corner = start + [2 * env.operator.step, 0.0]
     assert np.linalg.norm(trace - corner, axis=1).min() < 0.01, "passes the corner waypoint"

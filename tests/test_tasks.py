@@ -102,3 +102,12 @@ def test_gymnasium_convention_of_registration() -> None:
 def test_unknown_id_names_valid_choices() -> None:
     with pytest.raises(KeyError, match="PointMass-d2-v0"):
         grl_bench.make_env("grl_bench/PointMass-d3-v0")
+
+
+def test_catalog_agrees_with_the_env_modules() -> None:
+    from tasks import catalog, navigation, point_mass, reacher
+
+    assert catalog.POINT_MASS_DIMS == point_mass.DIMS
+    assert catalog.REACHER_LINKS == reacher.LINKS and catalog.REACHER_ACTION_REPEAT == reacher.ACTION_REPEAT
+    assert catalog.NAVIGATION_WAYPOINTS == navigation.WAYPOINT_COUNTS
+    assert catalog.NAVIGATION_MAX_DECISIONS == navigation.MAX_DECISIONS

@@ -1,0 +1,329 @@
+"""``learned_embedding``: RF-SARSA on learned embeddings of opaque primitives (seed §4, Solution 3).
+
+The task's primitive set is opaque: the agent knows n = len(primitives) and may call
+``execute(i)`` to obtain the env action it returns, but never looks at those vectors.
+Instead it learns f_ψ: i ↦ x_i ∈ ℝ^{d_e} (§4.1) and runs RF-SARSA on the augmented points
+z = (φ(s), f_ψ(a)) (§4.3):
+
+1. **Policy** (Ch. 7 step 6 on embedded points): Q⁺(φ(s), f_ψ(i)) for all n primitives in one
+   batched query, ε-mixed Boltzmann softmax(Q⁺/T) (grl_bench.policies); greedy = argmax.
+2. **TD** (§4.3 step 4): the critic of grl_bench.critic with action coordinates f_ψ(a), f_ψ(a′)
+   (FieldCritic with action_dim = d_e; MemoryUpdate, n-step replay, ARD as there).
+3. **Embedding** (§4.2, §4.3 step 5): every ``embed_every`` decisions, ``embed_steps`` Adam
+   steps on the InfoNCE loss of grl_bench.infonce over a replay of (φ(s), a, Δ) with
+   Δ = φ(s′) − φ(s) the outcome in φ-units; then the particles are re-embedded.
+
+Rules the seed leaves open, chosen here:
+
+* **Positives** ("pairs with similar outcomes"): for an anchor transition (s, a, Δ), among
+  the stored transitions of *other* primitives the ``outcome_neighbours`` nearest in φ(s)
+  are "at similar s", and the one whose Δ is nearest gives a⁺
+  (grl_bench.infonce.outcome_positives). Negatives: every other primitive (the anchor's
+  own row is left out of the denominator, the positive is in it). Anchors are drawn
+  uniformly from the store; an anchor whose primitive is the only one stored is skipped.
+* **Parametrisation**: ψ is an (n, d_e) table w with f_ψ(i) = w_i/‖w_i‖ — the unit sphere,
+  so ⟨f, f′⟩ ∈ [−1, 1], the InfoNCE temperature has a fixed meaning and the action
+  coordinates stay in [−1, 1] where the kernel's ``action_lengthscale`` is meaningful.
+  The gradient goes through the normalisation (grl_bench.infonce.sphere_normalise_backward).
+  w is initialised to standard normal rows (uniform directions) from the agent's generator.
+* **The moving target** (§4.4): each particle keeps the index of the primitive that made it
+  (:class:`PrimitiveLabelledField`, a label array swapped exactly like the particle slots
+  on removal, and written on insertion). When ψ changes every particle's action coordinates
+  are rewritten to f_ψ of its label — and so are the action coordinates of the critic's
+  stored replay transitions — and P, α are refactored once (O(N³), hence every
+  ``embed_every`` decisions only). Particle values q_i are kept: the value stays with the
+  primitive, the field is rebuilt around the moved points.
+* **Which primitive a vector is**: ``update`` receives action vectors; the agent remembers
+  the indices of its last two training choices (the runner's SARSA order: a then a′) and
+  checks that ``execute`` of them is what it was handed; otherwise it finds the index by
+  exact identity with an ``execute`` output (identity only — never as a feature).
+* T and ε are fixed (no annealing); the embedding keeps training for the whole run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+from numpy.typing import NDArray
+
+from grl_bench.agent import Agent
+from grl_bench.critic import FieldConfig, FieldCritic
+from grl_bench.field import ReinforcementField
+from grl_bench.infonce import (
+    Adam,
+    infonce_loss_and_grad,
+    outcome_positives,
+    sphere_normalise,
+    sphere_normalise_backward,
+)
+from grl_bench.kernel import Array
+from grl_bench.policies import boltzmann_choice
+
+
+@dataclass(frozen=True)
+class LearnedEmbeddingConfig(FieldConfig):
+    """Hyperparameters of the learned-embedding agent (the critic's, plus policy and embedding)."""
+
+    embedding_dim: int = 3
+    """d_e, the dimension of the embedding f_ψ (points on the unit sphere of ℝ^{d_e})."""
+    temperature: float = 0.1
+    """T of the Boltzmann policy softmax(Q⁺/T) over the embedded primitives."""
+    epsilon: float = 0.05
+    """Probability of a uniformly random primitive (on top of Boltzmann)."""
+    infonce_temperature: float = 0.2
+    """τ of the InfoNCE loss (§4.2), on inner products of unit vectors."""
+    embed_every: int = 100
+    """M: decisions between embedding updates (each ends with a re-embedding and an O(N³) refactor)."""
+    embed_steps: int = 20
+    """Adam steps on the InfoNCE loss per embedding update."""
+    embed_batch: int = 64
+    """Anchor transitions per Adam step."""
+    embed_lr: float = 0.05
+    """Adam learning rate on the table w."""
+    outcome_neighbours: int = 32
+    """Stored transitions of other primitives nearest in φ(s) that compete to be the positive."""
+    outcome_capacity: int = 4000
+    """Transitions (φ(s), a, Δ) kept for the embedding loss (a ring buffer)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name, ok in {
+            "embedding_dim": self.embedding_dim >= 1,
+            "temperature": self.temperature > 0,
+            "epsilon": 0.0 <= self.epsilon <= 1.0,
+            "infonce_temperature": self.infonce_temperature > 0,
+            "embed_every": self.embed_every >= 1,
+            "embed_steps": self.embed_steps >= 0,
+            "embed_batch": self.embed_batch >= 1,
+            "embed_lr": self.embed_lr > 0,
+            "outcome_neighbours": self.outcome_neighbours >= 1,
+            "outcome_capacity": self.outcome_capacity >= 2,
+        }.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+
+
+class PrimitiveLabelledField(ReinforcementField):
+    """A reinforcement field whose particles carry the index of the primitive that made them.
+
+    ``labels[i]`` is the primitive of slot i. :meth:`remove` swaps the evicted slot with the
+    last one, so the labels are swapped the same way; :meth:`insert` returns the slot it
+    wrote, whose label is ``label_of(z)`` (set by the agent: the primitive whose current
+    embedding equals z's action coordinates).
+    """
+
+    def __init__(self, base: ReinforcementField, label_of: Callable[[Array], int]) -> None:
+        super().__init__(base.kernel, base.state_dim, base.memory.capacity, base.noise_variance, base.prior_mean,
+                         base.eviction, base.refresh_every)
+        self.labels = np.zeros(base.memory.capacity, dtype=np.int64)
+        self.label_of = label_of
+
+    def insert(self, z: Array, q: float) -> int:
+        """Insert as the base class (evicting through :meth:`remove`), then label the new slot."""
+        label = self.label_of(np.asarray(z, dtype=np.float64).reshape(-1)[self.action_dims])
+        j = super().insert(z, q)
+        self.labels[j] = label
+        return j
+
+    def remove(self, j: int) -> None:
+        """Remove as the base class; the label of the last slot moves into slot j."""
+        last = self.size - 1
+        super().remove(j)
+        self.labels[j] = self.labels[last]
+
+    def state_dict(self) -> dict[str, object]:
+        """The base state plus the labels of the active particles."""
+        return {**super().state_dict(), "labels": self.labels[: self.size].copy()}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        super().load_state_dict(state)
+        labels = np.asarray(state["labels"], dtype=np.int64)
+        self.labels[: labels.shape[0]] = labels
+
+
+class OutcomeStore:
+    """Ring buffer of (φ(s), primitive, Δ = φ(s′) − φ(s)) for the embedding loss."""
+
+    def __init__(self, capacity: int, state_dim: int) -> None:
+        self.capacity = capacity
+        self.states = np.zeros((capacity, state_dim))
+        self.outcomes = np.zeros((capacity, state_dim))
+        self.primitives = np.zeros(capacity, dtype=np.int64)
+        self.size = 0
+        self.head = 0
+
+    def add(self, phi_s: Array, primitive: int, outcome: Array) -> None:
+        """Store one transition."""
+        h = self.head
+        self.states[h], self.primitives[h], self.outcomes[h] = phi_s, primitive, outcome
+        self.head = (h + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def state_dict(self) -> dict[str, object]:
+        """Arrays and pointers."""
+        n = self.size
+        return {"states": self.states[:n].copy(), "outcomes": self.outcomes[:n].copy(),
+                "primitives": self.primitives[:n].copy(), "size": n, "head": self.head}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        n = int(state["size"])  # type: ignore[call-overload]
+        self.states[:n] = state["states"]
+        self.outcomes[:n] = state["outcomes"]
+        self.primitives[:n] = state["primitives"]
+        self.size, self.head = n, int(state["head"])  # type: ignore[call-overload]
+
+
+class LearnedEmbedding(Agent):
+    """RF-SARSA on an InfoNCE-learned embedding of opaque primitives (module docstring)."""
+
+    name = "learned_embedding"
+    Config = LearnedEmbeddingConfig
+    description = "Solution 3 (§4): InfoNCE embedding of opaque primitives, RF-SARSA on the embedded points"
+
+    def __init__(self, env: gymnasium.Env, config: LearnedEmbeddingConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
+        self.n_primitives = len(self.info.primitives)
+        if self.n_primitives < 2:
+            raise ValueError(f"learned_embedding needs at least 2 primitives, the task has {self.n_primitives}")
+        d_e = cfg.embedding_dim
+        self.weights = self.rng.standard_normal((self.n_primitives, d_e))
+        self.embedding = sphere_normalise(self.weights)
+        self.optimiser = Adam((self.n_primitives, d_e), lr=cfg.embed_lr)
+        self.critic = FieldCritic(self.obs_dim, d_e, cfg, self.rng)
+        self.field = PrimitiveLabelledField(self.critic.field, self._label_of)
+        self.critic.field = self.field
+        replay_cap = cfg.replay_capacity if self.critic.replay is not None else 1
+        self.replay_primitive = np.zeros(replay_cap, dtype=np.int64)
+        self.replay_next_primitive = np.zeros(replay_cap, dtype=np.int64)
+        self.outcomes = OutcomeStore(cfg.outcome_capacity, self.obs_dim)
+        self.recent: list[int] = [-1, -1]  # indices of the last two training choices (a, a′)
+        self.decisions = 0
+        self.last_loss = float("nan")
+
+    # ---------------------------------------------------------------- primitives
+    def _label_of(self, x: Array) -> int:
+        """The primitive whose current embedding is exactly the action coordinates x."""
+        hits = np.flatnonzero(np.all(self.embedding == x[None, :], axis=1))
+        if hits.size == 0:
+            raise RuntimeError(f"action coordinates {x} are not the current embedding of any primitive")
+        return int(hits[0])
+
+    def _index_of(self, action: Array, hint: int) -> int:
+        """The primitive index of an action vector this agent returned (module docstring)."""
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        prims = self.info.primitives
+        for i in (hint, *self.recent):
+            if i >= 0 and np.array_equal(prims.execute(i), action):
+                return i
+        for i in range(self.n_primitives):
+            if np.array_equal(prims.execute(i), action):
+                return i
+        raise ValueError(f"action {action} is not one of the task's {self.n_primitives} primitives")
+
+    # ---------------------------------------------------------------- policy
+    def action_values(self, obs: Array) -> Array:
+        """Q⁺(φ(s), f_ψ(i)) for every primitive i."""
+        return self.critic.value(self.features(obs), self.embedding)
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """ε-Boltzmann (or greedy) choice among the embedded primitives; returns execute(i)."""
+        cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
+        i = boltzmann_choice(self.action_values(obs), cfg.temperature, cfg.epsilon, self.rng, greedy)
+        if not greedy:
+            self.recent = [self.recent[1], i]
+        return np.array(self.info.primitives.execute(i), dtype=np.float64)
+
+    # ---------------------------------------------------------------- learning
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """Field TD on the embedded points; every M decisions an embedding update and re-embedding."""
+        cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
+        a = self._index_of(action, self.recent[0])
+        a2 = self._index_of(next_action, self.recent[1])
+        phi, phi2 = self.features(obs), self.features(next_obs)
+        replay = self.critic.replay
+        slot = replay.head if replay is not None else 0
+        stats = self.critic.update(phi, self.embedding[a], reward, phi2, self.embedding[a2], terminated, episode_end)
+        if replay is not None:
+            self.replay_primitive[slot], self.replay_next_primitive[slot] = a, a2
+        self.outcomes.add(phi, a, phi2 - phi)
+        self.decisions += 1
+        if self.decisions % cfg.embed_every == 0 and cfg.embed_steps > 0:
+            self.last_loss = self.train_embedding()
+            self.reembed()
+        return {**stats, "embedding_loss": self.last_loss}
+
+    def train_embedding(self) -> float:
+        """``embed_steps`` Adam steps on the InfoNCE loss; returns the mean loss (nan if no anchor)."""
+        cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
+        st = self.outcomes
+        n = st.size
+        S, D, A = st.states[:n], st.outcomes[:n], st.primitives[:n]
+        losses = []
+        for _ in range(cfg.embed_steps):
+            anchors = self.rng.integers(0, n, size=min(cfg.embed_batch, n))
+            positives, valid = outcome_positives(S, A, D, anchors, cfg.outcome_neighbours)
+            if not np.any(valid):
+                break
+            anchor_idx = A[anchors][valid]
+            f = sphere_normalise(self.weights)
+            loss, grad_f = infonce_loss_and_grad(f[anchor_idx], positives[valid], f, cfg.infonce_temperature,
+                                                 anchor_idx)
+            self.weights = self.optimiser.step(self.weights, sphere_normalise_backward(self.weights, grad_f))
+            losses.append(loss)
+        self.embedding = sphere_normalise(self.weights)
+        return float(np.mean(losses)) if losses else float("nan")
+
+    def reembed(self) -> None:
+        """Move every particle (and stored replay transition) to f_ψ of its primitive; refactor once."""
+        E = self.embedding
+        f = self.field
+        n, a = f.size, f.action_dims
+        f.memory.points[:n, a] = E[f.labels[:n]]
+        replay = self.critic.replay
+        if replay is not None:
+            m = replay.size
+            replay.z[:m, self.obs_dim:] = E[self.replay_primitive[:m]]
+            replay.z_next[:m, self.obs_dim:] = E[self.replay_next_primitive[:m]]
+        f.refactor()
+
+    # ---------------------------------------------------------------- bookkeeping
+    @property
+    def particle_count(self) -> int:
+        """Particles in Ω."""
+        return self.field.size
+
+    @property
+    def particle_primitives(self) -> NDArray[np.int64]:
+        """The primitive index of every active particle (a view)."""
+        return self.field.labels[: self.field.size]
+
+    def state_dict(self) -> dict:
+        """Generator, critic (with labels), embedding table and optimiser, stores, recent choices."""
+        m = self.critic.replay.size if self.critic.replay is not None else 0
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "weights": self.weights.copy(),
+                "embedding": self.embedding.copy(), "optimiser": self.optimiser.state_dict(),
+                "outcomes": self.outcomes.state_dict(), "replay_primitive": self.replay_primitive[:m].copy(),
+                "replay_next_primitive": self.replay_next_primitive[:m].copy(), "recent": list(self.recent),
+                "decisions": self.decisions, "last_loss": self.last_loss}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        self.weights = np.array(state["weights"], dtype=np.float64)
+        self.embedding = np.array(state["embedding"], dtype=np.float64)
+        self.optimiser.load_state_dict(state["optimiser"])
+        self.outcomes.load_state_dict(state["outcomes"])
+        m = len(state["replay_primitive"])
+        self.replay_primitive[:m] = state["replay_primitive"]
+        self.replay_next_primitive[:m] = state["replay_next_primitive"]
+        self.recent = list(state["recent"])
+        self.decisions = int(state["decisions"])
+        self.last_loss = float(state["last_loss"])

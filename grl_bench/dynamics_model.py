@@ -1,0 +1,318 @@
+"""A multi-output particle GP, and the learned transition model built on it (seed §7.2, §7.3).
+
+:class:`MultiOutputField` is m GP posterior means that share one particle memory and one
+kernel — hence one P = (K + σ_n² I)⁻¹:
+
+    F(z) = m₀ᵀ + k(z, Z) A,        A = P (Y − 1 m₀ᵀ)   (N × m)              (GPML eq. 2.25, per output)
+
+It is built by **composition** on :class:`grl_bench.field.ReinforcementField`, which keeps
+the points, the kernel, P (its bordered-inverse inserts, rank-1 downdates, Cholesky
+refactors) and the LRU stamps; that inner field carries zero values, and this class keeps
+the value matrix Y and the coefficient matrix A. A is maintained incrementally *from the
+inner field's P* — no insert/evict maths is repeated, only its effect on A:
+
+* value change Y_J += ΔY:  A += P[:, J] ΔY                                   O(N |J| m)
+* insert (z, y) at slot n, read off the new P (p = P[:n, n], p_nn = P[n, n]):
+  a_n = P[n, :] (Y − m₀) (the new row, by A = P Y), and A[:n] += p a_nᵀ / p_nn —
+  the block-inverse identity P_new[:n, :n] = P_old + p pᵀ / p_nn applied to A.   O(N m)
+* removal of j, with p = P_old[:, j] read before the inner downdate:
+  A −= p A[j] / p_jj, then the same swap with the last slot.                  O(N m)
+
+A is rebuilt as P (Y − m₀) whenever the inner field refactors (kernel change) and every
+``refresh_every`` structural changes, to wash out round-off. Eviction (memory full) is
+decided here, before the inner field is asked to insert: ``"lru"`` (least recently
+inserted or associated) or ``"loo"`` (smallest leave-one-out residual norm ‖A_i‖ / P_ii,
+the multi-output form of the scalar field's rule).
+
+:meth:`MultiOutputField.memory_update` is the scalar field's AssociateOrInsert with a
+vector target: association a_i = k(z, z_i)/σ_f²; if max a_i ≥ τ, every associated particle
+moves toward the target, Y_i += η a_i δ (δ ∈ ℝ^m the vector error at z); otherwise (z, y)
+is inserted.
+
+:class:`DynamicsModel` (seed §7.2, "use GP to predict s′") maps z = (φ(s), θ) to the outputs
+(r, 1[terminated], φ(s′) − φ(s)) — the decision reward, termination and the feature-space
+displacement, one output each, all in one MultiOutputField.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from grl_bench.field import EVICTION_RULES, ReinforcementField, UpdateReport
+from grl_bench.kernel import ARDRBFKernel, Array
+
+NEVER = 2**62
+
+
+class MultiOutputField:
+    """m GP posterior means over one particle memory (module docstring).
+
+    Args:
+        kernel: ARD RBF kernel over z (shared by every output).
+        state_dim: length of the state part of z; the action dims are z[state_dim:].
+        capacity: N_max.
+        n_outputs: m.
+        noise_variance: σ_n² (shared).
+        prior_mean: m₀, a scalar or one per output.
+        eviction: ``"lru"`` or ``"loo"``.
+        refresh_every: rebuild A (and P) from scratch after this many inserts/removals.
+    """
+
+    def __init__(self, kernel: ARDRBFKernel, state_dim: int, capacity: int, n_outputs: int,
+                 noise_variance: float = 0.5, prior_mean: float | Array = 0.0,
+                 eviction: Literal["lru", "loo"] = "lru", refresh_every: int = 1000) -> None:
+        if n_outputs < 1:
+            raise ValueError(f"n_outputs must be >= 1, got {n_outputs}")
+        if eviction not in EVICTION_RULES:
+            raise ValueError(f"eviction={eviction!r} is not one of {EVICTION_RULES}")
+        if refresh_every < 1:
+            raise ValueError(f"refresh_every must be >= 1, got {refresh_every}")
+        # The inner field owns P; its own refresh schedule is off — this class schedules refactors.
+        self.structure = ReinforcementField(kernel, state_dim, capacity, noise_variance, 0.0, "lru",
+                                            refresh_every=NEVER)
+        self.n_outputs = int(n_outputs)
+        self.prior_mean = np.broadcast_to(np.asarray(prior_mean, dtype=np.float64), (n_outputs,)).copy()
+        self.eviction = eviction
+        self.refresh_every = int(refresh_every)
+        self._Y = np.zeros((capacity, n_outputs))
+        self._A = np.zeros((capacity, n_outputs))
+        self._changes_since_refresh = 0
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def kernel(self) -> ARDRBFKernel:
+        """The shared kernel."""
+        return self.structure.kernel
+
+    @property
+    def size(self) -> int:
+        """Number of particles N."""
+        return self.structure.size
+
+    @property
+    def capacity(self) -> int:
+        """N_max."""
+        return self.structure.memory.capacity
+
+    @property
+    def noise_variance(self) -> float:
+        """σ_n²."""
+        return self.structure.noise_variance
+
+    @property
+    def points(self) -> Array:
+        """Particle inputs Z, shape (N, d) (a view)."""
+        return self.structure.memory.Z
+
+    @property
+    def values(self) -> Array:
+        """Particle outputs Y, shape (N, m) (a view)."""
+        return self._Y[: self.size]
+
+    @property
+    def coefficients(self) -> Array:
+        """A = P (Y − m₀), shape (N, m) (a view)."""
+        return self._A[: self.size]
+
+    @property
+    def precision(self) -> Array:
+        """P = (K + σ_n² I)⁻¹, shape (N, N) (a view of the inner field's)."""
+        return self.structure.precision
+
+    def predict(self, Z: Array) -> Array:
+        """F(z) for every row of Z, shape (n, m)."""
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        if self.size == 0:
+            return np.broadcast_to(self.prior_mean, (Z.shape[0], self.n_outputs)).copy()
+        return self.prior_mean + self.kernel(Z, self.points) @ self.coefficients
+
+    def weighted_value_and_action_gradient(self, Z: Array, w: Array) -> tuple[Array, Array]:
+        """(F(z) w, ∇_θ F(z) w) for every row of Z: a scalar field with α replaced by A w.
+
+        Shapes (n,) and (n, d_a); the gradient is the kernel's weighted input gradient.
+        """
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        w = np.asarray(w, dtype=np.float64)
+        d_a = self.kernel.dim - self.structure.state_dim
+        base = float(self.prior_mean @ w)
+        if self.size == 0:
+            return np.full(Z.shape[0], base), np.zeros((Z.shape[0], d_a))
+        aw = self.coefficients @ w
+        value = base + self.kernel(Z, self.points) @ aw
+        grad = self.kernel.weighted_input_gradient(Z, self.points, aw, self.structure.action_dims)
+        return value, grad
+
+    def posterior_variance(self, Z: Array) -> Array:
+        """The GP posterior variance (shared by every output), shape (n,)."""
+        return self.structure.posterior_variance(Z)
+
+    def association(self, z: Array) -> Array:
+        """a_i = k(z, z_i)/σ_f² for every particle, shape (N,)."""
+        return self.structure.association(z)
+
+    # ------------------------------------------------------------------ changes
+    def add_to_values(self, idx: Array, dY: Array) -> None:
+        """Y_J += ΔY (rows of ΔY per index, repeated indices accumulate); A += P[:, J] ΔY."""
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        dY = np.broadcast_to(np.asarray(dY, dtype=np.float64), (idx.shape[0], self.n_outputs))
+        if not np.all(np.isfinite(dY)):
+            raise ValueError(f"value change must be finite, got {dY}")
+        n = self.size
+        if np.any((idx < 0) | (idx >= n)):
+            raise IndexError(f"particle indices {idx} out of range [0, {n})")
+        np.add.at(self._Y, idx, dY)
+        self._A[:n] += self.structure.precision[:, idx] @ dY
+        self.structure.memory.touch(idx)
+
+    def insert(self, z: Array, y: Array) -> int:
+        """Add the particle (z, y ∈ ℝ^m); evict first when full. Returns its index."""
+        y = np.asarray(y, dtype=np.float64).reshape(-1)
+        if y.shape[0] != self.n_outputs or not np.all(np.isfinite(y)):
+            raise ValueError(f"particle output must be {self.n_outputs} finite values, got {y}")
+        if self.size == self.capacity:
+            self.remove(self.eviction_index())
+        n = self.size
+        changes = self.structure._changes_since_refresh  # noqa: SLF001  (detects an inner refactor)
+        j = self.structure.insert(z, 0.0)
+        assert j == n, "the inner field evicted on its own"
+        self._Y[n] = y
+        P = self.structure.precision
+        if self.structure._changes_since_refresh != changes + 1:  # noqa: SLF001  (it refactored: rebuild A)
+            self._rebuild_coefficients()
+        else:
+            a_n = P[n] @ (self._Y[: n + 1] - self.prior_mean)
+            self._A[:n] += np.outer(P[:n, n], a_n) / P[n, n]
+            self._A[n] = a_n
+        self._count_change()
+        return n
+
+    def remove(self, j: int) -> None:
+        """Drop particle j (A downdated with the column of P the inner field downdates with)."""
+        n = self.size
+        if not 0 <= j < n:
+            raise IndexError(f"particle index {j} out of range [0, {n})")
+        p = self.structure.precision[:, j].copy()
+        self._A[:n] -= np.outer(p, self._A[j]) / p[j]
+        self.structure.remove(j)
+        last = n - 1
+        if j != last:
+            self._Y[[j, last]] = self._Y[[last, j]]
+            self._A[[j, last]] = self._A[[last, j]]
+        self._count_change()
+
+    def eviction_index(self) -> int:
+        """The particle the eviction rule drops next."""
+        n = self.size
+        if self.eviction == "lru":
+            return int(np.argmin(self.structure.memory.last_used[:n]))
+        loo = np.linalg.norm(self._A[:n], axis=1) / np.diag(self.precision)
+        return int(np.argmin(loo))
+
+    def memory_update(self, z: Array, target: Array, tau: float, eta: float,
+                      delta: Array | None = None) -> UpdateReport:
+        """AssociateOrInsert with a vector target (module docstring); δ defaults to target − F(z)."""
+        target = np.asarray(target, dtype=np.float64).reshape(-1)
+        a = self.association(z)
+        assoc = np.flatnonzero(a >= tau)
+        if assoc.size:
+            if delta is None:
+                delta = target - self.predict(z)[0]
+            self.add_to_values(assoc, eta * a[assoc, None] * np.asarray(delta)[None, :])
+            return UpdateReport("associate", assoc)
+        return UpdateReport("insert", np.array([self.insert(z, target)]))
+
+    def set_kernel(self, kernel: ARDRBFKernel) -> None:
+        """Replace the hyperparameters and refactor once."""
+        self.structure.set_kernel(kernel)
+        self._rebuild_coefficients()
+
+    def refactor(self) -> None:
+        """Rebuild P (Cholesky) and A = P (Y − m₀) from scratch. O(N³)."""
+        self.structure.refactor()
+        self._rebuild_coefficients()
+
+    def _rebuild_coefficients(self) -> None:
+        n = self.size
+        self._A[:n] = self.structure.precision @ (self._Y[:n] - self.prior_mean)
+        self._changes_since_refresh = 0
+
+    def _count_change(self) -> None:
+        self._changes_since_refresh += 1
+        if self._changes_since_refresh >= self.refresh_every:
+            self.refactor()
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, object]:
+        """Everything needed to rebuild the field bit-for-bit."""
+        n = self.size
+        return {"structure": self.structure.state_dict(), "Y": self._Y[:n].copy(), "A": self._A[:n].copy(),
+                "prior_mean": self.prior_mean.copy(), "changes_since_refresh": self._changes_since_refresh}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.structure.load_state_dict(state["structure"])  # type: ignore[arg-type]
+        Y = np.asarray(state["Y"])
+        n = Y.shape[0]
+        self._Y[:n] = Y
+        self._A[:n] = np.asarray(state["A"])
+        self.prior_mean = np.asarray(state["prior_mean"], dtype=np.float64).copy()
+        self._changes_since_refresh = int(state["changes_since_refresh"])  # type: ignore[call-overload]
+
+
+class DynamicsModel:
+    """A particle-GP model (φ(s), θ) → (r, 1[terminated], φ(s′) − φ(s)) of one decision (seed §7.2).
+
+    Learned online from real transitions with :meth:`MultiOutputField.memory_update` (τ, η);
+    predictions are the GP means, with the shared posterior variance as a trust measure.
+
+    Args:
+        kernel: kernel over z = (φ(s), θ), dim state_dim + action_dim.
+        state_dim: d_s, the length of φ(s).
+        capacity: particles kept.
+        noise_variance: σ_n² of the model GP (in the outputs' units: reward and feature units).
+        tau: association threshold of the model's MemoryUpdate.
+        eta: step of associated particles toward an observed outcome.
+        eviction: ``"lru"`` or ``"loo"``.
+    """
+
+    def __init__(self, kernel: ARDRBFKernel, state_dim: int, capacity: int, noise_variance: float,
+                 tau: float, eta: float, eviction: Literal["lru", "loo"] = "lru") -> None:
+        if not 0.0 < tau <= 1.0 or not 0.0 < eta <= 1.0:
+            raise ValueError(f"need tau, eta in (0, 1], got tau={tau}, eta={eta}")
+        self.state_dim = int(state_dim)
+        self.tau, self.eta = float(tau), float(eta)
+        self.gp = MultiOutputField(kernel, state_dim, capacity, 2 + state_dim, noise_variance, 0.0, eviction)
+
+    @property
+    def size(self) -> int:
+        """Particles in the model."""
+        return self.gp.size
+
+    def observe(self, phi_s: Array, theta: Array, r: float, phi_s2: Array, terminated: bool) -> str:
+        """Learn one real transition; returns what MemoryUpdate did (``insert``/``associate``)."""
+        z = np.concatenate([phi_s, theta])
+        y = np.concatenate([[r, float(terminated)], np.asarray(phi_s2) - np.asarray(phi_s)])
+        return self.gp.memory_update(z, y, self.tau, self.eta).kind
+
+    def predict(self, phi_s: Array, theta: Array) -> tuple[Array, Array, Array, Array]:
+        """For rows of φ(s) (B, d_s) and θ (B, d_a): (r̂ (B,), P̂(terminated) (B,), φ̂(s′) (B, d_s),
+        posterior variance / σ_f² (B,) ∈ [0, 1], 1 meaning no data nearby)."""
+        phi_s = np.atleast_2d(phi_s)
+        Z = np.hstack([phi_s, np.atleast_2d(theta)])
+        F = self.gp.predict(Z)
+        var = self.gp.posterior_variance(Z) / self.gp.kernel.signal_variance
+        return F[:, 0], F[:, 1], phi_s + F[:, 2:], var
+
+    def stored_states(self) -> Array:
+        """φ(s) of the model's particles (real states), shape (N, d_s) (a view)."""
+        return self.gp.points[:, : self.state_dim]
+
+    def state_dict(self) -> dict[str, object]:
+        """The model GP."""
+        return self.gp.state_dict()
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.gp.load_state_dict(state)

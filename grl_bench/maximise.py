@@ -1,0 +1,140 @@
+"""max_θ Q⁺(s, θ) over the action box, by projected gradient ascent from several starts (seed §7.1).
+
+Q-learning in RKHS replaces SARSA's Q⁺(s′, θ′) by max_θ′ Q⁺(s′, θ′), and "for continuous
+actions [the max is found by] gradient ascent or Langevin sampling" (§7.1). This module is
+the gradient-ascent half, batched: B independent problems (e.g. B next states) × C starts
+each, all chains advanced by one call of ``value_and_grad`` per iteration:
+
+    θ_c ← Π_box(θ_c + η_c ∇_θ Q⁺(s, θ_c))                       (projected gradient ascent)
+
+Rules chosen here (the seed names the method only):
+
+* **Step size.** With ``backtracking=True`` each chain has its own step η_c, starting at
+  ``step_size``: a proposal is accepted when it satisfies the projected Armijo condition
+  Q⁺(θ_new) ≥ Q⁺(θ) + c ∇Q⁺(θ)·(θ_new − θ) (c = 10⁻⁴); on rejection the chain stays and η_c
+  halves, on acceptance η_c grows by ``growth`` up to ``step_size``. The field's gradient
+  scale changes by orders of magnitude over learning (Q⁺ grows from 0 to ~1/(1−γ)), so a
+  fixed step is either timid early or overshooting late; backtracking makes ``step_size``
+  an upper bound rather than a tuning knob. ``backtracking=False`` is the plain fixed-step
+  iteration (every proposal accepted).
+* **Box.** Π_box clips to [low, high] (the projection onto a box).
+* **Result.** The best point among *every* evaluated point (starts, accepted and rejected
+  proposals) of a problem's chains — so the result is never worse than the best start, and
+  a caller that adds its own candidate (e.g. the behaviour action) as a start gets a max at
+  least as large as the candidate's value.
+* **Stopping.** After ``steps`` iterations, or earlier when no chain's proposal moved more than
+  ``tol`` (max-norm) from its point: every chain sits at a stationary point of the projected
+  gradient (zero gradient, or pressed against the box) or its step has shrunk below ``tol``.
+
+The Langevin half of §7.1 (low-temperature sampling, best chain point) is
+:class:`grl_bench.langevin.LangevinSampler` plus :func:`best_per_problem`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from grl_bench.kernel import Array
+from grl_bench.langevin import ValueAndGrad
+
+ARMIJO_C = 1e-4
+
+FieldValueAndGrad = Callable[[Array], tuple[Array, Array]]
+"""Z (M, d_s + d_a) → (Q⁺ (M,), ∇_θ Q⁺ (M, d_a)), e.g. ReinforcementField.value_and_action_gradient."""
+
+
+def batched_value_and_grad(field_value_and_grad: FieldValueAndGrad, phi_states: Array,
+                           per_state: int) -> ValueAndGrad:
+    """θ (B·C, d_a) → (Q⁺, ∇_θ Q⁺) where row b·C + c is chain c at state ``phi_states[b]``.
+
+    Lets one sampler or one ascent serve B states at once (rows grouped by state, C = ``per_state``).
+    """
+    phi = np.repeat(np.atleast_2d(np.asarray(phi_states, dtype=np.float64)), per_state, axis=0)
+
+    def f(theta: Array) -> tuple[Array, Array]:
+        return field_value_and_grad(np.hstack([phi, theta]))
+
+    return f
+
+
+def best_per_problem(points: Array, values: Array, n_problems: int) -> tuple[Array, Array]:
+    """The best point of each problem from evaluated points (..., B·C, d) and values (..., B·C).
+
+    Rows are grouped by problem (problem b owns rows b·C … b·C + C − 1); leading axes (e.g. the
+    K + 1 steps of a Langevin chain) are pooled. Returns (best θ (B, d), best value (B,)).
+    """
+    d = points.shape[-1]
+    P = points.reshape(-1, n_problems, points.shape[-2] // n_problems, d).transpose(1, 0, 2, 3)
+    V = values.reshape(-1, n_problems, values.shape[-1] // n_problems).transpose(1, 0, 2)
+    P = P.reshape(n_problems, -1, d)
+    V = V.reshape(n_problems, -1)
+    k = np.argmax(V, axis=1)
+    rows = np.arange(n_problems)
+    return P[rows, k].copy(), V[rows, k].copy()
+
+
+def maximise_field_batch(
+    value_and_grad: ValueAndGrad,
+    starts: Array,
+    steps: int,
+    step_size: float,
+    low: float | Array,
+    high: float | Array,
+    backtracking: bool = True,
+    growth: float = 1.5,
+    tol: float = 1e-6,
+) -> tuple[Array, Array]:
+    """Maximise B problems from C starts each: starts (B, C, d) → (best θ (B, d), best Q⁺ (B,)).
+
+    ``value_and_grad`` maps all chains at once, rows flattened problem-major ((B·C, d), see
+    :func:`batched_value_and_grad`). Module docstring for the rules.
+    """
+    starts = np.asarray(starts, dtype=np.float64)
+    if starts.ndim != 3 or starts.shape[0] < 1 or starts.shape[1] < 1:
+        raise ValueError(f"starts must have shape (B, C, d) with B, C >= 1, got {starts.shape}")
+    if steps < 0 or not step_size > 0 or not growth >= 1.0:
+        raise ValueError(f"need steps >= 0, step_size > 0, growth >= 1; got {steps}, {step_size}, {growth}")
+    if not np.all(np.asarray(low) < np.asarray(high)):
+        raise ValueError(f"need low < high, got [{low}, {high}]")
+    B, C, d = starts.shape
+    theta = np.clip(starts.reshape(B * C, d), low, high)
+    q, g = value_and_grad(theta)
+    best_theta, best_q = theta.copy(), q.copy()
+    eta = np.full(B * C, float(step_size))
+    for _ in range(steps):
+        prop = np.clip(theta + eta[:, None] * g, low, high)
+        q_p, g_p = value_and_grad(prop)
+        better = q_p > best_q
+        best_theta[better], best_q[better] = prop[better], q_p[better]
+        if backtracking:
+            ok = q_p >= q + ARMIJO_C * np.einsum("ij,ij->i", g, prop - theta)
+            eta = np.where(ok, np.minimum(eta * growth, step_size), 0.5 * eta)
+        else:
+            ok = np.ones(B * C, dtype=bool)
+        displacement = float(np.max(np.abs(prop - theta)))
+        theta = np.where(ok[:, None], prop, theta)
+        q = np.where(ok, q_p, q)
+        g = np.where(ok[:, None], g_p, g)
+        if displacement <= tol:
+            break
+    return best_per_problem(best_theta, best_q, B)
+
+
+def maximise_field(
+    value_and_grad: ValueAndGrad,
+    starts: Array,
+    steps: int,
+    step_size: float,
+    low: float | Array,
+    high: float | Array,
+    backtracking: bool = True,
+    growth: float = 1.5,
+    tol: float = 1e-6,
+) -> tuple[Array, float]:
+    """One problem: starts (C, d) → (best θ (d,), best Q⁺). See :func:`maximise_field_batch`."""
+    starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))
+    theta, q = maximise_field_batch(value_and_grad, starts[None], steps, step_size, low, high,
+                                    backtracking, growth, tol)
+    return theta[0], float(q[0])

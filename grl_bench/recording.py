@@ -1,0 +1,760 @@
+"""A rerun recording (``.rrd``) of a run: field heatmaps, Langevin chains, rollouts, scalars.
+
+:class:`RerunRecorder` implements the runner's ``Recorder`` protocol and writes a file with its
+own ``rerun.RecordingStream`` (never the global one), so no viewer is needed while the run
+goes; open the file afterwards with ``rerun PATH.rrd``. ``grl-bench run --record PATH.rrd``
+and ``grl-bench demo`` use it.
+
+Timelines: ``env_steps`` (sequence; the env step count after the event) and ``decision``
+(sequence; the decision an event belongs to — control steps of decision t carry t, the
+evaluations carry the number of decisions done). Every row has both.
+
+Entity paths
+------------
+
+Q⁺ over the action slice (the 2-D view "action slice"; agents with a field only, i.e.
+``agent.critic.field``):
+
+``action/heatmap``
+    ``DepthImage`` (float32, G×G, colormap viridis scaled to the image's own min…max) of
+    Q⁺(φ(s), θ) on the slice θ = (θ_0, θ_1, 0, …, 0): θ_0 and θ_1 at the centres of a G×G grid
+    over the action box, every other action coordinate 0 (for d_a = 1 a single row, θ_1 ≡ 0).
+    Pixel [i, j] holds θ_0 = centre j, θ_1 = centre i (:func:`action_grid`); a static
+    ``Transform3D`` maps pixels onto action coordinates, so everything under ``action/`` is in
+    units of θ. The values are exact float32 casts of :func:`action_slice_values` — hover a
+    pixel to read Q⁺ (shown as a depth "in m"). Logged every ``heatmap_every`` decisions at the
+    decision's state s_t, and at each evaluation at the latest training state (the zero
+    observation before the first decision). The same row carries ``AnyValues`` ``obs`` (the
+    raw observation s) and ``phi`` (φ(s)), so the slice can be recomputed.
+``action/particles``
+    ``Points2D``: every particle of Ω at its action coordinates (θ_0, θ_1) — particles of all
+    states, projected — coloured by value q_i (viridis over the memory's own min…max). Logged
+    with each heatmap.
+``action/chains``
+    ``LineStrips2D``: the C Langevin chains (θ_0, θ_1 of every step, K+1 points each) of
+    the chain that chose the action executed at decision t (the chain holding that action;
+    decisions whose action was a held random action have none). One row per such decision.
+``action/chains/start``, ``action/chains/end``
+    ``Points2D``: θ_0 (green) and θ_K (red) of each chain, same rows.
+``action/taken``
+    ``Points2D`` (white): the executed action a_t, on every decision.
+
+Navigation tasks (the env offers ``obstacle_map()``; 2-D view "arena"):
+
+``arena/value``
+    ``DepthImage`` (float32, G×G) of max_{a ∈ A} Q⁺(φ(s with the agent at (x, y)), a) over the
+    arena's (x, y) cell centres, the other observation coordinates taken from s_t; A is the
+    task's discrete set f_A⁺ (``arena_actions="discrete"``, the default, when the task has
+    one) or the executed action a_t alone (``"taken"``) (:func:`arena_slice_values`). Static
+    transform to arena coordinates; same rows as ``action/heatmap``, also with ``obs``/``phi``.
+``arena/bounds`` (``LineStrips2D``), ``arena/obstacles`` (``Boxes2D``), ``arena/flag``
+    (``Points2D``, radius = flag radius): logged whenever they change (once per episode at most).
+``arena/particles``
+    ``Points2D``: particles at their state's (x, y), coloured by value, with each heatmap.
+``arena/trajectory``
+    ``LineStrips2D``: the first body's (x, y) over each training episode.
+
+Rollouts (the 3-D view "rollout", z up; tasks with ``body_poses()``):
+
+``world/bodies/<name>``
+    ``Transform3D`` per training control step: translation = MuJoCo ``xpos``, rotation =
+    ``xquat`` converted from MuJoCo's wxyz to rerun's xyzw; ``world/bodies/<name>/marker`` is a
+    static point that moves with it. Sent in columns (``send_columns``) at each episode end
+    and every ``flush_every`` control steps.
+``world/trajectory``
+    ``LineStrips3D``: one strip per body over each training episode (a row per episode, the
+    last, unfinished one at ``close``).
+``world/target``
+    ``Points3D``: the target / flag (geoms named ``target*``/``flag*``, or the env's
+    ``flag_position``), a row per episode.
+``camera/frame``
+    ``Image`` (RGB uint8) of ``env.unwrapped.render()`` every ``render_every`` decisions (own
+    2-D view "camera"). If the env was made without a render mode but lists ``rgb_array``, the
+    mode is switched on for the call and restored; if rendering is unavailable or fails, a
+    one-line notice is printed once and frames are skipped.
+
+Scalars (``Scalars``; one time-series view each):
+
+``scalars/train/episode_return`` (a row per training episode),
+``scalars/train/td_error`` (``stats['td_error']``, a row per decision),
+``scalars/train/particles`` (particle count, a row per decision),
+``scalars/train/langevin_acceptance`` (``chain.acceptance``, a row per ``action/chains`` row),
+``scalars/eval/mean_score`` and ``scalars/eval/normalised_score`` (a row per evaluation; the
+normalised one only when the task has references).
+
+A default blueprint lays these out: the action-slice view (and the arena view for navigation)
+and the camera on the left, the rollout 3-D view in the middle, the time series on the right,
+the time panel on ``env_steps``. Scrub the time panel to see the field, chains and bodies at
+any point of training.
+
+Reading a view
+--------------
+
+* **action slice**: bright = high Q⁺ at this state; the chains should climb toward bright
+  regions and end (red) near the executed action (white). Particles far from the slice's
+  state still show, so their colours need not match the background. Heatmap and particles
+  update every ``heatmap_every`` decisions, chains on every decision. The vertical axis points
+  down (rerun's 2-D convention): θ_1 grows downward.
+* **arena**: the greedy value map over positions with obstacles (boxes) and the flag
+  (circle); y grows downward as above.
+* **rollout**: body frames and the episode's path; the target as a point.
+
+Cost and determinism: the recorder evaluates the field directly (``critic.field.value``) and
+never calls ``agent.act`` or draws from the agent's or the env's generators, so a recorded run
+gives the same result file as an unrecorded one; control steps and per-decision rows are
+buffered and sent in columns. ``benchmarks/perf_recording.py`` measures the overhead.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from grl_bench.kernel import Array
+
+ENTITY_PATHS: tuple[str, ...] = (
+    "action/heatmap", "action/particles", "action/chains", "action/chains/start", "action/chains/end",
+    "action/taken", "world/bodies", "world/trajectory", "world/target", "camera/frame",
+    "scalars/train/episode_return", "scalars/train/td_error", "scalars/train/particles",
+    "scalars/train/langevin_acceptance", "scalars/eval/mean_score", "scalars/eval/normalised_score",
+)
+"""The entity paths of a point-mass recording (``world/bodies`` has one child per body)."""
+
+ARENA_ENTITY_PATHS: tuple[str, ...] = (
+    "arena/value", "arena/bounds", "arena/obstacles", "arena/flag", "arena/particles", "arena/trajectory",
+)
+"""The additional entity paths of a navigation recording."""
+
+_VIRIDIS = np.array([[68, 1, 84], [71, 44, 122], [59, 81, 139], [44, 113, 142], [33, 145, 140],
+                     [39, 173, 129], [92, 200, 99], [170, 220, 50], [253, 231, 37]], dtype=np.float64)
+
+
+class RecordPathError(SystemExit, ValueError):
+    """An unusable recording path: a SystemExit for the CLI, a ValueError for library callers."""
+
+
+def check_record_path(path: str | os.PathLike[str]) -> Path:
+    """Check (before a run starts) that ``path`` is a writable ``.rrd`` file; returns it.
+
+    Creates missing parent directories. Raises :class:`RecordPathError` naming the path and
+    the reason otherwise.
+    """
+    p = Path(path)
+    if p.suffix.lower() != ".rrd":
+        raise RecordPathError(f"error: recording path {str(p)!r} must end in .rrd")
+    if p.is_dir():
+        raise RecordPathError(f"error: recording path {str(p)!r} is a directory, not a .rrd file")
+    existed = p.exists()
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        with open(p, "ab"):
+            pass
+    except OSError as exc:
+        raise RecordPathError(f"error: cannot write recording {str(p)!r}: {exc.strerror or exc}") from None
+    if not existed:
+        p.unlink(missing_ok=True)
+    return p
+
+
+# ---------------------------------------------------------------------------------- grids
+def action_grid(grid: int, low: float = -1.0, high: float = 1.0) -> Array:
+    """The G cell centres low + (j + ½)(high − low)/G of one action coordinate, shape (G,)."""
+    return low + (np.arange(grid) + 0.5) * (high - low) / grid
+
+
+def action_slice_points(phi: Array, action_dim: int, grid: int, low: float = -1.0, high: float = 1.0) -> Array:
+    """Augmented points (φ(s), θ) of the action slice, shape (rows·G, len(φ) + d_a), row-major.
+
+    θ_0 runs along a row, θ_1 down the rows (rows = G, or 1 with θ_1 ≡ 0 when d_a = 1); the
+    other action coordinates are 0.
+    """
+    phi = np.asarray(phi, dtype=np.float64).reshape(-1)
+    c = action_grid(grid, low, high)
+    rows = c if action_dim >= 2 else np.zeros(1)
+    t1, t0 = np.meshgrid(rows, c, indexing="ij")
+    theta = np.zeros((t0.size, action_dim))
+    theta[:, 0] = t0.reshape(-1)
+    if action_dim >= 2:
+        theta[:, 1] = t1.reshape(-1)
+    return np.hstack([np.broadcast_to(phi, (theta.shape[0], phi.shape[0])), theta])
+
+
+def action_slice_values(field: Any, phi: Array, action_dim: int, grid: int, low: float = -1.0,
+                        high: float = 1.0) -> Array:
+    """Q⁺ on the action slice as logged at ``action/heatmap``: float32, shape (G, G) (or (1, G))."""
+    Z = action_slice_points(phi, action_dim, grid, low, high)
+    rows = grid if action_dim >= 2 else 1
+    return np.asarray(field.value(Z), dtype=np.float64).reshape(rows, grid).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class ArenaLayout:
+    """What the recorder knows of a navigation arena (see :func:`arena_layout`).
+
+    Attributes:
+        bounds: (x_min, y_min, x_max, y_max).
+        obstacles: axis-aligned rectangles, rows (x_min, y_min, x_max, y_max).
+        flag: the flag's (x, y), or None.
+        flag_radius: its radius (0 if unknown).
+        position_obs_indices: the observation coordinates holding the agent's (x, y).
+        observation_at: optional ``(obs, xy) -> obs`` with the agent moved to xy (used instead
+            of overwriting ``position_obs_indices`` when the observation has derived terms).
+    """
+
+    bounds: tuple[float, float, float, float]
+    obstacles: Array
+    flag: Array | None
+    flag_radius: float
+    position_obs_indices: tuple[int, int]
+    observation_at: Callable[[Array, Array], Array] | None = None
+
+
+def _attr(obj: Any, names: Sequence[str], source: dict[str, Any] | None = None) -> Any:
+    """The first attribute (called if callable) or ``source`` key among ``names``, else None."""
+    for n in names:
+        if source is not None and n in source:
+            return source[n]
+        if hasattr(obj, n):
+            v = getattr(obj, n)
+            return v() if callable(v) else v
+    return None
+
+
+def _as_rects(obj: Any) -> Array:
+    """Rectangles as rows (x_min, y_min, x_max, y_max) from an array or objects with bounds."""
+    if obj is None:
+        return np.zeros((0, 4))
+    try:
+        return np.asarray(obj, dtype=np.float64).reshape(-1, 4)
+    except (TypeError, ValueError):
+        pass
+    rows = []
+    for o in obj:
+        get = (lambda k, o=o: o[k]) if isinstance(o, dict) else (lambda k, o=o: getattr(o, k))
+        for keys in (("x_min", "y_min", "x_max", "y_max"), ("xmin", "ymin", "xmax", "ymax")):
+            try:
+                rows.append([float(get(k)) for k in keys])
+                break
+            except (KeyError, AttributeError):
+                continue
+        else:
+            for lo_k, hi_k in (("low", "high"), ("lo", "hi"), ("mins", "maxs")):
+                try:
+                    rows.append(list(np.asarray(get(lo_k), float)[:2]) + list(np.asarray(get(hi_k), float)[:2]))
+                    break
+                except (KeyError, AttributeError):
+                    continue
+            else:
+                raise ValueError(f"cannot read an axis-aligned rectangle from {o!r}")
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+
+
+def _as_bounds(obj: Any) -> tuple[float, float, float, float]:
+    """(x_min, y_min, x_max, y_max) from 4 numbers, a (2, 2) array of corners or a half-width."""
+    a = np.asarray(obj, dtype=np.float64)
+    if a.size == 1:
+        h = float(abs(a))
+        return (-h, -h, h, h)
+    if a.shape == (2, 2):
+        if not np.all(a[0] < a[1]):  # rows (x_min, x_max), (y_min, y_max)
+            a = a.T
+        a = a.reshape(-1)
+    x0, y0, x1, y1 = (float(v) for v in a.reshape(-1)[:4])
+    if not (x0 < x1 and y0 < y1):
+        raise ValueError(f"arena bounds {obj!r} are not (x_min, y_min, x_max, y_max)")
+    return (x0, y0, x1, y1)
+
+
+def arena_layout(env: Any) -> ArenaLayout | None:
+    """The arena of a navigation env, read defensively, or None when the env has none.
+
+    Looked up on ``env.unwrapped``: ``obstacle_map()`` (required; rectangles, or a dict with
+    ``obstacles``/``bounds``/``flag``/``flag_radius``), ``arena_bounds``/``arena``/``bounds``,
+    ``flag_position``/``flag``, ``flag_radius``, ``position_obs_indices`` (default (0, 1)) and
+    an optional ``observation_at(obs, xy)``. Attributes may be values or methods.
+    """
+    u = getattr(env, "unwrapped", env)
+    if not hasattr(u, "obstacle_map"):
+        return None
+    m = u.obstacle_map()
+    src = m if isinstance(m, dict) else None
+    obstacles = _as_rects(src.get("obstacles") if src is not None else m)
+    bounds_raw = _attr(u, ("arena_bounds", "arena", "bounds"), src)
+    if bounds_raw is None and obstacles.size:
+        bounds_raw = np.concatenate([obstacles[:, :2].min(0), obstacles[:, 2:].max(0)])
+    bounds = _as_bounds(bounds_raw if bounds_raw is not None else 1.0)
+    flag = _attr(u, ("flag_position", "flag", "flag_pos", "goal"), src)
+    radius = _attr(u, ("flag_radius",), src)
+    idx = _attr(u, ("position_obs_indices", "xy_obs_indices"))
+    obs_at = getattr(u, "observation_at", None)
+    return ArenaLayout(
+        bounds=bounds, obstacles=obstacles,
+        flag=None if flag is None else np.asarray(flag, dtype=np.float64).reshape(-1)[:2],
+        flag_radius=float(radius) if radius is not None else 0.0,
+        position_obs_indices=(0, 1) if idx is None else (int(idx[0]), int(idx[1])),
+        observation_at=obs_at if callable(obs_at) else None,
+    )
+
+
+def arena_grid(layout: ArenaLayout, grid: int) -> tuple[Array, Array]:
+    """The (x, y) cell centres of a G×G grid over the arena, shapes (G,), (G,)."""
+    x0, y0, x1, y1 = layout.bounds
+    return action_grid(grid, x0, x1), action_grid(grid, y0, y1)
+
+
+def arena_slice_values(field: Any, features: Callable[[Array], Array], obs: Array, layout: ArenaLayout,
+                       actions: Array, grid: int) -> Array:
+    """max over ``actions`` of Q⁺ with the agent at each arena cell centre, float32 (G, G).
+
+    Pixel [i, j] is x = centre j, y = centre i of :func:`arena_grid`; the observation is ``obs``
+    with the agent moved there (``layout.observation_at`` or the position coordinates replaced).
+    """
+    xs, ys = arena_grid(layout, grid)
+    yy, xx = np.meshgrid(ys, xs, indexing="ij")
+    xy = np.stack([xx.reshape(-1), yy.reshape(-1)], axis=1)
+    obs = np.asarray(obs, dtype=np.float64).reshape(-1)
+    if layout.observation_at is not None:
+        batch = np.stack([np.asarray(layout.observation_at(obs.copy(), p), dtype=np.float64) for p in xy])
+    else:
+        batch = np.repeat(obs[None, :], xy.shape[0], axis=0)
+        batch[:, list(layout.position_obs_indices)] = xy
+    phi = np.stack([features(o) for o in batch])
+    actions = np.atleast_2d(np.asarray(actions, dtype=np.float64))
+    best = np.full(xy.shape[0], -np.inf)
+    for a in actions:
+        best = np.maximum(best, field.value(np.hstack([phi, np.broadcast_to(a, (phi.shape[0], a.shape[0]))])))
+    return best.reshape(grid, grid).astype(np.float32)
+
+
+def value_colors(values: Array) -> Array:
+    """RGB uint8 colours (viridis) of ``values`` scaled to their own min…max, shape (n, 3)."""
+    v = np.asarray(values, dtype=np.float64).reshape(-1)
+    if v.size == 0:
+        return np.zeros((0, 3), dtype=np.uint8)
+    lo, hi = float(v.min()), float(v.max())
+    t = (v - lo) / (hi - lo) if hi > lo else np.full_like(v, 0.5)
+    x = np.linspace(0.0, 1.0, _VIRIDIS.shape[0])
+    return np.stack([np.interp(t, x, _VIRIDIS[:, c]) for c in range(3)], axis=1).round().astype(np.uint8)
+
+
+def _entity_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_\-]", "_", name) or "body"
+
+
+def _depth_range(img: Array) -> tuple[float, float]:
+    lo, hi = float(np.min(img)), float(np.max(img))
+    return (lo, hi) if hi > lo else (lo - 0.5, lo + 0.5)
+
+
+# ---------------------------------------------------------------------------------- recorder
+class RerunRecorder:
+    """Writes a run to a ``.rrd`` file (module docstring: entity paths, timelines, views).
+
+    Args:
+        path: the ``.rrd`` file (checked with :func:`check_record_path`).
+        task_id: the run's task id (the recording's name).
+        heatmap_every: log the field heatmaps (and particles) every this many decisions (0 =
+            only at evaluations).
+        grid: G, the heatmaps' resolution (G×G).
+        render_every: log a camera frame every this many decisions (0 = never).
+        flush_every: send buffered control steps and decision rows at least every this many
+            control steps (they are also sent at each episode end and at ``close``).
+        arena_actions: ``"discrete"`` (max over the task's f_A⁺) or ``"taken"`` (the executed
+            action) for the navigation value map.
+        application_id: the rerun application id (blueprints are per application).
+    """
+
+    def __init__(self, path: str | os.PathLike[str], task_id: str, heatmap_every: int = 50, grid: int = 32,
+                 render_every: int = 100, flush_every: int = 1000, arena_actions: str = "discrete",
+                 application_id: str = "grl_bench") -> None:
+        if heatmap_every < 0 or render_every < 0 or flush_every < 1 or grid < 2:
+            raise ValueError(f"need heatmap_every >= 0, render_every >= 0, flush_every >= 1, grid >= 2; got "
+                             f"{heatmap_every}, {render_every}, {flush_every}, {grid}")
+        if arena_actions not in ("discrete", "taken"):
+            raise ValueError(f"arena_actions={arena_actions!r} is not one of ('discrete', 'taken')")
+        self.path = check_record_path(path)
+        self.task_id = task_id
+        self.heatmap_every = int(heatmap_every)
+        self.grid = int(grid)
+        self.render_every = int(render_every)
+        self.flush_every = int(flush_every)
+        self.arena_actions = arena_actions
+        self.rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+        self.rec.save(self.path)
+        self.rec.send_recording_name(task_id)
+        self.counts: dict[str, int] = {"heatmaps": 0, "chains": 0, "control_steps": 0, "frames": 0,
+                                       "episodes": 0, "evaluations": 0}
+        """Rows written per kind (for tests and reports)."""
+        self._ready = False
+        self._closed = False
+        self._layout: ArenaLayout | None = None
+        self._low, self._high = -1.0, 1.0
+        self._decision = 0
+        self._env_steps = 0
+        self._agent: Any = None
+        self._last_obs: Array | None = None
+        self._last_action: Array | None = None
+        self._candidates: list[Any] = []
+        self._new_episode = True
+        self._capture_chain = False
+        self._episode_pos: list[Array] = []
+        self._body_names: list[str] | None = None
+        self._target_geoms: list[int] | None = None
+        self._last_static: dict[str, bytes] = {}
+        self._render_ok = True
+        self._notices: set[str] = set()
+        # buffers sent with send_columns
+        self._st_t: list[int] = []
+        self._st_d: list[int] = []
+        self._st_pos: list[Array] = []
+        self._st_quat: list[Array] = []
+        self._dec_t: list[int] = []
+        self._dec_d: list[int] = []
+        self._dec_td: list[float] = []
+        self._dec_n: list[float] = []
+        self._dec_action: list[Array] = []
+        self._ch_t: list[int] = []
+        self._ch_d: list[int] = []
+        self._ch_pts: list[Array] = []
+        self._ch_acc: list[float] = []
+
+    # ------------------------------------------------------------------ protocol
+    def on_decision(self, env_steps: int, decision: int, env: Any, agent: Any, obs: Array, action: Array,
+                    stats: dict[str, float]) -> None:
+        """Buffer the decision's scalars, action and chain; heatmaps and frames on schedule."""
+        self._setup(env, agent)
+        self._agent = agent
+        self._decision, self._env_steps = decision, env_steps
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        obs = np.asarray(obs, dtype=np.float64).reshape(-1)
+        self._dec_t.append(env_steps)
+        self._dec_d.append(decision)
+        self._dec_td.append(float(stats.get("td_error", np.nan)))
+        self._dec_n.append(float(agent.particle_count))
+        self._dec_action.append(action[:2] if action.shape[0] >= 2 else np.array([action[0], 0.0]))
+        chain = next((c for c in self._candidates if c is not None and _holds(c, action)), None)
+        if chain is not None:
+            self._ch_t.append(env_steps)
+            self._ch_d.append(decision)
+            self._ch_pts.append(self._slice2(np.asarray(chain.points)))
+            self._ch_acc.append(float(chain.acceptance))
+            self.counts["chains"] += 1
+        # the chain that chose the next action: set by act(s') before update (or after a reset)
+        self._candidates = [getattr(agent, "last_chain", None)]
+        self._last_obs, self._last_action = obs, action
+        if self.heatmap_every and decision % self.heatmap_every == 0:
+            self._log_heatmaps(env, agent, obs, action)
+        if self.render_every and decision % self.render_every == 0 and self._render_ok:
+            self._log_frame(env)
+
+    def on_control_step(self, env_steps: int, env: Any) -> None:
+        """Buffer the bodies' poses; a new episode's target and first chain."""
+        self._setup(env, None)
+        self._env_steps = env_steps
+        u = env.unwrapped
+        if self._capture_chain and self._agent is not None:
+            self._candidates.append(getattr(self._agent, "last_chain", None))
+            self._capture_chain = False
+        if self._new_episode:
+            self._new_episode = False
+            self._log_episode_start(u, env_steps)
+        if self._body_names is None:
+            return
+        _, xpos, xquat = u.body_poses()
+        self._st_t.append(env_steps)
+        self._st_d.append(self._decision + 1)
+        self._st_pos.append(np.asarray(xpos, dtype=np.float64))
+        self._st_quat.append(np.asarray(xquat, dtype=np.float64))
+        self._episode_pos.append(self._st_pos[-1])
+        self.counts["control_steps"] += 1
+        if len(self._st_t) >= self.flush_every:
+            self._flush()
+
+    def on_episode_end(self, env_steps: int, episode_return: float) -> None:
+        """Log the episode's return and trajectory; send the buffers."""
+        self._set_time(env_steps, self._decision)
+        self.rec.log("scalars/train/episode_return", rr.Scalars(float(episode_return)))
+        self._log_trajectory()
+        self.counts["episodes"] += 1
+        self._new_episode = True
+        self._capture_chain = True
+        self._candidates = []
+        self._flush()
+
+    def on_evaluation(self, env_steps: int, env: Any, agent: Any, mean_score: float,
+                      normalised: float | None) -> None:
+        """Log the evaluation's scores and the heatmaps at the latest training state."""
+        self._setup(env, agent)
+        self._agent = agent
+        self._set_time(env_steps, self._decision)
+        self.rec.log("scalars/eval/mean_score", rr.Scalars(float(mean_score)))
+        if normalised is not None and np.isfinite(normalised):
+            self.rec.log("scalars/eval/normalised_score", rr.Scalars(float(normalised)))
+        self.counts["evaluations"] += 1
+        obs = self._last_obs
+        if obs is None:
+            obs = np.zeros(int(np.prod(env.observation_space.shape)))
+        action = self._last_action
+        if action is None:
+            action = np.zeros(int(np.prod(env.action_space.shape)))
+        self._log_heatmaps(env, agent, obs, action, env_steps=env_steps)
+
+    def close(self) -> None:
+        """Send what is buffered (and the unfinished episode's trajectory) and finish the file."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._episode_pos:
+            self._set_time(self._env_steps, self._decision)
+            self._log_trajectory()
+        self._flush()
+        self.rec.flush()
+        self.rec.disconnect()
+
+    # ------------------------------------------------------------------ setup
+    def _setup(self, env: Any, agent: Any) -> None:
+        if self._ready:
+            return
+        self._ready = True
+        u = env.unwrapped
+        info = getattr(u, "task_info", None)
+        if info is not None:
+            self._low, self._high = float(info.action_low), float(info.action_high)
+        self._layout = arena_layout(env)
+        if hasattr(u, "body_poses"):
+            self._body_names = [_entity_name(n) for n in u.body_poses()[0]]
+        rec = self.rec
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        for name in self._body_names or []:
+            rec.log(f"world/bodies/{name}/marker", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.012,
+                                                               colors=[[230, 160, 60]]), static=True)
+        rec.log("world/trajectory", rr.LineStrips3D.from_fields(radii=0.003, colors=[[230, 160, 60]]), static=True)
+        rec.log("world/target", rr.Points3D.from_fields(radii=0.02, colors=[[200, 60, 60]]), static=True)
+        c = (self._high - self._low) / self.grid
+        rec.log("action/heatmap", rr.Transform3D(translation=[self._low, self._low, 0.0], scale=[c, c, 1.0]),
+                static=True)
+        rec.log("action/particles", rr.Points2D.from_fields(radii=0.012, draw_order=10.0), static=True)
+        rec.log("action/chains", rr.LineStrips2D.from_fields(radii=0.006, colors=[[235, 235, 235]],
+                                                             draw_order=20.0), static=True)
+        rec.log("action/chains/start", rr.Points2D.from_fields(radii=0.02, colors=[[60, 200, 80]],
+                                                               draw_order=30.0), static=True)
+        rec.log("action/chains/end", rr.Points2D.from_fields(radii=0.02, colors=[[220, 50, 50]],
+                                                             draw_order=30.0), static=True)
+        rec.log("action/taken", rr.Points2D.from_fields(radii=0.03, colors=[[255, 255, 255]],
+                                                        draw_order=40.0), static=True)
+        if self._layout is not None:
+            x0, y0, x1, y1 = self._layout.bounds
+            rec.log("arena/value", rr.Transform3D(translation=[x0, y0, 0.0],
+                                                  scale=[(x1 - x0) / self.grid, (y1 - y0) / self.grid, 1.0]),
+                    static=True)
+            rec.log("arena/particles", rr.Points2D.from_fields(radii=0.01 * (x1 - x0), draw_order=10.0), static=True)
+            rec.log("arena/trajectory", rr.LineStrips2D.from_fields(radii=0.004 * (x1 - x0), draw_order=20.0,
+                                                                    colors=[[230, 160, 60]]), static=True)
+        rec.send_blueprint(self._blueprint())
+
+    def _blueprint(self) -> rrb.Blueprint:
+        lo, hi = self._low, self._high
+        left: list[Any] = [rrb.Spatial2DView(origin="action", name="action slice: Q⁺ and Langevin chains",
+                                             visual_bounds=rrb.VisualBounds2D(x_range=[lo, hi], y_range=[lo, hi]))]
+        if self._layout is not None:
+            x0, y0, x1, y1 = self._layout.bounds
+            left.append(rrb.Spatial2DView(origin="arena", name="arena: value map",
+                                          visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1])))
+        left.append(rrb.Spatial2DView(origin="camera", name="camera"))
+        series = [rrb.TimeSeriesView(origin=f"scalars/{p}", name=p.replace("/", ": ").replace("_", " "))
+                  for p in ("train/episode_return", "eval/normalised_score", "eval/mean_score", "train/td_error",
+                            "train/particles", "train/langevin_acceptance")]
+        return rrb.Blueprint(
+            rrb.Horizontal(rrb.Vertical(*left), rrb.Spatial3DView(origin="world", name="rollout"),
+                           rrb.Vertical(*series), column_shares=[2, 2, 1]),
+            rrb.TimePanel(timeline="env_steps"),
+            collapse_panels=False,
+        )
+
+    # ------------------------------------------------------------------ logging
+    def _set_time(self, env_steps: int, decision: int) -> None:
+        self.rec.set_time("env_steps", sequence=int(env_steps))
+        self.rec.set_time("decision", sequence=int(decision))
+
+    def _notice(self, key: str, msg: str) -> None:
+        if key not in self._notices:
+            self._notices.add(key)
+            print(f"grl_bench.recording: {msg}", file=sys.stderr)
+
+    def _slice2(self, theta: Array) -> Array:
+        """The first two action coordinates (θ_1 ≡ 0 when d_a = 1), shape (..., 2)."""
+        if theta.shape[-1] >= 2:
+            return np.array(theta[..., :2], dtype=np.float64)
+        return np.concatenate([theta[..., :1], np.zeros_like(theta[..., :1])], axis=-1)
+
+    def _features(self, agent: Any, env: Any) -> Callable[[Array], Array]:
+        f = getattr(agent, "features", None)
+        if callable(f):
+            return f  # type: ignore[no-any-return]
+        scale = env.unwrapped.task_info.obs_scale
+        return lambda o: np.asarray(o, dtype=np.float64) / scale
+
+    def _log_heatmaps(self, env: Any, agent: Any, obs: Array, action: Array, env_steps: int | None = None) -> None:
+        critic = getattr(agent, "critic", None)
+        field = getattr(critic, "field", None)
+        if field is None:
+            return
+        features = self._features(agent, env)
+        phi = np.asarray(features(obs), dtype=np.float64).reshape(-1)
+        d_a = field.kernel.dim - field.state_dim
+        if phi.shape[0] != field.state_dim:
+            self._notice("phi", f"φ(s) has {phi.shape[0]} coordinates but the field {field.state_dim}; no heatmaps")
+            return
+        self._set_time(self._env_steps if env_steps is None else env_steps, self._decision)
+        img = action_slice_values(field, phi, d_a, self.grid, self._low, self._high)
+        rec = self.rec
+        rec.log("action/heatmap", rr.DepthImage(img, meter=1.0, colormap="viridis", depth_range=_depth_range(img),
+                                                draw_order=-10.0), rr.AnyValues(obs=obs, phi=phi))
+        Z, q = field.memory.Z, field.memory.q
+        cols = value_colors(q)
+        rec.log("action/particles", rr.Points2D(self._slice2(Z[:, field.state_dim:]), colors=cols))
+        lay = self._layout
+        if lay is not None:
+            info = getattr(env.unwrapped, "task_info", None)
+            disc = getattr(info, "discrete_actions", None)
+            acts = disc if (self.arena_actions == "discrete" and disc is not None) else action[None, :]
+            val = arena_slice_values(field, features, obs, lay, acts, self.grid)
+            rec.log("arena/value", rr.DepthImage(val, meter=1.0, colormap="viridis", depth_range=_depth_range(val),
+                                                 draw_order=-10.0), rr.AnyValues(obs=obs, phi=phi))
+            ix, iy = lay.position_obs_indices
+            scale = np.asarray(getattr(info, "obs_scale", np.ones(field.state_dim)), dtype=np.float64)
+            xy = np.stack([Z[:, ix] * scale[ix], Z[:, iy] * scale[iy]], axis=1)
+            rec.log("arena/particles", rr.Points2D(xy, colors=cols))
+        self.counts["heatmaps"] += 1
+
+    def _log_frame(self, env: Any) -> None:
+        u = env.unwrapped
+        try:
+            frame = u.render()
+            if (frame is None and getattr(u, "render_mode", "") is None
+                    and "rgb_array" in getattr(u, "metadata", {}).get("render_modes", ())):
+                u.render_mode = "rgb_array"
+                try:
+                    frame = u.render()
+                finally:
+                    u.render_mode = None
+        except Exception as exc:  # noqa: BLE001 — any renderer failure only disables frames
+            self._render_ok = False
+            self._notice("render", f"rendering failed ({type(exc).__name__}: {exc}); no camera frames recorded")
+            return
+        if frame is None:
+            self._render_ok = False
+            self._notice("render", "the env renders no rgb_array frames; no camera frames recorded")
+            return
+        self._set_time(self._env_steps, self._decision)
+        self.rec.log("camera/frame", rr.Image(np.asarray(frame)))
+        self.counts["frames"] += 1
+
+    def _log_episode_start(self, u: Any, env_steps: int) -> None:
+        self._set_time(env_steps, self._decision + 1)
+        target = self._targets(u)
+        if target is not None:
+            self.rec.log("world/target", rr.Points3D(target))
+        lay = self._layout
+        if lay is None:
+            return
+        fresh = arena_layout(u)
+        if fresh is not None:
+            lay = self._layout = ArenaLayout(lay.bounds, fresh.obstacles, fresh.flag, fresh.flag_radius,
+                                             lay.position_obs_indices, lay.observation_at)
+        x0, y0, x1, y1 = lay.bounds
+        self._log_changed("arena/bounds", np.array(lay.bounds), lambda: rr.LineStrips2D(
+            [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]], colors=[[200, 200, 200]], radii=0.003 * (x1 - x0)))
+        ob = lay.obstacles
+        self._log_changed("arena/obstacles", ob, lambda: rr.Boxes2D(
+            mins=ob[:, :2], sizes=ob[:, 2:] - ob[:, :2], colors=[[120, 120, 130]], draw_order=5.0))
+        if lay.flag is not None:
+            flag = lay.flag
+            r = lay.flag_radius if lay.flag_radius > 0 else 0.02 * (x1 - x0)
+            self._log_changed("arena/flag", np.append(flag, r), lambda: rr.Points2D(
+                [flag], radii=r, colors=[[220, 50, 50]], draw_order=30.0))
+
+    def _log_changed(self, path: str, key: Array, make: Callable[[], Any]) -> None:
+        b = np.asarray(key, dtype=np.float64).tobytes()
+        if self._last_static.get(path) != b:
+            self._last_static[path] = b
+            self.rec.log(path, make())
+
+    def _targets(self, u: Any) -> Array | None:
+        flag = getattr(u, "flag_position", None)
+        if flag is not None:
+            p = np.asarray(flag() if callable(flag) else flag, dtype=np.float64).reshape(-1)
+            return np.append(p[:3], np.zeros(max(0, 3 - p.shape[0])))[None, :]
+        physics = getattr(u, "physics", None)
+        if physics is None:
+            return None
+        if self._target_geoms is None:
+            m = physics.model
+            names = [m.id2name(i, "geom") or "" for i in range(m.ngeom)]
+            self._target_geoms = [i for i, n in enumerate(names) if n.startswith(("target", "flag"))]
+        if not self._target_geoms:
+            return None
+        return np.array(physics.data.geom_xpos[self._target_geoms], dtype=np.float64)
+
+    def _log_trajectory(self) -> None:
+        if not self._episode_pos:
+            return
+        pos = np.stack(self._episode_pos)  # (T, n_bodies, 3)
+        self._episode_pos = []
+        self.rec.log("world/trajectory", rr.LineStrips3D([pos[:, b] for b in range(pos.shape[1])]))
+        if self._layout is not None:
+            self.rec.log("arena/trajectory", rr.LineStrips2D([pos[:, 0, :2]]))
+
+    def _flush(self) -> None:
+        rec = self.rec
+        if self._st_t:
+            idx = [rr.TimeColumn("env_steps", sequence=self._st_t), rr.TimeColumn("decision", sequence=self._st_d)]
+            pos = np.stack(self._st_pos)
+            quat = np.stack(self._st_quat)[..., [1, 2, 3, 0]]  # MuJoCo wxyz -> rerun xyzw
+            for b, name in enumerate(self._body_names or []):
+                rec.send_columns(f"world/bodies/{name}", indexes=idx,
+                                 columns=rr.Transform3D.columns(translation=pos[:, b], quaternion=quat[:, b]))
+            self._st_t, self._st_d, self._st_pos, self._st_quat = [], [], [], []
+        if self._dec_t:
+            idx = [rr.TimeColumn("env_steps", sequence=self._dec_t), rr.TimeColumn("decision", sequence=self._dec_d)]
+            td = np.asarray(self._dec_td)
+            if np.any(np.isfinite(td)):
+                keep = np.isfinite(td)
+                rec.send_columns("scalars/train/td_error",
+                                 indexes=[rr.TimeColumn("env_steps", sequence=np.asarray(self._dec_t)[keep]),
+                                          rr.TimeColumn("decision", sequence=np.asarray(self._dec_d)[keep])],
+                                 columns=rr.Scalars.columns(scalars=td[keep]))
+            rec.send_columns("scalars/train/particles", indexes=idx,
+                             columns=rr.Scalars.columns(scalars=np.asarray(self._dec_n)))
+            rec.send_columns("action/taken", indexes=idx,
+                             columns=rr.Points2D.columns(positions=np.stack(self._dec_action)))
+            self._dec_t, self._dec_d, self._dec_td, self._dec_n, self._dec_action = [], [], [], [], []
+        if self._ch_t:
+            idx = [rr.TimeColumn("env_steps", sequence=self._ch_t), rr.TimeColumn("decision", sequence=self._ch_d)]
+            n_chains = [p.shape[1] for p in self._ch_pts]
+            strips = [p[:, c] for p in self._ch_pts for c in range(p.shape[1])]
+            rec.send_columns("action/chains", indexes=idx,
+                             columns=rr.LineStrips2D.columns(strips=strips).partition(n_chains))
+            rec.send_columns("action/chains/start", indexes=idx, columns=rr.Points2D.columns(
+                positions=np.concatenate([p[0] for p in self._ch_pts])).partition(n_chains))
+            rec.send_columns("action/chains/end", indexes=idx, columns=rr.Points2D.columns(
+                positions=np.concatenate([p[-1] for p in self._ch_pts])).partition(n_chains))
+            rec.send_columns("scalars/train/langevin_acceptance", indexes=idx,
+                             columns=rr.Scalars.columns(scalars=np.asarray(self._ch_acc)))
+            self._ch_t, self._ch_d, self._ch_pts, self._ch_acc = [], [], [], []
+
+
+def _holds(chain: Any, action: Array) -> bool:
+    """Whether ``action`` is one of the chain's points (i.e. the chain chose it)."""
+    pts = np.asarray(chain.points)
+    return bool(pts.shape[-1] == action.shape[0] and np.any(np.all(pts == action, axis=-1)))
