@@ -174,17 +174,15 @@ class MultiOutputField:
         if self.size == self.capacity:
             self.remove(self.eviction_index())
         n = self.size
-        changes = self.structure._changes_since_refresh  # noqa: SLF001  (detects an inner refactor)
         j = self.structure.insert(z, 0.0)
-        assert j == n, "the inner field evicted on its own"
+        if j != n:
+            raise RuntimeError(f"inner field put the particle at {j}, expected {n}")
         self._Y[n] = y
+        # The identities below hold for any exact inverse, so also when the inner field refactored.
         P = self.structure.precision
-        if self.structure._changes_since_refresh != changes + 1:  # noqa: SLF001  (it refactored: rebuild A)
-            self._rebuild_coefficients()
-        else:
-            a_n = P[n] @ (self._Y[: n + 1] - self.prior_mean)
-            self._A[:n] += np.outer(P[:n, n], a_n) / P[n, n]
-            self._A[n] = a_n
+        a_n = P[n] @ (self._Y[: n + 1] - self.prior_mean)
+        self._A[:n] += np.outer(P[:n, n], a_n) / P[n, n]
+        self._A[n] = a_n
         self._count_change()
         return n
 

@@ -406,7 +406,7 @@ class RerunRecorder:
         self._last_action: Array | None = None
         self._candidates: list[Any] = []
         self._new_episode = True
-        self._capture_chain = False
+        self._capture_chain = True
         self._episode_pos: list[Array] = []
         self._body_names: list[str] | None = None
         self._target_geoms: list[int] | None = None

@@ -43,6 +43,7 @@ Version history:
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium
@@ -191,6 +192,8 @@ class PointMassEnv(gymnasium.Env[Array, Array]):
         self.physics = make_physics(d)
         self._model = self.physics.model.ptr
         self._data = self.physics.data.ptr
+        # views into MjData, cached: each attribute access builds a new array object
+        self._ctrl, self._qpos, self._qvel = self._data.ctrl, self._data.qpos, self._data.qvel
         self._target = np.zeros(d)
         self._norm = float(np.sqrt(d / 2))
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * d,), np.float64)
@@ -217,12 +220,15 @@ class PointMassEnv(gymnasium.Env[Array, Array]):
 
     def step(self, action: Array) -> tuple[Array, float, bool, bool, dict]:
         """One control step (one physics step of 0.02 s)."""
-        self._data.ctrl[:] = action
+        self._ctrl[:] = action
         mujoco.mj_step(self._model, self._data)
-        to_target = self._target - self._data.qpos
-        dist = float(np.sqrt(to_target @ to_target)) / self._norm
+        d = self.d
+        obs = np.empty(2 * d)
+        np.subtract(self._target, self._qpos, out=obs[:d])
+        obs[d:] = self._qvel
+        to_target = obs[:d]
+        dist = math.sqrt(float(to_target @ to_target)) / self._norm
         reward = tolerance_gaussian(dist, 0.0, TARGET_SIZE, MARGIN)
-        obs = np.concatenate([to_target, self._data.qvel])
         return obs, reward, False, False, {"distance": dist}
 
     def render(self) -> Array | None:  # type: ignore[override]

@@ -1,0 +1,207 @@
+"""``rf_dyna``: Dyna-style planning with a particle-GP model of the transitions (seed §7.2).
+
+The seed's Dyna-Q analogue: (1) direct learning from real experience, as continuous RF-SARSA;
+(2) model learning — particles encoding (s, θ) → (r, s′); (3) planning — TD updates on
+simulated experience. One real decision:
+
+1. act with the Langevin policy (grl_bench.langevin_policy);
+2. direct RL: the critic's SARSA update with MemoryUpdate, n-step replay, ARD
+   (grl_bench.critic.FieldCritic.update);
+3. model learning: the outcome (r, 1[terminated], φ(s′) − φ(s)) of z = (φ(s), θ) goes into a
+   second, separate particle GP (grl_bench.dynamics_model.DynamicsModel — one multi-output
+   GP, one P, an N × (2 + d_s) coefficient matrix), by the same associate-or-insert rule;
+4. planning: ``plan_steps`` simulated transitions — start states ŝ drawn uniformly from the
+   model's particles (real states), actions θ̂ uniform in the box or from the Langevin policy,
+   model-predicted (r̂, ŝ′), next actions θ̂′ from the Langevin policy at ŝ′ — each reinforced
+   with the TD target clip(r̂ + γ Q⁺(ŝ′, θ̂′)) through FieldCritic.reinforce (MemoryUpdate).
+
+Rules the seed leaves open, chosen here:
+
+* **What is modelled.** The decision reward r̄, termination and the displacement in feature
+  space φ(s′) − φ(s) (the GP prior mean 0 then means "nothing moves" far from data, rather
+  than "jump to the origin"). The seed says "query Q⁺(s, θ) to predict r"; Q⁺ is a value,
+  not a reward, so the reward is a model output of its own.
+* **Model kernel**: fixed RBF, lengthscales ``model_state_lengthscale`` / ``model_action_lengthscale``
+  (φ units / box units), σ_f² ``model_signal_variance``, σ_n² ``model_noise_variance`` — no ARD
+  (the critic's ARD fits a value, not these outputs).
+* **Model memory**: capacity ``model_capacity``, association threshold ``model_tau`` (high, so
+  nearly every new input is kept: the model wants coverage), step ``model_eta``, LRU eviction —
+  in effect a bounded window of recent distinct transitions.
+* **Trust**: a simulated transition is used only when the model's posterior variance at (ŝ, θ̂)
+  is below ``plan_max_variance`` (as a fraction of σ_f²); others are dropped (not replaced).
+  Planning starts once the model holds ``plan_min_particles``.
+* **Simulated termination**: predicted P(terminated) > ½ means no bootstrap. Predicted rewards
+  are clipped to the range of real rewards seen; targets get the critic's clipping.
+* **Simulated updates are 1-step SARSA**, θ̂′ from the behaviour's Langevin sampler (batched over
+  the simulated states), targets computed under the field before the batch's MemoryUpdates.
+* Exploration, box, ARD, MALA as in ``continuous_rf_sarsa``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+
+from grl_bench.agent import Agent
+from grl_bench.critic import FieldCritic
+from grl_bench.dynamics_model import DynamicsModel
+from grl_bench.exploration import HeldRandomExploration
+from grl_bench.kernel import ARDRBFKernel, Array
+from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.maximise import batched_value_and_grad
+
+PLAN_ACTIONS = ("uniform", "policy")
+
+
+@dataclass(frozen=True)
+class RFDynaConfig(LangevinPolicyConfig):
+    """RF-Dyna hyperparameters: the critic's and Langevin policy's, plus the model's and planner's."""
+
+    plan_steps: int = 8
+    """Simulated TD updates per real decision (0 = continuous RF-SARSA plus an idle model)."""
+    plan_actions: str = "uniform"
+    """Actions at simulated start states: 'uniform' in the box or 'policy' (Langevin samples)."""
+    plan_min_particles: int = 50
+    """Model particles needed before planning starts."""
+    plan_max_variance: float = 0.5
+    """Use a simulated transition only where the model's posterior variance / σ_f² is below this."""
+    model_capacity: int = 1000
+    """Particles of the transition model."""
+    model_state_lengthscale: float = 2.0
+    """Model kernel lengthscale of every state dim (φ units)."""
+    model_action_lengthscale: float = 0.7
+    """Model kernel lengthscale of every action dim (box units)."""
+    model_signal_variance: float = 1.0
+    """σ_f² of the model kernel."""
+    model_noise_variance: float = 0.01
+    """σ_n² of the model GP (outputs: reward, termination, φ-displacement)."""
+    model_tau: float = 0.95
+    """Association threshold of the model's MemoryUpdate (high: keep nearly every transition)."""
+    model_eta: float = 0.5
+    """Step of associated model particles toward an observed outcome."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name, ok in {
+            "plan_steps": self.plan_steps >= 0,
+            "plan_min_particles": self.plan_min_particles >= 1,
+            "plan_max_variance": 0.0 < self.plan_max_variance <= 1.0,
+            "model_capacity": self.model_capacity >= 1,
+            "model_state_lengthscale": self.model_state_lengthscale > 0,
+            "model_action_lengthscale": self.model_action_lengthscale > 0,
+            "model_signal_variance": self.model_signal_variance > 0,
+            "model_noise_variance": self.model_noise_variance > 0,
+            "model_tau": 0.0 < self.model_tau <= 1.0,
+            "model_eta": 0.0 < self.model_eta <= 1.0,
+        }.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        if self.plan_actions not in PLAN_ACTIONS:
+            raise ValueError(f"plan_actions={self.plan_actions!r} is not one of {PLAN_ACTIONS}")
+
+
+class RFDyna(Agent):
+    """Dyna-style RF agent (module docstring)."""
+
+    name = "rf_dyna"
+    Config = RFDynaConfig
+    description = "§7.2: continuous RF-SARSA + particle-GP transition model + simulated TD updates"
+
+    def __init__(self, env: gymnasium.Env, config: RFDynaConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: RFDynaConfig = self.config  # type: ignore[assignment]
+        low, high = self.info.action_low, self.info.action_high
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
+        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
+        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
+                                             self.action_dim, low, high)
+        ls = np.concatenate([np.full(self.obs_dim, cfg.model_state_lengthscale),
+                             np.full(self.action_dim, cfg.model_action_lengthscale)])
+        self.model = DynamicsModel(ARDRBFKernel.from_lengthscales(ls, cfg.model_signal_variance), self.obs_dim,
+                                   cfg.model_capacity, cfg.model_noise_variance, cfg.model_tau, cfg.model_eta)
+        self.simulated = 0
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """Langevin sample of π(θ|s) (or held random exploration when training)."""
+        phi = self.features(obs)
+        if not greedy:
+            held = self.explore.next(self.rng)
+            if held is not None:
+                self.last_chain = None
+                self.policy.previous = held
+                return held
+        action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
+        if not greedy:
+            self.policy.previous = action
+        return action
+
+    def policy_actions(self, phi_states: Array) -> Array:
+        """One Langevin sample of π(θ|ŝ) per row of ``phi_states`` (B, d_s), all chains in one batch."""
+        B, C = phi_states.shape[0], self.config.n_chains  # type: ignore[attr-defined]
+        low, high = self.info.action_low, self.info.action_high
+        theta0 = self.rng.uniform(low, high, (B * C, self.action_dim))
+        vg = batched_value_and_grad(self.critic.field.value_and_action_gradient, phi_states, C)
+        final = self.policy.sampler.sample(vg, theta0, self.rng).final.reshape(B, C, self.action_dim)
+        return final[np.arange(B), self.rng.integers(C, size=B)]
+
+    def plan(self) -> int:
+        """``plan_steps`` simulated TD updates from model predictions; returns how many were used."""
+        cfg: RFDynaConfig = self.config  # type: ignore[assignment]
+        if cfg.plan_steps == 0 or self.model.size < cfg.plan_min_particles:
+            return 0
+        low, high = self.info.action_low, self.info.action_high
+        states = self.model.stored_states()[self.rng.integers(self.model.size, size=cfg.plan_steps)].copy()
+        if cfg.plan_actions == "uniform":
+            thetas = self.rng.uniform(low, high, (cfg.plan_steps, self.action_dim))
+        else:
+            thetas = self.policy_actions(states)
+        r_hat, term_p, next_states, var = self.model.predict(states, thetas)
+        keep = var < cfg.plan_max_variance
+        if not keep.any():
+            return 0
+        states, thetas, next_states = states[keep], thetas[keep], next_states[keep]
+        r_hat = np.clip(r_hat[keep], self.critic.r_min, self.critic.r_max)
+        terminal = term_p[keep] > 0.5
+        next_thetas = self.policy_actions(next_states)
+        boot = self.critic.field.value(np.hstack([next_states, next_thetas]))
+        targets = np.atleast_1d(self.critic.clip(r_hat + cfg.gamma * np.where(terminal, 0.0, boot)))
+        for s, th, y in zip(states, thetas, targets, strict=True):
+            self.critic.reinforce(np.concatenate([s, th]), float(y))
+        self.simulated += int(keep.sum())
+        return int(keep.sum())
+
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """Direct field TD, model learning, then planning."""
+        phi, phi2 = self.features(obs), self.features(next_obs)
+        stats = self.critic.update(phi, action, reward, phi2, next_action, terminated, episode_end)
+        self.model.observe(phi, np.asarray(action, dtype=np.float64), reward, phi2, terminated)
+        used = self.plan()
+        return {**stats, "simulated": float(used), "model_particles": float(self.model.size)}
+
+    def end_episode(self) -> None:
+        """Forget the warm start and the held action."""
+        self.policy.previous = None
+        self.explore.reset()
+
+    @property
+    def particle_count(self) -> int:
+        """Particles in Ω (the critic's; the model's are reported by ``update``)."""
+        return self.critic.field.size
+
+    def state_dict(self) -> dict:
+        """Generator, critic, model, warm start and exploration state."""
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "model": self.model.state_dict(),
+                "previous": self.policy.previous, "explore": (self.explore.remaining, self.explore.action.copy()),
+                "simulated": self.simulated}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        self.model.load_state_dict(state["model"])
+        self.policy.previous = state["previous"]
+        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.simulated = int(state["simulated"])

@@ -1,0 +1,220 @@
+"""``rf_q_learning``: Q-learning in RKHS — the off-policy field update with a max over θ′ (seed §7.1).
+
+The seed replaces SARSA's target by Q-learning's,
+
+    δ = r + γ max_θ′ Q⁺(s′, θ′) − Q⁺(s, θ),      θ* = argmax_θ Q⁺(s′, θ)
+
+found "by gradient ascent or Langevin sampling". One decision:
+
+1. act with the Langevin behaviour policy (grl_bench.langevin_policy, as continuous RF-SARSA);
+2. θ* ← max over C starts at s′ (grl_bench.maximise: projected gradient ascent with
+   backtracking, batched chains, best evaluated point; or low-temperature Langevin);
+3. the particle ((s, θ), clip(r + γ Q⁺(s′, θ*))) goes through MemoryUpdate — the critic's
+   ordinary update (grl_bench.critic.FieldCritic.update) with θ* in place of the behaviour's θ′;
+4. replay: ``replay_per_step`` stored transitions, their targets recomputed with the max under
+   the current field — sound here because the Q-learning target does not depend on the
+   behaviour's θ′ (SARSA's replay is not: its stored θ′ came from an older policy).
+
+Rules the seed leaves open, chosen here:
+
+* **Starts of the max.** ``max_starts`` uniform points in the box plus the behaviour's θ′ at
+  s′ (the action the runner already chose; for a replayed transition the stored θ′). Since the
+  result is the best *evaluated* point, max_θ′ Q⁺(s′, θ′) ≥ Q⁺(s′, θ′_behaviour): the target
+  is never below the SARSA target.
+* **Method.** ``max_method="ascent"`` (default): projected gradient ascent with Armijo
+  backtracking (step ``max_step_size`` is an upper bound), ``max_steps`` iterations.
+  ``"langevin"``: ``max_steps`` Langevin steps at temperature ``max_temperature`` from the
+  same starts (grl_bench.langevin), best chain point.
+* **Replay with n-step returns** is the *uncorrected* n-step Q-learning return
+  Σ_{k<n} γ^k r_{j+k} + γ^n max_θ Q⁺(s_{j+n}, θ) (as in Rainbow/R2D2): for n > 1 the
+  intermediate rewards come from the behaviour policy, so it is biased off-policy; the
+  default n = 1 is exact Q-learning. Episode boundaries and terminals stop the sum
+  (grl_bench.critic.TransitionReplay's rule). The critic's own SARSA replay is switched off.
+* **Greedy evaluation** (``greedy_by_max=True``) acts with θ* = argmax_θ Q⁺(s, θ) by the same
+  maximiser — the greedy policy Q-learning learns the value of; ``False`` uses the Langevin
+  policy's greedy mode (low-temperature chains, best point).
+* **Overestimation.** A max over a noisy GP mean is biased upward; the critic's target
+  clipping to [r_min/(1−γ), r_max/(1−γ)] bounds it (DESIGN.md §9, lesson 2). No double-Q.
+* **Exploration, box, ARD, MALA** as in ``continuous_rf_sarsa`` (held random actions, reflecting
+  chains, ARD every ``ard_every`` updates, MALA off).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+
+from grl_bench.agent import Agent
+from grl_bench.critic import FieldCritic, TransitionReplay
+from grl_bench.exploration import HeldRandomExploration
+from grl_bench.kernel import Array
+from grl_bench.langevin import LangevinSampler
+from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.maximise import batched_value_and_grad, best_per_problem, maximise_field_batch
+
+MAX_METHODS = ("ascent", "langevin")
+
+
+@dataclass(frozen=True)
+class RFQLearningConfig(LangevinPolicyConfig):
+    """RF-Q-learning hyperparameters: the critic's and Langevin policy's, plus the maximiser's."""
+
+    n_step: int = 1
+    """n of the replayed returns; 1 = exact Q-learning, > 1 = uncorrected n-step (module docstring)."""
+    max_starts: int = 8
+    """Uniform starts of the max over θ′ (the behaviour's θ′ is always one more)."""
+    max_steps: int = 15
+    """Iterations of the maximiser (ascent steps or Langevin steps)."""
+    max_step_size: float = 0.05
+    """Largest ascent step η (backtracking shrinks it); the Langevin ε for ``max_method='langevin'``."""
+    max_backtracking: bool = True
+    """Armijo backtracking of the ascent step (False: fixed step ``max_step_size``)."""
+    max_method: str = "ascent"
+    """'ascent' (projected gradient ascent) or 'langevin' (low-temperature chains, best point)."""
+    max_temperature: float = 0.005
+    """λ of the Langevin maximiser."""
+    greedy_by_max: bool = True
+    """Greedy evaluation acts with argmax_θ Q⁺(s, θ) by the maximiser (else the policy's greedy mode)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name, ok in {
+            "max_starts": self.max_starts >= 1,
+            "max_steps": self.max_steps >= 0,
+            "max_step_size": self.max_step_size > 0,
+            "max_temperature": self.max_temperature > 0,
+        }.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        if self.max_method not in MAX_METHODS:
+            raise ValueError(f"max_method={self.max_method!r} is not one of {MAX_METHODS}")
+
+
+class _GreedyBootstrap:
+    """The field as TransitionReplay.nstep_targets sees it, with value(z′) = max_θ Q⁺(s′, θ).
+
+    nstep_targets bootstraps with ``field.value(z_{j+m})``; handing it this object turns the
+    stored SARSA bootstrap Q⁺(s′, θ′) into the Q-learning one, θ′ kept as an extra start.
+    """
+
+    def __init__(self, agent: RFQLearning) -> None:
+        self.agent = agent
+        self.size = agent.critic.field.size
+        self.prior_mean = agent.critic.field.prior_mean
+
+    def value(self, Z: Array) -> Array:
+        ds = self.agent.obs_dim
+        return self.agent.max_value(Z[:, :ds], Z[:, ds:])[1]
+
+
+class RFQLearning(Agent):
+    """Q-learning on the reinforcement field (module docstring)."""
+
+    name = "rf_q_learning"
+    Config = RFQLearningConfig
+    description = "§7.1: off-policy field TD with max over θ' by gradient ascent, Langevin behaviour"
+
+    def __init__(self, env: gymnasium.Env, config: RFQLearningConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, dataclasses.replace(cfg, replay_per_step=0),
+                                  self.rng)
+        self.replay = (TransitionReplay(cfg.replay_capacity, self.obs_dim + self.action_dim)
+                       if cfg.replay_per_step else None)
+        low, high = self.info.action_low, self.info.action_high
+        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
+        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
+                                             self.action_dim, low, high)
+        self.max_sampler = LangevinSampler(cfg.max_step_size, cfg.max_temperature, cfg.max_steps, False, low, high)
+
+    # ------------------------------------------------------------------ the max
+    def max_value(self, phi_states: Array, extra_starts: Array | None = None) -> tuple[Array, Array]:
+        """(θ* (B, d_a), max_θ Q⁺ (B,)) at each row of ``phi_states`` (B, d_s), batched.
+
+        Starts: ``max_starts`` uniform points, plus row b of ``extra_starts`` (B, d_a) if given.
+        """
+        cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
+        phi_states = np.atleast_2d(phi_states)
+        B = phi_states.shape[0]
+        low, high = self.info.action_low, self.info.action_high
+        starts = self.rng.uniform(low, high, (B, cfg.max_starts, self.action_dim))
+        if extra_starts is not None:
+            starts = np.concatenate([np.atleast_2d(extra_starts)[:, None, :], starts], axis=1)
+        C = starts.shape[1]
+        vg = batched_value_and_grad(self.critic.field.value_and_action_gradient, phi_states, C)
+        if cfg.max_method == "ascent":
+            return maximise_field_batch(vg, starts, cfg.max_steps, cfg.max_step_size, low, high,
+                                        cfg.max_backtracking)
+        chain = self.max_sampler.sample(vg, starts.reshape(B * C, self.action_dim), self.rng)
+        return best_per_problem(chain.points, chain.values, B)
+
+    # ------------------------------------------------------------------ acting
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """Training: Langevin sample of π(θ|s) (or a held random action); greedy: argmax by the maximiser."""
+        cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
+        phi = self.features(obs)
+        if greedy:
+            if cfg.greedy_by_max:
+                self.last_chain = None
+                return self.max_value(phi[None])[0][0]
+            return self.policy.sample(phi, self.rng, greedy=True)[0]
+        held = self.explore.next(self.rng)
+        if held is not None:
+            self.last_chain = None
+            self.policy.previous = held
+            return held
+        action, self.last_chain = self.policy.sample(phi, self.rng)
+        self.policy.previous = action
+        return action
+
+    # ------------------------------------------------------------------ learning
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """Q-learning TD with MemoryUpdate at (s, θ), then replay with recomputed max targets."""
+        cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
+        phi, phi2 = self.features(obs), self.features(next_obs)
+        action, next_action = np.asarray(action, dtype=np.float64), np.asarray(next_action, dtype=np.float64)
+        theta_star = next_action if terminated else self.max_value(phi2[None], next_action[None])[0][0]
+        stats = self.critic.update(phi, action, reward, phi2, theta_star, terminated, episode_end)
+        if self.replay is not None:
+            self.replay.add(np.concatenate([phi, action]), reward, np.concatenate([phi2, next_action]),
+                            terminated, episode_end)
+            idx = self.rng.integers(0, self.replay.size, size=cfg.replay_per_step)
+            idx = (self.replay.head - self.replay.size + idx) % self.replay.capacity
+            Zr, Yr = self.replay.nstep_targets(idx, _GreedyBootstrap(self), cfg.gamma, cfg.n_step)  # type: ignore[arg-type]
+            for zj, yj in zip(Zr, np.atleast_1d(self.critic.clip(Yr)), strict=True):
+                self.critic.reinforce(zj, float(yj))
+        return stats
+
+    def end_episode(self) -> None:
+        """Forget the warm start and the held action."""
+        self.policy.previous = None
+        self.explore.reset()
+
+    @property
+    def particle_count(self) -> int:
+        """Particles in Ω."""
+        return self.critic.field.size
+
+    def state_dict(self) -> dict:
+        """Generator, critic, replay, warm start and exploration state."""
+        rep = None
+        if self.replay is not None:
+            r = self.replay
+            rep = {k: getattr(r, k).copy() for k in ("z", "z_next", "r", "terminal", "boundary")}
+            rep.update(size=r.size, head=r.head)
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "replay": rep,
+                "previous": self.policy.previous, "explore": (self.explore.remaining, self.explore.action.copy())}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        if state["replay"] is not None and self.replay is not None:
+            for k, v in state["replay"].items():
+                setattr(self.replay, k, v.copy() if isinstance(v, np.ndarray) else v)
+        self.policy.previous = state["previous"]
+        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()

@@ -1,0 +1,307 @@
+"""The rerun recorder: a tiny recorded run read back with rerun.chunk.RrdReader."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import defaultdict
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+
+from grl_bench import cli
+from grl_bench.envs import PrimitiveActions, TaskInfo
+from grl_bench.field import ReinforcementField
+from grl_bench.kernel import ARDRBFKernel
+from grl_bench.langevin import LangevinChain
+from grl_bench.langevin_policy import LangevinPolicy
+from grl_bench.recording import (
+    ARENA_ENTITY_PATHS,
+    ENTITY_PATHS,
+    RecordPathError,
+    RerunRecorder,
+    action_grid,
+    action_slice_values,
+    arena_layout,
+    arena_slice_values,
+    check_record_path,
+)
+from grl_bench.runner import RunConfig, run
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+rr.set_strict_mode(True)
+
+TASK = "grl_bench/PointMass-d2-v0"
+CFG = RunConfig(task=TASK, agent="continuous_rf_sarsa", seed=3, steps=1200, eval_every=600, eval_episodes=1,
+                max_eval_steps=100)
+HEATMAP_EVERY, GRID, RENDER_EVERY = 10, 8, 25
+RESULT_KEYS = ("curve", "train_returns", "td_error_abs_mean", "env_steps", "decisions", "episodes", "particles",
+               "final")
+
+
+class SpyRecorder(RerunRecorder):
+    """Also keeps, independently of the file, what should have been logged."""
+
+    def __init__(self, *args: Any, produced: set[bytes], **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.produced = produced
+        self.agent: Any = None
+        self.expected_heatmaps: dict[int, np.ndarray] = {}
+        self.chain_decisions: list[int] = []
+        self.taken: dict[int, np.ndarray] = {}
+
+    def on_decision(self, env_steps, decision, env, agent, obs, action, stats):  # noqa: ANN001, ANN201
+        super().on_decision(env_steps, decision, env, agent, obs, action, stats)
+        self.agent = agent
+        self.taken[decision] = np.asarray(action).copy()
+        if decision % self.heatmap_every == 0:
+            self.expected_heatmaps[decision] = action_slice_values(agent.critic.field, agent.features(obs), 2, GRID)
+        if np.asarray(action).tobytes() in self.produced:
+            self.chain_decisions.append(decision)
+
+
+def read_rows(path: Path) -> dict[str, list[dict[str, Any]]]:
+    """Temporal rows per entity path (without the leading /), sorted by (env_steps, row id)."""
+    rows: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for chunk in RrdReader(path).stream():
+        if chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        batch = batch.drop_columns([n for n in batch.schema.names if n in ("log_time", "log_tick")])
+        rows[chunk.entity_path.lstrip("/")].extend(batch.to_pylist())
+    for r in rows.values():
+        r.sort(key=lambda x: (x["env_steps"], x["rerun.controls.RowId"]))
+    return rows
+
+
+def depth_values(row: dict[str, Any], prefix: str = "DepthImage") -> np.ndarray:
+    """The float32 image of a DepthImage row."""
+    fmt = row[f"{prefix}:format"][0]
+    return np.frombuffer(bytes(row[f"{prefix}:buffer"][0]), dtype=np.float32).reshape(fmt["height"], fmt["width"])
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
+    path = tmp_path_factory.mktemp("rec") / "run.rrd"
+    produced: set[bytes] = set()
+    original = LangevinPolicy.sample
+
+    def sample(self, phi_s, rng, greedy=False):  # noqa: ANN001, ANN202
+        action, chain = original(self, phi_s, rng, greedy)
+        if not greedy:
+            produced.add(action.tobytes())
+        return action, chain
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(LangevinPolicy, "sample", sample)
+        recorder = SpyRecorder(path, TASK, heatmap_every=HEATMAP_EVERY, grid=GRID, render_every=RENDER_EVERY,
+                               produced=produced)
+        result = run(CFG, recorder=recorder)
+    return SimpleNamespace(path=path, result=result, recorder=recorder, rows=read_rows(path))
+
+
+def test_every_documented_entity_path_exists(recorded: SimpleNamespace) -> None:
+    present = set(recorded.rows)
+    for p in ENTITY_PATHS:
+        assert p in present or any(q.startswith(p + "/") for q in present), p
+    assert "world/bodies/mass0" in present
+    assert not present & set(ARENA_ENTITY_PATHS)
+    assert RrdReader(recorded.path).blueprints(), "the default blueprint is in the file"
+
+
+def test_row_counts_match_the_run(recorded: SimpleNamespace) -> None:
+    res, rows, rec = recorded.result, recorded.rows, recorded.recorder
+    decisions, steps, episodes, evals = res["decisions"], res["env_steps"], res["episodes"], len(res["curve"])
+    started = episodes + (steps % 1000 != 0)  # episodes are 1000 control steps
+    assert episodes == 1 and started == 2
+    assert len(rows["action/heatmap"]) == decisions // HEATMAP_EVERY + evals == rec.counts["heatmaps"]
+    assert len(rows["action/particles"]) == len(rows["action/heatmap"])
+    expected = list(range(HEATMAP_EVERY, decisions + 1, HEATMAP_EVERY)) + [c["decisions"] for c in res["curve"]]
+    assert sorted(r["decision"] for r in rows["action/heatmap"]) == sorted(expected)
+    assert [r["decision"] for r in rows["action/chains"]] == recorded.recorder.chain_decisions
+    assert 0 < len(rec.chain_decisions) < decisions
+    for p in ("action/chains/start", "action/chains/end", "scalars/train/langevin_acceptance"):
+        assert len(rows[p]) == len(rows["action/chains"]), p
+    for p in ("action/taken", "scalars/train/td_error", "scalars/train/particles"):
+        assert [r["decision"] for r in rows[p]] == list(range(1, decisions + 1)), p
+    assert [r["env_steps"] for r in rows["world/bodies/mass0"]] == list(range(1, steps + 1))
+    assert len(rows["world/trajectory"]) == len(rows["world/target"]) == started
+    assert len(rows["scalars/train/episode_return"]) == episodes
+    assert len(rows["scalars/eval/mean_score"]) == len(rows["scalars/eval/normalised_score"]) == evals
+    if rec.counts["frames"]:
+        assert len(rows["camera/frame"]) == decisions // RENDER_EVERY
+    else:
+        assert "render" in rec._notices
+
+
+def test_scalars_hold_the_run_values(recorded: SimpleNamespace) -> None:
+    res, rows = recorded.result, recorded.rows
+    ret = rows["scalars/train/episode_return"][0]["Scalars:scalars"][0]
+    assert ret == pytest.approx(res["train_returns"][0])
+    norm = [r["Scalars:scalars"][0] for r in rows["scalars/eval/normalised_score"]]
+    assert norm == pytest.approx([c["normalised_score"] for c in res["curve"]])
+    assert rows["scalars/train/particles"][-1]["Scalars:scalars"][0] == res["particles"]
+
+
+def test_heatmap_values_round_trip_exactly(recorded: SimpleNamespace) -> None:
+    rows, rec = recorded.rows, recorded.recorder
+    heat = rows["action/heatmap"]
+    assert np.all(depth_values(heat[0]) == 0.0)  # the empty field at the first evaluation: m₀ = 0
+    checked = 0
+    for r in heat:
+        d = r["decision"]
+        if d in rec.expected_heatmaps and r["env_steps"] < recorded.result["env_steps"]:
+            np.testing.assert_array_equal(depth_values(r), rec.expected_heatmaps[d])
+            checked += 1
+    assert checked >= recorded.result["decisions"] // HEATMAP_EVERY - 1
+    # the final evaluation's heatmap, recomputed from the logged state and the final field
+    last = heat[-1]
+    obs = np.asarray(last["obs"])
+    phi = rec.agent.features(obs)
+    np.testing.assert_array_equal(np.asarray(last["phi"]), phi)
+    img = depth_values(last)
+    assert img.dtype == np.float32 and img.shape == (GRID, GRID)
+    np.testing.assert_array_equal(img, action_slice_values(rec.agent.critic.field, phi, 2, GRID))
+    assert img.std() > 0
+    # pixel [i, j] is θ = (centre j, centre i)
+    c = action_grid(GRID)
+    z = np.concatenate([phi, [c[5], c[2]]])
+    assert img[2, 5] == np.float32(rec.agent.critic.field.value(z)[0])
+
+
+def test_chain_points_lie_in_the_action_box(recorded: SimpleNamespace) -> None:
+    rows, rec = recorded.rows, recorded.recorder
+    for r in rows["action/chains"]:
+        pts = np.concatenate([np.asarray(s) for s in r["LineStrips2D:strips"]])
+        assert pts.shape[1] == 2 and np.all(np.abs(pts) <= 1.0)
+    for p in ("action/chains/start", "action/chains/end", "action/particles"):
+        for r in rows[p]:
+            assert np.all(np.abs(np.asarray(r["Points2D:positions"])) <= 1.0), p
+    for r in rows["action/chains/end"]:  # the executed action is one of the chain ends
+        ends = np.asarray(r["Points2D:positions"])
+        assert np.any(np.all(np.isclose(ends, rec.taken[r["decision"]][None, :2], atol=1e-6), axis=1))
+
+
+def test_rollout_poses_are_converted_to_xyzw(recorded: SimpleNamespace) -> None:
+    rows = recorded.rows["world/bodies/mass0"]
+    quat = np.array([r["Transform3D:quaternion"][0] for r in rows])
+    np.testing.assert_allclose(quat, np.tile([0.0, 0.0, 0.0, 1.0], (len(rows), 1)))  # slide joints: identity
+    xyz = np.array([r["Transform3D:translation"][0] for r in rows])
+    assert np.all(np.abs(xyz[:, :2]) <= 0.3) and np.ptp(xyz[:, 0]) > 0
+    strip = np.asarray(recorded.rows["world/trajectory"][0]["LineStrips3D:strips"][0])
+    assert strip.shape == (1000, 3)
+    np.testing.assert_allclose(strip, xyz[:1000], rtol=1e-6)
+
+
+def test_recording_does_not_change_the_run(recorded: SimpleNamespace) -> None:
+    plain = run(CFG)
+    for k in RESULT_KEYS:
+        assert recorded.result[k] == plain[k], k
+
+
+def test_field_less_agent_records_rollouts_only(tmp_path: Path) -> None:
+    path = tmp_path / "random.rrd"
+    cfg = RunConfig(task=TASK, agent="random", steps=64, eval_every=64, eval_episodes=1, max_eval_steps=16)
+    run(cfg, recorder=RerunRecorder(path, TASK, heatmap_every=2, grid=4, render_every=0))
+    rows = read_rows(path)
+    assert len(rows["world/bodies/mass0"]) == 64
+    assert not any(p.startswith("action/heatmap") or p.startswith("action/chains") for p in rows)
+
+
+def test_check_record_path(tmp_path: Path) -> None:
+    good = tmp_path / "new" / "dir" / "run.rrd"
+    assert check_record_path(good) == good and not good.exists() and good.parent.is_dir()
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    bad = [tmp_path / "run.txt", Path("/proc/x.rrd"), blocker / "sub" / "run.rrd", tmp_path]
+    for p in bad:
+        with pytest.raises(RecordPathError, match="error: ") as exc:
+            check_record_path(p)
+        assert isinstance(exc.value, ValueError) and isinstance(exc.value, SystemExit)
+        assert str(p) in str(exc.value)
+
+
+@pytest.mark.parametrize("bad", ["/proc/x.rrd", "run.mp4"])
+def test_cli_fails_before_the_run(tmp_path: Path, bad: str) -> None:
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    with pytest.raises(SystemExit, match="recording"):
+        cli.main(["run", "--task", TASK, "--agent", "continuous_rf_sarsa", "--steps", "1000000", "--out", str(out),
+                  "--record", bad, "--no-progress"])
+    assert time.perf_counter() - t0 < 10.0
+    assert not list(out.glob("*.json"))
+
+
+# ---------------------------------------------------------------------------- navigation (stub)
+class StubArenaEnv:
+    """A navigation-like env exposing the arena accessors the recorder reads."""
+
+    metadata = {"render_modes": []}
+    render_mode = None
+
+    def __init__(self) -> None:
+        self.unwrapped = self
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (4,), np.float64)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float64)
+        self.task_info = TaskInfo(obs_scale=np.array([0.5, 0.5, 1.0, 1.0]),
+                                  discrete_actions=np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]]),
+                                  primitives=PrimitiveActions(np.eye(2)), oracle=None, score="spl")
+        self.pos = np.array([0.2, -0.3])
+        self.arena_bounds = (-1.0, -1.0, 1.0, 1.0)
+        self.flag_radius = 0.1
+        self.position_obs_indices = (0, 1)
+
+    def obstacle_map(self) -> np.ndarray:
+        return np.array([[-0.5, -0.5, -0.2, 0.5], [0.3, 0.1, 0.6, 0.4]])
+
+    def flag_position(self) -> np.ndarray:
+        return np.array([0.8, 0.8])
+
+    def body_poses(self) -> tuple[list[str], np.ndarray, np.ndarray]:
+        return ["agent"], np.array([[*self.pos, 0.05]]), np.array([[1.0, 0.0, 0.0, 0.0]])
+
+    def render(self) -> None:
+        return None
+
+
+def test_navigation_arena_views(tmp_path: Path) -> None:
+    env = StubArenaEnv()
+    layout = arena_layout(env)
+    assert layout is not None and layout.bounds == (-1.0, -1.0, 1.0, 1.0) and layout.flag_radius == 0.1
+    field = ReinforcementField(ARDRBFKernel.from_lengthscales(np.full(6, 0.7), 1.0), state_dim=4, capacity=50)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        field.insert(rng.uniform(-1, 1, 6), float(rng.uniform(0, 1)))
+    chain = LangevinChain(points=rng.uniform(-1, 1, (4, 3, 2)), values=np.zeros((4, 3)), acceptance=0.5)
+    agent = SimpleNamespace(critic=SimpleNamespace(field=field), last_chain=chain, particle_count=field.size,
+                            features=lambda o: np.asarray(o, dtype=np.float64) / env.task_info.obs_scale)
+    path = tmp_path / "nav.rrd"
+    rec = RerunRecorder(path, "grl_bench/Navigation-stub", heatmap_every=1, grid=6, render_every=1)
+    rec.on_evaluation(0, env, agent, 0.0, None)
+    obs = np.array([0.2, -0.3, 0.6, 1.1])
+    rec.on_control_step(1, env)
+    rec.on_decision(1, 1, env, agent, obs, chain.points[-1, 0].copy(), {"td_error": 0.5})
+    rec.on_control_step(2, env)
+    rec.on_decision(2, 2, env, agent, obs, chain.points[-1, 2].copy(), {"td_error": 0.25})
+    rec.on_episode_end(2, 1.5)
+    rec.close()
+    rows = read_rows(path)
+    for p in ARENA_ENTITY_PATHS:
+        assert p in rows, p
+    assert len(rows["action/chains"]) == 2  # both actions are points of the agent's chain
+    value = rows["arena/value"]
+    assert len(value) == 3 and "scalars/eval/normalised_score" not in rows
+    expected = arena_slice_values(field, agent.features, obs, layout, env.task_info.discrete_actions, 6)
+    np.testing.assert_array_equal(depth_values(value[-1]), expected)
+    boxes = rows["arena/obstacles"][0]
+    np.testing.assert_allclose(np.asarray(boxes["Boxes2D:half_sizes"]) * 2, [[0.3, 1.0], [0.3, 0.3]], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(rows["arena/flag"][0]["Points2D:positions"]), [[0.8, 0.8]])
+    particles = np.asarray(rows["arena/particles"][-1]["Points2D:positions"])
+    np.testing.assert_allclose(particles, field.memory.Z[:, :2] * 0.5, rtol=1e-6)
+    assert "camera/frame" not in rows and "render" in rec._notices
