@@ -4,7 +4,9 @@
 
 Both runs happen in this process, after a small warm-up of each (imports, the rendering
 context); each is repeated ``--repeats`` times alternately and the fastest of each is compared.
-The target is a ratio ≤ 1.2. The script also checks that the two runs give the same result.
+The ratio is of process CPU time (all threads, so rerun's writer threads count against the
+recorder), which stays meaningful on a shared machine; wall time is printed beside it. The
+target is a ratio ≤ 1.2. The script also checks that the two runs give the same result.
 """
 
 from __future__ import annotations
@@ -24,14 +26,15 @@ from grl_bench.runner import RunConfig, run  # noqa: E402
 SAME = ("curve", "train_returns", "td_error_abs_mean", "env_steps", "decisions", "episodes", "particles", "final")
 
 
-def timed(cfg: RunConfig, record: Path | None, heatmap_every: int, grid: int, render_every: int) -> tuple[float, dict]:
-    """Wall time of one run (including closing the recording) and its result."""
-    t0 = time.perf_counter()
+def timed(cfg: RunConfig, record: Path | None, heatmap_every: int, grid: int,
+          render_every: int) -> tuple[float, float, dict]:
+    """(CPU time, wall time) of one run, including closing the recording, and its result."""
+    c0, t0 = time.process_time(), time.perf_counter()
     recorder = None
     if record is not None:
         recorder = RerunRecorder(record, cfg.task, heatmap_every=heatmap_every, grid=grid, render_every=render_every)
     result = run(cfg, recorder=recorder)
-    return time.perf_counter() - t0, result
+    return time.process_time() - c0, time.perf_counter() - t0, result
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,13 +55,15 @@ def main(argv: list[str] | None = None) -> int:
         opts = (args.heatmap_every, args.grid, args.render_every)
         timed(warm, None, *opts)
         timed(warm, rrd, *opts)
-        plain_t, rec_t = [], []
+        plain_t, rec_t, plain_w, rec_w = [], [], [], []
         plain = recorded = None
         for _ in range(args.repeats):
-            t, plain = timed(cfg, None, *opts)
-            plain_t.append(t)
-            t, recorded = timed(cfg, rrd, *opts)
-            rec_t.append(t)
+            c, w, plain = timed(cfg, None, *opts)
+            plain_t.append(c)
+            plain_w.append(w)
+            c, w, recorded = timed(cfg, rrd, *opts)
+            rec_t.append(c)
+            rec_w.append(w)
         size = rrd.stat().st_size
     assert plain is not None and recorded is not None
     same = all(plain[k] == recorded[k] for k in SAME)
@@ -66,8 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{cfg.task} {cfg.agent} steps={cfg.steps} decisions={plain['decisions']} particles={plain['particles']}")
     print(f"recorder: heatmap_every={args.heatmap_every} grid={args.grid} render_every={args.render_every}; "
           f".rrd {size / 1e6:.1f} MB")
-    print(f"unrecorded {min(plain_t):.2f} s   recorded {min(rec_t):.2f} s   (runs: {plain_t}, {rec_t})")
-    print(f"ratio recorded/unrecorded = {ratio:.3f}  (target <= 1.2)   same result: {same}")
+    print(f"CPU:  unrecorded {min(plain_t):.2f} s   recorded {min(rec_t):.2f} s")
+    print(f"wall: unrecorded {min(plain_w):.2f} s   recorded {min(rec_w):.2f} s   "
+          f"(ratio {min(rec_w) / min(plain_w):.3f}; wall time is noisy on a shared machine)")
+    print(f"ratio recorded/unrecorded (CPU) = {ratio:.3f}  (target <= 1.2)   same result: {same}")
     return 0 if same else 1
 
 

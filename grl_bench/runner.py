@@ -126,6 +126,16 @@ def episode_score(kind: str, episode_return: float, info: dict[str, Any]) -> flo
     return float(success) * shortest / max(taken, shortest, 1e-12)
 
 
+def checked_action(agent: Agent, action: np.ndarray, low: float, high: float) -> np.ndarray:
+    """The agent's action as float64, or a ValueError naming the agent and the bad value."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (agent.action_dim,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"agent {agent.name!r} returned action {a!r}; need a finite vector of shape ({agent.action_dim},)")
+    if np.any(a < low - 1e-9) or np.any(a > high + 1e-9):
+        raise ValueError(f"agent {agent.name!r} returned action {a!r} outside the box [{low}, {high}]")
+    return a
+
+
 def evaluate(agent: Agent, env: Any, episodes: int, action_repeat: int, seed: int,
              max_steps: int | None = None) -> dict[str, list[float]]:
     """Greedy episodes on ``env``; returns per-episode returns, scores and successes."""
@@ -135,7 +145,7 @@ def evaluate(agent: Agent, env: Any, episodes: int, action_repeat: int, seed: in
         obs, info = env.reset(seed=seed + i)
         ret, steps, done = 0.0, 0, False
         while not done:
-            a = agent.act(obs, greedy=True)
+            a = checked_action(agent, agent.act(obs, greedy=True), agent.info.action_low, agent.info.action_high)
             for _ in range(action_repeat):
                 obs, r, term, trunc, info = env.step(a)
                 ret += float(r)
@@ -192,7 +202,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     next_eval = cfg.eval_every
     obs, _ = env.reset(seed=env_seed)
     ts = time.perf_counter()
-    action = agent.act(obs)
+    lo, hi = agent.info.action_low, agent.info.action_high
+    action = checked_action(agent, agent.act(obs), lo, hi)
     t_act += time.perf_counter() - ts
     ep_return = 0.0
     while env_steps < cfg.steps:
@@ -211,7 +222,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
         ep_return += r_sum
         decisions += 1
         ts = time.perf_counter()
-        next_action = agent.act(next_obs)
+        next_action = checked_action(agent, agent.act(next_obs), lo, hi)
         t_act += time.perf_counter() - ts
         ts = time.perf_counter()
         stats = agent.update(obs, action, r_sum / k, next_obs, next_action, bool(term), bool(term or trunc))
@@ -233,7 +244,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
             ep_return = 0.0
             obs, _ = env.reset()
             ts = time.perf_counter()
-            action = agent.act(obs)
+            action = checked_action(agent, agent.act(obs), lo, hi)
             t_act += time.perf_counter() - ts
         else:
             obs, action = next_obs, next_action

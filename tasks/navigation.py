@@ -63,24 +63,42 @@ Observation (float64, shape (4,))
 The flag is fixed, so the position alone locates it; no flag-relative copy is added (it would
 only count the position twice in the kernel's distance).
 
-Reward per decision, in [0, 1]: 1 on the decision in which the agent's centre enters the flag
-disk (``rewards.tolerance(dist_to_flag, bounds=(0, 0.08), margin=0)``), 0 otherwise; ``info``
-carries it as ``reward_flag``. No dense shaping: success terminates the episode, and with
-rewards confined to [0, 1] any positive per-step term would make lingering near the flag
-outscore arriving at it (a per-step cost would leave [0, 1]); a Euclidean shaping term would
-also reward walking into the trap. A discount γ < 1 makes shorter paths worth more. The
-reward is sparse by design (the paper's domain): a uniform random policy reaches the flag in
-about 1% of episodes or fewer at every d_a (measured, 100 episodes per id).
+Reward per decision, in [0, 1], of the state at the end of the decision: dense and geodesic,
+
+    r = rewards.tolerance(g, bounds=(0, 0), margin=2.0, sigmoid="gaussian", value_at_margin=0.1)
+
+with g the *geodesic* distance (m) from the agent's centre to the flag disk: the length of the
+shortest collision-free path of the body, 0 inside the disk. So r = 1 inside the flag and
+exp(−½ (g/2 m)² · 2 ln 10) outside it: 0.96 at g = 0.25 m, 0.56 at 1 m, 0.15 at the trap's
+inner corner (g ≈ 1.9 m), about 0.07 in the start square (g ≈ 2.1–2.3 m), never 0 (the margin,
+2 m, is the arena's side, so every reachable state earns a small but nonzero reward). The
+Euclidean distance would reward walking into the trap; the geodesic one rewards following the
+corridor, since it decreases along it and only along it. ``g`` comes from a distance field
+precomputed once per process (:class:`GeodesicField`: Dijkstra on a 1 cm grid of the free
+space — the obstacles inflated by the body's radius — from the flag disk, within 2 % of the
+planner's length and never below it) and is looked up by bilinear interpolation, a few float
+operations per decision (the physics steps dominate a decision's cost). ``info`` carries
+``geodesic_distance`` = g and ``reward_flag`` (1.0 when the centre is in the flag disk).
+No termination on arrival, so no reward to lose by arriving: r is largest (1) in the flag and
+only there, and since r falls with g, a policy that goes to the flag along a shortest path at
+full speed and then stays maximises every decision's reward at once — the best policy for every
+discount. (With termination on arrival, a positive per-step reward would make lingering next
+to the flag outscore entering it.) A uniform random policy never reaches the flag (0 of 100
+episodes before this reward; its return is that of wandering near the start, r ≈ 0.1).
 
 Start: uniform in the start square, velocity 0, drawn from the env's seeded generator
 (``reset(options={"start": (x, y)})`` places it explicitly).
-Episode end: terminated when the flag is reached (the decision stops at the physics step that
-enters the flag); truncated after 150 decisions by Gymnasium's TimeLimit from the registration.
+Episode end: never terminated (arriving at the flag does not end the episode: the agent should
+stay in it, earning 1 per decision); truncated after 150 decisions by Gymnasium's TimeLimit from
+the registration (:class:`NavigationTask` caps its decisions itself).
 
-``info`` at every step: ``is_success`` (flag reached), ``path_length`` (length of the path the
-agent's centre travelled this episode, summed over physics steps), ``shortest_path_length``
-(the planner's shortest path from this episode's start to the flag disk), ``reward_flag``.
-Score: SPL = S · l / max(p, l) (Anderson et al. 2018), :func:`spl`.
+``info`` at every step: ``is_success`` (the flag has been reached at some physics step of this
+episode — True from the first arrival on, even if the agent leaves again), ``path_length``
+(length of the path the agent's centre travelled, summed over physics steps, up to the physics
+step of the first arrival and frozen from then on), ``shortest_path_length`` (the planner's
+shortest path from this episode's start to the flag disk), ``reward_flag``, ``geodesic_distance``.
+Score: SPL = S · l / max(p, l) (Anderson et al. 2018), :func:`spl`, from the last ``info``: the
+path to the first arrival, as when arrival ended the episode.
 
 Planner: an exact visibility graph (:class:`VisibilityGraphPlanner`) on the configuration
 space. Each rectangle grown by the agent's radius c is a rounded rectangle; the planner uses
@@ -103,12 +121,16 @@ Oracle (observation only): plans from the observed position with the planner's s
 off every obstacle), caches the plan while the agent stays where the last action should have
 taken it, and emits the action that advances along the plan — Polar: straight to the next
 waypoint (at most r_max); WaypointsK: K offsets along the plan, each as long as the box
-allows and stopping at plan vertices.
+allows and stopping at plan vertices. Once its centre is in the flag disk it stays there (the
+zero move: Polar θ = (−1, 0), WaypointsK θ = 0).
 Observation scales for the kernel: 0.1 m for positions (the corridor is 3 units wide), 0.5 m/s
 for velocities (the agent is nearly at rest between decisions).
 
 Version history:
-    v0: initial version.
+    v0: initial version. Changed before release (no result was published against the old one):
+        the reward was sparse — 1 on the decision entering the flag, which terminated the
+        episode — and is now the dense geodesic tolerance above, with no termination on arrival
+        (``is_success`` and ``path_length`` keep SPL's meaning).
 """
 
 from __future__ import annotations
@@ -131,6 +153,7 @@ from dm_env import specs
 
 from grl_bench.envs import PrimitiveActions, TaskInfo
 from grl_bench.kernel import Array
+from grl_bench.rewards import tolerance_gaussian
 
 WAYPOINT_COUNTS = (2, 4, 8)
 R_MAX = 0.25
@@ -147,6 +170,9 @@ ORACLE_CLEARANCE = 0.05
 ORACLE_REPLAN_DISTANCE = 0.05
 ORACLE_WAYPOINT_TOLERANCE = 0.01
 CLOCK_DIRECTIONS = np.deg2rad(np.arange(0.0, 360.0, 30.0))
+GEODESIC_CELL = 0.01
+REWARD_MARGIN = 2.0
+REWARD_VALUE_AT_MARGIN = 0.1
 
 
 # --------------------------------------------------------------------------- arena
@@ -435,6 +461,126 @@ def spl(success: bool | Array, shortest: float | Array, taken: float | Array) ->
     return float(out) if out.ndim == 0 else out
 
 
+# --------------------------------------------------------------------------- geodesic distance field
+
+
+def clearance_to_rectangles(points: Array, layout: ArenaLayout = ARENA) -> Array:
+    """Distance from each point (n, 2) to the nearest wall or obstacle rectangle (0 inside one)."""
+    r = layout.rectangle_array()
+    p = np.atleast_2d(points)[:, None, :]
+    dx = np.maximum(np.maximum(r[None, :, 0] - p[..., 0], p[..., 0] - r[None, :, 1]), 0.0)
+    dy = np.maximum(np.maximum(r[None, :, 2] - p[..., 1], p[..., 1] - r[None, :, 3]), 0.0)
+    return np.hypot(dx, dy).min(axis=1)
+
+
+class GeodesicField:
+    """Obstacle-aware (geodesic) distance from the agent's centre to the flag disk, on a grid.
+
+    Nodes: a ``cell``-spaced grid over the arena's floor (bounds included). Free nodes keep the
+    agent's radius off every wall and obstacle (the rectangles inflated by a disk, exactly).
+    Dijkstra (``scipy.sparse.csgraph``) over the free nodes, 16-connected (king and knight
+    moves, edge weight = Euclidean length), from a source joined to every free node in sight
+    of the flag (planner visibility) by an edge of its exact distance to the disk; so the field
+    is exact where the flag is in sight and a 16-connected grid path elsewhere (at most 2.7 %
+    too long, in practice about 0.5 % — ``tests/test_navigation.py`` checks it against the
+    planner). A node that is not free (the body can sit a millimetre into its inflated
+    obstacle under contact) takes its nearest free node's value plus the distance to it.
+    :meth:`distance` interpolates bilinearly: a handful of float operations per decision.
+    """
+
+    def __init__(self, layout: ArenaLayout = ARENA, cell: float = GEODESIC_CELL) -> None:
+        import scipy.ndimage
+        import scipy.sparse
+        import scipy.sparse.csgraph
+
+        b = layout.bounds
+        self.cell = float(cell)
+        xs = b.x_min + self.cell * np.arange(int(round((b.x_max - b.x_min) / self.cell)) + 1)
+        ys = b.y_min + self.cell * np.arange(int(round((b.y_max - b.y_min) / self.cell)) + 1)
+        nx, ny = len(xs), len(ys)
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        nodes = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        free = (clearance_to_rectangles(nodes, layout) >= layout.body_radius).reshape(nx, ny)
+        ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+        rows, cols, weights = [], [], []
+        for di, dj in [(1, 0), (0, 1), (1, 1), (1, -1), (1, 2), (2, 1), (1, -2), (2, -1)]:
+            i2, j2 = ii + di, jj + dj
+            ok = (i2 >= 0) & (i2 < nx) & (j2 >= 0) & (j2 < ny)
+            a, c = (ii[ok], jj[ok]), (i2[ok], j2[ok])
+            both = free[a] & free[c]
+            rows.append((a[0] * ny + a[1])[both])
+            cols.append((c[0] * ny + c[1])[both])
+            weights.append(np.full(int(both.sum()), self.cell * math.hypot(di, dj)))
+        # the source: node nx·ny, joined to each free node in sight of the flag by 1 + its
+        # distance to the disk (the offset 1 keeps zero-length edges explicit; subtracted below)
+        flag = np.asarray(layout.flag)
+        free_idx = np.flatnonzero(free.ravel())
+        seen = np.concatenate([
+            planner().segments_clear(nodes[chunk], np.repeat(flag[None], len(chunk), 0))
+            for chunk in np.array_split(free_idx, max(1, len(free_idx) // 4096))
+        ])
+        seen_idx = free_idx[seen]
+        to_disk = np.maximum(np.linalg.norm(nodes[seen_idx] - flag, axis=1) - layout.flag_radius, 0.0)
+        source = nx * ny
+        rows.append(np.full(len(seen_idx), source))
+        cols.append(seen_idx)
+        weights.append(1.0 + to_disk)
+        graph = scipy.sparse.coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                                        shape=(source + 1, source + 1)).tocsr()
+        dist = scipy.sparse.csgraph.dijkstra(graph, directed=False, indices=source)[:source] - 1.0
+        dist = dist.reshape(nx, ny)
+        reached = free & np.isfinite(dist)
+        if not reached.any():
+            raise ValueError("no free grid node is in sight of the flag")
+        gap, (ni, nj) = scipy.ndimage.distance_transform_edt(~reached, sampling=self.cell, return_indices=True)
+        self.values = np.where(reached, dist, dist[ni, nj] + gap)  # (nx, ny), metres
+        self.free = free
+        self.xs, self.ys = xs, ys
+        self._x0, self._y0 = float(xs[0]), float(ys[0])
+        self._inv = 1.0 / self.cell
+        self._imax, self._jmax = nx - 2, ny - 2
+        self._rows = self.values.tolist()  # nested lists: scalar indexing without numpy overhead
+        self._flag = (float(flag[0]), float(flag[1]))
+        self._r2 = float(layout.flag_radius) ** 2
+
+    def distance(self, x: float, y: float) -> float:
+        """Geodesic distance (m) from the centre (x, y) to the flag disk: 0 inside it, else the
+        bilinear interpolation of the grid values (positions off the grid are clamped to it)."""
+        fx, fy = self._flag
+        if (x - fx) ** 2 + (y - fy) ** 2 <= self._r2:
+            return 0.0
+        u = (x - self._x0) * self._inv
+        v = (y - self._y0) * self._inv
+        i = min(max(int(math.floor(u)), 0), self._imax)
+        j = min(max(int(math.floor(v)), 0), self._jmax)
+        a = min(max(u - i, 0.0), 1.0)
+        c = min(max(v - j, 0.0), 1.0)
+        r0, r1 = self._rows[i], self._rows[i + 1]
+        return ((1.0 - a) * ((1.0 - c) * r0[j] + c * r0[j + 1])
+                + a * ((1.0 - c) * r1[j] + c * r1[j + 1]))
+
+    def distances(self, points: Array) -> Array:
+        """:meth:`distance` of each point (n, 2)."""
+        return np.array([self.distance(float(x), float(y)) for x, y in np.atleast_2d(points)])
+
+
+_FIELD: GeodesicField | None = None
+
+
+def geodesic_field() -> GeodesicField:
+    """The arena's geodesic distance field (built once per process; the arena and flag are fixed)."""
+    global _FIELD
+    if _FIELD is None:
+        _FIELD = GeodesicField(ARENA, GEODESIC_CELL)
+    return _FIELD
+
+
+def geodesic_reward(distance: float) -> float:
+    """The reward of a geodesic distance to the flag disk: ``tolerance(d, bounds=(0, 0),
+    margin=REWARD_MARGIN, sigmoid="gaussian", value_at_margin=REWARD_VALUE_AT_MARGIN)``."""
+    return tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGIN, REWARD_VALUE_AT_MARGIN)
+
+
 # --------------------------------------------------------------------------- model
 
 
@@ -525,6 +671,10 @@ class PolarOperator:
         heading = (np.mod(angles + np.pi, 2 * np.pi) - np.pi) / np.pi
         return np.stack([np.full_like(angles, 2 * step - 1.0), heading], axis=1)
 
+    def zero_move(self) -> Array:
+        """The action that commands no motion (Δr = 0)."""
+        return np.array([-1.0, 0.0])
+
     def discrete_actions(self) -> Array:
         """f_A⁺: the 12 clock directions at full step."""
         return self._clock(CLOCK_DIRECTIONS, 1.0)
@@ -565,6 +715,10 @@ class WaypointsOperator:
         """The commanded polyline ((K + 1) × 2) from ``start``."""
         offsets = self.step * action.reshape(self.k, 2)
         return np.concatenate([start[None], start + np.cumsum(offsets, axis=0)])
+
+    def zero_move(self) -> Array:
+        """The action that commands no motion (K zero offsets)."""
+        return np.zeros(self.action_dim)
 
     def _clock(self, step: float) -> Array:
         dirs = np.stack([np.cos(CLOCK_DIRECTIONS), np.sin(CLOCK_DIRECTIONS)], axis=1)
@@ -667,11 +821,12 @@ def reference_controls(polyline: Array) -> Array:
 
 
 def execute_decision(model: mujoco.MjModel, data: mujoco.MjData, controls: Array,
-                     flag: tuple[float, float], flag_radius: float) -> tuple[float, bool]:
-    """Step the physics through one decision's set-points with ``mujoco.mj_step``.
+                     flag: tuple[float, float], flag_radius: float, watch: bool = True) -> tuple[float, float | None]:
+    """Step the physics through all of one decision's set-points with ``mujoco.mj_step``.
 
-    Stops at the first physics step whose end state has the agent's centre in the flag disk.
-    Returns (length of the path the centre travelled, whether the flag was reached).
+    Returns (length of the path the centre travelled in the decision, the length travelled up
+    to the end of the first physics step whose end state has the centre in the flag disk —
+    ``None`` if no step did, or if ``watch`` is false).
     """
     qpos = data.qpos
     ctrl = data.ctrl
@@ -679,7 +834,7 @@ def execute_decision(model: mujoco.MjModel, data: mujoco.MjData, controls: Array
     r2 = flag_radius * flag_radius
     x, y = float(qpos[0]), float(qpos[1])
     length = 0.0
-    reached = False
+    entry = None
     for ux, uy in controls.tolist():
         ctrl[0] = ux
         ctrl[1] = uy
@@ -687,11 +842,11 @@ def execute_decision(model: mujoco.MjModel, data: mujoco.MjData, controls: Array
         nx, ny = float(qpos[0]), float(qpos[1])
         length += math.hypot(nx - x, ny - y)
         x, y = nx, ny
-        if (x - fx) ** 2 + (y - fy) ** 2 <= r2:
-            reached = True
-            break
+        if watch and (x - fx) ** 2 + (y - fy) ** 2 <= r2:
+            entry = length
+            watch = False
     mujoco.mj_forward(model, data)
-    return length, reached
+    return length, entry
 
 
 def sample_start(rng: np.random.Generator, layout: ArenaLayout = ARENA) -> Array:
@@ -707,7 +862,8 @@ class NavigationTask(base.Task):
 
     Use it with ``control.Environment(..., n_sub_steps=0, legacy_step=False)`` (as
     :func:`dm_control_environment` does): the operator runs the physics inside ``before_step``,
-    so the Environment's own ``physics.step(0)`` adds nothing. Decisions are capped here.
+    so the Environment's own ``physics.step(0)`` adds nothing. Decisions are capped here (the
+    only episode end: arriving at the flag does not end it).
     """
 
     def __init__(self, operator: Operator, max_decisions: int = MAX_DECISIONS,
@@ -716,6 +872,7 @@ class NavigationTask(base.Task):
         self.operator = operator
         self.max_decisions = max_decisions
         self._decisions = 0
+        self._field = geodesic_field()
 
     def initialize_episode(self, physics: NavigationPhysics) -> None:
         """Random start in the start square, at rest."""
@@ -736,7 +893,7 @@ class NavigationTask(base.Task):
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         polyline = self.operator.path(physics.body_position(), a)
         execute_decision(physics.model.ptr, physics.data.ptr, reference_controls(polyline),
-                         ARENA.flag, ARENA.flag_radius)
+                         ARENA.flag, ARENA.flag_radius, watch=False)
         self._decisions += 1
 
     def get_observation(self, physics: NavigationPhysics) -> OrderedDict[str, Array]:
@@ -744,13 +901,14 @@ class NavigationTask(base.Task):
         return OrderedDict(position=physics.body_position(), velocity=physics.body_velocity())
 
     def get_reward(self, physics: NavigationPhysics) -> float:
-        """1 in the flag disk, 0 outside (``tolerance`` with zero margin)."""
-        return float(rewards.tolerance(physics.body_to_flag_distance(), bounds=(0, ARENA.flag_radius), margin=0))
+        """``tolerance`` of the geodesic distance to the flag disk (1 inside it)."""
+        x, y = physics.body_position()
+        return float(rewards.tolerance(self._field.distance(float(x), float(y)), bounds=(0.0, 0.0),
+                                       margin=REWARD_MARGIN, sigmoid="gaussian",
+                                       value_at_margin=REWARD_VALUE_AT_MARGIN))
 
     def get_termination(self, physics: NavigationPhysics) -> float | None:
-        """0 (terminal) at the flag, 1 (truncation) at the decision cap, else None."""
-        if physics.body_to_flag_distance() <= ARENA.flag_radius:
-            return 0.0
+        """1 (truncation) at the decision cap, else None — never terminal."""
         if self._decisions >= self.max_decisions:
             return 1.0
         return None
@@ -771,6 +929,7 @@ class PlannerOracle:
 
     The plan (clearance 0.05 m, circumscribed octagons) is cached and reused while the agent is within 5 cm of where
     the previous action should have taken it; otherwise (a new episode, a collision) it replans.
+    Inside the flag disk it stays: the operator's zero move.
     """
 
     def __init__(self, operator: Operator, clearance: float = ORACLE_CLEARANCE) -> None:
@@ -782,6 +941,9 @@ class PlannerOracle:
     def __call__(self, obs: Array) -> Array:
         """The action that advances along the plan from ``obs[:2]``."""
         pos = np.asarray(obs, dtype=np.float64)[:2]
+        if float(np.linalg.norm(pos - ARENA.flag)) <= ARENA.flag_radius:
+            self._plan = self._expected = None
+            return self.operator.zero_move()
         if (self._plan is None or self._expected is None
                 or float(np.linalg.norm(pos - self._expected)) > ORACLE_REPLAN_DISTANCE):
             waypoints, _ = shortest_path(pos, ARENA.flag, self.clearance, circumscribed=True)
@@ -813,8 +975,10 @@ class NavigationEnv(gymnasium.Env[Array, Array]):
         self._model = self.physics.model.ptr
         self._data = self.physics.data.ptr
         self._agent_id = self.physics.model.name2id("agent", "body")
+        self._field = geodesic_field()
         self._path_length = 0.0
         self._shortest = 0.0
+        self._success = False
         d_a = self.operator.action_dim
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (4,), np.float64)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (d_a,), np.float64)
@@ -845,23 +1009,33 @@ class NavigationEnv(gymnasium.Env[Array, Array]):
         mujoco.mj_forward(self._model, self._data)
         self._path_length = 0.0
         self._shortest = shortest_path_to_flag(start)
-        return self._obs(), self._info(False)
+        distance = self._field.distance(float(start[0]), float(start[1]))
+        self._success = distance == 0.0  # a start placed in the flag has arrived
+        return self._obs(), self._info(distance)
 
-    def _info(self, success: bool) -> dict[str, Any]:
-        return {"is_success": success, "path_length": self._path_length,
-                "shortest_path_length": self._shortest, "reward_flag": float(success)}
+    def _info(self, distance: float) -> dict[str, Any]:
+        return {"is_success": self._success, "path_length": self._path_length,
+                "shortest_path_length": self._shortest, "reward_flag": float(distance == 0.0),
+                "geodesic_distance": distance}
 
     def step(self, action: Array) -> tuple[Array, float, bool, bool, dict]:
-        """One decision: the operator's motion, 50 physics steps (or fewer, if the flag is reached)."""
+        """One decision: the operator's motion, 50 physics steps; never terminal (see the module docstring)."""
         a = np.asarray(action, dtype=np.float64).reshape(self.operator.action_dim)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action {a.tolist()} is not finite")
         a = np.clip(a, -1.0, 1.0)
-        polyline = self.operator.path(self._data.qpos[:2].copy(), a)
-        length, reached = execute_decision(self._model, self._data, reference_controls(polyline),
-                                           ARENA.flag, ARENA.flag_radius)
-        self._path_length += length
-        return self._obs(), float(reached), reached, False, self._info(reached)
+        qpos = self._data.qpos
+        polyline = self.operator.path(qpos[:2].copy(), a)
+        length, entry = execute_decision(self._model, self._data, reference_controls(polyline),
+                                         ARENA.flag, ARENA.flag_radius, watch=not self._success)
+        if not self._success:  # path_length freezes at the first arrival
+            if entry is None:
+                self._path_length += length
+            else:
+                self._path_length += entry
+                self._success = True
+        distance = self._field.distance(float(qpos[0]), float(qpos[1]))
+        return self._obs(), geodesic_reward(distance), False, False, self._info(distance)
 
     def render(self) -> Array | None:  # type: ignore[override]
         """An RGB frame from the top-down camera (needs MUJOCO_GL=egl or similar)."""

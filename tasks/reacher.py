@@ -32,8 +32,8 @@ needle-in-a-haystack search (DESIGN.md §9, lesson 4): the reward is ≥ 0.1 wit
 0.12 m of the target, about half the workspace's radius, so a fingertip sweeping its
 half of the workspace feels a gradient. It is not wider because a wider margin pays
 for doing nothing: with margin L = 0.21 m a random or motionless arm earns 40–65% of
-the oracle's return, with 0.1 m about 15–35%. No control cost; ``info`` carries the
-distance.
+the oracle's return, with 0.1 m 12–30% (random ≈ 155–240, oracle ≈ 985–995 per
+episode). No control cost; ``info`` carries the distance.
 
 Start: every joint angle uniform in [−π, π), velocities 0; target at a radius uniform
 in [0.05, 0.19] m (the annulus of dm_control's reacher, its outer edge L − 0.02 so the
@@ -50,7 +50,8 @@ scaled to the box), shuffled with a fixed seed, exposed as indices only.
 Oracle: damped-least-squares IK on the fingertip Jacobian J(q) computed from the
 observed angles, Δq = Jᵀ(JJᵀ + λ²I)⁻¹(target − fingertip) with λ = 0.05 m, then
 a = clip(3 Δq − 0.05 q̇, −1, 1). The gains are stable with actions held for 1 to 4
-control steps; it enters the zone within ~50 control steps and stays there.
+control steps; from a random start it typically enters the zone within 50 control
+steps (1 s) and stays there.
 Observation scales for the kernel: each scale is the change that moves the fingertip by
 about one zone radius (0.02 m) — 0.02 m for target − fingertip; 0.02 / r_j for cos q_j
 and sin q_j, r_j = L (N − j)/N the distance from joint j to the stretched fingertip;

@@ -1,9 +1,11 @@
 """The navigation family: the blocked straight line, the planner as a tight lower bound, the
-oracle's SPL, the action operators and the info fields the SPL score is computed from."""
+geodesic reward and its distance field, the oracle's SPL and return, the action operators and
+the info fields the SPL score is computed from."""
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 
 import mujoco
@@ -37,17 +39,26 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 
 def _episode(env: nav.NavigationEnv, policy: Policy, seed: int | None = None,
-             start: np.ndarray | None = None) -> tuple[dict, list[float]]:
+             start: np.ndarray | None = None) -> tuple[dict, list[float], list[dict]]:
+    """A full episode of MAX_DECISIONS decisions (the env never ends one itself): the last
+    info, the rewards and every step's info."""
     options = None if start is None else {"start": start}
     obs, info = env.reset(seed=seed, options=options)
-    rewards = []
+    rewards, infos = [], []
     for _ in range(nav.MAX_DECISIONS):
         obs, r, term, trunc, info = env.step(policy(obs))
         rewards.append(r)
-        assert not trunc
-        if term:
-            break
-    return info, rewards
+        infos.append(info)
+        assert not term and not trunc, "arrival does not end the episode; TimeLimit truncates"
+    return info, rewards, infos
+
+
+def _first_arrival(infos: list[dict]) -> int | None:
+    return next((i for i, info in enumerate(infos) if info["is_success"]), None)
+
+
+def _in_flag(point: np.ndarray) -> bool:
+    return float(np.linalg.norm(np.asarray(point) - FLAG)) <= nav.ARENA.flag_radius
 
 
 def _greedy(env: nav.NavigationEnv) -> Policy:
@@ -115,12 +126,17 @@ def test_straight_line_from_start_to_flag_is_blocked() -> None:
 @pytest.mark.parametrize("task_id", ["grl_bench/Navigation-Polar-v0", "grl_bench/Navigation-Waypoints4-v0"])
 def test_greedy_straight_line_policy_fails(task_id: str) -> None:
     env = nav.NavigationEnv(*IDS[task_id])
+    corner = np.array([0.35 - nav.BODY_RADIUS, 0.25 - nav.BODY_RADIUS])
+    corner_reward = nav.geodesic_reward(nav.geodesic_field().distance(*corner))
+    euclidean = float(np.linalg.norm(FLAG - corner)) - nav.ARENA.flag_radius
+    assert corner_reward < 0.2 < 0.8 < nav.geodesic_reward(euclidean), "the trap is not rewarded as near"
     for seed in range(3):
-        info, rewards = _episode(env, _greedy(env), seed=seed)
-        assert not info["is_success"] and sum(rewards) == 0.0
+        info, rewards, infos = _episode(env, _greedy(env), seed=seed)
+        assert not info["is_success"] and not any(i["reward_flag"] for i in infos)
         pos = env.physics.body_position()
         # stuck in the trap's inner corner (trap_side's west face, trap_top's south face)
-        np.testing.assert_allclose(pos, [0.35 - nav.BODY_RADIUS, 0.25 - nav.BODY_RADIUS], atol=0.01)
+        np.testing.assert_allclose(pos, corner, atol=0.01)
+        assert max(rewards) < corner_reward + 0.01 and sum(rewards) < 0.2 * nav.MAX_DECISIONS
 
 
 def test_walls_stop_the_body() -> None:
@@ -190,6 +206,62 @@ def test_shortest_path_to_flag_region_subtracts_the_radius() -> None:
     assert nav.shortest_path_to_flag(FLAG + 0.01) == 0.0
 
 
+# ------------------------------------------------------------------------- geodesic reward
+def test_geodesic_field_matches_the_planner() -> None:
+    field = nav.geodesic_field()
+    assert field is nav.geodesic_field(), "built once per process"
+    assert np.all(np.isfinite(field.values)) and field.cell <= 0.02
+    rng = np.random.default_rng(11)
+    points = [p for p in rng.uniform(-1.0, 1.0, (600, 2)) if nav.planner().is_free(p)]
+    assert len(points) >= 300
+    geodesic = field.distances(np.array(points))
+    planned = np.array([nav.shortest_path_to_flag(p) for p in points])
+    # the planner is a tight lower bound (inscribed octagons), the grid path a slight overestimate
+    assert np.all(geodesic >= planned - 2e-3)
+    assert np.all(geodesic <= 1.02 * planned + 5e-3), np.max(geodesic - planned)
+    assert np.mean(np.abs(geodesic - planned) / np.maximum(planned, 0.1)) < 0.01
+    assert field.distance(*FLAG) == 0.0 and field.distance(*(FLAG + [0.0, 0.079])) == 0.0
+    assert 0.0 < field.distance(*(FLAG + [0.0, 0.09])) == pytest.approx(0.01, abs=2e-3)
+
+
+def test_reward_is_dense_geodesic_and_follows_the_corridor() -> None:
+    field = nav.geodesic_field()
+    assert nav.geodesic_reward(0.0) == 1.0
+    assert nav.geodesic_reward(nav.REWARD_MARGIN) == pytest.approx(nav.REWARD_VALUE_AT_MARGIN)
+    # along the shortest path from the start the reward rises monotonically to 1
+    waypoints, _ = nav.shortest_path(nav.ARENA.start_centre, FLAG)
+    t = np.linspace(0.0, 1.0, 100)[:, None]
+    samples = np.concatenate([a + t * (b - a) for a, b in zip(waypoints[:-1], waypoints[1:], strict=True)])
+    r = np.array([nav.geodesic_reward(d) for d in field.distances(samples)])
+    assert np.all(np.diff(r) >= -1e-3) and r[-1] == 1.0
+    # a start-region state earns a small but nonzero reward, the corridor more than the trap
+    corners = nav.ARENA.start_centre + nav.ARENA.start_half_size * np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]])
+    start_r = [nav.geodesic_reward(d) for d in field.distances(corners)]
+    assert 0.03 < min(start_r) <= max(start_r) < 0.12
+    corridor, trap = np.array([-0.5, 0.3]), np.array([0.3, 0.2])
+    assert np.linalg.norm(corridor - FLAG) > np.linalg.norm(trap - FLAG)
+    assert nav.geodesic_reward(field.distance(*corridor)) > nav.geodesic_reward(field.distance(*trap)) + 0.1
+
+
+def test_reward_lookup_is_cheap_next_to_the_physics() -> None:
+    env = nav.NavigationEnv("polar")
+    env.reset(seed=0)
+    model, data, field = env.physics.model.ptr, env.physics.data.ptr, nav.geodesic_field()
+
+    def best_of(fn: Callable[[], None], n: int) -> float:
+        times = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            times.append((time.perf_counter() - t0) / n)
+        return min(times)
+
+    physics = best_of(lambda: mujoco.mj_step(model, data), 200) * nav.N_SUBSTEPS
+    lookup = best_of(lambda: nav.geodesic_reward(field.distance(0.1234, -0.4321)), 200)
+    assert lookup < 0.1 * physics, (lookup, physics)
+
+
 def test_spl_by_hand() -> None:
     assert nav.spl(True, 2.0, 2.5) == pytest.approx(0.8)
     assert nav.spl(True, 2.0, 1.9) == pytest.approx(1.0), "a path shorter than l counts as l"
@@ -201,16 +273,43 @@ def test_spl_by_hand() -> None:
 
 # ------------------------------------------------------------------------- oracle and SPL
 @pytest.mark.parametrize("task_id", sorted(IDS))
-def test_oracle_spl_near_one_and_planner_never_longer(task_id: str) -> None:
+def test_oracle_spl_near_one_and_stays_in_the_flag(task_id: str) -> None:
     env = nav.NavigationEnv(*IDS[task_id])
     scores = []
     for seed in range(5):
-        info, rewards = _episode(env, env.task_info.oracle, seed=seed)
-        assert info["is_success"] and rewards[-1] == 1.0 and sum(rewards) == 1.0
+        oracle = env.task_info.oracle
+        obs, _ = env.reset(seed=seed)
+        infos, rewards, positions = [], [], []
+        for _ in range(nav.MAX_DECISIONS):
+            obs, r, term, trunc, info = env.step(oracle(obs))
+            infos.append(info)
+            rewards.append(r)
+            positions.append(obs[:2])
+        first = _first_arrival(infos)
+        assert first is not None and first < 15, "about 2.2 m at r_max = 0.25 m per decision"
+        assert all(i["is_success"] for i in infos[first:]), "is_success stays True"
+        assert all(i["path_length"] == infos[first]["path_length"] for i in infos[first:]), "frozen at arrival"
+        assert all(_in_flag(p) for p in positions[first + 1:]), "the oracle stays in the flag"
+        assert all(r == 1.0 for r in rewards[first + 1:])
+        assert np.all(np.diff(rewards[:first + 1]) > 0), "the reward rises on the way"
         assert info["shortest_path_length"] <= info["path_length"], "the planner's path is never longer"
-        assert len(rewards) <= 15, "about 2.2 m at r_max = 0.25 m per decision"
         scores.append(nav.spl(info["is_success"], info["shortest_path_length"], info["path_length"]))
-    assert min(scores) >= 0.95, scores
+    assert min(scores) >= 0.98, scores
+
+
+@pytest.mark.parametrize("task_id", ["grl_bench/Navigation-Polar-v0", "grl_bench/Navigation-Waypoints8-v0"])
+def test_oracle_return_far_above_random(task_id: str) -> None:
+    env = nav.NavigationEnv(*IDS[task_id])
+    returns: dict[str, list[float]] = {"oracle": [], "random": []}
+    for seed in range(1000, 1020):
+        for name in returns:
+            env.action_space.seed(seed)
+            policy = env.task_info.oracle if name == "oracle" else (lambda obs: env.action_space.sample())
+            _, rewards, _ = _episode(env, policy, seed=seed)
+            returns[name].append(sum(rewards))
+    oracle, random = np.mean(returns["oracle"]), np.mean(returns["random"])
+    assert oracle >= 0.95 * nav.MAX_DECISIONS
+    assert 0.0 < random < 0.25 * oracle and max(returns["random"]) < min(returns["oracle"]) / 2
 
 
 def test_oracle_from_anywhere() -> None:
@@ -218,16 +317,35 @@ def test_oracle_from_anywhere() -> None:
     rng = np.random.default_rng(3)
     starts = [p for p in rng.uniform(-0.95, 0.95, (60, 2)) if nav.planner().is_free(p)][:15]
     for start in starts:  # inside the trap, the dead end under the shelf, beside walls, ...
-        info, _ = _episode(env, env.task_info.oracle, start=start)
-        assert info["is_success"]
+        info, rewards, _ = _episode(env, env.task_info.oracle, start=start)
+        assert info["is_success"] and rewards[-1] == 1.0
         assert nav.spl(True, info["shortest_path_length"], info["path_length"]) >= 0.9
+
+
+def test_path_length_freezes_at_the_first_arrival() -> None:
+    env = nav.NavigationEnv("polar")
+    start = FLAG - [0.0, 0.14]  # 6 cm south of the disk; a full step north passes through it
+    obs, info = env.reset(options={"start": start})
+    assert not info["is_success"] and info["shortest_path_length"] == pytest.approx(0.06)
+    obs, r, term, trunc, info = env.step(np.array([1.0, 0.5]))  # 0.25 m north
+    assert obs[1] > FLAG[1] + nav.ARENA.flag_radius, "ended beyond the disk"
+    assert info["is_success"] and not term and info["reward_flag"] == 0.0 and r < 1.0
+    assert info["path_length"] == pytest.approx(0.06, abs=0.005), "the path up to the entering physics step"
+    frozen = info["path_length"]
+    assert nav.spl(True, info["shortest_path_length"], frozen) > 0.9
+    for action in ([1.0, -0.5], [1.0, 1.0], [-1.0, 0.0]):  # south through the flag, west, stay
+        obs, r, term, trunc, info = env.step(np.array(action))
+        assert info["is_success"] and info["path_length"] == frozen and not term
+    obs, info = env.reset(options={"start": FLAG})
+    assert info["is_success"] and info["path_length"] == 0.0 and info["reward_flag"] == 1.0
+    assert nav.spl(info["is_success"], info["shortest_path_length"], info["path_length"]) == 1.0
 
 
 def test_spl_zero_for_a_policy_that_never_arrives() -> None:
     env = nav.NavigationEnv("polar")
     east_west = [np.array([0.0, 0.0]), np.array([0.0, 1.0])]  # Δr = r_max/2, east then west
     k = iter(range(10**6))
-    info, rewards = _episode(env, lambda obs: east_west[next(k) % 2], seed=0)
+    info, rewards, _ = _episode(env, lambda obs: east_west[next(k) % 2], seed=0)
     assert len(rewards) == nav.MAX_DECISIONS and not info["is_success"]
     assert info["path_length"] == pytest.approx(nav.MAX_DECISIONS * nav.R_MAX / 2, rel=0.05)
     assert nav.spl(info["is_success"], info["shortest_path_length"], info["path_length"]) == 0.0
@@ -285,16 +403,17 @@ def test_rewards_and_info_every_step(task_id: str) -> None:
     obs, info = env.reset(seed=4)
     assert info["path_length"] == 0.0 and not info["is_success"]
     assert info["shortest_path_length"] == pytest.approx(nav.shortest_path_to_flag(obs[:2]))
-    previous = 0.0
-    for _ in range(100):
+    previous, rewards = 0.0, []
+    for _ in range(nav.MAX_DECISIONS):
         obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, env.action_space.shape))
-        assert 0.0 <= r <= 1.0 and r == float(info["is_success"]) == info["reward_flag"]
-        assert term == info["is_success"] and not trunc
+        assert 0.0 < r <= 1.0 and not term and not trunc
+        assert r == nav.geodesic_reward(info["geodesic_distance"])
+        assert info["geodesic_distance"] == nav.geodesic_field().distance(*obs[:2])
+        assert (r == 1.0) == (info["reward_flag"] == 1.0) == _in_flag(obs[:2])
         assert info["path_length"] >= previous
         previous = info["path_length"]
-        if term:
-            break
-    assert previous > 0.0
+        rewards.append(r)
+    assert previous > 0.0 and np.ptp(rewards) > 0.01, "dense: the reward varies off the flag"
 
 
 def test_seeded_starts_and_shortest_paths() -> None:
@@ -319,9 +438,18 @@ def test_dm_control_environment_matches_the_lean_env() -> None:
         ts = dm_env.step(a)
         obs, r, *_ = env.step(a)
         np.testing.assert_allclose(ts.observation["position"], obs[:2])
-        assert ts.reward == r
+        assert ts.reward == pytest.approx(r, rel=1e-9, abs=1e-12)
         steps += 1
     assert steps == nav.MAX_DECISIONS and ts.discount == 1.0
+    # an oracle that arrives early still runs to the cap, earning 1 per decision in the flag
+    dm_env = nav.dm_control_environment("polar", seed=1)
+    ts = dm_env.reset()
+    oracle = nav.PlannerOracle(nav.PolarOperator())
+    rewards = []
+    while not ts.last():
+        ts = dm_env.step(oracle(np.concatenate([ts.observation["position"], ts.observation["velocity"]])))
+        rewards.append(ts.reward)
+    assert len(rewards) == nav.MAX_DECISIONS and ts.discount == 1.0 and rewards[-100:] == [1.0] * 100
 
 
 def test_body_poses_and_render() -> None:

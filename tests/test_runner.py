@@ -131,3 +131,22 @@ def test_references_file_is_measured_with_provenance() -> None:
     assert entry["oracle"]["mean"] > entry["random"]["mean"]
     assert {"git_commit", "date", "episodes", "seed", "action_repeat"} <= set(entry)
     assert np.isfinite(entry["random"]["std"])
+
+
+def test_nan_action_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    def bad_agent(name: str, env, seed: int = 0, overrides=None):  # noqa: ANN001, ANN202
+        agent = make_agent("random", env, seed=seed)
+        agent.act = lambda obs, greedy=False: np.array([np.nan, 0.0])  # type: ignore[method-assign]
+        return agent
+
+    monkeypatch.setattr(runner, "make_agent", bad_agent)
+    with pytest.raises(ValueError, match="returned action"):
+        run(_cfg(steps=16))
+
+
+def test_nan_observation_is_a_clear_error() -> None:
+    import grl_bench
+
+    agent = make_agent("continuous_rf_sarsa", grl_bench.make_env(TASK))
+    with pytest.raises(ValueError, match="observation must be finite"):
+        agent.act(np.array([np.nan, 0, 0, 0]))

@@ -1,0 +1,254 @@
+"""``field_policy_gradient``: policy gradient on the field's energy policy (seed §6, Solution 5).
+
+The policy is the field's Boltzmann law π_Ω(θ|s) ∝ exp(Q⁺(s, θ)/λ), sampled by Langevin
+(grl_bench.langevin_policy, as in continuous RF-SARSA). No TD: the particle values q — the
+field's trained weights — ascend the REINFORCE estimate of ∇_Ω J (§6.1),
+
+    Δq = β · (1/B) Σ_t A_t ∇_q log π_Ω(θ_t|s_t),
+    ∇_q log π_Ω(θ|s) = (k(z, Z) − E_{θ′∼π_Ω}[k(z′, Z)]) P / λ      (grl_bench.energy_policy)
+
+(Q⁺ = m₀ + k(z, Z) P (q − m₀), so ∂Q⁺/∂q = k(z, Z) P), applied with the field's
+``add_to_values`` (α += P Δq, O(N) per particle, no refactorisation). Q⁺ is therefore an
+energy (a logit field), not a value estimate.
+
+Rules the seed leaves open, chosen here:
+
+* **Returns**: R_t = Σ_{k<H} γ^k r_{t+k}, the discounted return-to-go over at most H =
+  ``return_horizon`` decisions and never past the episode's end (a time-limit truncation
+  cuts the last returns short; there is no critic to bootstrap from, "no TD needed").
+  γ^H at the default H = 60, γ = 0.95 is 0.05, so the horizon changes R_t by little.
+* **When to update**: every ``update_every`` decisions and at each episode end, on the
+  decisions whose R_t is complete (H decisions followed, or the episode ended). An update
+  uses the field as it is then (slightly off-policy for the older decisions of a batch).
+* **Baseline and scale**: A_t = (R_t − b)/s, with b and s² exponential running mean and
+  variance of the returns (rate ``baseline_rate``); ``baseline="none"`` gives A_t = R_t
+  (the seed's formula). The normalisation makes β independent of the reward's scale.
+* **E_π** in the score is estimated by ``score_chains`` Langevin chains per decision (from
+  uniform starts, the policy's own sampler settings, all decisions of a batch in one batch
+  of chains), using the last ``score_keep`` points of each chain.
+* **Support** (§6.1 "add particles where the policy needs reinforcement"): before a batch's
+  gradient, each of its points z_t = (φ(s_t), θ_t) whose largest association is below τ
+  is inserted with its current value Q⁺(z_t). Inserting the GP's own mean leaves Q⁺
+  unchanged everywhere (the innovation is 0) but gives the gradient a weight at z_t. At
+  capacity the critic's eviction rule drops a particle (that does change the field).
+  "Remove particles where the policy is suboptimal" is left to eviction.
+* **Which particles move**: those whose |Δq_i| is at least ``update_threshold`` times the
+  largest (the rest get numerically nothing from far-away decisions and keep their
+  last-use stamp, so LRU eviction drops the particles no recent decision needed).
+* **Trust region**: Δq is scaled down so that the energy change |ΔQ⁺| at the batch's own
+  points stays ≤ ``max_energy_step`` · λ (REINFORCE's steps are heavy-tailed).
+* **Greedy** evaluation: LangevinPolicy's greedy mode (λ·greedy_temperature_factor, best chain
+  point). Training acts without the held random actions (they would make the data off-policy
+  for the score function), ``explore_hold_prob`` defaults to 0; λ is the exploration.
+* ARD is off by default (``ard_every=0``): the particle values are logits, not returns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from grl_bench.agent import Agent
+from grl_bench.critic import FieldCritic
+from grl_bench.energy_policy import augment, sample_energy_policy, weighted_score_gradient
+from grl_bench.exploration import HeldRandomExploration
+from grl_bench.kernel import Array
+from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+
+BASELINES: tuple[str, ...] = ("mean", "none")
+
+
+@dataclass(frozen=True)
+class FieldPolicyGradientConfig(LangevinPolicyConfig):
+    """The field, Langevin policy and REINFORCE hyperparameters (TD options of FieldConfig unused)."""
+
+    replay_per_step: int = 0
+    """Unused here (no TD); kept 0 so no replay buffer is allocated."""
+    ard_every: int = 0
+    """ARD period; 0 because the particle values are logits, not returns."""
+    explore_hold_prob: float = 0.0
+    """Held random actions off: they would make the data off-policy for the score function."""
+    step_size: float = 0.05
+    """ε of the Langevin sampler (larger than continuous RF-SARSA's: the chains must mix over π_Ω)."""
+    langevin_steps: int = 20
+    """K, Langevin steps per decision and per score chain."""
+    metropolis: bool = True
+    """MALA correction, so that π_Ω is the chains' stationary law (the score assumes samples of π_Ω)."""
+    pg_lr: float = 1.0
+    """β, the step of the particle values along the policy gradient."""
+    return_horizon: int = 60
+    """H, decisions summed into a return-to-go."""
+    update_every: int = 25
+    """Decisions between policy-gradient updates (and one at every episode end)."""
+    baseline: str = "mean"
+    """'mean' (running mean and scale of the returns) or 'none' (A_t = R_t)."""
+    baseline_rate: float = 0.01
+    """Rate of the running mean and variance of the returns, per return."""
+    score_chains: int = 8
+    """Langevin chains per decision for E_π in the score."""
+    score_keep: int = 5
+    """Last points of each score chain used as samples."""
+    max_energy_step: float = 2.0
+    """Trust region: largest |ΔQ⁺| at a batch's points per update, in units of λ."""
+    update_threshold: float = 1e-3
+    """Particles with |Δq_i| below this fraction of max |Δq| are not updated."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name, ok in {
+            "pg_lr": self.pg_lr > 0,
+            "return_horizon": self.return_horizon >= 1,
+            "update_every": self.update_every >= 1,
+            "baseline_rate": 0.0 < self.baseline_rate <= 1.0,
+            "score_chains": self.score_chains >= 1,
+            "score_keep": 1 <= self.score_keep <= self.langevin_steps + 1,
+            "max_energy_step": self.max_energy_step > 0,
+            "update_threshold": 0.0 <= self.update_threshold < 1.0,
+        }.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        if self.baseline not in BASELINES:
+            raise ValueError(f"baseline={self.baseline!r} is not one of {BASELINES}")
+
+
+class FieldPolicyGradient(Agent):
+    """REINFORCE on the particle values of the energy policy (module docstring)."""
+
+    name = "field_policy_gradient"
+    Config = FieldPolicyGradientConfig
+    description = "Solution 5 (§6): energy policy exp(Q+/λ), particle values trained by REINFORCE"
+
+    def __init__(self, env: gymnasium.Env, config: FieldPolicyGradientConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)  # the field's container only
+        self.field = self.critic.field
+        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, self.info.action_low, self.info.action_high)
+        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
+                                             self.action_dim, self.info.action_low, self.info.action_high)
+        self.traj_z: list[Array] = []  # decisions of the current episode not yet used
+        self.traj_r: list[float] = []
+        self.since_update = 0
+        self.ret_mean = 0.0
+        self.ret_var = 1.0
+        self.ret_count = 0
+        self.pg_updates = 0
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """A Langevin sample of π_Ω(·|s) (greedy: the best point of colder chains)."""
+        phi = self.features(obs)
+        if not greedy:
+            held = self.explore.next(self.rng)
+            if held is not None:
+                self.last_chain = None
+                self.policy.previous = held
+                return held
+        action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
+        if not greedy:
+            self.policy.previous = action
+        return action
+
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """Record the decision; every ``update_every`` decisions (and at episode ends) a REINFORCE step."""
+        if not np.isfinite(reward):
+            raise ValueError(f"reward must be finite, got {reward}")
+        self.traj_z.append(np.concatenate([self.features(obs), np.asarray(action, dtype=np.float64)]))
+        self.traj_r.append(float(reward))
+        self.since_update += 1
+        stats: dict[str, float] = {"particles": float(self.field.size)}
+        if episode_end or self.since_update >= self.config.update_every:  # type: ignore[attr-defined]
+            stats.update(self._policy_gradient_step(episode_end))
+            self.since_update = 0
+        return stats
+
+    # ------------------------------------------------------------ REINFORCE
+    def _returns(self, episode_end: bool) -> tuple[int, Array]:
+        """(B, R_0..R_{B−1}) for the leading decisions whose return-to-go is complete."""
+        cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
+        T, H = len(self.traj_r), cfg.return_horizon
+        B = T if episode_end else max(T - H, 0)
+        r = np.asarray(self.traj_r)
+        disc = cfg.gamma ** np.arange(H)
+        R = np.array([r[t:t + H] @ disc[: min(H, T - t)] for t in range(B)])
+        return B, R
+
+    def _advantages(self, R: Array) -> Array:
+        cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
+        if cfg.baseline == "none":
+            return R
+        for x in R:  # running mean/variance, one return at a time (order-exact on reload)
+            self.ret_count += 1
+            rate = max(cfg.baseline_rate, 1.0 / self.ret_count)
+            d = x - self.ret_mean
+            self.ret_mean += rate * d
+            self.ret_var = (1 - rate) * (self.ret_var + rate * d * d)
+        return (R - self.ret_mean) / np.sqrt(self.ret_var + 1e-8)
+
+    def _policy_gradient_step(self, episode_end: bool) -> dict[str, float]:
+        cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
+        B, R = self._returns(episode_end)
+        if B == 0:
+            return {}
+        Z = np.stack(self.traj_z[:B])
+        del self.traj_z[:B], self.traj_r[:B]
+        A = self._advantages(R)
+        inserted = 0
+        for z in Z:  # support: the GP's own mean at a new point leaves Q⁺ unchanged
+            a = self.field.association(z)
+            if a.size == 0 or a.max() < cfg.tau:
+                self.field.insert(z, float(self.field.value(z)[0]))
+                inserted += 1
+        ds = self.obs_dim
+        samples = sample_energy_policy(self.field, Z[:, :ds], self.policy.sampler, cfg.score_chains, self.rng,
+                                       cfg.score_keep)
+        lam = cfg.temperature
+        grad = weighted_score_gradient(self.field, Z, augment(Z[:, :ds], samples), A / B, lam)
+        dq = cfg.pg_lr * grad
+        scale = 1.0
+        d_energy = np.abs(self.field.kernel(Z, self.field.memory.Z) @ (self.field.precision @ dq))
+        if d_energy.max() > cfg.max_energy_step * lam:
+            scale = cfg.max_energy_step * lam / d_energy.max()
+        dq *= scale
+        idx = np.flatnonzero(np.abs(dq) >= cfg.update_threshold * np.abs(dq).max())
+        self.field.add_to_values(idx, dq[idx])
+        self.pg_updates += 1
+        return {"pg_batch": float(B), "pg_inserted": float(inserted), "pg_scale": scale,
+                "pg_energy_step": float(d_energy.max() * scale), "return_mean": self.ret_mean}
+
+    # ------------------------------------------------------------ bookkeeping
+    def end_episode(self) -> None:
+        """Forget the warm start, the held action and any unused decisions."""
+        self.policy.previous = None
+        self.explore.reset()
+        self.traj_z.clear()
+        self.traj_r.clear()
+        self.since_update = 0
+
+    @property
+    def particle_count(self) -> int:
+        """Particles in Ω."""
+        return self.field.size
+
+    def state_dict(self) -> dict[str, Any]:
+        """Generator, field, warm start, exploration, pending decisions and baseline state."""
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
+                "explore": (self.explore.remaining, self.explore.action.copy()),
+                "traj_z": [z.copy() for z in self.traj_z], "traj_r": list(self.traj_r),
+                "since_update": self.since_update, "ret": (self.ret_mean, self.ret_var, self.ret_count),
+                "pg_updates": self.pg_updates}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        self.policy.previous = state["previous"]
+        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.traj_z = [np.array(z) for z in state["traj_z"]]
+        self.traj_r = list(state["traj_r"])
+        self.since_update = int(state["since_update"])
+        self.ret_mean, self.ret_var, self.ret_count = state["ret"]
+        self.pg_updates = int(state["pg_updates"])

@@ -1,0 +1,408 @@
+"""``successor_field``: successor features represented over particles in the RKHS (seed §7.3).
+
+The seed's successor representation
+
+    ψ(s, θ) = E[Σ_t γ^t φ_sf(s_t) | s_0 = s, θ_0 = θ],        Q⁺(s, θ) = ψ(s, θ)ᵀ w
+
+with ψ "represented via particles in RKHS": ψ(z) = k(z, Z) A, one multi-output particle GP
+over the augmented points z = (φ(s), θ), A = P Ψ ∈ ℝ^{N × d_sf}
+(grl_bench.dynamics_model.MultiOutputField — one P shared by every feature). One decision:
+
+1. act with the Langevin policy on Q⁺ = ψᵀw: ∇_θ Q⁺ = Σ_i (A w)_i ∇_θ k(z, z_i) — the scalar
+   field's gradient with α replaced by A w (the kernel's weighted input gradient);
+2. reward weights: r_t ≈ f_tᵀ w, refitted by ridge regression on a window of recent rewards;
+3. SARSA-style TD on ψ (θ′ the behaviour's next action): target f_t + γ ψ(s′, θ′) (no bootstrap
+   at a terminal s′), vector error δ = target − ψ(s, θ), MemoryUpdate with the vector target
+   (associate: Ψ_i += η a_i δ; else insert);
+4. replay of stored transitions with n-step vector returns Σ_k γ^k f_{j+k} + γ^m ψ(z_{j+m}).
+
+Transfer (the seed's "reuse ψ for new reward functions"): ψ does not depend on the reward.
+:meth:`SuccessorField.reset_reward` forgets w and its data (ψ kept), after which w is refitted
+from the new rewards; :meth:`SuccessorField.set_reward_weights` installs a known w and freezes
+it. ψᵀw_new is then at once the value of the *current* policy under the new reward (no TD);
+acting greedily on it is one step of generalised policy improvement, and TD on ψ continues from
+the old ψ. tests/test_agent_successor_field.py shows this on a chain with a moved goal.
+
+Rules the seed leaves open, chosen here:
+
+* **State features** φ_sf(s) = [1, exp(−½‖(φ(s) − c_k)/ℓ_sf‖²)]_{k<K}: a constant (so constant
+  rewards are representable; its ψ is 1/(1−γ)) and K Gaussian bumps whose centres c_k are a
+  dictionary grown from visited feature states — a state becomes a centre when no centre is
+  active above ``feature_threshold`` — until ``n_features`` centres exist, then frozen. The
+  task gives no reward features, and fixed grids do not scale with d_s; a new centre's ψ
+  column starts at 0 and TD fills it. Features are in [0, 1], so ψ ∈ [0, 1/(1−γ)].
+* **Whose features.** ``feature_of="next"`` (default, Barreto et al. 2017's φ(s, a, s′)
+  restricted to s′): f_t = φ_sf(s_{t+1}), r_t ≈ φ_sf(s_{t+1})ᵀw — the decision reward r̄ is
+  earned *during* the held action, so it depends on where the action leads; then
+  ψ(s, θ) = E[Σ_t γ^t φ_sf(s_{t+1})]. ``"current"``: f_t = φ_sf(s_t), r_t ≈ φ_sf(s_t)ᵀw,
+  ψ(s, θ) = φ_sf(s) + γ E ψ(s′, θ′) (the seed's formula). Both make Q⁺ = ψᵀw exact when the
+  reward lies in the features' span.
+* **Reward fit**: ridge (λ = ``reward_ridge``) on the last ``reward_window`` (feature state,
+  r) pairs, refitted every ``reward_refit_every`` updates with the current dictionary.
+* **Clipping**: ψ targets clipped to [0, 1/(1−γ)] per feature (``clip_targets``), the vector form
+  of the critic's value clipping (DESIGN.md §9, lesson 2).
+* **ARD** every ``ard_every`` updates on the scalar Q⁺ values Ψ w of a random particle subset
+  (the kernel is shared by all features; the value is what the policy needs resolved).
+* Kernel, MemoryUpdate (τ, η), eviction, Langevin policy, held random exploration: as in
+  ``continuous_rf_sarsa`` (grl_bench.critic / grl_bench.langevin_policy options).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+import scipy.linalg
+
+from grl_bench.agent import Agent
+from grl_bench.ard import ARDBounds, fit_ard
+from grl_bench.dynamics_model import MultiOutputField
+from grl_bench.exploration import HeldRandomExploration
+from grl_bench.kernel import ARDRBFKernel, Array
+from grl_bench.langevin import ValueAndGrad
+from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+
+FEATURE_OF = ("next", "current")
+
+
+@dataclass(frozen=True)
+class SuccessorFieldConfig(LangevinPolicyConfig):
+    """Successor-field hyperparameters: the critic's and Langevin policy's, plus features and reward fit."""
+
+    n_features: int = 128
+    """K, the most RBF state features (centres); φ_sf has K + 1 entries with the constant."""
+    feature_lengthscale: float = 1.5
+    """ℓ_sf of the RBF state features, in φ units (the task's observation scale)."""
+    feature_threshold: float = 0.4
+    """A feature state becomes a new centre when no centre's activation reaches this."""
+    feature_of: str = "next"
+    """'next': f_t = φ_sf(s_{t+1}) (reward of arriving); 'current': f_t = φ_sf(s_t) (module docstring)."""
+    reward_ridge: float = 1e-3
+    """λ of the ridge fit of w."""
+    reward_window: int = 4000
+    """Most recent (feature state, reward) pairs the fit of w uses."""
+    reward_refit_every: int = 10
+    """Refit w every this many updates."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name, ok in {
+            "n_features": self.n_features >= 1,
+            "feature_lengthscale": self.feature_lengthscale > 0,
+            "feature_threshold": 0.0 < self.feature_threshold <= 1.0,
+            "reward_ridge": self.reward_ridge > 0,
+            "reward_window": self.reward_window >= 1,
+            "reward_refit_every": self.reward_refit_every >= 1,
+        }.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        if self.feature_of not in FEATURE_OF:
+            raise ValueError(f"feature_of={self.feature_of!r} is not one of {FEATURE_OF}")
+
+
+class RBFStateFeatures:
+    """φ_sf(s) = [1, exp(−½‖(φ(s) − c_k)/ℓ‖²)]_{k<K} with a grown, then frozen, dictionary of centres."""
+
+    def __init__(self, state_dim: int, max_centres: int, lengthscale: float, threshold: float) -> None:
+        self.kernel = ARDRBFKernel.from_lengthscales(np.full(state_dim, lengthscale), 1.0)
+        self.threshold = float(threshold)
+        self.centres = np.zeros((max_centres, state_dim))
+        self.count = 0
+
+    @property
+    def dim(self) -> int:
+        """1 + K (the constant and every possible centre; unused centres read 0)."""
+        return 1 + self.centres.shape[0]
+
+    def __call__(self, phi_states: Array) -> Array:
+        """φ_sf for every row of ``phi_states`` (B, d_s), shape (B, 1 + K)."""
+        phi_states = np.atleast_2d(phi_states)
+        out = np.zeros((phi_states.shape[0], self.dim))
+        out[:, 0] = 1.0
+        if self.count:
+            out[:, 1 : 1 + self.count] = self.kernel(phi_states, self.centres[: self.count])
+        return out
+
+    def grow(self, phi_s: Array) -> bool:
+        """Make ``phi_s`` a centre if it is novel and the dictionary has room; True if it did."""
+        if self.count == self.centres.shape[0]:
+            return False
+        if self.count and self.kernel(phi_s[None], self.centres[: self.count]).max() >= self.threshold:
+            return False
+        self.centres[self.count] = phi_s
+        self.count += 1
+        return True
+
+
+class SuccessorFeatureCritic:
+    """ψ over particles, w by ridge, Q⁺ = ψᵀw; SARSA TD on ψ with MemoryUpdate (module docstring).
+
+    Offers ``value_and_grad_fn`` like grl_bench.critic.FieldCritic, so LangevinPolicy can sample on Q⁺.
+    """
+
+    def __init__(self, state_dim: int, action_dim: int, config: SuccessorFieldConfig,
+                 rng: np.random.Generator) -> None:
+        self.config = config
+        self.rng = rng
+        self.state_dim, self.action_dim = state_dim, action_dim
+        c = config
+        self.features = RBFStateFeatures(state_dim, c.n_features, c.feature_lengthscale, c.feature_threshold)
+        ls = np.concatenate([np.full(state_dim, c.state_lengthscale), np.full(action_dim, c.action_lengthscale)])
+        self.psi = MultiOutputField(ARDRBFKernel.from_lengthscales(ls, c.signal_variance), state_dim, c.capacity,
+                                    self.features.dim, c.noise_variance, 0.0, c.eviction)  # type: ignore[arg-type]
+        self.w = np.zeros(self.features.dim)
+        self.reward_frozen = False
+        self.reward_states = np.zeros((c.reward_window, state_dim))
+        self.rewards = np.zeros(c.reward_window)
+        self.reward_size = self.reward_head = 0
+        dz = state_dim + action_dim
+        R = c.replay_capacity if c.replay_per_step else 1
+        self.replay = {"z": np.zeros((R, dz)), "f_state": np.zeros((R, state_dim)), "z_next": np.zeros((R, dz)),
+                       "terminal": np.zeros(R, dtype=bool), "boundary": np.zeros(R, dtype=bool)}
+        self.replay_size = self.replay_head = 0
+        self.updates = 0
+        self.inserts = 0
+
+    # ------------------------------------------------------------------ field queries
+    def successor_features(self, Z: Array) -> Array:
+        """ψ(z) for every row of Z, shape (n, 1 + K)."""
+        return self.psi.predict(Z)
+
+    def value(self, phi_s: Array, theta: Array) -> Array:
+        """Q⁺(φ(s), θ) = ψᵀw for a batch of actions at one state (θ: (C, d_a))."""
+        theta = np.atleast_2d(theta)
+        Z = np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta])
+        return self.psi.predict(Z) @ self.w
+
+    def value_and_action_gradient(self, Z: Array) -> tuple[Array, Array]:
+        """(Q⁺(Z), ∇_θ Q⁺(Z)) with ∇_θ Q⁺ = Σ_i (A w)_i ∇_θ k(z, z_i)."""
+        return self.psi.weighted_value_and_action_gradient(Z, self.w)
+
+    def value_and_grad_fn(self, phi_s: Array) -> ValueAndGrad:
+        """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler."""
+
+        def f(theta: Array) -> tuple[Array, Array]:
+            Z = np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta])
+            return self.value_and_action_gradient(Z)
+
+        return f
+
+    # ------------------------------------------------------------------ reward weights
+    def observe_reward(self, feature_state: Array, r: float) -> None:
+        """Store one (feature state, reward) pair for the fit of w."""
+        h = self.reward_head
+        self.reward_states[h], self.rewards[h] = feature_state, r
+        self.reward_head = (h + 1) % self.rewards.shape[0]
+        self.reward_size = min(self.reward_size + 1, self.rewards.shape[0])
+
+    def refit_reward(self) -> None:
+        """w = argmin Σ (r − φ_sfᵀw)² + λ‖w‖² over the window (skipped while w is frozen)."""
+        if self.reward_frozen or self.reward_size == 0:
+            return
+        n = self.reward_size
+        F = self.features(self.reward_states[:n])
+        G = F.T @ F
+        G[np.diag_indices_from(G)] += self.config.reward_ridge
+        self.w = scipy.linalg.solve(G, F.T @ self.rewards[:n], assume_a="pos", check_finite=False)
+
+    def reset_reward(self) -> None:
+        """Forget w and its data (ψ is kept): the next rewards define a new task."""
+        self.w = np.zeros(self.features.dim)
+        self.reward_size = self.reward_head = 0
+        self.reward_frozen = False
+
+    def set_reward_weights(self, w: Array) -> None:
+        """Install known reward weights (length 1 + K) and freeze them."""
+        w = np.asarray(w, dtype=np.float64).reshape(-1)
+        if w.shape[0] != self.features.dim or not np.all(np.isfinite(w)):
+            raise ValueError(f"reward weights must be {self.features.dim} finite values, got shape {w.shape}")
+        self.w = w.copy()
+        self.reward_frozen = True
+
+    # ------------------------------------------------------------------ TD on ψ
+    def clip(self, target: Array) -> Array:
+        """Clip ψ targets to [0, 1/(1−γ)] (features are in [0, 1]), when enabled."""
+        if not self.config.clip_targets:
+            return target
+        return np.clip(target, 0.0, 1.0 / (1.0 - self.config.gamma))
+
+    def reinforce(self, z: Array, target: Array) -> Array:
+        """MemoryUpdate of ψ with the particle (z, target); returns the vector TD error δ."""
+        delta = target - self.psi.predict(z)[0]
+        report = self.psi.memory_update(z, target, self.config.tau, self.config.eta, delta)
+        self.inserts += report.kind == "insert"
+        return delta
+
+    def feature_state(self, phi_s: Array, phi_s2: Array) -> Array:
+        """The state whose features f_t are: s′ (``feature_of="next"``) or s."""
+        return phi_s2 if self.config.feature_of == "next" else phi_s
+
+    def update(self, phi_s: Array, theta: Array, r: float, phi_s2: Array, theta2: Array, terminated: bool,
+               episode_end: bool) -> dict[str, float]:
+        """One decision: dictionary, reward fit, TD on ψ, replay, ARD schedule."""
+        if not np.isfinite(r):
+            raise ValueError(f"reward must be finite, got {r}")
+        cfg = self.config
+        fs = self.feature_state(phi_s, phi_s2)
+        self.features.grow(fs)
+        self.observe_reward(fs, r)
+        if self.updates % cfg.reward_refit_every == 0:
+            self.refit_reward()
+        z, z2 = np.concatenate([phi_s, theta]), np.concatenate([phi_s2, theta2])
+        f = self.features(fs)[0]
+        boot = 0.0 if terminated else cfg.gamma * self.psi.predict(z2)[0]
+        delta = self.reinforce(z, self.clip(f + boot))
+        if cfg.replay_per_step:
+            self._store(z, fs, z2, terminated, episode_end)
+            self._replay()
+        self.updates += 1
+        if cfg.ard_every and self.updates % cfg.ard_every == 0:
+            self.fit_hyperparameters()
+        return {"td_error": float(delta @ self.w), "td_error_psi": float(np.linalg.norm(delta)),
+                "particles": float(self.psi.size), "features": float(self.features.count)}
+
+    def _store(self, z: Array, fs: Array, z2: Array, terminal: bool, boundary: bool) -> None:
+        h, rep = self.replay_head, self.replay
+        rep["z"][h], rep["f_state"][h], rep["z_next"][h] = z, fs, z2
+        rep["terminal"][h], rep["boundary"][h] = terminal, boundary or terminal
+        cap = rep["terminal"].shape[0]
+        self.replay_head = (h + 1) % cap
+        self.replay_size = min(self.replay_size + 1, cap)
+
+    def _replay(self) -> None:
+        """``replay_per_step`` stored decisions, each reinforced with its n-step vector return."""
+        cfg, rep = self.config, self.replay
+        cap = rep["terminal"].shape[0]
+        newest = (self.replay_head - 1) % cap
+        idx = self.rng.integers(0, self.replay_size, size=cfg.replay_per_step)
+        idx = (self.replay_head - self.replay_size + idx) % cap
+        chains: list[list[int]] = []
+        boot_rows, boot_w = [], []
+        for j in idx:  # the index chains j, j+1, … up to n, an episode end or the newest slot
+            chain, weight = [], 0.0
+            for k in range(cfg.n_step):
+                i = int((j + k) % cap)
+                chain.append(i)
+                if rep["terminal"][i]:
+                    break
+                if rep["boundary"][i] or k == cfg.n_step - 1 or i == newest:
+                    weight = cfg.gamma ** (k + 1)
+                    break
+            chains.append(chain)
+            boot_rows.append(chain[-1])
+            boot_w.append(weight)
+        flat = np.concatenate(chains)
+        F = self.features(rep["f_state"][flat])
+        disc = np.concatenate([cfg.gamma ** np.arange(len(c)) for c in chains])
+        owner = np.repeat(np.arange(len(chains)), [len(c) for c in chains])
+        G = np.zeros((len(chains), F.shape[1]))
+        np.add.at(G, owner, disc[:, None] * F)
+        G += np.asarray(boot_w)[:, None] * self.psi.predict(rep["z_next"][boot_rows])
+        for j, target in zip(idx, self.clip(G), strict=True):
+            self.reinforce(rep["z"][j], target)
+
+    def fit_hyperparameters(self) -> float | None:
+        """ARD on the Q⁺ values Ψ w of a random particle subset; returns the LML or None."""
+        n = self.psi.size
+        if n < 10 or not np.any(self.w):
+            return None
+        m = min(n, self.config.ard_subset)
+        sub = self.rng.choice(n, size=m, replace=False)
+        y = self.psi.values[sub] @ self.w
+        kernel, _, lml = fit_ard(self.psi.kernel, self.psi.noise_variance, self.psi.points[sub], y, ARDBounds())
+        self.psi.set_kernel(kernel)
+        return lml
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, object]:
+        """ψ field, dictionary, reward weights and data, replay, counters."""
+        return {"psi": self.psi.state_dict(), "centres": self.features.centres.copy(),
+                "n_centres": self.features.count, "w": self.w.copy(), "reward_frozen": self.reward_frozen,
+                "reward_states": self.reward_states.copy(), "rewards": self.rewards.copy(),
+                "reward_size": self.reward_size, "reward_head": self.reward_head,
+                "replay": {k: v.copy() for k, v in self.replay.items()}, "replay_size": self.replay_size,
+                "replay_head": self.replay_head, "updates": self.updates, "inserts": self.inserts}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.psi.load_state_dict(state["psi"])  # type: ignore[arg-type]
+        self.features.centres = np.asarray(state["centres"]).copy()
+        self.features.count = int(state["n_centres"])  # type: ignore[call-overload]
+        self.w = np.asarray(state["w"]).copy()
+        self.reward_frozen = bool(state["reward_frozen"])
+        self.reward_states = np.asarray(state["reward_states"]).copy()
+        self.rewards = np.asarray(state["rewards"]).copy()
+        self.reward_size, self.reward_head = int(state["reward_size"]), int(state["reward_head"])  # type: ignore[call-overload]
+        self.replay = {k: v.copy() for k, v in state["replay"].items()}  # type: ignore[attr-defined]
+        self.replay_size, self.replay_head = int(state["replay_size"]), int(state["replay_head"])  # type: ignore[call-overload]
+        self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]
+
+
+class SuccessorField(Agent):
+    """Successor features over particles with a Langevin policy on Q⁺ = ψᵀw (module docstring)."""
+
+    name = "successor_field"
+    Config = SuccessorFieldConfig
+    description = "§7.3: successor features ψ(s,θ) as a multi-output particle GP, Q+ = ψᵀw, Langevin policy"
+
+    def __init__(self, env: gymnasium.Env, config: SuccessorFieldConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: SuccessorFieldConfig = self.config  # type: ignore[assignment]
+        low, high = self.info.action_low, self.info.action_high
+        self.critic = SuccessorFeatureCritic(self.obs_dim, self.action_dim, cfg, self.rng)
+        # LangevinPolicy needs only ``value_and_grad_fn`` of its critic, which the SF critic offers.
+        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)  # type: ignore[arg-type]
+        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
+                                             self.action_dim, low, high)
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """Langevin sample of π(θ|s) ∝ exp(ψᵀw/λ) (or held random exploration when training)."""
+        phi = self.features(obs)
+        if not greedy:
+            held = self.explore.next(self.rng)
+            if held is not None:
+                self.last_chain = None
+                self.policy.previous = held
+                return held
+        action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
+        if not greedy:
+            self.policy.previous = action
+        return action
+
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """Reward fit and SARSA TD on ψ (module docstring)."""
+        return self.critic.update(self.features(obs), np.asarray(action, dtype=np.float64), reward,
+                                  self.features(next_obs), np.asarray(next_action, dtype=np.float64),
+                                  terminated, episode_end)
+
+    def reset_reward(self) -> None:
+        """A new reward: forget w and its data, keep ψ (transfer)."""
+        self.critic.reset_reward()
+
+    def set_reward_weights(self, w: Array) -> None:
+        """Install known reward weights w (length 1 + n_features) and freeze them."""
+        self.critic.set_reward_weights(w)
+
+    def end_episode(self) -> None:
+        """Forget the warm start and the held action."""
+        self.policy.previous = None
+        self.explore.reset()
+
+    @property
+    def particle_count(self) -> int:
+        """Particles of the ψ field."""
+        return self.critic.psi.size
+
+    def state_dict(self) -> dict:
+        """Generator, SF critic, warm start and exploration state."""
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
+                "explore": (self.explore.remaining, self.explore.action.copy())}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        self.policy.previous = state["previous"]
+        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
