@@ -26,6 +26,7 @@ import numpy as np
 from grl_bench.agent import Agent
 from grl_bench.critic import FieldConfig, FieldCritic
 from grl_bench.kernel import Array
+from grl_bench.policies import boltzmann_choice
 
 
 @dataclass(frozen=True)
@@ -67,12 +68,7 @@ class RFSarsa(Agent):
         """Boltzmann (or greedy) choice among f_A⁺."""
         cfg: RFSarsaConfig = self.config  # type: ignore[assignment]
         q = self.action_values(obs)
-        if greedy:
-            return self.actions[int(np.argmax(q))].copy()
-        if self.rng.random() < cfg.epsilon:
-            return self.actions[self.rng.integers(len(self.actions))].copy()
-        p = np.exp((q - q.max()) / cfg.temperature)
-        return self.actions[self.rng.choice(len(self.actions), p=p / p.sum())].copy()
+        return self.actions[boltzmann_choice(q, cfg.temperature, cfg.epsilon, self.rng, greedy)].copy()
 
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:

@@ -14,7 +14,10 @@ generator handed in and then fixed.
 Per action coordinate d, with W_μ, W_σ ∈ ℝ^{F×d_a} the trained parameters:
 
     μ_d(s)     = c + h tanh(f(s)·W_μ[:, d])                       c, h: centre and half-width of the box
-    log σ_d(s) = log σ_min + (log σ_max − log σ_min) · sigmoid(f(s)·W_σ[:, d])
+    log σ_d(s) = log σ_min + (log σ_max − log σ_min) · sigmoid(f_σ(s)·W_σ[:, d])
+
+f_σ(s) is f(s) with the linear block set to 0 (the rows of W_σ on it stay 0): σ(s) depends on
+the bounded features only, so a large |φ(s)| cannot flip σ between floor and ceiling.
     u ~ N(μ(s), diag σ(s)²),     θ = clip(u, low, high)
 
 * **Mean in the box**: tanh-squashed, so μ(s) is always inside the box.
@@ -28,7 +31,7 @@ Per action coordinate d, with W_μ, W_σ ∈ ℝ^{F×d_a} the trained parameters
 Analytic score (ε = (u − μ)/σ, t = tanh(f·W_μ), s = sigmoid(f·W_σ)):
 
     ∂ log π/∂W_μ[:, d] = f · ε_d/σ_d · h (1 − t_d²)
-    ∂ log π/∂W_σ[:, d] = f · (ε_d² − 1) · (log σ_max − log σ_min) s_d (1 − s_d)
+    ∂ log π/∂W_σ[:, d] = f_σ · (ε_d² − 1) · (log σ_max − log σ_min) s_d (1 − s_d)
 
 Parameters are flattened as [W_μ.ravel(), W_σ.ravel()]. :meth:`GaussianActor.step` ascends
 a gradient with Adam (default; the score function's scale varies over orders of magnitude
@@ -136,9 +139,15 @@ class GaussianActor:
         f = np.hstack([np.ones((x.shape[0], 1)), x, rff])
         return f[0] if phi.ndim == 1 else f
 
+    def _sigma_mask(self) -> Array:
+        """1 on the features log σ uses (constant and Fourier), 0 on the linear block."""
+        m = np.ones(self.n_features)
+        m[1:1 + self.obs_dim] = 0.0
+        return m
+
     def _pre(self, phi: Array) -> tuple[Array, Array, Array]:
         f = self.features(phi)
-        return f, f @ self.W_mu, f @ self.W_sigma
+        return f, f @ self.W_mu, (f * self._sigma_mask()) @ self.W_sigma
 
     def mean(self, phi: Array) -> Array:
         """μ(s) (the greedy action), inside the box."""
@@ -178,8 +187,9 @@ class GaussianActor:
         g_pm = eps * inv_sigma * self.half_width * (1.0 - t**2)  # ∂ log π / ∂ pre_μ, (n, d_a)
         g_ps = (eps**2 - 1.0) * span * s * (1.0 - s)  # ∂ log π / ∂ pre_σ
         n = f.shape[0]
+        fs = f * self._sigma_mask()
         g = np.concatenate([(f[:, :, None] * g_pm[:, None, :]).reshape(n, -1),
-                            (f[:, :, None] * g_ps[:, None, :]).reshape(n, -1)], axis=1)
+                            (fs[:, :, None] * g_ps[:, None, :]).reshape(n, -1)], axis=1)
         return g[0] if single else g
 
     # ------------------------------------------------------------ learning

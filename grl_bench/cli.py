@@ -150,14 +150,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_leaderboard(args: argparse.Namespace) -> int:
     import platform
 
-    from grl_bench.leaderboard import render_leaderboards
+    from grl_bench.leaderboard import collect_results, render_leaderboards
     from grl_bench.runner import git_commit, package_versions
 
     provenance = {"commit": git_commit(), "suite": args.suite, "command": " ".join(["grl-bench", *sys.argv[1:]]),
                   "machine": f"{platform.platform()} ({os.cpu_count()} cores)", "versions": package_versions(),
                   "results_dir": str(args.results_dir)}
-    written, problems = render_leaderboards(Path(args.results_dir), Path(args.out), provenance,
-                                            published_path=Path(args.published))
+    if not Path(args.results_dir).is_dir():
+        print(f"error: results directory {args.results_dir} does not exist", file=sys.stderr)
+        return 2
+    _, problems = collect_results(Path(args.results_dir))
+    written = render_leaderboards(Path(args.results_dir), Path(args.out), provenance,
+                                  published_scores=Path(args.published))
     for p in problems:
         print(f"skipped: {p}", file=sys.stderr)
     for w in written:

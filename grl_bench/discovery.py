@@ -19,9 +19,12 @@ periodically. Rules the seed leaves open, fixed here:
       α_2 = 1 − 3/(4d),  α_K = α_{K−1} + (1 − α_{K−1})/6  (K > 2),
 
   α_K S_{K−1} being the distortion that uniformly spread data would keep. The chosen k is
-  argmin_K f(K) over 1..k_max if that minimum is below ``structure_threshold`` (0.85, the
-  paper's value: a real cluster structure); otherwise the data have no cluster structure
-  and k_max centres are used, as a vector quantisation covering the explored θ.
+  argmin_K f(K) over 1..k_max if that minimum is below ``structure_threshold``; otherwise
+  the data have no cluster structure and k_max centres are used, as a vector quantisation
+  covering the explored θ. The paper calls f < 0.85 structure; we require 0.5, because
+  uniformly spread θ in a square already give f(4) ≈ 0.85 (the four quadrants) and a
+  four-action set is too coarse to control with, while well-separated clusters give
+  f(k) ≲ 0.25 (measured: clusters of std 0.03 at least 0.4 apart, d = 2, 4, 8).
   Ties in f go to the smaller K. S_{K−1} = 0 (all points on K−1 centres) ends the search.
 """
 
@@ -99,7 +102,7 @@ def pham_alphas(k_max: int, dim: int) -> Array:
     return alphas
 
 
-def choose_k(thetas: Array, k_max: int, rng: np.random.Generator, structure_threshold: float = 0.85) -> int:
+def choose_k(thetas: Array, k_max: int, rng: np.random.Generator, structure_threshold: float = 0.5) -> int:
     """k by the rule of Pham et al. (2005) (module docstring); k_max if there is no structure.
 
     Returns an integer in [1, min(k_max, n)].

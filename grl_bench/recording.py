@@ -375,7 +375,7 @@ class RerunRecorder:
     """
 
     def __init__(self, path: str | os.PathLike[str], task_id: str, heatmap_every: int = 50, grid: int = 32,
-                 render_every: int = 100, flush_every: int = 1000, arena_actions: str = "discrete",
+                 render_every: int = 250, flush_every: int = 1000, arena_actions: str = "discrete",
                  application_id: str = "grl_bench") -> None:
         if heatmap_every < 0 or render_every < 0 or flush_every < 1 or grid < 2:
             raise ValueError(f"need heatmap_every >= 0, render_every >= 0, flush_every >= 1, grid >= 2; got "

@@ -7,18 +7,19 @@ a fixed total length L = 0.21 m, hangs from a base at the origin and moves in th
 horizontal plane. Every joint is an unlimited hinge about z with dm_control's reacher
 settings (damping 0.01, motor gear 0.05, ctrlrange [−1, 1], timestep 0.02 s, contacts
 off), so one action coordinate is one joint's torque; a held torque settles to a joint
-speed of about gear·a/damping (≤ 5 rad/s) within one decision. A fingertip site sits at
-the end of the last link; the target is a geom moved per episode. N = 2 is dm_control's
-reacher with equal links and an unlimited wrist.
+speed of about gear·a/damping (≤ 5 rad/s) within about one decision. A fingertip site
+sits at the end of the last link; the target is a geom moved per episode. N = 2 is
+dm_control's reacher (two equal links) with a 0.21 m arm instead of 0.24 m and an
+unlimited wrist.
 
 Observation (float64, shape (3N + 2,))
 
-    | index        | meaning                                        | unit  |
-    |--------------|------------------------------------------------|-------|
-    | 0 .. N−1     | cos q_j, joint angle q_j relative to its parent | —     |
-    | N .. 2N−1    | sin q_j                                         | —     |
-    | 2N .. 3N−1   | joint velocity q̇_j                              | rad/s |
-    | 3N, 3N+1     | target − fingertip, x and y                     | m     |
+    | index        | meaning                                          | unit  |
+    |--------------|--------------------------------------------------|-------|
+    | 0 .. N−1     | cos q_j, joint angle q_j relative to its parent  | —     |
+    | N .. 2N−1    | sin q_j                                          | —     |
+    | 2N .. 3N−1   | joint velocity q̇_j                               | rad/s |
+    | 3N, 3N+1     | target − fingertip, x and y                      | m     |
 
 Action (shape (N,), box [−1, 1]^N): motor control of each hinge (torque 0.05·a N·m),
 base joint first.

@@ -136,7 +136,10 @@ def test_greedy_straight_line_policy_fails(task_id: str) -> None:
         pos = env.physics.body_position()
         # stuck in the trap's inner corner (trap_side's west face, trap_top's south face)
         np.testing.assert_allclose(pos, corner, atol=0.01)
-        assert max(rewards) < corner_reward + 0.01 and sum(rewards) < 0.2 * nav.MAX_DECISIONS
+        # walking into the trap lowers the reward: the corner is farther from the flag by the
+        # only way out than the open floor the greedy policy crossed on its way in
+        assert rewards[-1] == pytest.approx(corner_reward, abs=0.01) and rewards[-1] < max(rewards) - 0.05
+        assert sum(rewards) < 0.2 * nav.MAX_DECISIONS
 
 
 def test_walls_stop_the_body() -> None:

@@ -1,0 +1,193 @@
+"""``action_discovery``: hierarchical action discovery — RF-SARSA on k-means centres of Ω (seed §5, Solution 4).
+
+Two phases on one particle critic (grl_bench.critic) over z = (φ(s), θ):
+
+1. **Exploration** (§5.1 "after initial exploration"): for the first ``explore_episodes``
+   training episodes the agent is continuous RF-SARSA (seed §2.4): Langevin action
+   inference on Q⁺ (grl_bench.langevin_policy) with held random actions
+   (grl_bench.exploration), field TD with MemoryUpdate.
+2. **Discovery** (§5.1 steps 2–4, §5.2): at the end of episode ``explore_episodes`` and then
+   every ``recluster_every`` episodes, the action parameters θ_i = Z[i, state_dim:] of every
+   particle in Ω are clustered (grl_bench.discovery: k-means++ / Lloyd by scipy, seeded from
+   the agent's generator); the centres are the discovered discrete set A. Between
+   re-clusterings the agent is RF-SARSA over A: ε-mixed Boltzmann softmax(Q⁺(s, ·)/T) over
+   the centres (grl_bench.policies, the same rule as ``rf_sarsa``), field TD on the chosen
+   centre. The critic — and everything learned in phase 1 — carries over.
+
+Rules the seed leaves open, chosen here:
+
+* **k** (the seed's "K selection" limitation, §5.4): ``n_actions = 0`` (default) picks k by
+  the rule of Pham, Dimov & Nguyen (2005) over 1..``k_max`` with k_max when Ω's θ show
+  no cluster structure (grl_bench.discovery.choose_k); ``n_actions > 0`` fixes k (the seed's
+  ``n_clusters=10`` is ``n_actions=10``). Empty clusters are dropped, so |A| ≤ k.
+* **Schedule** in training episodes, counted by ``end_episode``: clustering happens exactly
+  at the ends of episodes E, E + T, E + 2T, … (E = ``explore_episodes``, T = ``recluster_every``);
+  the episode numbers are kept in ``cluster_episodes``.
+* **Which particles**: all of Ω, unweighted (the seed's ``theta_set``).
+* **Exploration after discovery**: held random actions continue with probability
+  ``discrete_hold_prob`` per decision (0 = the seed's purely discrete phase). They are
+  the only source of new θ in Ω once the set is fixed, so re-clustering can move the set
+  only through them (and through eviction of old particles).
+* **Greedy evaluation** before the first discovery is Langevin's (as ``continuous_rf_sarsa``);
+  after it, the argmax over A.
+* T and ε of the Boltzmann law are fixed (no annealing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+
+from grl_bench.agent import Agent
+from grl_bench.critic import FieldCritic
+from grl_bench.discovery import choose_k, discover_actions
+from grl_bench.exploration import HeldRandomExploration
+from grl_bench.kernel import Array
+from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.policies import boltzmann_choice
+
+
+@dataclass(frozen=True)
+class ActionDiscoveryConfig(LangevinPolicyConfig):
+    """Hyperparameters: the critic's and Langevin's (phase 1), plus discovery and the discrete policy."""
+
+    explore_episodes: int = 2
+    """E: training episodes of Langevin exploration before the first clustering."""
+    recluster_every: int = 5
+    """T: training episodes between re-clusterings."""
+    n_actions: int = 0
+    """k of k-means; 0 chooses k in 1..k_max by the rule of grl_bench.discovery.choose_k."""
+    k_max: int = 12
+    """Largest k considered by the choice rule (and its answer when Ω shows no clusters)."""
+    set_temperature: float = 0.1
+    """T of the Boltzmann policy softmax(Q⁺/T) over the discovered set."""
+    set_epsilon: float = 0.05
+    """Probability of a uniformly random member of the discovered set (on top of Boltzmann)."""
+    discrete_hold_prob: float = 0.05
+    """Probability per decision of holding a uniform random θ after discovery (0 = purely discrete)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name, ok in {
+            "explore_episodes": self.explore_episodes >= 1,
+            "recluster_every": self.recluster_every >= 1,
+            "n_actions": self.n_actions >= 0,
+            "k_max": self.k_max >= 1,
+            "set_temperature": self.set_temperature > 0,
+            "set_epsilon": 0.0 <= self.set_epsilon <= 1.0,
+            "discrete_hold_prob": 0.0 <= self.discrete_hold_prob <= 1.0,
+        }.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+
+
+class ActionDiscovery(Agent):
+    """Langevin exploration, then RF-SARSA on k-means centres of Ω's θ (module docstring)."""
+
+    name = "action_discovery"
+    Config = ActionDiscoveryConfig
+    description = "Solution 4 (§5): Langevin exploration, then RF-SARSA on k-means centres of the θ in Ω"
+
+    def __init__(self, env: gymnasium.Env, config: ActionDiscoveryConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
+        low, high = self.info.action_low, self.info.action_high
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
+        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
+        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions, self.action_dim,
+                                             low, high)
+        self.discrete_explore = HeldRandomExploration(cfg.discrete_hold_prob, cfg.explore_hold_decisions,
+                                                      self.action_dim, low, high)
+        self.actions: Array | None = None  # the discovered set A (None during exploration)
+        self.episodes = 0
+        self.cluster_episodes: list[int] = []
+
+    # ---------------------------------------------------------------- discovery
+    def discover(self) -> Array:
+        """Cluster the θ of every particle; the centres become the discrete set A."""
+        cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
+        thetas = self.critic.field.memory.Z[:, self.obs_dim:]
+        k = cfg.n_actions or choose_k(thetas, cfg.k_max, self.rng)
+        self.actions = discover_actions(thetas, k, self.rng, self.info.action_low, self.info.action_high)
+        self.cluster_episodes.append(self.episodes)
+        return self.actions
+
+    def is_cluster_episode(self, episode: int) -> bool:
+        """Whether clustering happens at the end of training episode ``episode`` (1-based)."""
+        cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
+        e = episode - cfg.explore_episodes
+        return e >= 0 and e % cfg.recluster_every == 0
+
+    def end_episode(self) -> None:
+        """Count the episode; cluster on schedule; forget warm starts and held actions."""
+        self.episodes += 1
+        if self.is_cluster_episode(self.episodes) and self.critic.field.size > 0:
+            self.discover()
+        self.policy.previous = None
+        self.explore.reset()
+        self.discrete_explore.reset()
+
+    # ---------------------------------------------------------------- policy
+    def action_values(self, obs: Array) -> Array:
+        """Q⁺(s, a⁽ⁱ⁾) for every discovered action (needs a discovered set)."""
+        if self.actions is None:
+            raise RuntimeError("no discovered action set yet (still in the exploration phase)")
+        return self.critic.value(self.features(obs), self.actions)
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """Phase 1: Langevin (or held random); phase 2: ε-Boltzmann over A (or held random)."""
+        cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
+        phi = self.features(obs)
+        if self.actions is None:
+            if not greedy:
+                held = self.explore.next(self.rng)
+                if held is not None:
+                    self.last_chain = None
+                    self.policy.previous = held
+                    return held
+            action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
+            if not greedy:
+                self.policy.previous = action
+            return action
+        self.last_chain = None
+        if not greedy:
+            held = self.discrete_explore.next(self.rng)
+            if held is not None:
+                return held
+        q = self.critic.value(phi, self.actions)
+        return self.actions[boltzmann_choice(q, cfg.set_temperature, cfg.set_epsilon, self.rng, greedy)].copy()
+
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """Field TD with MemoryUpdate on the action taken (continuous or discovered)."""
+        return self.critic.update(self.features(obs), np.asarray(action, dtype=np.float64), reward,
+                                  self.features(next_obs), np.asarray(next_action, dtype=np.float64),
+                                  terminated, episode_end)
+
+    # ---------------------------------------------------------------- bookkeeping
+    @property
+    def particle_count(self) -> int:
+        """Particles in Ω."""
+        return self.critic.field.size
+
+    def state_dict(self) -> dict:
+        """Generator, critic, phase, discovered set, schedule and exploration state."""
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
+                "explore": (self.explore.remaining, self.explore.action.copy()),
+                "discrete_explore": (self.discrete_explore.remaining, self.discrete_explore.action.copy()),
+                "actions": None if self.actions is None else self.actions.copy(), "episodes": self.episodes,
+                "cluster_episodes": list(self.cluster_episodes)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        self.policy.previous = state["previous"]
+        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.discrete_explore.remaining = state["discrete_explore"][0]
+        self.discrete_explore.action = state["discrete_explore"][1].copy()
+        self.actions = None if state["actions"] is None else np.array(state["actions"])
+        self.episodes = int(state["episodes"])
+        self.cluster_episodes = list(state["cluster_episodes"])

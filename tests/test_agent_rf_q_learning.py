@@ -1,0 +1,150 @@
+"""RF-Q-learning (agents/rf_q_learning.py) and the field maximiser (grl_bench/maximise.py).
+
+The maximiser is checked against a dense grid search on a 2-D action field whose maximiser is
+known (one dominant particle among weaker bumps and a dip), for both step rules, batched and
+per-problem, with the maximum on the box boundary, and from a start that plain ascent cannot
+leave (several starts are what finds the global maximum).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import grl_bench
+from agents.rf_q_learning import RFQLearning, RFQLearningConfig, _GreedyBootstrap
+from grl_bench.field import ReinforcementField
+from grl_bench.kernel import ARDRBFKernel
+from grl_bench.langevin import ValueAndGrad
+from grl_bench.maximise import batched_value_and_grad, best_per_problem, maximise_field, maximise_field_batch
+from grl_bench.runner import RunConfig, run
+
+STATE = 0.2
+DOMINANT = np.array([0.4, -0.3])
+GRID = np.linspace(-1.0, 1.0, 401)
+
+
+def make_field(particles: list[tuple[float, float, float, float]], action_ls: float = 0.35) -> ReinforcementField:
+    """Particles (s, θ_0, θ_1, q) in a field with d_s = 1, d_a = 2."""
+    f = ReinforcementField(ARDRBFKernel.from_lengthscales([0.5, action_ls, action_ls], 1.0), state_dim=1,
+                           capacity=len(particles), noise_variance=0.1)
+    for s, t0, t1, q in particles:
+        f.insert([s, t0, t1], q)
+    return f
+
+
+FIELD = make_field([(STATE, *DOMINANT, 3.0), (STATE, -0.6, 0.5, 1.0), (STATE, 0.7, 0.7, 0.8),
+                    (STATE, -0.2, -0.8, -0.5)])
+
+
+def vg_at(field: ReinforcementField, s: float = STATE) -> ValueAndGrad:
+    """θ (C, 2) → (Q⁺, ∇_θ Q⁺) at state s."""
+    return lambda th: field.value_and_action_gradient(np.column_stack([np.full(th.shape[0], s), th]))
+
+
+def grid_max(field: ReinforcementField, s: float = STATE) -> tuple[np.ndarray, float]:
+    T0, T1 = np.meshgrid(GRID, GRID, indexing="ij")
+    th = np.column_stack([T0.ravel(), T1.ravel()])
+    q = field.value(np.column_stack([np.full(th.shape[0], s), th]))
+    k = int(np.argmax(q))
+    return th[k], float(q[k])
+
+
+@pytest.mark.parametrize("backtracking, step_size, steps", [(True, 0.5, 60), (False, 0.01, 300)])
+def test_max_matches_a_dense_grid_search(backtracking: bool, step_size: float, steps: int) -> None:
+    starts = np.random.default_rng(0).uniform(-1, 1, (8, 2))
+    theta, q = maximise_field(vg_at(FIELD), starts, steps, step_size, -1.0, 1.0, backtracking)
+    theta_grid, q_grid = grid_max(FIELD)
+    assert q >= q_grid - 1e-6  # the grid's best point is never better than the ascent's
+    assert np.max(np.abs(theta - theta_grid)) <= 2 * (GRID[1] - GRID[0])
+    assert np.linalg.norm(theta - DOMINANT) < 0.1  # the dominant particle's bump
+    assert q == pytest.approx(float(FIELD.value([[STATE, *theta]])[0]))
+
+
+def test_several_starts_find_the_global_max_where_one_start_is_stuck() -> None:
+    local_start = np.array([[-0.6, 0.5]])  # on the weaker bump: ascent stays there
+    _, q_one = maximise_field(vg_at(FIELD), local_start, 60, 0.5, -1.0, 1.0)
+    starts = np.vstack([local_start, np.random.default_rng(1).uniform(-1, 1, (7, 2))])
+    _, q_many = maximise_field(vg_at(FIELD), starts, 60, 0.5, -1.0, 1.0)
+    assert q_one < 1.5 < q_many
+
+
+def test_result_is_never_below_the_best_start_and_stays_in_the_box() -> None:
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        starts = rng.uniform(-1, 1, (3, 2))
+        theta, q = maximise_field(vg_at(FIELD), starts, int(rng.integers(0, 5)), 2.0, -1.0, 1.0)
+        assert q >= FIELD.value(np.column_stack([np.full(3, STATE), starts])).max() - 1e-12
+        assert np.all(np.abs(theta) <= 1.0)
+
+
+def test_max_on_the_box_boundary() -> None:
+    field = make_field([(STATE, 1.4, 0.1, 2.0)], action_ls=0.5)
+    theta, q = maximise_field(vg_at(field), np.zeros((1, 2)), 100, 0.5, -1.0, 1.0)
+    theta_grid, q_grid = grid_max(field)
+    assert theta[0] == 1.0 and abs(theta[1] - 0.1) < 0.01
+    assert q >= q_grid - 1e-6
+
+
+def test_batched_problems_equal_separate_ones() -> None:
+    states = np.array([[-0.5], [0.2], [0.9]])
+    starts = np.random.default_rng(3).uniform(-1, 1, (3, 5, 2))
+    vg = batched_value_and_grad(FIELD.value_and_action_gradient, states, 5)
+    thetas, qs = maximise_field_batch(vg, starts, 40, 0.5, -1.0, 1.0)
+    for b in range(3):
+        t, q = maximise_field(vg_at(FIELD, float(states[b, 0])), starts[b], 40, 0.5, -1.0, 1.0)
+        np.testing.assert_allclose(thetas[b], t, atol=1e-9)
+        assert qs[b] == pytest.approx(q, abs=1e-9)
+
+
+def test_best_per_problem_pools_leading_axes() -> None:
+    pts = np.arange(2 * 4 * 1, dtype=float).reshape(2, 4, 1)  # (K+1 = 2, B·C = 4, d = 1)
+    vals = np.array([[0.0, 5.0, 1.0, 0.0], [3.0, 0.0, 0.0, 7.0]])
+    theta, q = best_per_problem(pts, vals, 2)
+    np.testing.assert_array_equal(q, [5.0, 7.0])
+    np.testing.assert_array_equal(theta[:, 0], [1.0, 7.0])
+
+
+def test_bad_arguments_are_named() -> None:
+    with pytest.raises(ValueError, match="starts"):
+        maximise_field_batch(vg_at(FIELD), np.zeros((4, 2)), 5, 0.1, -1.0, 1.0)
+    with pytest.raises(ValueError, match="max_method"):
+        RFQLearningConfig(max_method="newton")
+    with pytest.raises(ValueError, match="max_starts"):
+        RFQLearningConfig(max_starts=0)
+
+
+def _trained_agent(**overrides: object) -> tuple[RFQLearning, np.ndarray]:
+    env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
+    agent = RFQLearning(env, RFQLearningConfig(**overrides), seed=3)  # type: ignore[arg-type]
+    obs, _ = env.reset(seed=0)
+    a = agent.act(obs)
+    for _ in range(120):
+        obs2, r, term, trunc, _ = env.step(a)
+        a2 = agent.act(obs2)
+        agent.update(obs, a, float(r), obs2, a2, term, term or trunc)
+        obs, a = obs2, a2
+    return agent, obs
+
+
+@pytest.mark.parametrize("method", ["ascent", "langevin"])
+def test_agent_max_is_at_least_the_behaviour_value(method: str) -> None:
+    agent, obs = _trained_agent(max_method=method, replay_per_step=2)
+    assert agent.particle_count > 5
+    phi = agent.features(obs)
+    behaviour = np.random.default_rng(0).uniform(-1, 1, (6, 2))
+    _, q_max = agent.max_value(np.repeat(phi[None], 6, axis=0), behaviour)
+    q_behaviour = agent.critic.field.value(np.hstack([np.repeat(phi[None], 6, axis=0), behaviour]))
+    assert np.all(q_max >= q_behaviour - 1e-12)
+    # the replay bootstrap is the max, not the stored θ′'s value
+    Z = np.hstack([np.repeat(phi[None], 6, axis=0), behaviour])
+    assert np.all(_GreedyBootstrap(agent).value(Z) >= q_behaviour - 1e-12)
+    greedy = agent.act(obs, greedy=True)
+    assert float(agent.critic.value(phi, greedy)[0]) >= q_behaviour.max() - 0.05
+
+
+def test_runs_a_tiny_budget_on_point_mass() -> None:
+    res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="rf_q_learning", seed=0, steps=800,
+                        eval_every=800, eval_episodes=1, max_eval_steps=100))
+    assert res["env_steps"] == 800 and res["particles"] > 0
+    assert np.isfinite(res["final"]["mean_score"])

@@ -1,0 +1,157 @@
+"""Successor field (agents/successor_field.py): Bellman identity, closed form, transfer, gradient.
+
+The chain: 5 states s ∈ {0, …, 4} (observation = s), a fixed policy θ = 0.5, deterministic
+moves s → min(s + 1, 4) (state 4 loops on itself, never terminal), so P is known. With RBF
+state features of lengthscale 0.1 the features are one-hot (plus the constant), and after
+enough TD sweeps ψ over the particles must satisfy ψ(s) = f(s) + γ ψ(s′) and equal the
+closed forms Ψ = (I − γP)⁻¹Φ (``feature_of="current"``) or (I − γP)⁻¹PΦ (``"next"``).
+
+Transfer: the goal moves (reward at state 4 → reward at state 2). ``reset_reward`` and a
+refit of w on rewards of the new goal — no TD step on ψ — must give ψᵀw_new equal to the
+closed-form value of the same policy under the new reward, (I − γP)⁻¹ P r_new, with ψ
+untouched bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import grl_bench
+from agents.successor_field import RBFStateFeatures, SuccessorFeatureCritic, SuccessorField, SuccessorFieldConfig
+from grl_bench.runner import RunConfig, run
+
+N_STATES = 5
+GAMMA = 0.8
+THETA = np.array([0.5])
+NEXT = np.minimum(np.arange(N_STATES) + 1, N_STATES - 1)
+P = np.eye(N_STATES)[NEXT]
+
+
+def chain_critic(feature_of: str) -> SuccessorFeatureCritic:
+    cfg = SuccessorFieldConfig(gamma=GAMMA, n_features=N_STATES, feature_lengthscale=0.1, feature_threshold=0.5,
+                               feature_of=feature_of, state_lengthscale=0.3, replay_per_step=0, ard_every=0,
+                               reward_refit_every=1)
+    return SuccessorFeatureCritic(1, 1, cfg, np.random.default_rng(0))
+
+
+def sweep(critic: SuccessorFeatureCritic, reward: np.ndarray, sweeps: int) -> None:
+    """TD on every transition of the chain, ``sweeps`` times; reward r(s, s′) = reward[feature state]."""
+    for _ in range(sweeps):
+        for s in range(N_STATES):
+            s2 = int(NEXT[s])
+            fs = s2 if critic.config.feature_of == "next" else s
+            critic.update(np.array([float(s)]), THETA, float(reward[fs]), np.array([float(s2)]), THETA, False, False)
+
+
+def psi_on_chain(critic: SuccessorFeatureCritic) -> np.ndarray:
+    Z = np.column_stack([np.arange(N_STATES, dtype=float), np.full(N_STATES, THETA[0])])
+    return critic.successor_features(Z)
+
+
+@pytest.mark.parametrize("feature_of", ["current", "next"])
+def test_bellman_identity_and_closed_form_on_a_chain(feature_of: str) -> None:
+    critic = chain_critic(feature_of)
+    sweep(critic, np.zeros(N_STATES), 400)
+    Phi = critic.features(np.arange(N_STATES, dtype=float)[:, None])
+    assert critic.features.count == (N_STATES if feature_of == "current" else N_STATES - 1)
+    Psi = psi_on_chain(critic)
+    F = Phi if feature_of == "current" else P @ Phi  # f_t as a function of s_t
+    np.testing.assert_allclose(Psi, F + GAMMA * Psi[NEXT], atol=1e-6)  # ψ(s) = f(s) + γ ψ(s′)
+    closed = np.linalg.solve(np.eye(N_STATES) - GAMMA * P, F)
+    np.testing.assert_allclose(Psi, closed, atol=1e-6)
+    np.testing.assert_allclose(Psi[:, 0], 1 / (1 - GAMMA), atol=1e-6)  # the constant feature
+
+
+def test_transfer_refits_w_and_keeps_psi() -> None:
+    critic = chain_critic("next")
+    goal_a, goal_b = np.eye(N_STATES)[4], np.eye(N_STATES)[2]
+    sweep(critic, goal_a, 400)
+    q_a = psi_on_chain(critic) @ critic.w
+    want_a = np.linalg.solve(np.eye(N_STATES) - GAMMA * P, P @ goal_a)
+    np.testing.assert_allclose(q_a, want_a, atol=1e-3)
+    psi_before = critic.psi.state_dict()
+    critic.reset_reward()
+    assert not np.any(critic.w)
+    for s in range(N_STATES):  # rewards of the new goal only: no TD on ψ
+        critic.observe_reward(np.array([float(NEXT[s])]), float(goal_b[NEXT[s]]))
+    critic.refit_reward()
+    psi_after = critic.psi.state_dict()
+    for key in ("Y", "A"):
+        np.testing.assert_array_equal(psi_before[key], psi_after[key])
+    q_b = psi_on_chain(critic) @ critic.w
+    want_b = np.linalg.solve(np.eye(N_STATES) - GAMMA * P, P @ goal_b)
+    np.testing.assert_allclose(q_b, want_b, atol=1e-3)
+    assert np.argmax(q_b) != np.argmax(q_a)  # the new goal is valued where it is, at once
+
+
+def test_set_reward_weights_freezes_w() -> None:
+    critic = chain_critic("next")
+    w = np.arange(critic.features.dim, dtype=float)
+    critic.set_reward_weights(w)
+    sweep(critic, np.ones(N_STATES), 3)
+    np.testing.assert_array_equal(critic.w, w)
+    with pytest.raises(ValueError, match="reward weights"):
+        critic.set_reward_weights(np.zeros(3))
+
+
+def test_value_gradient_is_the_field_gradient_with_alpha_a_w() -> None:
+    rng = np.random.default_rng(0)
+    cfg = SuccessorFieldConfig(n_features=8, feature_lengthscale=0.8, replay_per_step=0, ard_every=0)
+    critic = SuccessorFeatureCritic(2, 2, cfg, rng)
+    for _ in range(60):
+        s, s2 = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2)
+        critic.update(s, rng.uniform(-1, 1, 2), float(rng.random()), s2, rng.uniform(-1, 1, 2), False, False)
+    critic.refit_reward()
+    assert np.any(critic.w) and critic.psi.size > 5
+    phi = np.array([0.3, -0.4])
+    th = rng.uniform(-1, 1, (5, 2))
+    q, g = critic.value_and_grad_fn(phi)(th)
+    np.testing.assert_allclose(q, critic.value(phi, th), atol=1e-12)
+    h = 1e-6
+    for d in range(2):
+        e = np.zeros(2)
+        e[d] = h
+        fd = (critic.value(phi, th + e) - critic.value(phi, th - e)) / (2 * h)
+        np.testing.assert_allclose(g[:, d], fd, atol=1e-5)
+
+
+def test_feature_dictionary_grows_on_novel_states_then_freezes() -> None:
+    feats = RBFStateFeatures(state_dim=1, max_centres=3, lengthscale=1.0, threshold=0.5)
+    assert feats.grow(np.array([0.0]))
+    assert not feats.grow(np.array([0.5]))  # activation exp(−1/8) ≥ 0.5: not novel
+    assert feats.grow(np.array([3.0])) and feats.grow(np.array([-3.0]))
+    assert not feats.grow(np.array([10.0]))  # full
+    f = feats(np.array([[0.0], [10.0]]))
+    assert f.shape == (2, 4) and np.all(f[:, 0] == 1.0) and f[0, 1] == 1.0 and f[1, 1:].max() < 1e-9
+
+
+def test_bad_config_is_named() -> None:
+    with pytest.raises(ValueError, match="feature_of"):
+        SuccessorFieldConfig(feature_of="previous")
+    with pytest.raises(ValueError, match="n_features"):
+        SuccessorFieldConfig(n_features=0)
+
+
+def test_agent_reset_reward_keeps_psi_and_acts() -> None:
+    env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
+    agent = SuccessorField(env, SuccessorFieldConfig(replay_per_step=2, n_step=3), seed=0)
+    obs, _ = env.reset(seed=0)
+    a = agent.act(obs)
+    for _ in range(60):
+        obs2, r, term, trunc, _ = env.step(a)
+        a2 = agent.act(obs2)
+        stats = agent.update(obs, a, float(r), obs2, a2, term, term or trunc)
+        obs, a = obs2, a2
+    assert stats["features"] > 0 and agent.particle_count > 0
+    Y = agent.critic.psi.values.copy()
+    agent.reset_reward()
+    np.testing.assert_array_equal(agent.critic.psi.values, Y)
+    assert np.all(np.abs(agent.act(obs, greedy=True)) <= 1.0)
+
+
+def test_runs_a_tiny_budget_on_point_mass() -> None:
+    res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="successor_field", seed=0, steps=800,
+                        eval_every=800, eval_episodes=1, max_eval_steps=100))
+    assert res["env_steps"] == 800 and res["particles"] > 0
+    assert np.isfinite(res["final"]["mean_score"])

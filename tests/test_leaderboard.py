@@ -1,0 +1,331 @@
+"""Leaderboard pages and plots from a fixed set of synthetic (schema-valid) result files."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from grl_bench import leaderboard, scoring
+from grl_bench.io import atomic_write_json
+from grl_bench.runner import RESULT_SCHEMA, load_result
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+PROVENANCE = {
+    "commit": "feedc0de" * 5,
+    "suite": "grl-bench 0.1.0",
+    "command": "grl-bench leaderboard --results RESULTS --out OUT",
+    "date": "2026-01-02T03:04:05+00:00",
+    "machine": "test-machine x86_64",
+    "versions": {"python": "3.11", "numpy": "2.0"},
+}
+D2, D4 = "grl_bench/PointMass-d2-v0", "grl_bench/PointMass-d4-v0"
+REACHER, EXT = "grl_bench/Reacher-2link-v0", "dm_control/reacher-easy-v0"
+TASKS = {D2: ("point_mass", 2), D4: ("point_mass", 4), REACHER: ("reacher", 2), EXT: ("external", 2)}
+
+# (task, agent) -> [(seed, final normalised score, final return)]
+RUNS: dict[tuple[str, str], list[tuple[int, float | None, float]]] = {
+    (D2, "rf_sarsa"): [(0, 0.2, 100.0), (1, 0.4, 200.0), (2, 0.6, 300.0)],
+    (D2, "random"): [(0, 0.0, 20.0), (1, 0.05, 25.0), (2, -0.05, 15.0)],
+    (D2, "continuous_rf_sarsa"): [(0, 0.1, 90.0), (1, 0.9, 900.0), (2, 0.2, 180.0), (3, 0.4, 360.0)],
+    (D4, "rf_sarsa"): [(0, 0.1, 50.0), (1, 0.2, 60.0), (2, 0.3, 70.0)],
+    (D4, "random"): [(0, 0.0, 10.0), (1, 0.0, 12.0), (2, 0.0, 14.0)],
+    (REACHER, "rf_sarsa"): [(0, None, 40.0), (1, None, 60.0)],
+    (EXT, "random"): [(0, -0.02, 30.0), (1, 0.01, 57.0)],
+    (EXT, "continuous_rf_sarsa"): [(0, 0.05, 95.0), (1, 0.15, 190.0)],
+}
+
+
+def make_result(task: str, agent: str, seed: int, norm: float | None, ret: float, steps: int = 1000,
+                commit: str = "abc1234") -> dict:
+    """A result dict with the keys and shapes that runner.run writes."""
+    family, d_a = TASKS[task]
+    repeat = 4
+
+    def point(env_steps: int, score: float, n: float | None) -> dict:
+        return {"env_steps": env_steps, "decisions": env_steps // repeat, "eval_returns": [score],
+                "eval_scores": [score], "eval_successes": [0.0], "mean_score": score, "normalised_score": n,
+                "particles": env_steps // 100}
+
+    half = None if norm is None else norm / 2
+    curve = [point(0, 0.0, None if norm is None else 0.0), point(steps // 2, ret / 2, half), point(steps, ret, norm)]
+    return {
+        "schema": RESULT_SCHEMA,
+        "run_name": f"{task.replace('/', '_')}__{agent}__s{seed}",
+        "config": {"task": task, "agent": agent, "seed": seed, "steps": steps, "action_repeat": repeat,
+                   "eval_every": steps // 2, "eval_episodes": 1, "max_eval_steps": None, "agent_options": {}},
+        "agent_config": {},
+        "task": {"id": task, "family": family, "action_dim": d_a, "score": "return"},
+        "seed": seed,
+        "versions": {"python": "3.11.7", "numpy": "2.4.6", "grl-bench": "0.1.0"},
+        "git_commit": commit,
+        "machine": {"platform": "Linux-test", "processor": "x86_64", "python": "3.11.7"},
+        "date": f"2026-01-01T00:00:0{seed}+00:00",
+        "curve": curve,
+        "train_returns": [ret],
+        "td_error_abs_mean": None,
+        "env_steps": steps,
+        "decisions": steps // repeat,
+        "episodes": 1,
+        "particles": 10 * (seed + 1),
+        "final": {"mean_score": ret, "normalised_score": norm, "mean_return": ret},
+        "timings": {"total_s": 2.0 + seed, "env_s": 1.0, "act_s": 0.5, "update_s": 0.5, "eval_s": 0.1,
+                    "per_env_step_us": 100.0 * (seed + 1), "per_decision_ms": 1.0},
+    }
+
+
+def write_results(root: Path) -> None:
+    for (task, agent), seeds in RUNS.items():
+        for seed, norm, ret in seeds:
+            sub = root / ("nested/deeper" if task == EXT else "")  # also a nested directory
+            result = make_result(task, agent, seed, norm, ret, commit="abc1234" if seed < 2 else "def5678")
+            atomic_write_json(sub / f"{result['run_name']}.json", result)
+
+
+BAD_FILES = {
+    "corrupt.json": b'{"schema": "grl-bench/run/v1", "config": {',  # truncated: invalid JSON
+    "foreign.json": b'{"name": "some other tool", "version": 3}\n',
+    "nested/lacks_task.json": json.dumps({"schema": RESULT_SCHEMA, "config": {}, "curve": [], "final": {},
+                                          "timings": {}, "env_steps": 1}).encode(),
+}
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    base = tmp_path_factory.mktemp("lb")
+    results, out = base / "results", base / "out"
+    write_results(results)
+    for name, data in BAD_FILES.items():
+        (results / name).parent.mkdir(parents=True, exist_ok=True)
+        (results / name).write_bytes(data)
+    paths = leaderboard.render_leaderboards(results, out, PROVENANCE)
+    return {"results": results, "out": out, "paths": paths}
+
+
+def table_after(text: str, heading: str) -> list[list[str]]:
+    """The cells of the first Markdown table after ``heading``."""
+    lines = text.splitlines()
+    start = lines.index(heading)
+    rows, in_table = [], False
+    for line in lines[start + 1:]:
+        if line.startswith("|"):
+            in_table = True
+            rows.append([c.strip() for c in line.strip("|").split(" | ")])
+        elif in_table:
+            break
+    return rows
+
+
+def results_rows(page: Path) -> dict[tuple[str, str], dict[str, str]]:
+    header, _, *rows = table_after(page.read_text(), "## Results")
+    return {(r[0], r[2]): dict(zip(header, r, strict=True)) for r in rows}
+
+
+# ----------------------------------------------------------------------------- collect
+def test_synthetic_results_are_valid_for_the_runner() -> None:
+    result = make_result(D2, "rf_sarsa", 0, 0.2, 100.0)
+    assert leaderboard.parse_run(result).normalised == 0.2
+
+
+def test_collect_reports_and_skips_bad_files_without_touching_them(tmp_path: Path) -> None:
+    write_results(tmp_path)
+    for name, data in BAD_FILES.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_bytes(data)
+    runs, problems = leaderboard.collect_results(tmp_path)
+    assert len(runs) == sum(len(v) for v in RUNS.values())
+    assert len(problems) == len(BAD_FILES)
+    by_file = {Path(p.split(": ", 1)[0]).name: p for p in problems}
+    assert "not a readable JSON result" in by_file["corrupt.json"]
+    assert "not a grl-bench result" in by_file["foreign.json"]
+    assert "task" in by_file["lacks_task.json"]
+    for name, data in BAD_FILES.items():
+        assert (tmp_path / name).read_bytes() == data
+
+
+def test_collect_skips_duplicate_seed_and_missing_dir(tmp_path: Path) -> None:
+    write_results(tmp_path)
+    original = tmp_path / "grl_bench_PointMass-d2-v0__rf_sarsa__s0.json"
+    (tmp_path / "copy").mkdir()
+    shutil.copy(original, tmp_path / "copy" / original.name)
+    runs, problems = leaderboard.collect_results(tmp_path)
+    assert len(runs) == sum(len(v) for v in RUNS.values())
+    assert len(problems) == 1 and "duplicate of" in problems[0]
+    missing = tmp_path / "nope"
+    assert leaderboard.collect_results(missing) == ([], [f"{missing}: results directory does not exist"])
+
+
+def test_real_runner_output_is_accepted(tmp_path: Path) -> None:
+    from grl_bench.runner import RunConfig, run
+
+    run(RunConfig(task=D2, agent="random", seed=0, steps=64, eval_every=32, eval_episodes=1, max_eval_steps=50),
+        out_dir=tmp_path)
+    runs, problems = leaderboard.collect_results(tmp_path)
+    assert problems == [] and len(runs) == 1
+    parsed = leaderboard.parse_run(runs[0], runs[0]["path"])
+    assert parsed.task == D2 and parsed.agent == "random" and parsed.env_steps == 64 and len(parsed.curve) == 3
+    assert load_result(runs[0]["path"])["run_name"] == parsed.path.rsplit("/", 1)[-1].removesuffix(".json")
+
+
+# ----------------------------------------------------------------------------- pages
+def test_pages_and_plots_are_written(rendered: dict) -> None:
+    out, paths = rendered["out"], rendered["paths"]
+    names = {p.relative_to(out).as_posix() for p in paths}
+    assert {"summary.md", "point_mass.md", "reacher.md", "external.md"} <= names
+    expected_plots = {"plots/action_dim.png", "plots/point_mass__action_dim.png", "plots/reacher__action_dim.png",
+                      "plots/external__action_dim.png"}
+    for task in TASKS:
+        slug = task.replace("/", "_")
+        expected_plots |= {f"plots/{slug}__curve.png", f"plots/{slug}__seeds.png"}
+    assert expected_plots <= names
+    for p in paths:
+        assert p.is_file()
+        if p.suffix == ".png":
+            data = p.read_bytes()
+            assert data[:8] == PNG_MAGIC and len(data) > 1000, p
+    # every image a page links to exists
+    for page in out.glob("*.md"):
+        for link in [seg.split(")")[0] for seg in page.read_text().split("](")[1:]]:
+            if link.endswith(".png"):
+                assert (out / link).is_file(), (page, link)
+
+
+def test_family_rows_have_the_expected_numbers(rendered: dict) -> None:
+    rows = results_rows(rendered["out"] / "point_mass.md")
+    assert set(rows) == {(t, a) for t, a in RUNS if t in (D2, D4)}
+    r = rows[(D2, "rf_sarsa")]
+    # 3 seeds: trim_mean cuts int(0.75) = 0 from each end -> IQM = mean(0.2, 0.4, 0.6) = 0.4
+    assert r["normalised IQM [95% CI]"].startswith("0.400 [")
+    lo, hi = (float(v) for v in r["normalised IQM [95% CI]"].split("[")[1].rstrip("]").split(","))
+    assert 0.2 <= lo <= 0.4 <= hi <= 0.6
+    assert r["seeds"] == "3" and float(r["median return"]) == 200.0
+    assert r["per-seed normalised"] == "0.20, 0.40, 0.60"
+    assert r["env steps"] == "1000" and r["decisions"] == "250" and r["action repeat"] == "4"
+    assert r["µs / env step"] == "200" and r["particles"] == "20"  # medians of 100/200/300 and 10/20/30
+    c = rows[(D2, "continuous_rf_sarsa")]
+    # 4 seeds 0.1, 0.2, 0.4, 0.9: cut one from each end -> (0.2 + 0.4) / 2 = 0.3
+    assert c["normalised IQM [95% CI]"].startswith("0.300 [") and c["seeds"] == "4"
+    assert float(c["median return"]) == 270.0
+    assert rows[(D4, "random")]["normalised IQM [95% CI]"] == "0.000 [0.000, 0.000]"
+    # rows of a task are ranked by IQM
+    d2_agents = [a for (t, a) in results_rows(rendered["out"] / "point_mass.md") if t == D2]
+    assert d2_agents == ["rf_sarsa", "continuous_rf_sarsa", "random"]
+
+
+def test_leaderboard_rows_match_scoring(rendered: dict) -> None:
+    runs, _ = leaderboard.collect_results(rendered["results"])
+    rows = leaderboard.leaderboard_rows([leaderboard.parse_run(d, d["path"]) for d in runs])
+    by = {(r.task, r.agent): r for r in rows}
+    for (task, agent), seeds in RUNS.items():
+        row = by[(task, agent)]
+        assert row.seeds == len(seeds)
+        assert row.median_return == pytest.approx(np.median([s[2] for s in seeds]))
+        scored = [s[1] for s in seeds if s[1] is not None]
+        if scored:
+            assert row.iqm[0] == pytest.approx(scoring.interquartile_mean(np.array(scored)[:, None]))
+        else:
+            assert row.iqm is None
+
+
+def test_missing_reference_is_na_and_excluded(rendered: dict) -> None:
+    out = rendered["out"]
+    r = results_rows(out / "reacher.md")[(REACHER, "rf_sarsa")]
+    assert r["normalised IQM [95% CI]"] == "n/a" and r["per-seed normalised"] == "n/a, n/a"
+    assert float(r["median return"]) == 50.0 and r["seeds"] == "2"
+    assert "**n/a**" in (out / "reacher.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "### reacher\n\nNo normalised scores in this scope" in summary
+    # the overall aggregate of rf_sarsa is over its two point-mass tasks only
+    overall = {row[0]: row for row in table_after(summary, "### all tasks")[2:]}
+    assert overall["rf_sarsa"][1] == "2 of 4" and overall["rf_sarsa"][2] == "6"
+
+
+def test_summary_aggregates(rendered: dict) -> None:
+    summary = (rendered["out"] / "summary.md").read_text()
+    header, _, *rows = table_after(summary, "### point_mass")
+    assert header[:4] == ["agent", "tasks", "runs", "IQM [95% CI]"]
+    by = {r[0]: r for r in rows}
+    # rf_sarsa pooled over both point-mass tasks: 0.1 0.2 0.2 0.3 0.4 0.6 -> cut 1 each end -> 0.275
+    assert by["rf_sarsa"][3].startswith("0.275 [") and by["rf_sarsa"][1] == "2 of 2"
+    expected = scoring.aggregate_table({"rf_sarsa": np.array([[0.2, 0.1], [0.4, 0.2], [0.6, 0.3]])})
+    assert by["rf_sarsa"][3] == leaderboard._fmt_ci(expected["rf_sarsa"]["iqm"])
+    assert by["rf_sarsa"][6] == leaderboard._fmt_ci(expected["rf_sarsa"]["optimality_gap"])
+    # continuous_rf_sarsa ran only D2 in point_mass: aggregated over the task it ran, and said so
+    assert by["continuous_rf_sarsa"][1] == "1 of 2"
+    assert f"continuous_rf_sarsa: not over {D4}" in summary
+    # probability of improvement against both reference agents
+    poi = {r[0]: r for r in table_after(summary, "### vs random")[2:]}
+    # rf_sarsa beats random in every pair on both point-mass tasks and the reacher has no random run
+    assert poi["rf_sarsa"][1].startswith("1.00 [1.00, 1.00] (2)")
+    assert "### vs continuous_rf_sarsa" in summary
+    assert "## Skipped files" in summary and "corrupt.json" in summary and "foreign.json" in summary
+
+
+def test_provenance_heads_every_page(rendered: dict) -> None:
+    for page in rendered["out"].glob("*.md"):
+        lines = page.read_text().splitlines()
+        assert lines[0].startswith("# grl-bench leaderboard")
+        assert lines[2] == "## Provenance"
+        text = page.read_text()
+        for value in (PROVENANCE["commit"], PROVENANCE["command"], PROVENANCE["date"], PROVENANCE["machine"],
+                      "numpy 2.0", "grl-bench 0.1.0", "`abc1234`"):
+            assert value in text, (page.name, value)
+    pm = (rendered["out"] / "point_mass.md").read_text()
+    assert "`abc1234` (10 runs); `def5678` (6 runs)" in pm  # distinct commits of this page's runs
+    # headline figure right after the provenance on family pages and the summary
+    for name, fig in (("point_mass.md", "plots/point_mass__action_dim.png"), ("summary.md", "plots/action_dim.png")):
+        text = (rendered["out"] / name).read_text()
+        assert text.index("## Provenance") < text.index(fig) < text.index("## ", text.index("## Provenance") + 3)
+
+
+def test_published_scores_only_on_external_page(rendered: dict) -> None:
+    out = rendered["out"]
+    external = (out / "external.md").read_text()
+    results_part, published_part = external.split("## Published scores — published, not run here")
+    assert "TD-MPC2" in published_part and "746 ± 25" in published_part and "Laskin et al. 2020" in published_part
+    assert "TD-MPC2" not in results_part and "746" not in results_part
+    assert {a for _, a in results_rows(out / "external.md")} == {"random", "continuous_rf_sarsa"}
+    for page in ("summary.md", "point_mass.md", "reacher.md"):
+        text = (out / page).read_text()
+        assert "TD-MPC2" not in text and "published, not run here" not in text
+
+
+def test_bad_files_are_unchanged_after_render(rendered: dict) -> None:
+    for name, data in BAD_FILES.items():
+        assert (rendered["results"] / name).read_bytes() == data
+
+
+def test_missing_published_file_is_skipped_and_rendering_is_deterministic(rendered: dict, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    leaderboard.render_leaderboards(rendered["results"], out, PROVENANCE, published_scores=tmp_path / "none.json",
+                                    reps=2000)
+    external = (out / "external.md").read_text()
+    assert "Not shown: no published-scores file at" in external and "TD-MPC2" not in external
+    for page in ("summary.md", "point_mass.md", "reacher.md"):
+        assert (out / page).read_text() == (rendered["out"] / page).read_text()
+
+
+def test_empty_results_dir(tmp_path: Path) -> None:
+    paths = leaderboard.render_leaderboards(tmp_path / "results", tmp_path / "out", PROVENANCE)
+    assert paths == [tmp_path / "out" / "summary.md"]
+    assert "No valid result files were found." in paths[0].read_text()
+
+
+def test_published_scores_file_is_well_formed() -> None:
+    doc, why = leaderboard.load_published_scores(leaderboard.PUBLISHED_SCORES_PATH)
+    assert why is None and doc is not None
+    assert doc["task_ids"]["reacher-easy"] == "dm_control/reacher-easy-v0"
+    for row in doc["rows"]:
+        assert {"task", "agent", "steps", "mean", "std", "seeds", "source", "action_repeat",
+                "transcribed_from"} <= set(row)
+        assert row["task"] in (None, "dm_control/reacher-easy-v0", "dm_control/reacher-hard-v0",
+                               "dm_control/point_mass-easy-v0")
+    first = doc["rows"][0]
+    assert (first["agent"], first["steps"], first["mean"], first["std"], first["seeds"]) == ("SAC (state)", 100000,
+                                                                                            746, 25, 10)
+    tdmpc2 = [r for r in doc["rows"] if r["agent"] == "TD-MPC2" and r["task_name"] == "reacher-hard"]
+    assert [(r["steps"], r["mean"], r["std"]) for r in tdmpc2] == [(100000, 414, 137), (500000, 914, 53),
+                                                                  (1000000, 981, 3)]
