@@ -30,6 +30,10 @@ Rules the seed leaves open, chosen here:
   only through them (and through eviction of old particles).
 * **Greedy evaluation** before the first discovery is Langevin's (as ``continuous_rf_sarsa``);
   after it, the argmax over A.
+* **No ARD by default** (``ard_every=0``; the critic's option stays available): on
+  PointMass-d2 the critic's ARD collapsed the lengthscales to their lower bound and the
+  normalised score at 20k env steps fell from 0.68 / 0.44 / 0.60 (seeds 0–2, no ARD) to
+  0.31 / 0.07 / 0.41.
 * T and ε of the Boltzmann law are fixed (no annealing).
 """
 
@@ -53,6 +57,10 @@ from grl_bench.policies import boltzmann_choice
 class ActionDiscoveryConfig(LangevinPolicyConfig):
     """Hyperparameters: the critic's and Langevin's (phase 1), plus discovery and the discrete policy."""
 
+    ard_every: int = 0
+    """ARD every this many updates; 0 (never) by default here — the critic's ARD took every
+    lengthscale to its lower bound at the first fit on PointMass-d2 and cost more than it gave
+    (module docstring)."""
     explore_episodes: int = 2
     """E: training episodes of Langevin exploration before the first clustering."""
     recluster_every: int = 5
@@ -65,7 +73,7 @@ class ActionDiscoveryConfig(LangevinPolicyConfig):
     """T of the Boltzmann policy softmax(Q⁺/T) over the discovered set."""
     set_epsilon: float = 0.05
     """Probability of a uniformly random member of the discovered set (on top of Boltzmann)."""
-    discrete_hold_prob: float = 0.05
+    discrete_hold_prob: float = 0.1
     """Probability per decision of holding a uniform random θ after discovery (0 = purely discrete)."""
 
     def __post_init__(self) -> None:

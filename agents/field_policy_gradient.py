@@ -20,9 +20,15 @@ Rules the seed leaves open, chosen here:
 * **When to update**: every ``update_every`` decisions and at each episode end, on the
   decisions whose R_t is complete (H decisions followed, or the episode ended). An update
   uses the field as it is then (slightly off-policy for the older decisions of a batch).
-* **Baseline and scale**: A_t = (R_t − b)/s, with b and s² exponential running mean and
-  variance of the returns (rate ``baseline_rate``); ``baseline="none"`` gives A_t = R_t
-  (the seed's formula). The normalisation makes β independent of the reward's scale.
+* **Baseline and scale** (``baseline``): ``"value"`` (default) A_t = R_t − V(s_t), V a
+  state-value GP over φ(s) (its own small :class:`~grl_bench.field.ReinforcementField`,
+  kernel = the field's state part) regressed on the returns R_t by MemoryUpdate —
+  Monte-Carlo targets, no bootstrapping, so still "no TD"; V(s_t) is read before the batch
+  trains it. On the point mass the return depends far more on the state than on the action,
+  and a constant baseline left REINFORCE at the random score. ``"mean"``: A_t = R_t − b, b a
+  running mean of the returns; ``"none"``: A_t = R_t (the seed's formula). In every case A_t
+  is divided by the running standard deviation of A (rate ``baseline_rate``), so β does not
+  depend on the reward's scale.
 * **E_π** in the score is estimated by ``score_chains`` Langevin chains per decision (from
   uniform starts, the policy's own sampler settings, all decisions of a batch in one batch
   of chains), using the last ``score_keep`` points of each chain.
@@ -55,10 +61,11 @@ from grl_bench.agent import Agent
 from grl_bench.critic import FieldCritic
 from grl_bench.energy_policy import augment, sample_energy_policy, weighted_score_gradient
 from grl_bench.exploration import HeldRandomExploration
-from grl_bench.kernel import Array
+from grl_bench.field import AssociateOrInsert, ReinforcementField
+from grl_bench.kernel import ARDRBFKernel, Array
 from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
 
-BASELINES: tuple[str, ...] = ("mean", "none")
+BASELINES: tuple[str, ...] = ("value", "mean", "none")
 
 
 @dataclass(frozen=True)
@@ -83,10 +90,12 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
     """H, decisions summed into a return-to-go."""
     update_every: int = 25
     """Decisions between policy-gradient updates (and one at every episode end)."""
-    baseline: str = "mean"
-    """'mean' (running mean and scale of the returns) or 'none' (A_t = R_t)."""
+    baseline: str = "value"
+    """'value' (a state-value GP regressed on returns), 'mean' (running mean of returns) or 'none'."""
     baseline_rate: float = 0.01
-    """Rate of the running mean and variance of the returns, per return."""
+    """Rate of the running mean of the returns and of the running variance of A, per decision."""
+    value_capacity: int = 300
+    """Particles of the state-value baseline's GP."""
     score_chains: int = 8
     """Langevin chains per decision for E_π in the score."""
     score_keep: int = 5
@@ -103,6 +112,7 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
             "return_horizon": self.return_horizon >= 1,
             "update_every": self.update_every >= 1,
             "baseline_rate": 0.0 < self.baseline_rate <= 1.0,
+            "value_capacity": self.value_capacity >= 1,
             "score_chains": self.score_chains >= 1,
             "score_keep": 1 <= self.score_keep <= self.langevin_steps + 1,
             "max_energy_step": self.max_energy_step > 0,
@@ -133,8 +143,12 @@ class FieldPolicyGradient(Agent):
         self.traj_r: list[float] = []
         self.since_update = 0
         self.ret_mean = 0.0
-        self.ret_var = 1.0
+        self.adv_var = 1.0
         self.ret_count = 0
+        kernel = ARDRBFKernel.from_lengthscales(np.full(self.obs_dim, cfg.state_lengthscale), cfg.signal_variance)
+        self.value_field = ReinforcementField(kernel, 0, cfg.value_capacity, cfg.noise_variance, 0.0,
+                                              cfg.eviction)  # type: ignore[arg-type]
+        self.value_update = AssociateOrInsert(cfg.tau, cfg.eta)
         self.pg_updates = 0
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
@@ -176,17 +190,24 @@ class FieldPolicyGradient(Agent):
         R = np.array([r[t:t + H] @ disc[: min(H, T - t)] for t in range(B)])
         return B, R
 
-    def _advantages(self, R: Array) -> Array:
+    def _advantages(self, S: Array, R: Array) -> Array:
+        """A_t = (R_t − baseline(s_t)) / running std of A; trains the baseline on the batch."""
         cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
-        if cfg.baseline == "none":
-            return R
-        for x in R:  # running mean/variance, one return at a time (order-exact on reload)
-            self.ret_count += 1
-            rate = max(cfg.baseline_rate, 1.0 / self.ret_count)
-            d = x - self.ret_mean
-            self.ret_mean += rate * d
-            self.ret_var = (1 - rate) * (self.ret_var + rate * d * d)
-        return (R - self.ret_mean) / np.sqrt(self.ret_var + 1e-8)
+        if cfg.baseline == "value":
+            A = R - self.value_field.value(S)
+            for s, y in zip(S, R, strict=True):  # Monte-Carlo regression of V on the returns
+                self.value_update(self.value_field, s, float(y), float(y - self.value_field.value(s)[0]))
+        elif cfg.baseline == "mean":
+            A = np.empty_like(R)
+            for t, x in enumerate(R):  # running mean, one return at a time
+                A[t] = x - self.ret_mean
+                self.ret_mean += max(cfg.baseline_rate, 1.0 / (self.ret_count + 1)) * A[t]
+                self.ret_count += 1
+        else:
+            A = R.copy()
+        for a in A:  # running second moment of A (uncentred: A is centred by the baseline)
+            self.adv_var += cfg.baseline_rate * (a * a - self.adv_var)
+        return A / np.sqrt(self.adv_var + 1e-8)
 
     def _policy_gradient_step(self, episode_end: bool) -> dict[str, float]:
         cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
@@ -195,7 +216,7 @@ class FieldPolicyGradient(Agent):
             return {}
         Z = np.stack(self.traj_z[:B])
         del self.traj_z[:B], self.traj_r[:B]
-        A = self._advantages(R)
+        A = self._advantages(Z[:, : self.obs_dim], R)
         inserted = 0
         for z in Z:  # support: the GP's own mean at a new point leaves Q⁺ unchanged
             a = self.field.association(z)
@@ -217,7 +238,7 @@ class FieldPolicyGradient(Agent):
         self.field.add_to_values(idx, dq[idx])
         self.pg_updates += 1
         return {"pg_batch": float(B), "pg_inserted": float(inserted), "pg_scale": scale,
-                "pg_energy_step": float(d_energy.max() * scale), "return_mean": self.ret_mean}
+                "pg_energy_step": float(d_energy.max() * scale)}
 
     # ------------------------------------------------------------ bookkeeping
     def end_episode(self) -> None:
@@ -238,7 +259,8 @@ class FieldPolicyGradient(Agent):
         return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
                 "explore": (self.explore.remaining, self.explore.action.copy()),
                 "traj_z": [z.copy() for z in self.traj_z], "traj_r": list(self.traj_r),
-                "since_update": self.since_update, "ret": (self.ret_mean, self.ret_var, self.ret_count),
+                "since_update": self.since_update, "ret": (self.ret_mean, self.adv_var, self.ret_count),
+                "value_field": self.value_field.state_dict(),
                 "pg_updates": self.pg_updates}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -250,5 +272,6 @@ class FieldPolicyGradient(Agent):
         self.traj_z = [np.array(z) for z in state["traj_z"]]
         self.traj_r = list(state["traj_r"])
         self.since_update = int(state["since_update"])
-        self.ret_mean, self.ret_var, self.ret_count = state["ret"]
+        self.ret_mean, self.adv_var, self.ret_count = state["ret"]
+        self.value_field.load_state_dict(state["value_field"])
         self.pg_updates = int(state["pg_updates"])

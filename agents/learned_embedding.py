@@ -37,6 +37,14 @@ Rules the seed leaves open, chosen here:
   the indices of its last two training choices (the runner's SARSA order: a then a′) and
   checks that ``execute`` of them is what it was handed; otherwise it finds the index by
   exact identity with an ``execute`` output (identity only — never as a feature).
+* **Exploration**: besides ε, the held random actions of the prototype (DESIGN.md §9,
+  lesson 4) in primitive form — with probability ``explore_hold_prob`` per training
+  decision a uniformly random primitive is held for ``explore_hold_decisions`` decisions
+  (0 turns it off and leaves the seed's Boltzmann policy alone).
+* **No ARD by default** (``ard_every=0``; the critic's option stays available): on
+  PointMass-d2 the first ARD fit took every lengthscale to the lower bound 0.05 and σ_f² to
+  ~400, the memory then filled (1000 particles, 5–10× slower) and the normalised score at
+  20k env steps fell from 0.74 / 0.21 / 0.60 (seeds 0–2, no ARD) to −0.03 / 0.16 / 0.07.
 * T and ε are fixed (no annealing); the embedding keeps training for the whole run.
 """
 
@@ -67,12 +75,20 @@ from grl_bench.policies import boltzmann_choice
 class LearnedEmbeddingConfig(FieldConfig):
     """Hyperparameters of the learned-embedding agent (the critic's, plus policy and embedding)."""
 
+    ard_every: int = 0
+    """ARD every this many updates; 0 (never) by default here — the critic's ARD took every
+    lengthscale to its lower bound at the first fit on PointMass-d2 and cost more than it gave
+    (module docstring)."""
     embedding_dim: int = 3
     """d_e, the dimension of the embedding f_ψ (points on the unit sphere of ℝ^{d_e})."""
     temperature: float = 0.1
     """T of the Boltzmann policy softmax(Q⁺/T) over the embedded primitives."""
     epsilon: float = 0.05
     """Probability of a uniformly random primitive (on top of Boltzmann)."""
+    explore_hold_prob: float = 0.1
+    """Probability per training decision of starting to hold a uniformly random primitive (0 = off)."""
+    explore_hold_decisions: int = 10
+    """How many decisions a held random primitive is kept."""
     infonce_temperature: float = 0.2
     """τ of the InfoNCE loss (§4.2), on inner products of unit vectors."""
     embed_every: int = 100
@@ -94,6 +110,8 @@ class LearnedEmbeddingConfig(FieldConfig):
             "embedding_dim": self.embedding_dim >= 1,
             "temperature": self.temperature > 0,
             "epsilon": 0.0 <= self.epsilon <= 1.0,
+            "explore_hold_prob": 0.0 <= self.explore_hold_prob <= 1.0,
+            "explore_hold_decisions": self.explore_hold_decisions >= 1,
             "infonce_temperature": self.infonce_temperature > 0,
             "embed_every": self.embed_every >= 1,
             "embed_steps": self.embed_steps >= 0,
@@ -205,6 +223,7 @@ class LearnedEmbedding(Agent):
         self.recent: list[int] = [-1, -1]  # indices of the last two training choices (a, a′)
         self.decisions = 0
         self.last_loss = float("nan")
+        self.hold_remaining, self.hold_index = 0, 0  # held random primitive (exploration)
 
     # ---------------------------------------------------------------- primitives
     def _label_of(self, x: Array) -> int:
@@ -234,10 +253,21 @@ class LearnedEmbedding(Agent):
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """ε-Boltzmann (or greedy) choice among the embedded primitives; returns execute(i)."""
         cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
-        i = boltzmann_choice(self.action_values(obs), cfg.temperature, cfg.epsilon, self.rng, greedy)
+        if not greedy and self.hold_remaining == 0 and cfg.explore_hold_prob > 0 \
+                and self.rng.random() < cfg.explore_hold_prob:
+            self.hold_remaining, self.hold_index = cfg.explore_hold_decisions, int(self.rng.integers(self.n_primitives))
+        if not greedy and self.hold_remaining > 0:
+            self.hold_remaining -= 1
+            i = self.hold_index
+        else:
+            i = boltzmann_choice(self.action_values(obs), cfg.temperature, cfg.epsilon, self.rng, greedy)
         if not greedy:
             self.recent = [self.recent[1], i]
         return np.array(self.info.primitives.execute(i), dtype=np.float64)
+
+    def end_episode(self) -> None:
+        """Stop holding a random primitive."""
+        self.hold_remaining = 0
 
     # ---------------------------------------------------------------- learning
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
@@ -311,7 +341,8 @@ class LearnedEmbedding(Agent):
                 "embedding": self.embedding.copy(), "optimiser": self.optimiser.state_dict(),
                 "outcomes": self.outcomes.state_dict(), "replay_primitive": self.replay_primitive[:m].copy(),
                 "replay_next_primitive": self.replay_next_primitive[:m].copy(), "recent": list(self.recent),
-                "decisions": self.decisions, "last_loss": self.last_loss}
+                "decisions": self.decisions, "last_loss": self.last_loss,
+                "hold": (self.hold_remaining, self.hold_index)}
 
     def load_state_dict(self, state: dict) -> None:
         """Inverse of state_dict."""
@@ -327,3 +358,4 @@ class LearnedEmbedding(Agent):
         self.recent = list(state["recent"])
         self.decisions = int(state["decisions"])
         self.last_loss = float(state["last_loss"])
+        self.hold_remaining, self.hold_index = (int(v) for v in state["hold"])

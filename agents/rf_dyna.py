@@ -67,6 +67,8 @@ class RFDynaConfig(LangevinPolicyConfig):
     """Model particles needed before planning starts."""
     plan_max_variance: float = 0.5
     """Use a simulated transition only where the model's posterior variance / σ_f² is below this."""
+    plan_inserts: bool = False
+    """Simulated transitions may insert particles (False: they only move associated particles)."""
     model_capacity: int = 1000
     """Particles of the transition model."""
     model_state_lengthscale: float = 2.0
@@ -167,10 +169,15 @@ class RFDyna(Agent):
         next_thetas = self.policy_actions(next_states)
         boot = self.critic.field.value(np.hstack([next_states, next_thetas]))
         targets = np.atleast_1d(self.critic.clip(r_hat + cfg.gamma * np.where(terminal, 0.0, boot)))
+        used = 0
         for s, th, y in zip(states, thetas, targets, strict=True):
-            self.critic.reinforce(np.concatenate([s, th]), float(y))
-        self.simulated += int(keep.sum())
-        return int(keep.sum())
+            z = np.concatenate([s, th])
+            if not cfg.plan_inserts and not np.any(self.critic.field.association(z) >= cfg.tau):
+                continue
+            self.critic.reinforce(z, float(y))
+            used += 1
+        self.simulated += used
+        return used
 
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:

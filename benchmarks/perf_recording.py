@@ -23,6 +23,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import argparse  # noqa: E402
+import inspect  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -81,14 +82,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=DEMO["steps"])
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--seed", type=int, default=DEMO["seed"])
-    p.add_argument("--heatmap-every", type=int, default=50)
-    p.add_argument("--grid", type=int, default=32)
-    p.add_argument("--render-every", type=int, default=250)
+    p.add_argument("--heatmap-every", type=int, default=None, help="default: the recorder's")
+    p.add_argument("--grid", type=int, default=None, help="default: the recorder's")
+    p.add_argument("--render-every", type=int, default=None, help="default: the recorder's")
     args = p.parse_args(argv)
     cfg = RunConfig(task=DEMO["task"], agent=DEMO["agent"], seed=args.seed, steps=args.steps,
                     eval_every=min(5000, args.steps), eval_episodes=3)
     warm = RunConfig(task=cfg.task, agent=cfg.agent, steps=400, eval_every=400, eval_episodes=1, max_eval_steps=50)
-    opts = {"heatmap_every": args.heatmap_every, "grid": args.grid, "render_every": args.render_every}
+    defaults = {k: v.default for k, v in inspect.signature(RerunRecorder).parameters.items()}
+    opts = {k: getattr(args, k) if getattr(args, k) is not None else defaults[k]
+            for k in ("heatmap_every", "grid", "render_every")}
     cpu: dict[bool, list[float]] = {False: [], True: []}
     wall: dict[bool, list[float]] = {False: [], True: []}
     inside: list[float] = []

@@ -375,7 +375,7 @@ class RerunRecorder:
     """
 
     def __init__(self, path: str | os.PathLike[str], task_id: str, heatmap_every: int = 50, grid: int = 32,
-                 render_every: int = 250, flush_every: int = 1000, arena_actions: str = "discrete",
+                 render_every: int = 500, flush_every: int = 1000, arena_actions: str = "discrete",
                  application_id: str = "grl_bench") -> None:
         if heatmap_every < 0 or render_every < 0 or flush_every < 1 or grid < 2:
             raise ValueError(f"need heatmap_every >= 0, render_every >= 0, flush_every >= 1, grid >= 2; got "
@@ -402,6 +402,9 @@ class RerunRecorder:
         self._decision = 0
         self._env_steps = 0
         self._agent: Any = None
+        self._train_env: Any = None
+        self._train_u: Any = None
+        self._poses: Callable[[], tuple[Array, Array]] = lambda: (np.zeros((0, 3)), np.zeros((0, 4)))
         self._last_obs: Array | None = None
         self._last_action: Array | None = None
         self._candidates: list[Any] = []
@@ -459,9 +462,12 @@ class RerunRecorder:
 
     def on_control_step(self, env_steps: int, env: Any) -> None:
         """Buffer the bodies' poses; a new episode's target and first chain."""
-        self._setup(env, None)
+        if env is not self._train_env:
+            self._setup(env, None)
+            self._train_env, self._train_u = env, env.unwrapped
+            self._poses = pose_reader(self._train_u)
+        u = self._train_u
         self._env_steps = env_steps
-        u = env.unwrapped
         if self._capture_chain and self._agent is not None:
             self._candidates.append(getattr(self._agent, "last_chain", None))
             self._capture_chain = False
@@ -470,13 +476,12 @@ class RerunRecorder:
             self._log_episode_start(u, env_steps)
         if self._body_names is None:
             return
-        _, xpos, xquat = u.body_poses()
+        pos, quat = self._poses()
         self._st_t.append(env_steps)
         self._st_d.append(self._decision + 1)
-        self._st_pos.append(np.asarray(xpos, dtype=np.float64))
-        self._st_quat.append(np.asarray(xquat, dtype=np.float64))
-        self._episode_pos.append(self._st_pos[-1])
-        self.counts["control_steps"] += 1
+        self._st_pos.append(pos)
+        self._st_quat.append(quat)
+        self._episode_pos.append(pos)
         if len(self._st_t) >= self.flush_every:
             self._flush()
 
@@ -719,6 +724,7 @@ class RerunRecorder:
         rec = self.rec
         if self._st_t:
             idx = [rr.TimeColumn("env_steps", sequence=self._st_t), rr.TimeColumn("decision", sequence=self._st_d)]
+            self.counts["control_steps"] += len(self._st_t)
             pos = np.stack(self._st_pos)
             quat = np.stack(self._st_quat)[..., [1, 2, 3, 0]]  # MuJoCo wxyz -> rerun xyzw
             for b, name in enumerate(self._body_names or []):
@@ -742,7 +748,11 @@ class RerunRecorder:
         if self._ch_t:
             idx = [rr.TimeColumn("env_steps", sequence=self._ch_t), rr.TimeColumn("decision", sequence=self._ch_d)]
             n_chains = [p.shape[1] for p in self._ch_pts]
-            strips = [p[:, c] for p in self._ch_pts for c in range(p.shape[1])]
+            strips: Array | list[Array]
+            if len({p.shape for p in self._ch_pts}) == 1:  # one (strips, points, 2) array: rerun's fast path
+                strips = np.concatenate([p.transpose(1, 0, 2) for p in self._ch_pts])
+            else:
+                strips = [p[:, c] for p in self._ch_pts for c in range(p.shape[1])]
             rec.send_columns("action/chains", indexes=idx,
                              columns=rr.LineStrips2D.columns(strips=strips).partition(n_chains))
             rec.send_columns("action/chains/start", indexes=idx, columns=rr.Points2D.columns(
@@ -752,6 +762,33 @@ class RerunRecorder:
             rec.send_columns("scalars/train/langevin_acceptance", indexes=idx,
                              columns=rr.Scalars.columns(scalars=np.asarray(self._ch_acc)))
             self._ch_t, self._ch_d, self._ch_pts, self._ch_acc = [], [], [], []
+
+
+def pose_reader(u: Any) -> Callable[[], tuple[Array, Array]]:
+    """A function returning fresh copies of (xpos (n, 3), xquat (n, 4) wxyz) of ``u.body_poses()``'s bodies.
+
+    When ``u`` has a dm_control ``physics`` whose bodies of those names give exactly what
+    ``body_poses()`` gives (checked here), they are read from MuJoCo's data by index — the same
+    numbers without the per-call name lookups; otherwise ``body_poses()`` is called.
+    """
+    if not hasattr(u, "body_poses"):
+        return lambda: (np.zeros((0, 3)), np.zeros((0, 4)))
+
+    def slow() -> tuple[Array, Array]:
+        _, xpos, xquat = u.body_poses()
+        return np.array(xpos, dtype=np.float64), np.array(xquat, dtype=np.float64)
+
+    names, xpos, xquat = u.body_poses()
+    physics = getattr(u, "physics", None)
+    try:
+        ids = np.array([physics.model.name2id(n, "body") for n in names], dtype=np.int64)  # type: ignore[union-attr]
+        data = physics.data  # type: ignore[union-attr]
+        same = np.array_equal(data.xpos[ids], xpos) and np.array_equal(data.xquat[ids], xquat)
+    except Exception:  # noqa: BLE001 — no usable physics: use the env's accessor
+        return slow
+    if not same:
+        return slow
+    return lambda: (data.xpos[ids], data.xquat[ids])  # fancy indexing copies
 
 
 def _holds(chain: Any, action: Array) -> bool:

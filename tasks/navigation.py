@@ -69,22 +69,26 @@ Reward per decision, in [0, 1], of the state at the end of the decision: dense a
 
 with g the *geodesic* distance (m) from the agent's centre to the flag disk: the length of the
 shortest collision-free path of the body, 0 inside the disk. So r = 1 inside the flag and
-exp(−½ (g/2 m)² · 2 ln 10) outside it: 0.96 at g = 0.25 m, 0.56 at 1 m, 0.15 at the trap's
-inner corner (g ≈ 1.9 m), about 0.07 in the start square (g ≈ 2.1–2.3 m), never 0 (the margin,
+exp(−½ (g/2 m)² · 2 ln 10) outside it: 0.99 at g = 0.1 m, 0.96 at 0.25 m, 0.56 at 1 m, 0.12 at
+the trap's inner corner (g ≈ 1.9 m), 0.04–0.08 in the start square (g ≈ 2.1–2.3 m), 0.005 at
+the far end of the dead end under the shelf (g ≈ 3.0 m, the largest); never 0 (the margin,
 2 m, is the arena's side, so every reachable state earns a small but nonzero reward). The
-Euclidean distance would reward walking into the trap; the geodesic one rewards following the
-corridor, since it decreases along it and only along it. ``g`` comes from a distance field
-precomputed once per process (:class:`GeodesicField`: Dijkstra on a 1 cm grid of the free
-space — the obstacles inflated by the body's radius — from the flag disk, within 2 % of the
-planner's length and never below it) and is looked up by bilinear interpolation, a few float
-operations per decision (the physics steps dominate a decision's cost). ``info`` carries
-``geodesic_distance`` = g and ``reward_flag`` (1.0 when the centre is in the flag disk).
+Euclidean distance would reward walking into the trap (its inner corner is 0.55 m from the
+flag); the geodesic one falls along the corridor and rises into the trap. ``g`` comes from a
+distance field precomputed once per process (:class:`GeodesicField`: Dijkstra on a 1 cm grid of
+the free space — the obstacles inflated by the body's radius — from the flag disk; at most 2 %
+longer than the planner's tight lower bound, 0.6 % on average) looked up by bilinear
+interpolation, a few float operations per decision (the physics steps dominate a decision's
+cost). ``info`` carries ``geodesic_distance`` = g and ``reward_flag`` (1.0 when the centre is
+in the flag disk). The Gaussian is flat near the flag (0.99 at 10 cm): the reward guides an
+agent to the flag's neighbourhood; entering it is worth the last 1 %, and SPL counts only that.
 No termination on arrival, so no reward to lose by arriving: r is largest (1) in the flag and
 only there, and since r falls with g, a policy that goes to the flag along a shortest path at
 full speed and then stays maximises every decision's reward at once — the best policy for every
 discount. (With termination on arrival, a positive per-step reward would make lingering next
-to the flag outscore entering it.) A uniform random policy never reaches the flag (0 of 100
-episodes before this reward; its return is that of wandering near the start, r ≈ 0.1).
+to the flag outscore entering it.) A uniform random policy rarely reaches the flag (0, 3, 0 and 0 of
+100 episodes for Polar, Waypoints2, 4, 8; measured); its return is that of wandering near the
+start (13–22 against the oracle's 146 over 150 decisions).
 
 Start: uniform in the start square, velocity 0, drawn from the env's seeded generator
 (``reset(options={"start": (x, y)})`` places it explicitly).

@@ -164,3 +164,19 @@ def test_runs_a_tiny_budget_on_point_mass() -> None:
                         max_eval_steps=200, agent_options={"explore_episodes": 1, "recluster_every": 1}))
     assert res["env_steps"] == 2400
     assert np.isfinite(res["final"]["mean_score"])
+
+
+def test_save_load_continue_in_the_discrete_phase(tmp_path) -> None:  # noqa: ANN001
+    cfg = ActionDiscoveryConfig(explore_episodes=1, recluster_every=1, replay_per_step=2, ard_every=25)
+    env_a, env_b = grl_bench.make_env(TASK), grl_bench.make_env(TASK)
+    agent = ActionDiscovery(env_a, cfg, seed=5)
+    _drive(agent, env_a, 2, 30)
+    assert agent.actions is not None
+    agent.save(tmp_path / "a.pkl")
+    restored = ActionDiscovery(env_b, cfg, seed=99)
+    restored.load(tmp_path / "a.pkl")
+    cont_a = _drive(agent, env_a, 3, 30)
+    cont_b = _drive(restored, env_b, 3, 30)
+    for x, y in zip(cont_a, cont_b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert agent.cluster_episodes == restored.cluster_episodes == [1, 2, 3, 4, 5]

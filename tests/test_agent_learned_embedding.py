@@ -174,3 +174,33 @@ def test_runs_a_tiny_budget_on_point_mass() -> None:
                         max_eval_steps=200, agent_options={"embed_every": 50}))
     assert res["env_steps"] == 1600
     assert np.isfinite(res["final"]["mean_score"])
+
+
+def test_save_load_continue_across_embedding_updates(tmp_path) -> None:  # noqa: ANN001
+    cfg = LearnedEmbeddingConfig(embed_every=9, embed_steps=4, replay_per_step=2, ard_every=40)
+    env_a, env_b = grl_bench.make_env(TASK), grl_bench.make_env(TASK)
+    agent = LearnedEmbedding(env_a, cfg, seed=5)
+
+    def drive(ag: LearnedEmbedding, env: object, obs: np.ndarray, action: np.ndarray, n: int) -> list[np.ndarray]:
+        out = []
+        for _ in range(n):
+            next_obs, r, *_ = env.step(action)  # type: ignore[attr-defined]
+            next_action = ag.act(next_obs)
+            ag.update(obs, action, float(r), next_obs, next_action, False, False)
+            out.append(next_action)
+            obs, action = next_obs, next_action
+        return out
+
+    obs, _ = env_a.reset(seed=1)
+    action = agent.act(obs)
+    drive(agent, env_a, obs, action, 50)
+    agent.save(tmp_path / "a.pkl")
+    restored = LearnedEmbedding(env_b, cfg, seed=123)
+    restored.load(tmp_path / "a.pkl")
+    obs_a, _ = env_a.reset(seed=2)
+    obs_b, _ = env_b.reset(seed=2)
+    cont_a = drive(agent, env_a, obs_a, agent.act(obs_a), 40)
+    cont_b = drive(restored, env_b, obs_b, restored.act(obs_b), 40)
+    for x, y in zip(cont_a, cont_b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(agent.embedding, restored.embedding)

@@ -16,7 +16,7 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from grl_bench import cli
-from grl_bench.envs import PrimitiveActions, TaskInfo
+from grl_bench.envs import PrimitiveActions, TaskInfo, make_env
 from grl_bench.field import ReinforcementField
 from grl_bench.kernel import ARDRBFKernel
 from grl_bench.langevin import LangevinChain
@@ -26,6 +26,7 @@ from grl_bench.recording import (
     ENTITY_PATHS,
     RecordPathError,
     RerunRecorder,
+    pose_reader,
     action_grid,
     action_slice_values,
     arena_layout,
@@ -112,7 +113,14 @@ def test_every_documented_entity_path_exists(recorded: SimpleNamespace) -> None:
         assert p in present or any(q.startswith(p + "/") for q in present), p
     assert "world/bodies/mass0" in present
     assert not present & set(ARENA_ENTITY_PATHS)
-    assert RrdReader(recorded.path).blueprints(), "the default blueprint is in the file"
+    reader = RrdReader(recorded.path)
+    (blueprint,) = reader.blueprints()
+    origins = set()
+    for chunk in reader.stream(store=blueprint):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:space_origin" in batch.schema.names:
+            origins.update(o[0] for o in batch.column("ViewBlueprint:space_origin").to_pylist() if o)
+    assert {"action", "world", "camera", "scalars/train/episode_return", "scalars/eval/normalised_score"} <= origins
 
 
 def test_row_counts_match_the_run(recorded: SimpleNamespace) -> None:
@@ -197,6 +205,19 @@ def test_rollout_poses_are_converted_to_xyzw(recorded: SimpleNamespace) -> None:
     strip = np.asarray(recorded.rows["world/trajectory"][0]["LineStrips3D:strips"][0])
     assert strip.shape == (1000, 3)
     np.testing.assert_allclose(strip, xyz[:1000], rtol=1e-6)
+
+
+def testpose_reader_gives_body_poses() -> None:
+    env = make_env(TASK)
+    env.reset(seed=1)
+    read = pose_reader(env.unwrapped)
+    for _ in range(5):
+        env.step(np.array([0.7, -0.4]))
+        _, xpos, xquat = env.unwrapped.body_poses()
+        pos, quat = read()
+        np.testing.assert_array_equal(pos, xpos)
+        np.testing.assert_array_equal(quat, xquat)
+    env.close()
 
 
 def test_recording_does_not_change_the_run(recorded: SimpleNamespace) -> None:

@@ -1,0 +1,249 @@
+"""``staged_hybrid``: Langevin exploration → discovered actions → actor-critic (seed §8.2).
+
+The seed's "best of both worlds" schedule, on one shared particle critic
+(:class:`grl_bench.critic.FieldCritic`, field TD + MemoryUpdate in every stage):
+
+1. **Exploration** (episodes 0 .. ``discovery_start``−1): continuous RF-SARSA's policy —
+   Langevin on Q⁺(s, ·) with the held random actions (grl_bench.langevin_policy,
+   grl_bench.exploration) — builds a diverse particle memory.
+2. **Discovery** (episodes ``discovery_start`` .. ``actor_start``−1): the θ of the particles are
+   clustered (grl_bench.discovery: k by the rule of Pham et al. up to ``k_max``, k-means
+   centres inside the box) and RF-SARSA acts by a Boltzmann law softmax(Q⁺(s, a)/T) over the
+   discovered set (ε-uniform on top), re-clustered every ``recluster_every`` episodes (§5.2).
+3. **Exploitation** (episodes ``actor_start`` ..): the RKHS actor-critic (seed §3) — a
+   :class:`grl_bench.actor.GaussianActor` sampled per decision, updated by the score function
+   with the critic's advantage (grl_bench.actor.actor_gradient).
+
+Rules the seed leaves open, chosen here:
+
+* **Boundaries** are counted in completed training episodes and switch in ``end_episode``
+  (the seed's 100/200 episodes are far beyond a short benchmark budget). Defaults 3 and 6,
+  so a run of 6 episodes passes through all three stages: 6000 env steps on point mass or
+  reacher (1000 control steps per episode), at most 900 decisions on navigation.
+* **Actor initialisation** (``init_actor="regress"``): on entering stage 3 the actor's mean
+  is fitted by ridge regression (GaussianActor.fit_mean) to the greedy discovered action
+  argmax_a Q⁺(s, a) at up to ``regress_states`` particle states of Ω, so exploitation starts
+  from what stage 2 knew; ``"none"`` starts from the untrained actor. σ starts at ``init_std``.
+* **Empty memory** at discovery (no particle yet): ``k_max`` uniform random actions.
+* The seed's "fine-tune via continuous Langevin when needed" in stage 3 is not done: the
+  actor alone acts.
+* **Greedy** evaluation follows the current stage: Langevin's greedy mode, argmax over the
+  discovered set, the actor's mean.
+* The critic's options (target clipping, n-step replay, ARD) as in grl_bench.critic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from grl_bench.actor import ActorConfig, SampleLedger, actor_gradient
+from grl_bench.agent import Agent
+from grl_bench.critic import FieldCritic
+from grl_bench.discovery import choose_k, discover_actions
+from grl_bench.exploration import HeldRandomExploration
+from grl_bench.kernel import Array
+from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+
+ACTOR_INITS: tuple[str, ...] = ("regress", "none")
+
+
+@dataclass(frozen=True)
+class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
+    """Critic, Langevin (stage 1), discovery (stage 2) and actor (stage 3) hyperparameters."""
+
+    discovery_start: int = 3
+    """First episode of stage 2 (discovered actions); episodes before it are stage 1 (Langevin)."""
+    actor_start: int = 6
+    """First episode of stage 3 (actor-critic); must be >= discovery_start."""
+    k_max: int = 10
+    """Most discovered actions (k chosen by grl_bench.discovery.choose_k up to this)."""
+    recluster_every: int = 1
+    """Episodes between re-clusterings during stage 2."""
+    discrete_temperature: float = 0.1
+    """T of the stage-2 Boltzmann law softmax(Q⁺/T) over the discovered set."""
+    discrete_epsilon: float = 0.05
+    """Probability of a uniformly random discovered action in stage 2."""
+    init_actor: str = "regress"
+    """Stage-3 actor start: 'regress' (mean fitted to the greedy discovered actions) or 'none'."""
+    regress_states: int = 500
+    """Most particle states used by the regression."""
+    init_std: float = 0.3
+    """σ of the actor when stage 3 begins."""
+
+    def __post_init__(self) -> None:
+        LangevinPolicyConfig.__post_init__(self)
+        self._check_actor()
+        for name, ok in {
+            "discovery_start": self.discovery_start >= 0,
+            "actor_start": self.actor_start >= self.discovery_start,
+            "k_max": self.k_max >= 1,
+            "recluster_every": self.recluster_every >= 1,
+            "discrete_temperature": self.discrete_temperature > 0,
+            "discrete_epsilon": 0.0 <= self.discrete_epsilon <= 1.0,
+            "regress_states": self.regress_states >= 1,
+        }.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        if self.init_actor not in ACTOR_INITS:
+            raise ValueError(f"init_actor={self.init_actor!r} is not one of {ACTOR_INITS}")
+
+
+class StagedHybrid(Agent):
+    """Three stages on one particle critic (module docstring)."""
+
+    name = "staged_hybrid"
+    Config = StagedHybridConfig
+    description = "§8.2: Langevin exploration → discovered actions → actor-critic, one shared critic"
+
+    def __init__(self, env: gymnasium.Env, config: StagedHybridConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        low, high = self.info.action_low, self.info.action_high
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
+        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
+        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions, self.action_dim,
+                                             low, high)
+        self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, low, high)
+        self.ledger = SampleLedger()
+        self.discovered: Array | None = None
+        self.episodes = 0
+        self._enter_stage()
+
+    # ------------------------------------------------------------ stages
+    def stage_of(self, episode: int) -> int:
+        """The stage (1, 2 or 3) that training episode ``episode`` (0-based) is in."""
+        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        return 1 if episode < cfg.discovery_start else 2 if episode < cfg.actor_start else 3
+
+    @property
+    def stage(self) -> int:
+        """The current stage."""
+        return self.stage_of(self.episodes)
+
+    def _enter_stage(self) -> None:
+        """Stage work at an episode boundary: (re-)clustering in stage 2, actor fit at stage 3's start."""
+        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        if self.stage == 2 and (self.episodes - cfg.discovery_start) % cfg.recluster_every == 0:
+            self.discover()
+        if self.stage == 3 and self.episodes == cfg.actor_start:
+            if self.discovered is None:  # stage 2 was empty: cluster once for the regression
+                self.discover()
+            if cfg.init_actor == "regress":
+                self.fit_actor_to_discovered()
+
+    def discover(self) -> Array:
+        """Cluster the θ of Ω into the discovered action set (grl_bench.discovery)."""
+        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        low, high = self.info.action_low, self.info.action_high
+        field = self.critic.field
+        if field.size == 0:
+            self.discovered = self.rng.uniform(low, high, (cfg.k_max, self.action_dim))
+        else:
+            thetas = field.memory.Z[:, field.action_dims]
+            k = choose_k(thetas, cfg.k_max, self.rng)
+            self.discovered = discover_actions(thetas, k, self.rng, low, high)
+        return self.discovered
+
+    def fit_actor_to_discovered(self) -> None:
+        """Ridge-regress the actor's mean onto argmax_a Q⁺(s, a) over the discovered set at particle states."""
+        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        field = self.critic.field
+        if field.size == 0 or self.discovered is None:
+            return
+        n = min(field.size, cfg.regress_states)
+        states = field.memory.Z[self.rng.choice(field.size, size=n, replace=False), : self.obs_dim]
+        acts = self.discovered
+        k = acts.shape[0]
+        Z = np.hstack([np.repeat(states, k, axis=0), np.tile(acts, (n, 1))])
+        best = acts[np.argmax(field.value(Z).reshape(n, k), axis=1)]
+        self.actor.fit_mean(states, best)
+
+    # ------------------------------------------------------------ acting
+    def _discrete_action(self, phi: Array, greedy: bool) -> Array:
+        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        acts = self.discovered
+        assert acts is not None
+        q = self.critic.value(phi, acts)
+        if greedy:
+            return acts[int(np.argmax(q))].copy()
+        if self.rng.random() < cfg.discrete_epsilon:
+            return acts[self.rng.integers(len(acts))].copy()
+        p = np.exp((q - q.max()) / cfg.discrete_temperature)
+        return acts[self.rng.choice(len(acts), p=p / p.sum())].copy()
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """The current stage's policy (module docstring)."""
+        phi = self.features(obs)
+        stage = self.stage
+        if stage == 1:
+            if not greedy:
+                held = self.explore.next(self.rng)
+                if held is not None:
+                    self.last_chain = None
+                    self.policy.previous = held
+                    return held
+            action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
+            if not greedy:
+                self.policy.previous = action
+            return action
+        self.last_chain = None
+        if stage == 2:
+            return self._discrete_action(phi, greedy)
+        if greedy:
+            return self.actor.mean(phi)
+        theta, u = self.actor.sample(phi, self.rng)
+        self.ledger.push(theta, u)
+        return theta
+
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """Critic TD in every stage; the actor's score-function step in stage 3."""
+        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        phi = self.features(obs)
+        action = np.asarray(action, dtype=np.float64)
+        stats = self.critic.update(phi, action, reward, self.features(next_obs), next_action, terminated,
+                                   episode_end)
+        stats["stage"] = float(self.stage)
+        if self.stage == 3:
+            u = self.ledger.lookup(action)
+            g = actor_gradient(self.actor, phi, u, stats["td_error"], cfg.advantage, self.critic.value, self.rng,
+                               cfg.advantage_samples)
+            self.actor.step(g, cfg.actor_lr)
+        return stats
+
+    def end_episode(self) -> None:
+        """Count the episode, reset per-episode state and do the next stage's work."""
+        self.policy.previous = None
+        self.explore.reset()
+        self.ledger.clear()
+        self.episodes += 1
+        self._enter_stage()
+
+    # ------------------------------------------------------------ bookkeeping
+    @property
+    def particle_count(self) -> int:
+        """Particles in the shared critic's Ω."""
+        return self.critic.field.size
+
+    def state_dict(self) -> dict[str, Any]:
+        """Generator, critic, actor, stage bookkeeping and every per-episode state."""
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "actor": self.actor.state_dict(),
+                "ledger": self.ledger.state_dict(), "previous": self.policy.previous,
+                "explore": (self.explore.remaining, self.explore.action.copy()),
+                "discovered": None if self.discovered is None else self.discovered.copy(),
+                "episodes": self.episodes}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        self.actor.load_state_dict(state["actor"])
+        self.ledger.load_state_dict(state["ledger"])
+        self.policy.previous = state["previous"]
+        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.discovered = None if state["discovered"] is None else np.array(state["discovered"])
+        self.episodes = int(state["episodes"])
