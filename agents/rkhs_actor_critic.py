@@ -14,17 +14,25 @@ Rules the seed leaves open, chosen here:
   whatever the updates). The action sent is θ = clip(u), u ~ N(μ, σ²), and **log π is that
   of the unclipped u** (kept in a :class:`~grl_bench.actor.SampleLedger` until update(s, θ)
   arrives, SARSA order); this keeps the score-function gradient unbiased.
-* **Advantage** (``advantage``): ``"td"`` A = δ, as in the seed's pseudocode (default, and
-  the ``seed`` preset); ``"q_minus_v"`` A = Q⁺(s, θ) − V̂(s), V̂(s) the mean of Q⁺ over
-  ``advantage_samples`` fresh actor samples (the seed's §3.2 definition of A); ``"expected"``
-  the same advantage averaged over the fresh samples themselves (grl_bench.actor.actor_gradient).
+* **Advantage** (``advantage``): ``"q_minus_v"`` (default) A = Q⁺(s, θ) − V̂(s), V̂(s) the
+  mean of Q⁺(s, ·) over ``advantage_samples`` fresh actor samples — the seed's own definition
+  (§3.2, A_t = Q⁺(s_t, θ_t) − V(s_t), V = E_π Q⁺). ``"td"``: A = δ, the simplification of the
+  seed's pseudocode (§3.3), kept for the ``seed`` preset. With a *Q* critic δ is not an
+  advantage: at the critic's fixed point E[δ | s, θ] = 0 for every θ, so δ carries only the
+  critic's lag; on a contextual bandit "td" never learned, and on PointMass-d2 it learned
+  and then collapsed. ``"expected"``: the same advantage averaged over the fresh samples
+  (grl_bench.actor.actor_gradient), lower variance but σ fell to the floor faster.
 * **Step rule**: Adam with step β (``actor_lr``); ``optimizer="sgd"`` gives the seed's plain
   φ ← φ + β g. The actor update uses δ computed before the critic's MemoryUpdate.
 * **Warm-up**: the actor is not updated for the first ``actor_warmup`` decisions, while
   the critic's Q⁺ is still the prior.
 * **Greedy** evaluation acts with the mean μ_φ(s) (no sampling).
-* The critic's options (target clipping, n-step replay, ARD) as in grl_bench.critic; replay
-  trains the critic only (the actor's score function needs on-policy samples).
+* The critic's options (target clipping, n-step replay) as in grl_bench.critic; replay
+  trains the critic only (the actor's score function needs on-policy samples). **ARD is off**
+  by default (``ard_every=0``): on PointMass-d2 every ARD refit of the critic under this actor
+  went degenerate (ℓ → 0.05 with σ_f² ≈ 170, or ℓ → 20 with σ_f² ≈ 0.06 once the actor
+  concentrated its actions) and the greedy score fell from ~600–800 to ~60; without it the
+  same run kept climbing.
 """
 
 from __future__ import annotations
@@ -45,12 +53,16 @@ from grl_bench.kernel import Array
 class RKHSActorCriticConfig(ActorConfig, FieldConfig):
     """The critic's hyperparameters (FieldConfig) and the actor's (ActorConfig)."""
 
+    ard_every: int = 0
+    """ARD period of the critic; 0 (off) because ARD refits wrecked the actor's critic (module docstring)."""
+
     def __post_init__(self) -> None:
         FieldConfig.__post_init__(self)
         self._check_actor()
 
 
-SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd"}
+SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd",
+                               "ard_every": 500}
 """The seed's pseudocode literally: online 1-step critic, A = δ, plain gradient step."""
 
 

@@ -313,12 +313,12 @@ def actor_gradient(actor: GaussianActor, phi: Array, u: Array, td_error: float, 
 class ActorConfig:
     """Hyperparameters of the Gaussian actor and its update (mixed into the agent configs that use it)."""
 
-    actor_lr: float = 0.01
+    actor_lr: float = 0.002
     """β, the actor's step size."""
     optimizer: str = "adam"
     """Actor step rule: 'adam' or 'sgd' (the seed's plain gradient step)."""
-    advantage: str = "td"
-    """A_t: 'td' (δ, the seed's pseudocode), 'q_minus_v' (Q⁺ − V̂) or 'expected' (averaged over samples)."""
+    advantage: str = "q_minus_v"
+    """A_t: 'q_minus_v' (Q⁺ − V̂, seed §3.2), 'td' (δ, the seed's pseudocode) or 'expected' (sample average)."""
     advantage_samples: int = 16
     """Fresh actor samples per decision for V̂(s) ('q_minus_v' and 'expected')."""
     n_fourier: int = 64

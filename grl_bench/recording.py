@@ -443,7 +443,7 @@ class RerunRecorder:
         self._dec_t.append(env_steps)
         self._dec_d.append(decision)
         self._dec_td.append(float(stats.get("td_error", np.nan)))
-        self._dec_n.append(float(agent.particle_count))
+        self._dec_n.append(float(getattr(agent, "particle_count", 0)))
         self._dec_action.append(action[:2] if action.shape[0] >= 2 else np.array([action[0], 0.0]))
         chain = next((c for c in self._candidates if c is not None and _holds(c, action)), None)
         if chain is not None:

@@ -65,14 +65,15 @@ only count the position twice in the kernel's distance).
 
 Reward per decision, in [0, 1], of the state at the end of the decision: dense and geodesic,
 
-    r = rewards.tolerance(g, bounds=(0, 0), margin=2.0, sigmoid="gaussian", value_at_margin=0.1)
+    r = ½ rewards.tolerance(g, bounds=(0, 0), margin=2.0, sigmoid="gaussian", value_at_margin=0.1)
+      + ½ rewards.tolerance(g, bounds=(0, 0), margin=0.25, sigmoid="gaussian", value_at_margin=0.1)
 
 with g the *geodesic* distance (m) from the agent's centre to the flag disk: the length of the
-shortest collision-free path of the body, 0 inside the disk. So r = 1 inside the flag and
-exp(−½ (g/2 m)² · 2 ln 10) outside it: 0.99 at g = 0.1 m, 0.96 at 0.25 m, 0.56 at 1 m, 0.12 at
-the trap's inner corner (g ≈ 1.9 m), 0.04–0.08 in the start square (g ≈ 2.1–2.3 m), 0.005 at
-the far end of the dead end under the shelf (g ≈ 3.0 m, the largest); never 0 (the margin,
-2 m, is the arena's side, so every reachable state earns a small but nonzero reward). The
+shortest collision-free path of the body, 0 inside the disk. So r = 1 inside the flag. The wide
+term (margin 2 m, the arena's side) guides from everywhere: 0.56 at 1 m, 0.12 at the trap's inner
+corner (g ≈ 1.9 m), 0.04–0.08 in the start square, never 0; the narrow term (margin 0.25 m) makes
+*entering* the flag worth half the reward — with the wide term alone a greedy policy that parked
+0.3 m short lost only 2 % and never arrived (SPL 0). The
 Euclidean distance would reward walking into the trap (its inner corner is 0.55 m from the
 flag); the geodesic one falls along the corridor and rises into the trap. ``g`` comes from a
 distance field precomputed once per process (:class:`GeodesicField`: Dijkstra on a 1 cm grid of
@@ -175,7 +176,7 @@ ORACLE_REPLAN_DISTANCE = 0.05
 ORACLE_WAYPOINT_TOLERANCE = 0.01
 CLOCK_DIRECTIONS = np.deg2rad(np.arange(0.0, 360.0, 30.0))
 GEODESIC_CELL = 0.01
-REWARD_MARGIN = 2.0
+REWARD_MARGINS = (2.0, 0.25)
 REWARD_VALUE_AT_MARGIN = 0.1
 
 
@@ -580,9 +581,10 @@ def geodesic_field() -> GeodesicField:
 
 
 def geodesic_reward(distance: float) -> float:
-    """The reward of a geodesic distance to the flag disk: ``tolerance(d, bounds=(0, 0),
-    margin=REWARD_MARGIN, sigmoid="gaussian", value_at_margin=REWARD_VALUE_AT_MARGIN)``."""
-    return tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGIN, REWARD_VALUE_AT_MARGIN)
+    """The reward of a geodesic distance to the flag disk: the mean of ``tolerance(d, bounds=(0, 0),
+    margin=m, sigmoid="gaussian", value_at_margin=REWARD_VALUE_AT_MARGIN)`` over m in REWARD_MARGINS."""
+    return 0.5 * (tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGINS[0], REWARD_VALUE_AT_MARGIN)
+                  + tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGINS[1], REWARD_VALUE_AT_MARGIN))
 
 
 # --------------------------------------------------------------------------- model
@@ -907,9 +909,9 @@ class NavigationTask(base.Task):
     def get_reward(self, physics: NavigationPhysics) -> float:
         """``tolerance`` of the geodesic distance to the flag disk (1 inside it)."""
         x, y = physics.body_position()
-        return float(rewards.tolerance(self._field.distance(float(x), float(y)), bounds=(0.0, 0.0),
-                                       margin=REWARD_MARGIN, sigmoid="gaussian",
-                                       value_at_margin=REWARD_VALUE_AT_MARGIN))
+        g = self._field.distance(float(x), float(y))
+        return float(np.mean([rewards.tolerance(g, bounds=(0.0, 0.0), margin=m, sigmoid="gaussian",
+                                                value_at_margin=REWARD_VALUE_AT_MARGIN) for m in REWARD_MARGINS]))
 
     def get_termination(self, physics: NavigationPhysics) -> float | None:
         """1 (truncation) at the decision cap, else None — never terminal."""

@@ -129,7 +129,7 @@ def test_greedy_straight_line_policy_fails(task_id: str) -> None:
     corner = np.array([0.35 - nav.BODY_RADIUS, 0.25 - nav.BODY_RADIUS])
     corner_reward = nav.geodesic_reward(nav.geodesic_field().distance(*corner))
     euclidean = float(np.linalg.norm(FLAG - corner)) - nav.ARENA.flag_radius
-    assert corner_reward < 0.2 < 0.8 < nav.geodesic_reward(euclidean), "the trap is not rewarded as near"
+    assert corner_reward < 0.1 < 0.4 < nav.geodesic_reward(euclidean), "the trap is not rewarded as near"
     for seed in range(3):
         info, rewards, infos = _episode(env, _greedy(env), seed=seed)
         assert not info["is_success"] and not any(i["reward_flag"] for i in infos)
@@ -138,7 +138,7 @@ def test_greedy_straight_line_policy_fails(task_id: str) -> None:
         np.testing.assert_allclose(pos, corner, atol=0.01)
         # walking into the trap lowers the reward: the corner is farther from the flag by the
         # only way out than the open floor the greedy policy crossed on its way in
-        assert rewards[-1] == pytest.approx(corner_reward, abs=0.01) and rewards[-1] < max(rewards) - 0.05
+        assert rewards[-1] == pytest.approx(corner_reward, abs=0.01) and rewards[-1] < max(rewards) - 0.025
         assert sum(rewards) < 0.2 * nav.MAX_DECISIONS
 
 
@@ -230,7 +230,10 @@ def test_geodesic_field_matches_the_planner() -> None:
 def test_reward_is_dense_geodesic_and_follows_the_corridor() -> None:
     field = nav.geodesic_field()
     assert nav.geodesic_reward(0.0) == 1.0
-    assert nav.geodesic_reward(nav.REWARD_MARGIN) == pytest.approx(nav.REWARD_VALUE_AT_MARGIN)
+    wide, narrow = nav.REWARD_MARGINS
+    # at the wide margin: ½·0.1 from the wide term, ½·(≈0) from the narrow one
+    assert nav.geodesic_reward(wide) == pytest.approx(0.5 * nav.REWARD_VALUE_AT_MARGIN, abs=1e-12)
+    assert nav.geodesic_reward(narrow) > 0.5 and nav.geodesic_reward(0.3) < 0.6, "entering the flag pays"
     # along the shortest path from the start the reward rises monotonically to 1
     waypoints, _ = nav.shortest_path(nav.ARENA.start_centre, FLAG)
     t = np.linspace(0.0, 1.0, 100)[:, None]
@@ -240,7 +243,7 @@ def test_reward_is_dense_geodesic_and_follows_the_corridor() -> None:
     # a start-region state earns a small but nonzero reward, the corridor more than the trap
     corners = nav.ARENA.start_centre + nav.ARENA.start_half_size * np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]])
     start_r = [nav.geodesic_reward(d) for d in field.distances(corners)]
-    assert 0.03 < min(start_r) <= max(start_r) < 0.12
+    assert 0.015 < min(start_r) <= max(start_r) < 0.06
     corridor, trap = np.array([-0.5, 0.3]), np.array([0.3, 0.2])
     assert np.linalg.norm(corridor - FLAG) > np.linalg.norm(trap - FLAG)
     assert nav.geodesic_reward(field.distance(*corridor)) > nav.geodesic_reward(field.distance(*trap)) + 0.1

@@ -26,12 +26,12 @@ from grl_bench.recording import (
     ENTITY_PATHS,
     RecordPathError,
     RerunRecorder,
-    pose_reader,
     action_grid,
     action_slice_values,
     arena_layout,
     arena_slice_values,
     check_record_path,
+    pose_reader,
 )
 from grl_bench.runner import RunConfig, run
 
@@ -109,7 +109,11 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
 
 def test_every_documented_entity_path_exists(recorded: SimpleNamespace) -> None:
     present = set(recorded.rows)
-    for p in ENTITY_PATHS:
+    expected = set(ENTITY_PATHS)
+    if not recorded.recorder.counts["frames"]:  # no renderer on this machine: a notice instead
+        assert "render" in recorded.recorder._notices
+        expected.discard("camera/frame")
+    for p in sorted(expected):
         assert p in present or any(q.startswith(p + "/") for q in present), p
     assert "world/bodies/mass0" in present
     assert not present & set(ARENA_ENTITY_PATHS)
@@ -289,6 +293,20 @@ class StubArenaEnv:
 
     def render(self) -> None:
         return None
+
+
+def test_arena_layout_reads_other_shapes() -> None:
+    class Env:
+        def obstacle_map(self) -> dict:
+            return {"obstacles": [{"x_min": 0.0, "y_min": 0.1, "x_max": 0.2, "y_max": 0.4}],
+                    "bounds": [[-2.0, -1.0], [2.0, 1.0]], "flag": (0.5, 0.5, 0.0), "flag_radius": 0.2}
+
+    lay = arena_layout(Env())
+    assert lay is not None and lay.bounds == (-2.0, -1.0, 2.0, 1.0)
+    np.testing.assert_array_equal(lay.obstacles, [[0.0, 0.1, 0.2, 0.4]])
+    np.testing.assert_array_equal(lay.flag, [0.5, 0.5])
+    assert lay.flag_radius == 0.2 and lay.position_obs_indices == (0, 1)
+    assert arena_layout(SimpleNamespace()) is None
 
 
 def test_navigation_arena_views(tmp_path: Path) -> None:
