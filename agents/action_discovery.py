@@ -35,6 +35,8 @@ Rules the seed leaves open, chosen here:
   normalised score at 20k env steps fell from 0.68 / 0.44 / 0.60 (seeds 0–2, no ARD) to
   0.31 / 0.07 / 0.41.
 * T and ε of the Boltzmann law are fixed (no annealing).
+* The seed-literal variant: grl_bench.critic.SEED_PRESET (online, 1-step) with
+  ``explore_hold_prob=0``, ``discrete_hold_prob=0`` and ``n_actions=10``.
 """
 
 from __future__ import annotations

@@ -32,7 +32,10 @@ Rules the seed leaves open, chosen here:
   are rewritten to f_ψ of its label — and so are the action coordinates of the critic's
   stored replay transitions — and P, α are refactored once (O(N³), hence every
   ``embed_every`` decisions only). Particle values q_i are kept: the value stays with the
-  primitive, the field is rebuilt around the moved points.
+  primitive, the field is rebuilt around the moved points. A new particle's label is the
+  primitive whose current embedding equals its action coordinates exactly (every point the
+  critic sees is built from the current table); an exact tie of two rows — probability zero
+  under the continuous initialisation — would go to the lower index.
 * **Which primitive a vector is**: ``update`` receives action vectors; the agent remembers
   the indices of its last two training choices (the runner's SARSA order: a then a′) and
   checks that ``execute`` of them is what it was handed; otherwise it finds the index by
@@ -46,6 +49,8 @@ Rules the seed leaves open, chosen here:
   ~400, the memory then filled (1000 particles, 5–10× slower) and the normalised score at
   20k env steps fell from 0.74 / 0.21 / 0.60 (seeds 0–2, no ARD) to −0.03 / 0.16 / 0.07.
 * T and ε are fixed (no annealing); the embedding keeps training for the whole run.
+* The seed-literal variant: grl_bench.critic.SEED_PRESET (online, 1-step) with
+  ``explore_hold_prob=0``.
 """
 
 from __future__ import annotations

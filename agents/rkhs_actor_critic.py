@@ -19,8 +19,9 @@ Rules the seed leaves open, chosen here:
   (§3.2, A_t = Q⁺(s_t, θ_t) − V(s_t), V = E_π Q⁺). ``"td"``: A = δ, the simplification of the
   seed's pseudocode (§3.3), kept for the ``seed`` preset. With a *Q* critic δ is not an
   advantage: at the critic's fixed point E[δ | s, θ] = 0 for every θ, so δ carries only the
-  critic's lag; on a contextual bandit "td" never learned, and on PointMass-d2 it learned
-  and then collapsed. ``"expected"``: the same advantage averaged over the fresh samples
+  critic's lag (MemoryUpdate moves values by η < 1). Measured on PointMass-d2 (seed 1, 20k
+  env steps, ARD off, β = 0.002, greedy score every 2 episodes): "td" 60 → 783 → 60,
+  swinging; "q_minus_v" 244 → 635 … 788, steady. ``"expected"``: the same advantage averaged over the fresh samples
   (grl_bench.actor.actor_gradient), lower variance but σ fell to the floor faster.
 * **Step rule**: Adam with step β (``actor_lr``); ``optimizer="sgd"`` gives the seed's plain
   φ ← φ + β g. The actor update uses δ computed before the critic's MemoryUpdate.

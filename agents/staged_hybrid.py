@@ -29,7 +29,10 @@ Rules the seed leaves open, chosen here:
   actor alone acts.
 * **Greedy** evaluation follows the current stage: Langevin's greedy mode, argmax over the
   discovered set, the actor's mean.
-* The critic's options (target clipping, n-step replay, ARD) as in grl_bench.critic.
+* The critic's options (target clipping, n-step replay) as in grl_bench.critic. **ARD is off**
+  by default (``ard_every=0``): on PointMass-d2 at 20k env steps the hybrid scored 0.24 and
+  0.01 (normalised, seeds 0 and 1) with ARD every 500 updates and 0.34 and 0.84 without, and
+  ARD's refits wrecked the rkhs_actor_critic's critic the same way.
 """
 
 from __future__ import annotations
@@ -73,6 +76,8 @@ class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
     """Most particle states used by the regression."""
     init_std: float = 0.3
     """σ of the actor when stage 3 begins."""
+    ard_every: int = 0
+    """ARD period of the shared critic; 0 (off), as for rkhs_actor_critic (module docstring)."""
 
     def __post_init__(self) -> None:
         LangevinPolicyConfig.__post_init__(self)

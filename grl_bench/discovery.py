@@ -67,7 +67,10 @@ def kmeans(thetas: Array, k: int, rng: np.random.Generator, iterations: int = 20
         with warnings.catch_warnings():
             # Empty clusters are dropped below; scipy's warning about them is noise here.
             warnings.simplefilter("ignore")
-            centres, _ = kmeans2(thetas, k, iter=iterations, minit="++", rng=rng)
+            try:
+                centres, _ = kmeans2(thetas, k, iter=iterations, minit="++", rng=rng)
+            except TypeError:  # scipy < 1.15 calls the generator ``seed``
+                centres, _ = kmeans2(thetas, k, iter=iterations, minit="++", seed=rng)
         labels, dist = vq(thetas, centres)
         centres = centres[np.unique(labels)]
         distortion = float(np.sum(dist**2))

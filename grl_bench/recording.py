@@ -7,7 +7,8 @@ and ``grl-bench demo`` use it.
 
 Timelines: ``env_steps`` (sequence; the env step count after the event) and ``decision``
 (sequence; the decision an event belongs to — control steps of decision t carry t, the
-evaluations carry the number of decisions done). Every row has both.
+evaluations carry the number of decisions done). Every row has both. Defaults:
+``heatmap_every=50`` decisions, ``grid=32``, ``render_every=500`` decisions.
 
 Entity paths
 ------------
@@ -31,15 +32,18 @@ Q⁺ over the action slice (the 2-D view "action slice"; agents with a field onl
     states, projected — coloured by value q_i (viridis over the memory's own min…max). Logged
     with each heatmap.
 ``action/chains``
-    ``LineStrips2D``: the C Langevin chains (θ_0, θ_1 of every step, K+1 points each) of
-    the chain that chose the action executed at decision t (the chain holding that action;
-    decisions whose action was a held random action have none). One row per such decision.
+    ``LineStrips2D``: the C chains (θ_0, θ_1 of every step, K+1 points each) of the Langevin
+    run (``agent.last_chain``) that chose the action executed at decision t — the run one of
+    whose points is that action, so it is drawn at the state s_t it was sampled at. Decisions
+    whose action was not sampled by a chain (held random exploration) have no row.
 ``action/chains/start``, ``action/chains/end``
     ``Points2D``: θ_0 (green) and θ_K (red) of each chain, same rows.
 ``action/taken``
     ``Points2D`` (white): the executed action a_t, on every decision.
 
-Navigation tasks (the env offers ``obstacle_map()``; 2-D view "arena"):
+Navigation tasks (the env offers ``obstacle_map()``; 2-D view "arena"; what is read from
+the env is listed in :func:`arena_layout`, the agent's (x, y) in the observation is found
+through ``position_obs_indices`` or ``observation_at``):
 
 ``arena/value``
     ``DepthImage`` (float32, G×G) of max_{a ∈ A} Q⁺(φ(s with the agent at (x, y)), a) over the
@@ -56,7 +60,7 @@ Navigation tasks (the env offers ``obstacle_map()``; 2-D view "arena"):
 
 Rollouts (the 3-D view "rollout", z up; tasks with ``body_poses()``):
 
-``world/bodies/<name>``
+``world/bodies/<name>`` (``<name>`` from ``body_poses()``, e.g. ``mass0``, ``link1``)
     ``Transform3D`` per training control step: translation = MuJoCo ``xpos``, rotation =
     ``xquat`` converted from MuJoCo's wxyz to rerun's xyzw; ``world/bodies/<name>/marker`` is a
     static point that moves with it. Sent in columns (``send_columns``) at each episode end
@@ -71,7 +75,8 @@ Rollouts (the 3-D view "rollout", z up; tasks with ``body_poses()``):
     ``Image`` (RGB uint8) of ``env.unwrapped.render()`` every ``render_every`` decisions (own
     2-D view "camera"). If the env was made without a render mode but lists ``rgb_array``, the
     mode is switched on for the call and restored; if rendering is unavailable or fails, a
-    one-line notice is printed once and frames are skipped.
+    one-line notice is printed once and frames are skipped. (A frame costs tens of ms with
+    software EGL — hence the sparse default.)
 
 Scalars (``Scalars``; one time-series view each):
 
@@ -90,14 +95,19 @@ any point of training.
 Reading a view
 --------------
 
-* **action slice**: bright = high Q⁺ at this state; the chains should climb toward bright
-  regions and end (red) near the executed action (white). Particles far from the slice's
-  state still show, so their colours need not match the background. Heatmap and particles
-  update every ``heatmap_every`` decisions, chains on every decision. The vertical axis points
-  down (rerun's 2-D convention): θ_1 grows downward.
+* **action slice**: bright = high Q⁺ at this state; the chains (from green starts) should
+  climb toward bright regions, and one of them ends (red) at the executed action (white) —
+  greedy evaluation takes the best point instead. Particles of other states show too, so
+  their colours need not match the background. Heatmap and particles update every
+  ``heatmap_every`` decisions (the view keeps the latest), chains and the action on every
+  decision. The vertical axis points down (rerun's 2-D convention): θ_1 grows downward.
 * **arena**: the greedy value map over positions with obstacles (boxes) and the flag
   (circle); y grows downward as above.
-* **rollout**: body frames and the episode's path; the target as a point.
+* **rollout**: the bodies (orange points) moving at every control step, each finished
+  episode's path, and the episode's target (red).
+* **time series**: training returns and the normalised evaluation score (the learning
+  curve), the TD error (signed), the memory's growth to capacity, the Langevin acceptance
+  (1 without the MALA correction).
 
 Cost and determinism: the recorder evaluates the field directly (``critic.field.value``) and
 never calls ``agent.act`` or draws from the agent's or the env's generators, so a recorded run
@@ -120,7 +130,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from grl_bench.kernel import Array
+from grl_bench.kernel import ARDRBFKernel, Array
 
 ENTITY_PATHS: tuple[str, ...] = (
     "action/heatmap", "action/particles", "action/chains", "action/chains/start", "action/chains/end",
@@ -219,57 +229,71 @@ class ArenaLayout:
     observation_at: Callable[[Array, Array], Array] | None = None
 
 
-def _attr(obj: Any, names: Sequence[str], source: dict[str, Any] | None = None) -> Any:
-    """The first attribute (called if callable) or ``source`` key among ``names``, else None."""
-    for n in names:
-        if source is not None and n in source:
-            return source[n]
-        if hasattr(obj, n):
-            v = getattr(obj, n)
-            return v() if callable(v) else v
+def _get(obj: Any, name: str) -> Any:
+    """``obj[name]`` for a dict, else ``obj.name`` (called if it is a method); KeyError if absent."""
+    if isinstance(obj, dict):
+        return obj[name]
+    if not hasattr(obj, name):
+        raise KeyError(name)
+    v = getattr(obj, name)
+    return v() if callable(v) else v
+
+
+def _first(names: Sequence[str], *sources: Any) -> Any:
+    """The first of ``names`` found in any of ``sources`` (in order), else None."""
+    for src in sources:
+        if src is None:
+            continue
+        for n in names:
+            try:
+                return _get(src, n)
+            except KeyError:
+                continue
     return None
 
 
+def _rect(o: Any) -> list[float]:
+    """(x_min, y_min, x_max, y_max) of a rectangle given by named bounds (attributes or keys)."""
+    for keys in (("x_min", "y_min", "x_max", "y_max"), ("xmin", "ymin", "xmax", "ymax")):
+        try:
+            return [float(_get(o, k)) for k in keys]
+        except KeyError:
+            continue
+    for lo_k, hi_k in (("low", "high"), ("lo", "hi"), ("mins", "maxs")):
+        try:
+            lo, hi = np.asarray(_get(o, lo_k), dtype=np.float64), np.asarray(_get(o, hi_k), dtype=np.float64)
+            return [float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])]
+        except KeyError:
+            continue
+    raise ValueError(f"cannot read an axis-aligned rectangle from {o!r}")
+
+
 def _as_rects(obj: Any) -> Array:
-    """Rectangles as rows (x_min, y_min, x_max, y_max) from an array or objects with bounds."""
+    """Rectangles as rows (x_min, y_min, x_max, y_max): an (n, 4) array in that order, or objects
+    (or dicts) with named bounds (``x_min``…, ``xmin``…, ``low``/``high``)."""
     if obj is None:
         return np.zeros((0, 4))
-    try:
-        return np.asarray(obj, dtype=np.float64).reshape(-1, 4)
-    except (TypeError, ValueError):
-        pass
-    rows = []
-    for o in obj:
-        get = (lambda k, o=o: o[k]) if isinstance(o, dict) else (lambda k, o=o: getattr(o, k))
-        for keys in (("x_min", "y_min", "x_max", "y_max"), ("xmin", "ymin", "xmax", "ymax")):
-            try:
-                rows.append([float(get(k)) for k in keys])
-                break
-            except (KeyError, AttributeError):
-                continue
-        else:
-            for lo_k, hi_k in (("low", "high"), ("lo", "hi"), ("mins", "maxs")):
-                try:
-                    rows.append(list(np.asarray(get(lo_k), float)[:2]) + list(np.asarray(get(hi_k), float)[:2]))
-                    break
-                except (KeyError, AttributeError):
-                    continue
-            else:
-                raise ValueError(f"cannot read an axis-aligned rectangle from {o!r}")
-    return np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+    if isinstance(obj, np.ndarray) and obj.dtype.kind in "fiu":
+        return obj.astype(np.float64).reshape(-1, 4)
+    items = list(obj)
+    if items and all(isinstance(v, int | float | np.number) for v in np.ravel(np.asarray(items, dtype=object))):
+        return np.asarray(items, dtype=np.float64).reshape(-1, 4)
+    return np.asarray([_rect(o) for o in items], dtype=np.float64).reshape(-1, 4)
 
 
 def _as_bounds(obj: Any) -> tuple[float, float, float, float]:
-    """(x_min, y_min, x_max, y_max) from 4 numbers, a (2, 2) array of corners or a half-width."""
-    a = np.asarray(obj, dtype=np.float64)
-    if a.size == 1:
-        h = float(abs(a))
-        return (-h, -h, h, h)
-    if a.shape == (2, 2):
-        if not np.all(a[0] < a[1]):  # rows (x_min, x_max), (y_min, y_max)
+    """(x_min, y_min, x_max, y_max) from a rectangle object, 4 numbers in that order, a (2, 2)
+    array of corners (or of (min, max) per axis), or a half-width h (the square [−h, h]²)."""
+    if not isinstance(obj, list | tuple | np.ndarray | int | float | np.number):
+        x0, y0, x1, y1 = _rect(obj)
+    else:
+        a = np.asarray(obj, dtype=np.float64)
+        if a.size == 1:
+            h = float(abs(a.reshape(-1)[0]))
+            return (-h, -h, h, h)
+        if a.shape == (2, 2) and not np.all(a[0] < a[1]):  # rows (x_min, x_max), (y_min, y_max)
             a = a.T
-        a = a.reshape(-1)
-    x0, y0, x1, y1 = (float(v) for v in a.reshape(-1)[:4])
+        x0, y0, x1, y1 = (float(v) for v in a.reshape(-1)[:4])
     if not (x0 < x1 and y0 < y1):
         raise ValueError(f"arena bounds {obj!r} are not (x_min, y_min, x_max, y_max)")
     return (x0, y0, x1, y1)
@@ -278,24 +302,31 @@ def _as_bounds(obj: Any) -> tuple[float, float, float, float]:
 def arena_layout(env: Any) -> ArenaLayout | None:
     """The arena of a navigation env, read defensively, or None when the env has none.
 
-    Looked up on ``env.unwrapped``: ``obstacle_map()`` (required; rectangles, or a dict with
-    ``obstacles``/``bounds``/``flag``/``flag_radius``), ``arena_bounds``/``arena``/``bounds``,
-    ``flag_position``/``flag``, ``flag_radius``, ``position_obs_indices`` (default (0, 1)) and
-    an optional ``observation_at(obs, xy)``. Attributes may be values or methods.
+    ``env.unwrapped.obstacle_map()`` (required) may return a layout object or dict with
+    ``bounds`` (a rectangle), ``obstacles`` (and ``walls``, drawn too), ``flag`` and
+    ``flag_radius`` — as tasks/navigation.py's ``ArenaLayout`` does — or just the rectangles.
+    What the map lacks is looked up on the env: ``arena_bounds``/``arena``/``bounds``,
+    ``flag_position``/``flag``, ``flag_radius``; ``position_obs_indices`` (default (0, 1):
+    the observation starts with the agent's (x, y)) and an optional ``observation_at(obs, xy)``.
+    Rectangles are objects with named bounds, or rows (x_min, y_min, x_max, y_max).
     """
     u = getattr(env, "unwrapped", env)
     if not hasattr(u, "obstacle_map"):
         return None
     m = u.obstacle_map()
-    src = m if isinstance(m, dict) else None
-    obstacles = _as_rects(src.get("obstacles") if src is not None else m)
-    bounds_raw = _attr(u, ("arena_bounds", "arena", "bounds"), src)
+    structured = isinstance(m, dict) or hasattr(m, "obstacles")
+    src = m if structured else None
+    obstacles = _as_rects(_get(m, "obstacles") if structured else m)
+    walls = _first(("walls",), src)
+    if walls is not None:
+        obstacles = np.concatenate([_as_rects(walls), obstacles])
+    bounds_raw = _first(("bounds", "arena_bounds", "arena"), src, u)
     if bounds_raw is None and obstacles.size:
         bounds_raw = np.concatenate([obstacles[:, :2].min(0), obstacles[:, 2:].max(0)])
     bounds = _as_bounds(bounds_raw if bounds_raw is not None else 1.0)
-    flag = _attr(u, ("flag_position", "flag", "flag_pos", "goal"), src)
-    radius = _attr(u, ("flag_radius",), src)
-    idx = _attr(u, ("position_obs_indices", "xy_obs_indices"))
+    flag = _first(("flag", "flag_position", "flag_pos", "goal"), src, u)
+    radius = _first(("flag_radius",), src, u)
+    idx = _first(("position_obs_indices", "xy_obs_indices"), u)
     obs_at = getattr(u, "observation_at", None)
     return ArenaLayout(
         bounds=bounds, obstacles=obstacles,
@@ -318,6 +349,9 @@ def arena_slice_values(field: Any, features: Callable[[Array], Array], obs: Arra
 
     Pixel [i, j] is x = centre j, y = centre i of :func:`arena_grid`; the observation is ``obs``
     with the agent moved there (``layout.observation_at`` or the position coordinates replaced).
+    For the ARD RBF kernel, k((φ, θ), z_i) = k_s(φ, φ_i) k_θ(θ, θ_i)/σ_f² factorises, so all
+    G²·|A| values cost about one G² evaluation: Q⁺ = m₀ + σ_f² (K_s ∘ α) K_θᵀ; other kernels
+    go through ``field.value``.
     """
     xs, ys = arena_grid(layout, grid)
     yy, xx = np.meshgrid(ys, xs, indexing="ij")
@@ -328,12 +362,26 @@ def arena_slice_values(field: Any, features: Callable[[Array], Array], obs: Arra
     else:
         batch = np.repeat(obs[None, :], xy.shape[0], axis=0)
         batch[:, list(layout.position_obs_indices)] = xy
-    phi = np.stack([features(o) for o in batch])
+    phi = np.asarray(features(batch), dtype=np.float64)
+    if phi.shape != (batch.shape[0], field.state_dim):
+        phi = np.stack([np.asarray(features(o), dtype=np.float64).reshape(-1) for o in batch])
     actions = np.atleast_2d(np.asarray(actions, dtype=np.float64))
-    best = np.full(xy.shape[0], -np.inf)
-    for a in actions:
-        best = np.maximum(best, field.value(np.hstack([phi, np.broadcast_to(a, (phi.shape[0], a.shape[0]))])))
-    return best.reshape(grid, grid).astype(np.float32)
+    sd = field.state_dim
+    if isinstance(field.kernel, ARDRBFKernel) and field.size:
+        inv = np.exp(-field.kernel.log_lengthscales)
+        Zm = field.memory.Z
+        k_s = np.exp(-0.5 * _sq_dist(phi * inv[:sd], Zm[:, :sd] * inv[:sd]))
+        k_a = np.exp(-0.5 * _sq_dist(actions * inv[sd:], Zm[:, sd:] * inv[sd:]))
+        q = field.prior_mean + field.kernel.signal_variance * ((k_s * field.alpha) @ k_a.T)
+    else:
+        q = np.stack([field.value(np.hstack([phi, np.broadcast_to(a, (phi.shape[0], a.shape[0]))]))
+                      for a in actions], axis=1)
+    return q.max(axis=1).reshape(grid, grid).astype(np.float32)
+
+
+def _sq_dist(A: Array, B: Array) -> Array:
+    """Squared Euclidean distances between the rows of A and B, via one matrix product."""
+    return np.maximum((A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T), 0.0)
 
 
 def value_colors(values: Array) -> Array:

@@ -91,7 +91,13 @@ BEATS_RANDOM_BUDGET = {"grl_bench/PointMass-d2-v0": 15000, "grl_bench/Navigation
 @pytest.mark.parametrize("task_id", [t for t in BEATS_RANDOM_BUDGET if t in task_registry()])
 @pytest.mark.parametrize("name", LEARNERS)
 def test_beats_random_at_a_fixed_seed(name: str, task_id: str) -> None:
-    res = run(RunConfig(task=task_id, agent=name, seed=0, steps=BEATS_RANDOM_BUDGET[task_id],
-                        eval_every=BEATS_RANDOM_BUDGET[task_id], eval_episodes=5))
-    best = max(c["normalised_score"] for c in res["curve"][1:])
-    assert best > 0.1, f"{name} on {task_id}: normalised {best:.3f} (random = 0)"
+    """The best greedy evaluation's mean *return* beats the measured random reference by 10% of
+    the random→oracle gap (return, not SPL: SPL is 0 until a policy enters the flag)."""
+    from grl_bench.references import load_references
+
+    ref = load_references()[task_id]
+    lo, hi = ref["random"]["mean_return"], ref["oracle"]["mean_return"]
+    steps = BEATS_RANDOM_BUDGET[task_id]
+    res = run(RunConfig(task=task_id, agent=name, seed=0, steps=steps, eval_every=steps // 3, eval_episodes=5))
+    best = max(float(np.mean(c["eval_returns"])) for c in res["curve"][1:])
+    assert best > lo + 0.1 * (hi - lo), f"{name} on {task_id}: best eval return {best:.1f}, random {lo:.1f}"

@@ -16,7 +16,7 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from grl_bench import cli
-from grl_bench.envs import PrimitiveActions, TaskInfo, make_env
+from grl_bench.envs import PrimitiveActions, TaskInfo, make_env, task_registry
 from grl_bench.field import ReinforcementField
 from grl_bench.kernel import ARDRBFKernel
 from grl_bench.langevin import LangevinChain
@@ -344,3 +344,61 @@ def test_navigation_arena_views(tmp_path: Path) -> None:
     particles = np.asarray(rows["arena/particles"][-1]["Points2D:positions"])
     np.testing.assert_allclose(particles, field.memory.Z[:, :2] * 0.5, rtol=1e-6)
     assert "camera/frame" not in rows and "render" in rec._notices
+
+
+def test_arena_values_factorise_like_the_field() -> None:
+    field = ReinforcementField(ARDRBFKernel.from_lengthscales(np.array([0.3, 0.5, 1.0, 2.0, 0.4, 0.6]), 2.0),
+                               state_dim=4, capacity=80, prior_mean=0.1)
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        field.insert(rng.uniform(-1, 1, 6), float(rng.uniform(0, 1)))
+    env = StubArenaEnv()
+    layout = arena_layout(env)
+    assert layout is not None
+    features = lambda o: np.asarray(o, dtype=np.float64) / env.task_info.obs_scale  # noqa: E731
+    obs = np.array([0.1, 0.2, -0.3, 0.4])
+    acts = env.task_info.discrete_actions
+    got = arena_slice_values(field, features, obs, layout, acts, 5)
+    xs, ys = (np.linspace(-0.8, 0.8, 5),) * 2
+    brute = np.zeros((5, 5))
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            phi = features(np.array([x, y, obs[2], obs[3]]))
+            brute[i, j] = max(field.value(np.concatenate([phi, a]))[0] for a in acts)
+    np.testing.assert_allclose(got, brute.astype(np.float32), rtol=1e-6, atol=1e-7)
+
+
+NAV = "grl_bench/Navigation-Polar-v0"
+
+
+@pytest.mark.skipif(NAV not in task_registry(), reason="no navigation task registered")
+def test_navigation_run_records_the_arena(tmp_path: Path) -> None:
+    path = tmp_path / "nav.rrd"
+    cfg = RunConfig(task=NAV, agent="continuous_rf_sarsa", seed=0, steps=160, eval_every=160, eval_episodes=1,
+                    max_eval_steps=10)
+    captured: dict[str, Any] = {}
+
+    class Keep(RerunRecorder):
+        def on_evaluation(self, env_steps, env, agent, mean_score, normalised):  # noqa: ANN001, ANN201
+            super().on_evaluation(env_steps, env, agent, mean_score, normalised)
+            captured["agent"], captured["env"] = agent, env
+
+    result = run(cfg, recorder=Keep(path, NAV, heatmap_every=40, grid=8, render_every=0))
+    rows = read_rows(path)
+    for p in ARENA_ENTITY_PATHS + ("action/heatmap", "action/chains", "world/bodies/agent", "world/target"):
+        assert p in rows, p
+    assert len(rows["arena/value"]) == result["decisions"] // 40 + len(result["curve"])
+    assert len(rows["world/bodies/agent"]) == result["env_steps"]  # one control step per decision here
+    layout = arena_layout(captured["env"])
+    assert layout is not None and layout.bounds == (-1.0, -1.0, 1.0, 1.0)
+    boxes = rows["arena/obstacles"][0]
+    assert len(boxes["Boxes2D:half_sizes"]) == len(layout.obstacles) >= 4
+    np.testing.assert_allclose(rows["arena/flag"][0]["Points2D:positions"], [layout.flag])
+    np.testing.assert_allclose(np.asarray(rows["world/target"][0]["Points3D:positions"])[0, :2], layout.flag)
+    agent = captured["agent"]
+    last = rows["arena/value"][-1]
+    expected = arena_slice_values(agent.critic.field, agent.features, np.asarray(last["obs"]), layout,
+                                  captured["env"].unwrapped.task_info.discrete_actions, 8)
+    np.testing.assert_array_equal(depth_values(last), expected)
+    xy = np.asarray(rows["arena/trajectory"][0]["LineStrips2D:strips"][0])
+    assert xy.shape[1] == 2 and np.all(np.abs(xy) <= 1.0)
