@@ -16,7 +16,10 @@ Rules the seed leaves open, chosen here:
 * **Returns**: R_t = Σ_{k<H} γ^k r_{t+k}, the discounted return-to-go over at most H =
   ``return_horizon`` decisions and never past the episode's end (a time-limit truncation
   cuts the last returns short; there is no critic to bootstrap from, "no TD needed").
-  γ^H at the default H = 60, γ = 0.95 is 0.05, so the horizon changes R_t by little.
+  Default γ = 0.8, H = 20 (γ^H = 0.012, so the horizon changes R_t by little): the variance
+  of R_t, not its bias, limits REINFORCE here. On PointMass-d2 (seed 0, 15k env steps,
+  β = 10) γ = 0.8 reached a normalised 0.58 where γ = 0.9 (H = 30) reached 0.48 and
+  γ = 0.95 (H = 60) stayed near 0.1–0.2.
 * **When to update**: every ``update_every`` decisions and at each episode end, on the
   decisions whose R_t is complete (H decisions followed, or the episode ended). An update
   uses the field as it is then (slightly off-policy for the older decisions of a batch).
@@ -84,10 +87,12 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
     """K, Langevin steps per decision and per score chain."""
     metropolis: bool = True
     """MALA correction, so that π_Ω is the chains' stationary law (the score assumes samples of π_Ω)."""
-    pg_lr: float = 1.0
-    """β, the step of the particle values along the policy gradient."""
-    return_horizon: int = 60
-    """H, decisions summed into a return-to-go."""
+    gamma: float = 0.8
+    """Discount of the returns-to-go (shorter than the critics' 0.95: REINFORCE's variance grows with it)."""
+    pg_lr: float = 10.0
+    """β, the step of the particle values along the policy gradient (before the trust region)."""
+    return_horizon: int = 20
+    """H, decisions summed into a return-to-go (γ^H = 0.012 at the defaults)."""
     update_every: int = 25
     """Decisions between policy-gradient updates (and one at every episode end)."""
     baseline: str = "value"

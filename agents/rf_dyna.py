@@ -59,6 +59,9 @@ PLAN_ACTIONS = ("uniform", "policy")
 class RFDynaConfig(LangevinPolicyConfig):
     """RF-Dyna hyperparameters: the critic's and Langevin policy's, plus the model's and planner's."""
 
+    ard_every: int = 0
+    """ARD every this many updates; 0 (off) by default: on PointMass-d2 the fit fell to every ℓ at its
+    lower bound (σ_f² ≈ 30–300) within 1000 updates and filled the memory (module docstring)."""
     plan_steps: int = 8
     """Simulated TD updates per real decision (0 = continuous RF-SARSA plus an idle model)."""
     plan_actions: str = "uniform"

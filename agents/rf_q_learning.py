@@ -62,6 +62,9 @@ MAX_METHODS = ("ascent", "langevin")
 class RFQLearningConfig(LangevinPolicyConfig):
     """RF-Q-learning hyperparameters: the critic's and Langevin policy's, plus the maximiser's."""
 
+    ard_every: int = 0
+    """ARD every this many updates; 0 (off) by default: on PointMass-d2 the fit fell to every ℓ at its
+    lower bound (σ_f² ≈ 30–300) within 1000 updates and filled the memory (module docstring)."""
     n_step: int = 1
     """n of the replayed returns; 1 = exact Q-learning, > 1 = uncorrected n-step (module docstring)."""
     max_starts: int = 8

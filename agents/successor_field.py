@@ -70,6 +70,9 @@ FEATURE_OF = ("next", "current")
 class SuccessorFieldConfig(LangevinPolicyConfig):
     """Successor-field hyperparameters: the critic's and Langevin policy's, plus features and reward fit."""
 
+    ard_every: int = 0
+    """ARD every this many updates; 0 (off) by default: on PointMass-d2 the fit fell to every ℓ at its
+    lower bound (σ_f² ≈ 30–300) within 1000 updates and filled the memory (module docstring)."""
     n_features: int = 128
     """K, the most RBF state features (centres); φ_sf has K + 1 entries with the constant."""
     feature_lengthscale: float = 1.5

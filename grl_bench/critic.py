@@ -67,6 +67,10 @@ class FieldConfig:
     """Run ARD every this many updates (0 = never)."""
     ard_subset: int = 200
     """Particles used by one ARD fit."""
+    ard_min_lengthscale: float = 0.05
+    """Lower ARD bound of every lengthscale (state dims in observation-scale units)."""
+    ard_max_signal_variance: float = 1000.0
+    """Upper ARD bound of σ_f²."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -83,6 +87,8 @@ class FieldConfig:
             "replay_capacity": self.replay_capacity >= 1,
             "ard_every": self.ard_every >= 0,
             "ard_subset": self.ard_subset >= 2,
+            "ard_min_lengthscale": 0 < self.ard_min_lengthscale < 20.0,
+            "ard_max_signal_variance": self.ard_max_signal_variance > 1e-2,
         }
         for name, ok in checks.items():
             if not ok:
@@ -143,13 +149,15 @@ class FieldCritic:
         self.rng = rng
         self.state_dim = state_dim
         self.action_dim = action_dim
-        ls = np.concatenate([np.full(state_dim, config.state_lengthscale), np.full(action_dim, config.action_lengthscale)])
+        ls = np.concatenate([np.full(state_dim, config.state_lengthscale),
+                             np.full(action_dim, config.action_lengthscale)])
         kernel = ARDRBFKernel.from_lengthscales(ls, config.signal_variance)
         self.field = ReinforcementField(
             kernel, state_dim, config.capacity, config.noise_variance, config.prior_mean, config.eviction  # type: ignore[arg-type]
         )
         self.memory_update = AssociateOrInsert(config.tau, config.eta)
-        self.replay = TransitionReplay(config.replay_capacity, state_dim + action_dim) if config.replay_per_step else None
+        self.replay = (TransitionReplay(config.replay_capacity, state_dim + action_dim)
+                       if config.replay_per_step else None)
         self.r_min = np.inf
         self.r_max = -np.inf
         self.updates = 0
@@ -221,7 +229,9 @@ class FieldCritic:
         sub = self.rng.choice(n, size=m, replace=False)
         Z = self.field.memory.Z[sub]
         y = self.field.memory.q[sub] - self.field.prior_mean
-        kernel, _, lml = fit_ard(self.field.kernel, self.field.noise_variance, Z, y, ARDBounds())
+        bounds = ARDBounds(lengthscale=(self.config.ard_min_lengthscale, 20.0),
+                           signal_variance=(1e-2, self.config.ard_max_signal_variance))
+        kernel, _, lml = fit_ard(self.field.kernel, self.field.noise_variance, Z, y, bounds)
         self.field.set_kernel(kernel)
         return lml
 

@@ -36,7 +36,16 @@ from grl_bench.recording import (
 from grl_bench.runner import RunConfig, run
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-rr.set_strict_mode(True)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def strict_rerun() -> Any:
+    """Logging errors raise in these tests (rerun's strict mode), restored afterwards."""
+    before = rr.strict_mode()
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(before)
+
 
 TASK = "grl_bench/PointMass-d2-v0"
 CFG = RunConfig(task=TASK, agent="continuous_rf_sarsa", seed=3, steps=1200, eval_every=600, eval_episodes=1,
