@@ -18,6 +18,12 @@ Departures from the seed's pseudocode, all options of :class:`FieldConfig` (the
   Σ_k γ^k r_{j+k} + γ^n Q⁺(s_{j+n}, θ_{j+n}) under the current field (lesson 5).
 * **Periodic ARD** every ``ard_every`` updates on a random subset of ``ard_subset``
   particles, noise σ_n² held fixed (a fitted σ_n² fell to where bootstrapping diverged).
+  **Off by default**: fitted to the particles' TD targets — non-stationary, bootstrapped
+  values, not samples of a fixed function — the marginal likelihood drove the lengthscales
+  to their lower bound and σ_f² up. Measured on PointMass-d2, continuous_rf_sarsa, 15k env
+  steps, seeds 0/1: normalised 0.77/0.68 without ARD, 0.53/0.05 with ARD every 500 updates,
+  0.05/0.25 with ARD bounded to ℓ ≥ 0.5, σ_f² ≤ 100. The task-supplied observation scales
+  set the resolution instead (DESIGN.md §9, lesson 1). The ``seed`` preset turns ARD on.
 """
 
 from __future__ import annotations
@@ -63,8 +69,8 @@ class FieldConfig:
     """n of the replayed n-step returns."""
     replay_capacity: int = 20000
     """Transitions kept for replay."""
-    ard_every: int = 500
-    """Run ARD every this many updates (0 = never)."""
+    ard_every: int = 0
+    """Run ARD every this many updates (0 = never; the ``seed`` preset uses 500)."""
     ard_subset: int = 200
     """Particles used by one ARD fit."""
     ard_min_lengthscale: float = 0.05
@@ -97,7 +103,7 @@ class FieldConfig:
             raise ValueError(f"eviction={self.eviction!r} is not one of {EVICTION_RULES}")
 
 
-SEED_PRESET = {"replay_per_step": 0, "n_step": 1}
+SEED_PRESET = {"replay_per_step": 0, "n_step": 1, "ard_every": 500}
 """Overrides that make a field agent follow the seed's pseudocode literally (online, 1-step)."""
 
 
