@@ -18,8 +18,8 @@ Rules the seed leaves open, chosen here:
   cuts the last returns short; there is no critic to bootstrap from, "no TD needed").
   Default γ = 0.8, H = 20 (γ^H = 0.012, so the horizon changes R_t by little): the variance
   of R_t, not its bias, limits REINFORCE here. On PointMass-d2 (seed 0, 15k env steps,
-  β = 10) γ = 0.8 reached a normalised 0.58 where γ = 0.9 (H = 30) reached 0.48 and
-  γ = 0.95 (H = 60) stayed near 0.1–0.2.
+  β = 10, trust region 2λ) γ = 0.8 reached a normalised 0.58 where γ = 0.9 (H = 30) reached
+  0.48 and γ = 0.95 (H = 60) stayed near 0.1–0.2.
 * **When to update**: every ``update_every`` decisions and at each episode end, on the
   decisions whose R_t is complete (H decisions followed, or the episode ended). An update
   uses the field as it is then (slightly off-policy for the older decisions of a batch).
@@ -45,7 +45,11 @@ Rules the seed leaves open, chosen here:
   largest (the rest get numerically nothing from far-away decisions and keep their
   last-use stamp, so LRU eviction drops the particles no recent decision needed).
 * **Trust region**: Δq is scaled down so that the energy change |ΔQ⁺| at the batch's own
-  points stays ≤ ``max_energy_step`` · λ (REINFORCE's steps are heavy-tailed).
+  points stays ≤ ``max_energy_step`` · λ (REINFORCE's steps are heavy-tailed). With the
+  defaults β = 30, 4λ the region is active in most updates, so the step is in effect "move
+  the energy by up to 4λ along the gradient": at β = 1 the energies stayed within ±3λ and
+  the policy near uniform; β = 30 / 4λ scored 0.83 and 0.77 (seeds 0, 1; 15k and 20k env
+  steps) against 0.52 and 0.59 for β = 10 / 2λ.
 * **Greedy** evaluation: LangevinPolicy's greedy mode (λ·greedy_temperature_factor, best chain
   point). Training acts without the held random actions (they would make the data off-policy
   for the score function), ``explore_hold_prob`` defaults to 0; λ is the exploration.
@@ -89,7 +93,7 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
     """MALA correction, so that π_Ω is the chains' stationary law (the score assumes samples of π_Ω)."""
     gamma: float = 0.8
     """Discount of the returns-to-go (shorter than the critics' 0.95: REINFORCE's variance grows with it)."""
-    pg_lr: float = 10.0
+    pg_lr: float = 30.0
     """β, the step of the particle values along the policy gradient (before the trust region)."""
     return_horizon: int = 20
     """H, decisions summed into a return-to-go (γ^H = 0.012 at the defaults)."""
@@ -105,7 +109,7 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
     """Langevin chains per decision for E_π in the score."""
     score_keep: int = 5
     """Last points of each score chain used as samples."""
-    max_energy_step: float = 2.0
+    max_energy_step: float = 4.0
     """Trust region: largest |ΔQ⁺| at a batch's points per update, in units of λ."""
     update_threshold: float = 1e-3
     """Particles with |Δq_i| below this fraction of max |Δq| are not updated."""

@@ -34,7 +34,14 @@ Rules the seed leaves open, chosen here:
   are clipped to the range of real rewards seen; targets get the critic's clipping.
 * **Simulated updates are 1-step SARSA**, θ̂′ from the behaviour's Langevin sampler (batched over
   the simulated states), targets computed under the field before the batch's MemoryUpdates.
-* Exploration, box, ARD, MALA as in ``continuous_rf_sarsa``.
+* **Simulated transitions do not insert** (``plan_inserts=False``): they only move particles
+  already associated with (ŝ, θ̂) — the model propagates values between the particles real
+  experience placed, it does not grow the memory (with inserts, uniform θ̂ filled the memory
+  to capacity with simulated points and LRU evicted the real ones).
+* **ARD off by default** (``ard_every=0``), as in ``rf_q_learning``: the critic's periodic ARD
+  collapsed to the lower lengthscale bound on PointMass-d2 and filled the memory (seed-0
+  normalised score at 15k env steps −0.04 with ARD, 0.40 without).
+* Exploration, box, MALA as in ``continuous_rf_sarsa``.
 """
 
 from __future__ import annotations

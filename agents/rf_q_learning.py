@@ -35,8 +35,14 @@ Rules the seed leaves open, chosen here:
   policy's greedy mode (low-temperature chains, best point).
 * **Overestimation.** A max over a noisy GP mean is biased upward; the critic's target
   clipping to [r_min/(1−γ), r_max/(1−γ)] bounds it (DESIGN.md §9, lesson 2). No double-Q.
-* **Exploration, box, ARD, MALA** as in ``continuous_rf_sarsa`` (held random actions, reflecting
-  chains, ARD every ``ard_every`` updates, MALA off).
+* **ARD off by default** (``ard_every=0``): the kernel keeps the task's scale (unit state
+  lengthscale in observation-scale units, 0.5 in the box). With the critic's ARD every 500
+  updates the fit on PointMass-d2 collapsed (every ℓ at its 0.05 lower bound, σ_f² ≈ 30–300)
+  by decision 1000 and the memory filled to capacity; seed-0 scores at 15k env steps went
+  from −0.12 (ARD) to 0.31 (fixed). The same holds for ``continuous_rf_sarsa``'s critic, which
+  this agent shares.
+* **Exploration, box, MALA** as in ``continuous_rf_sarsa`` (held random actions, reflecting
+  chains, MALA off).
 """
 
 from __future__ import annotations

@@ -23,6 +23,10 @@ Rules the seed leaves open, chosen here:
   env steps, ARD off, β = 0.002, greedy score every 2 episodes): "td" 60 → 783 → 60,
   swinging; "q_minus_v" 244 → 635 … 788, steady. ``"expected"``: the same advantage averaged over the fresh samples
   (grl_bench.actor.actor_gradient), lower variance but σ fell to the floor faster.
+* **Exploration**: besides σ, the held random actions of the prototype (DESIGN.md §9, as in
+  continuous RF-SARSA; ``explore_hold_prob``, 0 = the actor alone). The actor did not draw
+  those actions, so at such decisions its update is the ``"expected"`` gradient at s (fresh
+  actor samples scored by the critic), never the score of the held action.
 * **Step rule**: Adam with step β (``actor_lr``); ``optimizer="sgd"`` gives the seed's plain
   φ ← φ + β g. The actor update uses δ computed before the critic's MemoryUpdate.
 * **Warm-up**: the actor is not updated for the first ``actor_warmup`` decisions, while
@@ -47,6 +51,7 @@ import numpy as np
 from grl_bench.actor import ActorConfig, SampleLedger, actor_gradient
 from grl_bench.agent import Agent
 from grl_bench.critic import FieldConfig, FieldCritic
+from grl_bench.exploration import HeldRandomExploration
 from grl_bench.kernel import Array
 
 
@@ -56,10 +61,18 @@ class RKHSActorCriticConfig(ActorConfig, FieldConfig):
 
     ard_every: int = 0
     """ARD period of the critic; 0 (off) because ARD refits wrecked the actor's critic (module docstring)."""
+    explore_hold_prob: float = 0.1
+    """Probability per decision of starting to hold a uniform random action (0 = the actor's σ alone)."""
+    explore_hold_decisions: int = 10
+    """How many decisions a random action is held."""
 
     def __post_init__(self) -> None:
         FieldConfig.__post_init__(self)
         self._check_actor()
+        if not 0.0 <= self.explore_hold_prob <= 1.0:
+            raise ValueError(f"invalid explore_hold_prob={self.explore_hold_prob!r} in {type(self).__name__}")
+        if self.explore_hold_decisions < 1:
+            raise ValueError(f"invalid explore_hold_decisions={self.explore_hold_decisions!r} in {type(self).__name__}")
 
 
 SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd",
@@ -81,13 +94,18 @@ class RKHSActorCritic(Agent):
         self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
                                     self.info.action_high)
         self.ledger = SampleLedger()
+        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions, self.action_dim,
+                                             self.info.action_low, self.info.action_high)
         self.decisions = 0
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
-        """θ = clip(u), u ~ π_φ(·|s) when training; the mean μ_φ(s) when greedy."""
+        """θ = clip(u), u ~ π_φ(·|s) (or a held random action) when training; the mean μ_φ(s) when greedy."""
         phi = self.features(obs)
         if greedy:
             return self.actor.mean(phi)
+        held = self.explore.next(self.rng)
+        if held is not None:
+            return held
         theta, u = self.actor.sample(phi, self.rng)
         self.ledger.push(theta, u)
         return theta
@@ -110,8 +128,9 @@ class RKHSActorCritic(Agent):
         return stats
 
     def end_episode(self) -> None:
-        """Forget the pending samples."""
+        """Forget the pending samples and the held action."""
         self.ledger.clear()
+        self.explore.reset()
 
     @property
     def particle_count(self) -> int:
@@ -121,7 +140,8 @@ class RKHSActorCritic(Agent):
     def state_dict(self) -> dict[str, Any]:
         """Generator, critic, actor, pending samples and the decision counter."""
         return {**super().state_dict(), "critic": self.critic.state_dict(), "actor": self.actor.state_dict(),
-                "ledger": self.ledger.state_dict(), "decisions": self.decisions}
+                "ledger": self.ledger.state_dict(), "decisions": self.decisions,
+                "explore": (self.explore.remaining, self.explore.action.copy())}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Inverse of state_dict."""
@@ -130,3 +150,4 @@ class RKHSActorCritic(Agent):
         self.actor.load_state_dict(state["actor"])
         self.ledger.load_state_dict(state["ledger"])
         self.decisions = int(state["decisions"])
+        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()

@@ -41,8 +41,11 @@ Rules the seed leaves open, chosen here:
   r) pairs, refitted every ``reward_refit_every`` updates with the current dictionary.
 * **Clipping**: ψ targets clipped to [0, 1/(1−γ)] per feature (``clip_targets``), the vector form
   of the critic's value clipping (DESIGN.md §9, lesson 2).
-* **ARD** every ``ard_every`` updates on the scalar Q⁺ values Ψ w of a random particle subset
-  (the kernel is shared by all features; the value is what the policy needs resolved).
+* **ARD** (off by default, ``ard_every=0``, as in ``rf_q_learning``: periodic fits collapsed to
+  the lower lengthscale bound on PointMass-d2; seed-0 score at 15k env steps −0.17 with ARD
+  every 500 updates, 0.71 without) fits the kernel on the scalar Q⁺ values Ψ w of a random
+  particle subset — the kernel is shared by all features; the value is what the policy needs
+  resolved.
 * Kernel, MemoryUpdate (τ, η), eviction, Langevin policy, held random exploration: as in
   ``continuous_rf_sarsa`` (grl_bench.critic / grl_bench.langevin_policy options).
 """
@@ -313,7 +316,10 @@ class SuccessorFeatureCritic:
         m = min(n, self.config.ard_subset)
         sub = self.rng.choice(n, size=m, replace=False)
         y = self.psi.values[sub] @ self.w
-        kernel, _, lml = fit_ard(self.psi.kernel, self.psi.noise_variance, self.psi.points[sub], y, ARDBounds())
+        cfg = self.config
+        bounds = ARDBounds(lengthscale=(cfg.ard_min_lengthscale, 20.0),
+                           signal_variance=(1e-2, cfg.ard_max_signal_variance))
+        kernel, _, lml = fit_ard(self.psi.kernel, self.psi.noise_variance, self.psi.points[sub], y, bounds)
         self.psi.set_kernel(kernel)
         return lml
 

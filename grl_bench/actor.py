@@ -242,8 +242,8 @@ class SampleLedger:
 
     In SARSA order the runner calls act(s), act(s′), then update(s, θ, …), so the u of θ must
     outlive one more act. Up to ``size`` (θ, u) pairs are kept; :meth:`lookup` finds the u
-    whose θ equals the given action, or returns the action itself (an action the actor did
-    not draw, e.g. one of the staged hybrid's earlier stages, is its own unclipped sample).
+    whose θ equals the given action, or None for an action the actor did not draw (a held
+    random action, one of the staged hybrid's earlier stages).
     """
 
     def __init__(self, size: int = 4) -> None:
@@ -255,13 +255,13 @@ class SampleLedger:
         self.entries.append((np.array(theta, dtype=np.float64), np.array(u, dtype=np.float64)))
         del self.entries[: -self.size]
 
-    def lookup(self, theta: Array) -> Array:
-        """The u that produced θ (newest match), else θ."""
+    def lookup(self, theta: Array) -> Array | None:
+        """The u that produced θ (newest match), else None."""
         theta = np.asarray(theta, dtype=np.float64)
         for t, u in reversed(self.entries):
             if t.shape == theta.shape and np.array_equal(t, theta):
                 return u.copy()
-        return theta.copy()
+        return None
 
     def clear(self) -> None:
         """Forget everything (episode end)."""
@@ -280,9 +280,13 @@ ADVANTAGES: tuple[str, ...] = ("td", "q_minus_v", "expected")
 """Advantage estimators of the actor update (:func:`actor_gradient`)."""
 
 
-def actor_gradient(actor: GaussianActor, phi: Array, u: Array, td_error: float, mode: str,
+def actor_gradient(actor: GaussianActor, phi: Array, u: Array | None, td_error: float, mode: str,
                    q_fn: Any, rng: np.random.Generator, n_samples: int) -> Array:
     """The actor's ascent direction at one decision, for advantage estimator ``mode``.
+
+    ``u`` is the unclipped sample behind the action taken, or None when the actor did not
+    draw that action (exploration); the score at an action π did not sample is no policy
+    gradient, so such decisions always use ``"expected"``, which needs only the state.
 
     * ``"td"``: ∇ log π(u|s) · δ — the seed's pseudocode (§3.3, "use TD error as advantage").
     * ``"q_minus_v"``: ∇ log π(u|s) · (Q⁺(s, θ) − V̂(s)), V̂(s) the mean of Q⁺(s, θ_j) over
@@ -293,16 +297,19 @@ def actor_gradient(actor: GaussianActor, phi: Array, u: Array, td_error: float, 
 
     ``q_fn(phi, thetas (M, d_a)) -> (M,)`` evaluates the critic at one state.
     """
-    if mode == "td":
-        return actor.grad_log_prob(phi, u) * td_error
     if mode not in ADVANTAGES:
         raise ValueError(f"advantage={mode!r} is not one of {ADVANTAGES}")
+    if u is None:
+        mode = "expected"
+    if mode == "td":
+        return actor.grad_log_prob(phi, u) * td_error
     mu = actor.mean(phi)
     sigma = np.exp(actor.log_std(phi))
     U = mu + sigma * rng.standard_normal((n_samples, actor.action_dim))
     q = np.asarray(q_fn(phi, np.clip(U, actor.low, actor.high)), dtype=np.float64)
     v = float(q.mean())
     if mode == "q_minus_v":
+        assert u is not None
         theta = np.clip(u, actor.low, actor.high)
         return actor.grad_log_prob(phi, u) * (float(q_fn(phi, theta[None])[0]) - v)
     G = actor.grad_log_prob(np.broadcast_to(phi, (n_samples, phi.shape[-1])), U)

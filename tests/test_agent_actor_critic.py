@@ -132,9 +132,9 @@ def test_sample_ledger_finds_the_unclipped_sample() -> None:
     led.push(np.array([1.0, 0.2]), np.array([1.7, 0.2]))
     led.push(np.array([-1.0, 0.0]), np.array([-1.3, 0.0]))
     np.testing.assert_array_equal(led.lookup(np.array([1.0, 0.2])), [1.7, 0.2])
-    np.testing.assert_array_equal(led.lookup(np.array([0.5, 0.5])), [0.5, 0.5])  # not drawn: its own sample
+    assert led.lookup(np.array([0.5, 0.5])) is None  # not drawn by the actor
     led.push(np.array([0.0, 0.0]), np.array([0.0, 0.0]))
-    np.testing.assert_array_equal(led.lookup(np.array([1.0, 0.2])), [1.0, 0.2])  # forgotten (size 2)
+    assert led.lookup(np.array([1.0, 0.2])) is None  # forgotten (size 2)
 
 
 def test_config_validation_names_the_bad_value() -> None:

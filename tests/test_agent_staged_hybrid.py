@@ -93,7 +93,8 @@ def test_stages_switch_at_the_configured_episode_boundaries() -> None:
                 assert any(np.array_equal(a, d) for d in agent.discovered)  # a member of the discovered set
                 source = "discovered"
             elif agent.stage == 3:
-                assert np.array_equal(agent.ledger.lookup(a), agent.ledger.entries[-1][1])  # drawn by the actor
+                u = agent.ledger.lookup(a)
+                assert u is not None and np.array_equal(u, agent.ledger.entries[-1][1])  # drawn by the actor
                 source = "actor"
             seen.append((episode, agent.stage, source))
             nxt = obs

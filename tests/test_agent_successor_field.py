@@ -155,3 +155,20 @@ def test_runs_a_tiny_budget_on_point_mass() -> None:
                         eval_every=800, eval_episodes=1, max_eval_steps=100))
     assert res["env_steps"] == 800 and res["particles"] > 0
     assert np.isfinite(res["final"]["mean_score"])
+
+
+def test_ard_on_q_values_refits_the_shared_kernel_consistently() -> None:
+    rng = np.random.default_rng(1)
+    cfg = SuccessorFieldConfig(n_features=8, feature_lengthscale=0.8, replay_per_step=0, ard_every=0, ard_subset=30)
+    critic = SuccessorFeatureCritic(2, 1, cfg, rng)
+    for _ in range(80):
+        s = rng.uniform(-2, 2, 2)
+        critic.update(s, rng.uniform(-1, 1, 1), float(np.exp(-s @ s)), s + 0.1, rng.uniform(-1, 1, 1), False, False)
+    critic.refit_reward()
+    before = critic.psi.kernel.theta.copy()
+    lml = critic.fit_hyperparameters()
+    assert lml is not None and np.isfinite(lml)
+    assert not np.array_equal(before, critic.psi.kernel.theta)
+    Z = critic.psi.points
+    K = critic.psi.kernel(Z) + critic.psi.noise_variance * np.eye(len(Z))
+    np.testing.assert_allclose(critic.psi.coefficients, np.linalg.solve(K, critic.psi.values), atol=1e-8)
