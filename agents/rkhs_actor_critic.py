@@ -23,10 +23,17 @@ Rules the seed leaves open, chosen here:
   env steps, ARD off, β = 0.002, greedy score every 2 episodes): "td" 60 → 783 → 60,
   swinging; "q_minus_v" 244 → 635 … 788, steady. ``"expected"``: the same advantage averaged over the fresh samples
   (grl_bench.actor.actor_gradient), lower variance but σ fell to the floor faster.
-* **Exploration**: besides σ, the held random actions of the prototype (DESIGN.md §9, as in
-  continuous RF-SARSA; ``explore_hold_prob``, 0 = the actor alone). The actor did not draw
-  those actions, so at such decisions its update is the ``"expected"`` gradient at s (fresh
-  actor samples scored by the critic), never the score of the held action.
+* **Exploration** is the actor's σ, floored at σ_min = 0.3 (``std_min``; greedy evaluation
+  uses the mean, so a high floor costs training reward only). With the ``q_minus_v``
+  advantage σ shrinks fast — the critic values untried actions at the prior mean 0, below
+  the tried ones, so the critic always prefers the familiar — and a floor of 0.05 let the
+  policy freeze. Option: the held random actions of the prototype (DESIGN.md §9;
+  ``explore_hold_prob``, default 0); the actor did not draw those, so at such decisions its
+  update is the ``"expected"`` gradient at s (fresh actor samples scored by the critic),
+  never the score of the held action. Measured (greedy return, best of the evaluations at
+  1/3, 2/3 and all of the budget, mean of seeds 0–2): PointMass-d2 at 15k env steps — σ_min
+  0.3: 811, σ_min 0.2: 776, σ_min 0.2 with held actions (p = 0.1): 636; Navigation-Polar at
+  3k — σ_min 0.3: 50, 0.2: 46, 0.2 with held actions: 24 (random: 222 and 10).
 * **Step rule**: Adam with step β (``actor_lr``); ``optimizer="sgd"`` gives the seed's plain
   φ ← φ + β g. The actor update uses δ computed before the critic's MemoryUpdate.
 * **Warm-up**: the actor is not updated for the first ``actor_warmup`` decisions, while
@@ -61,7 +68,7 @@ class RKHSActorCriticConfig(ActorConfig, FieldConfig):
 
     ard_every: int = 0
     """ARD period of the critic; 0 (off) because ARD refits wrecked the actor's critic (module docstring)."""
-    explore_hold_prob: float = 0.1
+    explore_hold_prob: float = 0.0
     """Probability per decision of starting to hold a uniform random action (0 = the actor's σ alone)."""
     explore_hold_decisions: int = 10
     """How many decisions a random action is held."""

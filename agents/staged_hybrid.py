@@ -74,8 +74,8 @@ class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
     """Stage-3 actor start: 'regress' (mean fitted to the greedy discovered actions) or 'none'."""
     regress_states: int = 500
     """Most particle states used by the regression."""
-    init_std: float = 0.3
-    """σ of the actor when stage 3 begins."""
+    init_std: float = 0.4
+    """σ of the actor when stage 3 begins (just above the floor std_min: stage 3 exploits)."""
     ard_every: int = 0
     """ARD period of the shared critic; 0 (off), as for rkhs_actor_critic (module docstring)."""
 

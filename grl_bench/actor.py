@@ -334,8 +334,8 @@ class ActorConfig:
     """ℓ of the RBF kernel the Fourier features approximate, in units of φ(s)."""
     init_std: float = 0.5
     """σ of the actor at initialisation."""
-    std_min: float = 0.05
-    """σ_min, the entropy floor of the actor."""
+    std_min: float = 0.3
+    """σ_min, the entropy floor of the actor (greedy acts with the mean, so a high floor costs no precision)."""
     std_max: float = 1.0
     """σ_max, the ceiling of the actor's σ."""
     actor_warmup: int = 0

@@ -155,7 +155,7 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
     if progress and todo:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(todo), desc="sweep", unit="run", dynamic_ncols=True, file=sys.stderr)
+        bar = tqdm(total=len(todo), desc="sweep", unit="run", dynamic_ncols=True, file=sys.stderr, disable=None)
     counts = {"done": 0, "skipped": skipped, "failed": 0}
 
     def finish(cfg: RunConfig, result: dict[str, Any] | None, err: BaseException | None) -> None:

@@ -7,7 +7,8 @@ import os
 import sys
 from pathlib import Path
 
-DEMO = {"task": "grl_bench/PointMass-d2-v0", "agent": "continuous_rf_sarsa", "steps": 20000, "seed": 0}
+DEMO = {"task": "grl_bench/Navigation-Polar-v0", "agent": "continuous_rf_sarsa", "steps": 3000, "seed": 0,
+        "eval_every": 1000}
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
@@ -86,7 +87,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     record = None if args.no_record else str(out / "demo.rrd")
-    return _run(DEMO["task"], DEMO["agent"], DEMO["seed"], args.steps, out, [], None, 5000, 3, record, True)
+    return _run(str(DEMO["task"]), str(DEMO["agent"]), int(DEMO["seed"]), args.steps, out, [], None,
+                int(DEMO["eval_every"]), 3, record, True)
 
 
 def _cmd_references(args: argparse.Namespace) -> int:

@@ -176,7 +176,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=cfg.steps, desc=cfg.run_name, unit="step", dynamic_ncols=True, leave=False)
+        bar = tqdm(total=cfg.steps, desc=cfg.run_name, unit="step", dynamic_ncols=True, leave=False, disable=None)
 
     t_act = t_update = t_env = t_eval = 0.0
     t0 = time.perf_counter()
