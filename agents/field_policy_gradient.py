@@ -27,14 +27,21 @@ Rules the seed leaves open, chosen here:
   state-value GP over φ(s) (its own small :class:`~grl_bench.field.ReinforcementField`,
   kernel = the field's state part) regressed on the returns R_t by MemoryUpdate —
   Monte-Carlo targets, no bootstrapping, so still "no TD"; V(s_t) is read before the batch
-  trains it. On the point mass the return depends far more on the state than on the action,
-  and a constant baseline left REINFORCE at the random score. ``"mean"``: A_t = R_t − b, b a
+  trains it. On the point mass the return depends far more on the state than on the action:
+  greedy return at 15k env steps (best of 3 evaluations, mean of seeds 0–2) 599 with the
+  value baseline, 373 with the running mean (random 222). ``"mean"``: A_t = R_t − b, b a
   running mean of the returns; ``"none"``: A_t = R_t (the seed's formula). In every case A_t
   is divided by the running standard deviation of A (rate ``baseline_rate``), so β does not
   depend on the reward's scale.
 * **E_π** in the score is estimated by ``score_chains`` Langevin chains per decision (from
   uniform starts, the policy's own sampler settings, all decisions of a batch in one batch
   of chains), using the last ``score_keep`` points of each chain.
+* **Sampler**: MALA (``metropolis=True``), ε = 0.05, K = 20 — larger steps than continuous
+  RF-SARSA's, because the score function assumes both the actions taken and the E_π
+  samples are draws of π_Ω. On a bimodal 1-D test law (tests/test_agent_field_pg.py)
+  unadjusted chains of ε = 0.01 from uniform starts missed the exact score by 13 %; MALA
+  chains long enough to mix by < 1 %. Within one decision's K = 20 the chains still mix
+  only locally, so the behaviour policy is an approximation of π_Ω.
 * **Support** (§6.1 "add particles where the policy needs reinforcement"): before a batch's
   gradient, each of its points z_t = (φ(s_t), θ_t) whose largest association is below τ
   is inserted with its current value Q⁺(z_t). Inserting the GP's own mean leaves Q⁺

@@ -27,9 +27,11 @@ Rules the seed leaves open, chosen here:
   same starts (grl_bench.langevin), best chain point.
 * **Replay with n-step returns** is the *uncorrected* n-step Q-learning return
   Σ_{k<n} γ^k r_{j+k} + γ^n max_θ Q⁺(s_{j+n}, θ) (as in Rainbow/R2D2): for n > 1 the
-  intermediate rewards come from the behaviour policy, so it is biased off-policy; the
-  default n = 1 is exact Q-learning. Episode boundaries and terminals stop the sum
-  (grl_bench.critic.TransitionReplay's rule). The critic's own SARSA replay is switched off.
+  intermediate rewards come from the behaviour policy, so it is biased off-policy; n = 1 is
+  exact Q-learning. Default n = 4: on PointMass-d2 at 15k env steps (seeds 0–3) n = 4 scored
+  0.45/0.55/0.56/0.47 normalised against 0.31/0.48/0.55/0.06 for n = 1 — the faster reward
+  propagation outweighs the bias at these budgets. Episode boundaries and terminals stop the
+  sum (grl_bench.critic.TransitionReplay's rule). The critic's own SARSA replay is switched off.
 * **Greedy evaluation** (``greedy_by_max=True``) acts with θ* = argmax_θ Q⁺(s, θ) by the same
   maximiser — the greedy policy Q-learning learns the value of; ``False`` uses the Langevin
   policy's greedy mode (low-temperature chains, best point).
@@ -38,8 +40,8 @@ Rules the seed leaves open, chosen here:
 * **ARD off by default** (``ard_every=0``): the kernel keeps the task's scale (unit state
   lengthscale in observation-scale units, 0.5 in the box). With the critic's ARD every 500
   updates the fit on PointMass-d2 collapsed (every ℓ at its 0.05 lower bound, σ_f² ≈ 30–300)
-  by decision 1000 and the memory filled to capacity; seed-0 scores at 15k env steps went
-  from −0.12 (ARD) to 0.31 (fixed). The same holds for ``continuous_rf_sarsa``'s critic, which
+  by decision 1000 and the memory filled to capacity; the seed-0 score at 15k env steps (n = 1)
+  went from −0.12 (ARD) to 0.31 (fixed). The same holds for ``continuous_rf_sarsa``'s critic, which
   this agent shares.
 * **Exploration, box, MALA** as in ``continuous_rf_sarsa`` (held random actions, reflecting
   chains, MALA off).
@@ -71,7 +73,7 @@ class RFQLearningConfig(LangevinPolicyConfig):
     ard_every: int = 0
     """ARD every this many updates; 0 (off) by default: on PointMass-d2 the fit fell to every ℓ at its
     lower bound (σ_f² ≈ 30–300) within 1000 updates and filled the memory (module docstring)."""
-    n_step: int = 1
+    n_step: int = 4
     """n of the replayed returns; 1 = exact Q-learning, > 1 = uncorrected n-step (module docstring)."""
     max_starts: int = 8
     """Uniform starts of the max over θ′ (the behaviour's θ′ is always one more)."""

@@ -82,8 +82,7 @@ class RKHSActorCriticConfig(ActorConfig, FieldConfig):
             raise ValueError(f"invalid explore_hold_decisions={self.explore_hold_decisions!r} in {type(self).__name__}")
 
 
-SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd",
-                               "ard_every": 500}
+SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd"}
 """The seed's pseudocode literally: online 1-step critic, A = δ, plain gradient step."""
 
 
@@ -92,7 +91,7 @@ class RKHSActorCritic(Agent):
 
     name = "rkhs_actor_critic"
     Config = RKHSActorCriticConfig
-    description = "Solution 2 (§3): Gaussian actor by δ-weighted score function on a particle critic"
+    description = "Solution 2 (§3): Gaussian actor by advantage-weighted score function on a particle critic"
 
     def __init__(self, env: gymnasium.Env, config: RKHSActorCriticConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)

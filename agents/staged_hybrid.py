@@ -17,9 +17,14 @@ The seed's "best of both worlds" schedule, on one shared particle critic
 Rules the seed leaves open, chosen here:
 
 * **Boundaries** are counted in completed training episodes and switch in ``end_episode``
-  (the seed's 100/200 episodes are far beyond a short benchmark budget). Defaults 3 and 6,
-  so a run of 6 episodes passes through all three stages: 6000 env steps on point mass or
-  reacher (1000 control steps per episode), at most 900 decisions on navigation.
+  (the seed's 100/200 episodes are far beyond a short benchmark budget). Defaults 4 and 8,
+  so a run of 8 episodes passes through all three stages: 8000 env steps on point mass or
+  reacher (1000 control steps per episode), 1200 decisions on navigation (150 per episode).
+  Measured with the greedy return (best of the evaluations at 1/3, 2/3 and all of the
+  budget, mean of seeds 0–2): boundaries 3/6 with the actor's 64 Fourier features of ℓ = 3
+  scored 701 on PointMass-d2 (15k env steps) and 40 on Navigation-Polar (3k); 4/8 with 128
+  features of ℓ = 2 scored 726 and 61. On Navigation-Polar stage 1 alone (Langevin) scored
+  84 and stages 1–2 alone 76: over 3k env steps the actor stage does not pay for itself yet.
 * **Actor initialisation** (``init_actor="regress"``): on entering stage 3 the actor's mean
   is fitted by ridge regression (GaussianActor.fit_mean) to the greedy discovered action
   argmax_a Q⁺(s, a) at up to ``regress_states`` particle states of Ω, so exploitation starts
@@ -58,9 +63,9 @@ ACTOR_INITS: tuple[str, ...] = ("regress", "none")
 class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
     """Critic, Langevin (stage 1), discovery (stage 2) and actor (stage 3) hyperparameters."""
 
-    discovery_start: int = 3
+    discovery_start: int = 4
     """First episode of stage 2 (discovered actions); episodes before it are stage 1 (Langevin)."""
-    actor_start: int = 6
+    actor_start: int = 8
     """First episode of stage 3 (actor-critic); must be >= discovery_start."""
     k_max: int = 10
     """Most discovered actions (k chosen by grl_bench.discovery.choose_k up to this)."""
@@ -76,6 +81,11 @@ class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
     """Most particle states used by the regression."""
     init_std: float = 0.4
     """σ of the actor when stage 3 begins (just above the floor std_min: stage 3 exploits)."""
+    n_fourier: int = 128
+    """D, random Fourier features of the stage-3 actor (more than rkhs_actor_critic's 64: the mean must fit
+    the discovered greedy policy by regression)."""
+    fourier_lengthscale: float = 2.0
+    """ℓ of the actor's Fourier features, in units of φ(s)."""
     ard_every: int = 0
     """ARD period of the shared critic; 0 (off), as for rkhs_actor_critic (module docstring)."""
 

@@ -37,13 +37,15 @@ Parameters are flattened as [W_μ.ravel(), W_σ.ravel()]. :meth:`GaussianActor.s
 a gradient with Adam (default; the score function's scale varies over orders of magnitude
 with σ and the features) or plain SGD.
 
-The module also holds the actor-critic maths shared by the agents that use this actor
-(``rkhs_actor_critic`` and stage 3 of ``staged_hybrid``): the critic-sampled advantage
-gradient and the ridge regression of the mean onto target actions.
+The module also holds what the agents that use this actor share (``rkhs_actor_critic`` and
+stage 3 of ``staged_hybrid``): :class:`ActorConfig` (their hyperparameters), :class:`SampleLedger`
+(the u behind each θ until its update arrives), :func:`actor_gradient` (the advantage
+estimators) and :meth:`GaussianActor.fit_mean` (ridge regression of the mean onto target actions).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -279,9 +281,12 @@ class SampleLedger:
 ADVANTAGES: tuple[str, ...] = ("td", "q_minus_v", "expected")
 """Advantage estimators of the actor update (:func:`actor_gradient`)."""
 
+CriticFn = Callable[[Array, Array], Array]
+"""(φ(s) (d_s,), θ (M, d_a)) → Q⁺(s, θ_j) (M,): the critic at one state."""
+
 
 def actor_gradient(actor: GaussianActor, phi: Array, u: Array | None, td_error: float, mode: str,
-                   q_fn: Any, rng: np.random.Generator, n_samples: int) -> Array:
+                   q_fn: CriticFn, rng: np.random.Generator, n_samples: int) -> Array:
     """The actor's ascent direction at one decision, for advantage estimator ``mode``.
 
     ``u`` is the unclipped sample behind the action taken, or None when the actor did not

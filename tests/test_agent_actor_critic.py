@@ -127,6 +127,19 @@ def test_expected_advantage_moves_the_mean_toward_the_critics_maximum() -> None:
         actor_gradient(actor, phi, np.zeros(ACT), 0.0, "bad", q_fn, rng, 16)
 
 
+def test_actions_the_actor_did_not_draw_get_the_expected_gradient() -> None:
+    actor = random_actor(7)
+    phi = np.random.default_rng(7).normal(size=OBS)
+
+    def q_fn(phi: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+        return -np.sum((thetas - 0.3) ** 2, axis=1)
+
+    for mode in ("td", "q_minus_v", "expected"):
+        g = actor_gradient(actor, phi, None, 5.0, mode, q_fn, np.random.default_rng(8), 12)
+        ref = actor_gradient(actor, phi, np.zeros(ACT), 5.0, "expected", q_fn, np.random.default_rng(8), 12)
+        np.testing.assert_array_equal(g, ref)
+
+
 def test_sample_ledger_finds_the_unclipped_sample() -> None:
     led = SampleLedger(size=2)
     led.push(np.array([1.0, 0.2]), np.array([1.7, 0.2]))
@@ -206,7 +219,7 @@ def check_save_load_continues_exactly(name: str, overrides: dict[str, Any], befo
 
 
 def test_save_load_continue_reproduces_the_actions() -> None:
-    check_save_load_continues_exactly("rkhs_actor_critic", {"ard_every": 50}, 70, 60)
+    check_save_load_continues_exactly("rkhs_actor_critic", {"ard_every": 50, "explore_hold_prob": 0.3}, 70, 60)
 
 
 def test_tiny_run_on_point_mass() -> None:
