@@ -15,7 +15,8 @@ Rules chosen here:
 * **Decision reward** r̄ = mean of the control-step rewards over the held decision (in
   [0, 1] for own tasks); the *return* reported is the plain sum of control-step rewards.
 * **Seeds**: ``numpy.random.SeedSequence(seed).spawn(3)`` gives the train env, the eval env
-  and the agent their own streams. Evaluation episode i always resets with the same seed,
+  and the agent their own streams. The agent's generator is restored after each evaluation,
+  so the evaluation schedule never changes the training run. Evaluation episode i always resets with the same seed,
   so checkpoints are compared on the same start states.
 * **Score**: the episode return, or SPL for navigation (S · ℓ / max(p, ℓ) from the env's
   ``info``); normalised by the measured random/top references (grl_bench.references).
@@ -141,6 +142,17 @@ def evaluate(agent: Agent, env: Any, episodes: int, action_repeat: int, seed: in
     """Greedy episodes on ``env``; returns per-episode returns, scores and successes."""
     kind = task_info(env).score
     returns, scores, successes = [], [], []
+    # evaluation must not perturb training: restore the agent's generator afterwards
+    rng_state = agent.rng.bit_generator.state
+    try:
+        _evaluate_episodes(agent, env, episodes, action_repeat, seed, max_steps, kind, returns, scores, successes)
+    finally:
+        agent.rng.bit_generator.state = rng_state
+    return {"returns": returns, "scores": scores, "successes": successes}
+
+
+def _evaluate_episodes(agent: Agent, env: Any, episodes: int, action_repeat: int, seed: int, max_steps: int | None,
+                       kind: str, returns: list[float], scores: list[float], successes: list[float]) -> None:
     for i in range(episodes):
         obs, info = env.reset(seed=seed + i)
         ret, steps, done = 0.0, 0, False
@@ -156,7 +168,6 @@ def evaluate(agent: Agent, env: Any, episodes: int, action_repeat: int, seed: in
         returns.append(ret)
         scores.append(episode_score(kind, ret, info))
         successes.append(float(bool(info.get("is_success", False))))
-    return {"returns": returns, "scores": scores, "successes": successes}
 
 
 def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | None = None,

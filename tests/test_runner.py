@@ -150,3 +150,10 @@ def test_nan_observation_is_a_clear_error() -> None:
     agent = make_agent("continuous_rf_sarsa", grl_bench.make_env(TASK))
     with pytest.raises(ValueError, match="observation must be finite"):
         agent.act(np.array([np.nan, 0, 0, 0]))
+
+
+def test_evaluation_schedule_does_not_change_training() -> None:
+    a = run(_cfg(eval_every=100, steps=800))
+    b = run(_cfg(eval_every=400, steps=800))
+    assert a["train_returns"] == b["train_returns"] and a["particles"] == b["particles"]
+    assert a["td_error_abs_mean"] == b["td_error_abs_mean"]
