@@ -38,9 +38,8 @@ Rules the seed leaves open, chosen here:
   already associated with (ŝ, θ̂) — the model propagates values between the particles real
   experience placed, it does not grow the memory (with inserts, uniform θ̂ filled the memory
   to capacity with simulated points and LRU evicted the real ones).
-* **ARD off by default** (``ard_every=0``), as in ``rf_q_learning``: the critic's periodic ARD
-  collapsed to the lower lengthscale bound on PointMass-d2 and filled the memory (seed-0
-  normalised score at 15k env steps −0.04 with ARD, 0.40 without).
+* **ARD** off, the critic's default (grl_bench.critic); with ARD every 500 updates the seed-0
+  score on PointMass-d2 at 15k env steps was −0.04, without 0.40.
 * Exploration, box, MALA as in ``continuous_rf_sarsa``.
 """
 
@@ -66,9 +65,6 @@ PLAN_ACTIONS = ("uniform", "policy")
 class RFDynaConfig(LangevinPolicyConfig):
     """RF-Dyna hyperparameters: the critic's and Langevin policy's, plus the model's and planner's."""
 
-    ard_every: int = 0
-    """ARD every this many updates; 0 (off) by default: on PointMass-d2 the fit fell to every ℓ at its
-    lower bound (σ_f² ≈ 30–300) within 1000 updates and filled the memory (module docstring)."""
     plan_steps: int = 8
     """Simulated TD updates per real decision (0 = continuous RF-SARSA plus an idle model)."""
     plan_actions: str = "uniform"

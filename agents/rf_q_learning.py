@@ -37,12 +37,10 @@ Rules the seed leaves open, chosen here:
   policy's greedy mode (low-temperature chains, best point).
 * **Overestimation.** A max over a noisy GP mean is biased upward; the critic's target
   clipping to [r_min/(1−γ), r_max/(1−γ)] bounds it (DESIGN.md §9, lesson 2). No double-Q.
-* **ARD off by default** (``ard_every=0``): the kernel keeps the task's scale (unit state
-  lengthscale in observation-scale units, 0.5 in the box). With the critic's ARD every 500
-  updates the fit on PointMass-d2 collapsed (every ℓ at its 0.05 lower bound, σ_f² ≈ 30–300)
-  by decision 1000 and the memory filled to capacity; the seed-0 score at 15k env steps (n = 1)
-  went from −0.12 (ARD) to 0.31 (fixed). The same holds for ``continuous_rf_sarsa``'s critic, which
-  this agent shares.
+* **ARD** off, the critic's default (grl_bench.critic: the marginal likelihood of bootstrapped
+  targets drives the lengthscales to their lower bound). Measured here too: with ARD every 500
+  updates the fit on PointMass-d2 reached every ℓ = 0.05 with σ_f² ≈ 30–300 by decision 1000
+  and filled the memory; the seed-0 score at 15k env steps (n = 1) was −0.12 with ARD, 0.31 without.
 * **Exploration, box, MALA** as in ``continuous_rf_sarsa`` (held random actions, reflecting
   chains, MALA off).
 """
@@ -70,9 +68,6 @@ MAX_METHODS = ("ascent", "langevin")
 class RFQLearningConfig(LangevinPolicyConfig):
     """RF-Q-learning hyperparameters: the critic's and Langevin policy's, plus the maximiser's."""
 
-    ard_every: int = 0
-    """ARD every this many updates; 0 (off) by default: on PointMass-d2 the fit fell to every ℓ at its
-    lower bound (σ_f² ≈ 30–300) within 1000 updates and filled the memory (module docstring)."""
     n_step: int = 4
     """n of the replayed returns; 1 = exact Q-learning, > 1 = uncorrected n-step (module docstring)."""
     max_starts: int = 8

@@ -41,11 +41,10 @@ Rules the seed leaves open, chosen here:
   r) pairs, refitted every ``reward_refit_every`` updates with the current dictionary.
 * **Clipping**: ψ targets clipped to [0, 1/(1−γ)] per feature (``clip_targets``), the vector form
   of the critic's value clipping (DESIGN.md §9, lesson 2).
-* **ARD** (off by default, ``ard_every=0``, as in ``rf_q_learning``: periodic fits collapsed to
-  the lower lengthscale bound on PointMass-d2; seed-0 score at 15k env steps −0.17 with ARD
-  every 500 updates, 0.71 without) fits the kernel on the scalar Q⁺ values Ψ w of a random
-  particle subset — the kernel is shared by all features; the value is what the policy needs
-  resolved.
+* **ARD** (off by default, as in grl_bench.critic; seed-0 score on PointMass-d2 at 15k env steps
+  −0.17 with ARD every 500 updates, 0.71 without) fits the kernel on the scalar Q⁺ values Ψ w
+  of a random particle subset — the kernel is shared by all features; the value is what the
+  policy needs resolved.
 * Kernel, MemoryUpdate (τ, η), eviction, Langevin policy, held random exploration: as in
   ``continuous_rf_sarsa`` (grl_bench.critic / grl_bench.langevin_policy options).
 """
@@ -73,9 +72,6 @@ FEATURE_OF = ("next", "current")
 class SuccessorFieldConfig(LangevinPolicyConfig):
     """Successor-field hyperparameters: the critic's and Langevin policy's, plus features and reward fit."""
 
-    ard_every: int = 0
-    """ARD every this many updates; 0 (off) by default: on PointMass-d2 the fit fell to every ℓ at its
-    lower bound (σ_f² ≈ 30–300) within 1000 updates and filled the memory (module docstring)."""
     n_features: int = 128
     """K, the most RBF state features (centres); φ_sf has K + 1 entries with the constant."""
     feature_lengthscale: float = 1.5
