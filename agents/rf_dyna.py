@@ -36,8 +36,8 @@ Rules the seed leaves open, chosen here:
   the simulated states), targets computed under the field before the batch's MemoryUpdates.
 * **Simulated transitions do not insert** (``plan_inserts=False``): they only move particles
   already associated with (ŝ, θ̂) — the model propagates values between the particles real
-  experience placed, it does not grow the memory (with inserts, uniform θ̂ filled the memory
-  to capacity with simulated points and LRU evicted the real ones).
+  experience placed, and simulated points (uniform θ̂ are mostly novel) do not compete with real
+  ones for the memory's capacity under LRU eviction. ``plan_inserts=True`` lets them insert.
 * **ARD** off, the critic's default (grl_bench.critic); with ARD every 500 updates the seed-0
   score on PointMass-d2 at 15k env steps was −0.04, without 0.40.
 * Exploration, box, MALA as in ``continuous_rf_sarsa``.

@@ -28,9 +28,11 @@ Rules the seed leaves open, chosen here:
 * **Replay with n-step returns** is the *uncorrected* n-step Q-learning return
   Σ_{k<n} γ^k r_{j+k} + γ^n max_θ Q⁺(s_{j+n}, θ) (as in Rainbow/R2D2): for n > 1 the
   intermediate rewards come from the behaviour policy, so it is biased off-policy; n = 1 is
-  exact Q-learning. Default n = 4: on PointMass-d2 at 15k env steps (seeds 0–3) n = 4 scored
-  0.45/0.55/0.56/0.47 normalised against 0.31/0.48/0.55/0.06 for n = 1 — the faster reward
-  propagation outweighs the bias at these budgets. Episode boundaries and terminals stop the
+  exact Q-learning. Default n = 8 (the critic's SARSA n): normalised scores on PointMass-d2 at
+  15k env steps, seeds 0–3, n = 1: 0.31/0.48/0.55/0.06; n = 4: 0.45/0.55/0.56/0.47;
+  n = 8: 0.26/0.65/0.19/0.90 — n ≥ 4 propagates the reward faster than the bias costs — and
+  on Navigation-Polar at 3000 decisions (seed 0) only n = 8 of the three reached the flag
+  (SPL 0.24). Episode boundaries and terminals stop the
   sum (grl_bench.critic.TransitionReplay's rule). The critic's own SARSA replay is switched off.
 * **Greedy evaluation** (``greedy_by_max=True``) acts with θ* = argmax_θ Q⁺(s, θ) by the same
   maximiser — the greedy policy Q-learning learns the value of; ``False`` uses the Langevin
@@ -68,7 +70,7 @@ MAX_METHODS = ("ascent", "langevin")
 class RFQLearningConfig(LangevinPolicyConfig):
     """RF-Q-learning hyperparameters: the critic's and Langevin policy's, plus the maximiser's."""
 
-    n_step: int = 4
+    n_step: int = 8
     """n of the replayed returns; 1 = exact Q-learning, > 1 = uncorrected n-step (module docstring)."""
     max_starts: int = 8
     """Uniform starts of the max over θ′ (the behaviour's θ′ is always one more)."""

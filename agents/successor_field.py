@@ -21,7 +21,11 @@ Transfer (the seed's "reuse ψ for new reward functions"): ψ does not depend on
 from the new rewards; :meth:`SuccessorField.set_reward_weights` installs a known w and freezes
 it. ψᵀw_new is then at once the value of the *current* policy under the new reward (no TD);
 acting greedily on it is one step of generalised policy improvement, and TD on ψ continues from
-the old ψ. tests/test_agent_successor_field.py shows this on a chain with a moved goal.
+the old ψ. tests/test_agent_successor_field.py shows this exactly on a chain with a moved goal
+(ψᵀw_new equals the closed-form value of the policy under the new reward, ψ untouched). On
+PointMass-d2 with the goal moved 8 cm (15k env steps on the task's reward, then 4k on the new
+one, greedy return under the new reward, 10 episodes) the benefit was not robust: seed 0 —
+ψ kept with TD 673, ψ frozen and only w refitted 463, a fresh agent 225; seed 1 — 160, 391, 407.
 
 Rules the seed leaves open, chosen here:
 

@@ -37,41 +37,43 @@ def _best(fn, repeats: int) -> float:  # noqa: ANN001
     return min(fn() for _ in range(repeats))
 
 
+def _time_case(make, make_dm, substeps: int, steps: int, repeats: int) -> tuple[float, float, float]:  # noqa: ANN001
+    """(raw, lean, dm_control) seconds per physics step for one task."""
+    env = make()
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, env.action_space.shape[0]))
+    n_env = max(steps // substeps, 10)
+    model, data = env.unwrapped.physics.model.ptr, env.unwrapped.physics.data.ptr
+    dm_env = make_dm(0)
+
+    def raw() -> float:
+        t = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+        return (time.perf_counter() - t) / steps
+
+    def lean() -> float:
+        env.reset(seed=0)
+        t = time.perf_counter()
+        for i in range(n_env):
+            env.step(actions[i])
+        return (time.perf_counter() - t) / (n_env * substeps)
+
+    def dm() -> float:
+        dm_env.reset()
+        t = time.perf_counter()
+        for i in range(n_env):
+            dm_env.step(actions[i])
+        return (time.perf_counter() - t) / (n_env * substeps)
+
+    return _best(raw, repeats), _best(lean, repeats), _best(dm, repeats)
+
+
 def measure(steps: int, repeats: int) -> list[dict[str, float | str]]:
     """Seconds per physics step for raw mj_step, the lean env and dm_control's Environment."""
-    rows = []
+    rows: list[dict[str, float | str]] = []
     for name, make, make_dm, substeps in CASES:
-        env = make()
-        env.reset(seed=0)
-        rng = np.random.default_rng(0)
-        actions = rng.uniform(-1, 1, (steps, env.action_space.shape[0]))
-        n_env = max(steps // substeps, 10)
-        model, data = env.unwrapped.physics.model.ptr, env.unwrapped.physics.data.ptr
-
-        def raw() -> float:
-            t = time.perf_counter()
-            for i in range(steps):
-                mujoco.mj_step(model, data)
-            return (time.perf_counter() - t) / steps
-
-        def lean() -> float:
-            env.reset(seed=0)
-            t = time.perf_counter()
-            for i in range(n_env):
-                env.step(actions[i])
-            return (time.perf_counter() - t) / (n_env * substeps)
-
-        dm_env = make_dm(0)
-        dm_env.reset()
-
-        def dm() -> float:
-            dm_env.reset()
-            t = time.perf_counter()
-            for i in range(n_env):
-                dm_env.step(actions[i])
-            return (time.perf_counter() - t) / (n_env * substeps)
-
-        raw_s, lean_s, dm_s = _best(raw, repeats), _best(lean, repeats), _best(dm, repeats)
+        raw_s, lean_s, dm_s = _time_case(make, make_dm, substeps, steps, repeats)
         rows.append({"task": name, "raw_us": 1e6 * raw_s, "lean_us": 1e6 * lean_s, "dm_us": 1e6 * dm_s,
                      "lean_ratio": lean_s / raw_s, "dm_ratio": dm_s / raw_s})
     return rows

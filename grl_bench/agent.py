@@ -168,7 +168,8 @@ def _coerce(f: dataclasses.Field[Any], v: Any) -> Any:
     return v
 
 
-def make_agent(name: str, env: gymnasium.Env, seed: int = 0, overrides: dict[str, Any] | list[str] | None = None) -> Agent:
+def make_agent(name: str, env: gymnasium.Env, seed: int = 0,
+               overrides: dict[str, Any] | list[str] | None = None) -> Agent:
     """Construct agent ``name`` for ``env`` with hyperparameter ``overrides``."""
     cls = agent_class(name)
     return cls(env, parse_overrides(cls.Config, overrides), seed=seed)

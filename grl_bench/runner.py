@@ -131,7 +131,8 @@ def checked_action(agent: Agent, action: np.ndarray, low: float, high: float) ->
     """The agent's action as float64, or a ValueError naming the agent and the bad value."""
     a = np.asarray(action, dtype=np.float64)
     if a.shape != (agent.action_dim,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"agent {agent.name!r} returned action {a!r}; need a finite vector of shape ({agent.action_dim},)")
+        raise ValueError(f"agent {agent.name!r} returned action {a!r}; "
+                         f"need a finite vector of shape ({agent.action_dim},)")
     if np.any(a < low - 1e-9) or np.any(a > high + 1e-9):
         raise ValueError(f"agent {agent.name!r} returned action {a!r} outside the box [{low}, {high}]")
     return a
@@ -281,7 +282,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
         "seed": cfg.seed,
         "versions": package_versions(),
         "git_commit": git_commit(),
-        "machine": {"platform": platform.platform(), "processor": platform.machine(), "python": platform.python_version()},
+        "machine": {"platform": platform.platform(), "processor": platform.machine(),
+                    "python": platform.python_version()},
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "curve": curve,
         "train_returns": train_returns,
@@ -312,7 +314,8 @@ def load_result(path: str | Path) -> dict[str, Any]:
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: not a readable JSON result ({exc})") from exc
     if not isinstance(data, dict) or data.get("schema") != RESULT_SCHEMA:
-        raise ValueError(f"{path}: not a grl-bench result (schema {data.get('schema') if isinstance(data, dict) else None!r})")
+        schema = data.get("schema") if isinstance(data, dict) else None
+        raise ValueError(f"{path}: not a grl-bench result (schema {schema!r})")
     for key in ("config", "curve", "final", "timings", "env_steps"):
         if key not in data:
             raise ValueError(f"{path}: result lacks {key!r}")

@@ -176,6 +176,19 @@ def test_agent_plans_with_the_model(plan_actions: str) -> None:
     assert all(s["simulated"] <= 4 for s in stats)
 
 
+@pytest.mark.parametrize("plan_inserts", [False, True])
+def test_simulated_transitions_insert_only_when_allowed(plan_inserts: bool) -> None:
+    env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
+    agent = RFDyna(env, RFDynaConfig(plan_inserts=plan_inserts, plan_min_particles=20, plan_steps=0,
+                                     replay_per_step=0, plan_max_variance=1.0), seed=2)
+    _drive(agent, 60)
+    agent.config = RFDynaConfig(plan_inserts=plan_inserts, plan_min_particles=20, plan_steps=64,
+                                replay_per_step=0, plan_max_variance=1.0)
+    before = agent.particle_count
+    agent.plan()
+    assert (agent.particle_count > before) == plan_inserts
+
+
 def test_planning_off_is_continuous_rf_sarsa_plus_an_idle_model() -> None:
     env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
     agent = RFDyna(env, RFDynaConfig(plan_steps=0), seed=1)
