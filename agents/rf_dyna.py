@@ -29,7 +29,9 @@ Rules the seed leaves open, chosen here:
   in effect a bounded window of recent distinct transitions.
 * **Trust**: a simulated transition is used only when the model's posterior variance at (ŝ, θ̂)
   is below ``plan_max_variance`` (as a fraction of σ_f²); others are dropped (not replaced).
-  Planning starts once the model holds ``plan_min_particles``.
+  Planning starts once the model holds ``plan_min_particles``. Default 0.5; the stricter 0.2
+  scored 0.29/0.56/0.51 on PointMass-d2 at 20k env steps (seeds 0–2) against 0.78/0.75/0.62,
+  and on Navigation-Polar at 3000 decisions SPL 0.64/0/0/0 (seeds 0–3) against 0/0.17 (0/1).
 * **Simulated termination**: predicted P(terminated) > ½ means no bootstrap. Predicted rewards
   are clipped to the range of real rewards seen; targets get the critic's clipping.
 * **Simulated updates are 1-step SARSA**, θ̂′ from the behaviour's Langevin sampler (batched over

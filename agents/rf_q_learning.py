@@ -12,8 +12,9 @@ found "by gradient ascent or Langevin sampling". One decision:
 3. the particle ((s, θ), clip(r + γ Q⁺(s′, θ*))) goes through MemoryUpdate — the critic's
    ordinary update (grl_bench.critic.FieldCritic.update) with θ* in place of the behaviour's θ′;
 4. replay: ``replay_per_step`` stored transitions, their targets recomputed with the max under
-   the current field — sound here because the Q-learning target does not depend on the
-   behaviour's θ′ (SARSA's replay is not: its stored θ′ came from an older policy).
+   the current field — for 1-step returns sound off-policy, because the Q-learning target does
+   not depend on the behaviour's θ′ (SARSA's replay is not: its stored θ′ came from an older
+   policy); the default n-step return trades some of that soundness for speed (below).
 
 Rules the seed leaves open, chosen here:
 
