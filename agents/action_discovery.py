@@ -185,7 +185,7 @@ class ActionDiscovery(Agent):
     def state_dict(self) -> dict:
         """Generator, critic, phase, discovered set, schedule and exploration state."""
         return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
-                "explore": (self.explore.remaining, self.explore.action.copy()),
+                "explore": self.explore.state(),
                 "discrete_explore": (self.discrete_explore.remaining, self.discrete_explore.action.copy()),
                 "actions": None if self.actions is None else self.actions.copy(), "episodes": self.episodes,
                 "cluster_episodes": list(self.cluster_episodes)}
@@ -195,7 +195,7 @@ class ActionDiscovery(Agent):
         super().load_state_dict(state)
         self.critic.load_state_dict(state["critic"])
         self.policy.previous = state["previous"]
-        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.explore.load_state(state["explore"])
         self.discrete_explore.remaining = state["discrete_explore"][0]
         self.discrete_explore.action = state["discrete_explore"][1].copy()
         self.actions = None if state["actions"] is None else np.array(state["actions"])

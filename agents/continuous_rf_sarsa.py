@@ -83,11 +83,11 @@ class ContinuousRFSarsa(Agent):
     def state_dict(self) -> dict:
         """Generator, critic, warm start and exploration state."""
         return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
-                "explore": (self.explore.remaining, self.explore.action.copy())}
+                "explore": self.explore.state()}
 
     def load_state_dict(self, state: dict) -> None:
         """Inverse of state_dict."""
         super().load_state_dict(state)
         self.critic.load_state_dict(state["critic"])
         self.policy.previous = state["previous"]
-        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.explore.load_state(state["explore"])

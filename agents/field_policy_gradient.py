@@ -273,7 +273,7 @@ class FieldPolicyGradient(Agent):
     def state_dict(self) -> dict[str, Any]:
         """Generator, field, warm start, exploration, pending decisions and baseline state."""
         return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
-                "explore": (self.explore.remaining, self.explore.action.copy()),
+                "explore": self.explore.state(),
                 "traj_z": [z.copy() for z in self.traj_z], "traj_r": list(self.traj_r),
                 "since_update": self.since_update, "ret": (self.ret_mean, self.adv_var, self.ret_count),
                 "value_field": self.value_field.state_dict(),
@@ -284,7 +284,7 @@ class FieldPolicyGradient(Agent):
         super().load_state_dict(state)
         self.critic.load_state_dict(state["critic"])
         self.policy.previous = state["previous"]
-        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.explore.load_state(state["explore"])
         self.traj_z = [np.array(z) for z in state["traj_z"]]
         self.traj_r = list(state["traj_r"])
         self.since_update = int(state["since_update"])

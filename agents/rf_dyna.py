@@ -209,7 +209,7 @@ class RFDyna(Agent):
     def state_dict(self) -> dict:
         """Generator, critic, model, warm start and exploration state."""
         return {**super().state_dict(), "critic": self.critic.state_dict(), "model": self.model.state_dict(),
-                "previous": self.policy.previous, "explore": (self.explore.remaining, self.explore.action.copy()),
+                "previous": self.policy.previous, "explore": self.explore.state(),
                 "simulated": self.simulated}
 
     def load_state_dict(self, state: dict) -> None:
@@ -218,5 +218,5 @@ class RFDyna(Agent):
         self.critic.load_state_dict(state["critic"])
         self.model.load_state_dict(state["model"])
         self.policy.previous = state["previous"]
-        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.explore.load_state(state["explore"])
         self.simulated = int(state["simulated"])

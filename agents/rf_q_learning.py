@@ -216,7 +216,7 @@ class RFQLearning(Agent):
             rep = {k: getattr(r, k).copy() for k in ("z", "z_next", "r", "terminal", "boundary")}
             rep.update(size=r.size, head=r.head)
         return {**super().state_dict(), "critic": self.critic.state_dict(), "replay": rep,
-                "previous": self.policy.previous, "explore": (self.explore.remaining, self.explore.action.copy())}
+                "previous": self.policy.previous, "explore": self.explore.state()}
 
     def load_state_dict(self, state: dict) -> None:
         """Inverse of state_dict."""
@@ -226,4 +226,4 @@ class RFQLearning(Agent):
             for k, v in state["replay"].items():
                 setattr(self.replay, k, v.copy() if isinstance(v, np.ndarray) else v)
         self.policy.previous = state["previous"]
-        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.explore.load_state(state["explore"])

@@ -147,7 +147,7 @@ class RKHSActorCritic(Agent):
         """Generator, critic, actor, pending samples and the decision counter."""
         return {**super().state_dict(), "critic": self.critic.state_dict(), "actor": self.actor.state_dict(),
                 "ledger": self.ledger.state_dict(), "decisions": self.decisions,
-                "explore": (self.explore.remaining, self.explore.action.copy())}
+                "explore": self.explore.state()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Inverse of state_dict."""
@@ -156,4 +156,4 @@ class RKHSActorCritic(Agent):
         self.actor.load_state_dict(state["actor"])
         self.ledger.load_state_dict(state["ledger"])
         self.decisions = int(state["decisions"])
-        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.explore.load_state(state["explore"])

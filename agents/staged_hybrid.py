@@ -248,7 +248,7 @@ class StagedHybrid(Agent):
         """Generator, critic, actor, stage bookkeeping and every per-episode state."""
         return {**super().state_dict(), "critic": self.critic.state_dict(), "actor": self.actor.state_dict(),
                 "ledger": self.ledger.state_dict(), "previous": self.policy.previous,
-                "explore": (self.explore.remaining, self.explore.action.copy()),
+                "explore": self.explore.state(),
                 "discovered": None if self.discovered is None else self.discovered.copy(),
                 "episodes": self.episodes}
 
@@ -259,6 +259,6 @@ class StagedHybrid(Agent):
         self.actor.load_state_dict(state["actor"])
         self.ledger.load_state_dict(state["ledger"])
         self.policy.previous = state["previous"]
-        self.explore.remaining, self.explore.action = state["explore"][0], state["explore"][1].copy()
+        self.explore.load_state(state["explore"])
         self.discovered = None if state["discovered"] is None else np.array(state["discovered"])
         self.episodes = int(state["episodes"])

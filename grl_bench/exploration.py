@@ -30,6 +30,14 @@ class HeldRandomExploration:
             return self.action.copy()
         return None
 
+    def state(self) -> tuple[int, Array]:
+        """(decisions still to hold, the held action) — for an agent's state_dict."""
+        return self.remaining, self.action.copy()
+
+    def load_state(self, state: tuple[int, Array]) -> None:
+        """Inverse of :meth:`state`."""
+        self.remaining, self.action = int(state[0]), np.array(state[1], dtype=np.float64)
+
     def reset(self) -> None:
         """Stop holding (episode end)."""
         self.remaining = 0
