@@ -46,12 +46,10 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
-from grl_bench.agent import Agent
-from grl_bench.critic import FieldCritic
 from grl_bench.discovery import choose_k, discover_actions
 from grl_bench.exploration import HeldRandomExploration
 from grl_bench.kernel import Array
-from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
 from grl_bench.policies import boltzmann_choice
 
 
@@ -80,20 +78,18 @@ class ActionDiscoveryConfig(LangevinPolicyConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name, ok in {
-            "explore_episodes": self.explore_episodes >= 1,
-            "recluster_every": self.recluster_every >= 1,
-            "n_actions": self.n_actions >= 0,
-            "k_max": self.k_max >= 1,
-            "set_temperature": self.set_temperature > 0,
-            "set_epsilon": 0.0 <= self.set_epsilon <= 1.0,
-            "discrete_hold_prob": 0.0 <= self.discrete_hold_prob <= 1.0,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        self._validate({
+            "explore_episodes": (self.explore_episodes >= 1, "explore_episodes >= 1"),
+            "recluster_every": (self.recluster_every >= 1, "recluster_every >= 1"),
+            "n_actions": (self.n_actions >= 0, "n_actions >= 0"),
+            "k_max": (self.k_max >= 1, "k_max >= 1"),
+            "set_temperature": (self.set_temperature > 0, "set_temperature > 0"),
+            "set_epsilon": (0.0 <= self.set_epsilon <= 1.0, "0.0 <= set_epsilon <= 1.0"),
+            "discrete_hold_prob": (0.0 <= self.discrete_hold_prob <= 1.0, "0.0 <= discrete_hold_prob <= 1.0"),
+        })
 
 
-class ActionDiscovery(Agent):
+class ActionDiscovery(LangevinAgent):
     """Langevin exploration, then RF-SARSA on k-means centres of Ω's θ (module docstring)."""
 
     name = "action_discovery"
@@ -104,10 +100,6 @@ class ActionDiscovery(Agent):
         super().__init__(env, config, seed)
         cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
         low, high = self.info.action_low, self.info.action_high
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
-        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions, self.action_dim,
-                                             low, high)
         self.discrete_explore = HeldRandomExploration(cfg.discrete_hold_prob, cfg.explore_hold_decisions,
                                                       self.action_dim, low, high)
         self.actions: Array | None = None  # the discovered set A (None during exploration)
@@ -135,8 +127,7 @@ class ActionDiscovery(Agent):
         self.episodes += 1
         if self.is_cluster_episode(self.episodes) and self.critic.field.size > 0:
             self.discover()
-        self.policy.previous = None
-        self.explore.reset()
+        super().end_episode()
         self.discrete_explore.reset()
 
     # ---------------------------------------------------------------- policy
@@ -151,16 +142,7 @@ class ActionDiscovery(Agent):
         cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
         phi = self.features(obs)
         if self.actions is None:
-            if not greedy:
-                held = self.explore.next(self.rng)
-                if held is not None:
-                    self.last_chain = None
-                    self.policy.previous = held
-                    return held
-            action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
-            if not greedy:
-                self.policy.previous = action
-            return action
+            return self.langevin_action(phi, greedy)
         self.last_chain = None
         if not greedy:
             held = self.discrete_explore.next(self.rng)
@@ -169,35 +151,17 @@ class ActionDiscovery(Agent):
         q = self.critic.value(phi, self.actions)
         return self.actions[boltzmann_choice(q, cfg.set_temperature, cfg.set_epsilon, self.rng, greedy)].copy()
 
-    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
-               terminated: bool, episode_end: bool = False) -> dict[str, float]:
-        """Field TD with MemoryUpdate on the action taken (continuous or discovered)."""
-        return self.critic.update(self.features(obs), np.asarray(action, dtype=np.float64), reward,
-                                  self.features(next_obs), np.asarray(next_action, dtype=np.float64),
-                                  terminated, episode_end)
-
     # ---------------------------------------------------------------- bookkeeping
-    @property
-    def particle_count(self) -> int:
-        """Particles in Ω."""
-        return self.critic.field.size
-
     def state_dict(self) -> dict:
         """Generator, critic, phase, discovered set, schedule and exploration state."""
-        return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
-                "explore": self.explore.state(),
-                "discrete_explore": (self.discrete_explore.remaining, self.discrete_explore.action.copy()),
+        return {**super().state_dict(), "discrete_explore": self.discrete_explore.state(),
                 "actions": None if self.actions is None else self.actions.copy(), "episodes": self.episodes,
                 "cluster_episodes": list(self.cluster_episodes)}
 
     def load_state_dict(self, state: dict) -> None:
         """Inverse of state_dict."""
         super().load_state_dict(state)
-        self.critic.load_state_dict(state["critic"])
-        self.policy.previous = state["previous"]
-        self.explore.load_state(state["explore"])
-        self.discrete_explore.remaining = state["discrete_explore"][0]
-        self.discrete_explore.action = state["discrete_explore"][1].copy()
+        self.discrete_explore.load_state(state["discrete_explore"])
         self.actions = None if state["actions"] is None else np.array(state["actions"])
         self.episodes = int(state["episodes"])
         self.cluster_episodes = list(state["cluster_episodes"])

@@ -26,68 +26,16 @@ Rules the seed leaves open, chosen here:
 
 from __future__ import annotations
 
-import gymnasium
-
-from grl_bench.agent import Agent
-from grl_bench.critic import FieldCritic
-from grl_bench.exploration import HeldRandomExploration
-from grl_bench.kernel import Array
-from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 
-class ContinuousRFSarsa(Agent):
-    """Continuous RF-SARSA (module docstring)."""
+class ContinuousRFSarsa(LangevinAgent):
+    """Continuous RF-SARSA (module docstring): the Langevin agent skeleton as it stands.
+
+    Acting (§2.4 step 2), the field TD with MemoryUpdate (steps 4–6) and save/load are all
+    :class:`~grl_bench.langevin_policy.LangevinAgent`'s.
+    """
 
     name = "continuous_rf_sarsa"
     Config = LangevinPolicyConfig
     description = "Solution 1 (§2.4): Langevin on Q+, field TD, no Q-table"
-
-    def __init__(self, env: gymnasium.Env, config: LangevinPolicyConfig | None = None, seed: int = 0) -> None:
-        super().__init__(env, config, seed)
-        cfg: LangevinPolicyConfig = self.config  # type: ignore[assignment]
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
-        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, self.info.action_low, self.info.action_high)
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
-                                             self.action_dim, self.info.action_low, self.info.action_high)
-
-    def act(self, obs: Array, greedy: bool = False) -> Array:
-        """Langevin sample of π(θ|s) (or held random exploration when training)."""
-        phi = self.features(obs)
-        if not greedy:
-            held = self.explore.next(self.rng)
-            if held is not None:
-                self.last_chain = None
-                self.policy.previous = held
-                return held
-        action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
-        if not greedy:
-            self.policy.previous = action
-        return action
-
-    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
-               terminated: bool, episode_end: bool = False) -> dict[str, float]:
-        """Field TD with MemoryUpdate (§2.4 steps 4–6)."""
-        return self.critic.update(self.features(obs), action, reward, self.features(next_obs), next_action,
-                                  terminated, episode_end)
-
-    def end_episode(self) -> None:
-        """Forget the warm start and the held action."""
-        self.policy.previous = None
-        self.explore.reset()
-
-    @property
-    def particle_count(self) -> int:
-        """Particles in Ω."""
-        return self.critic.field.size
-
-    def state_dict(self) -> dict:
-        """Generator, critic, warm start and exploration state."""
-        return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
-                "explore": self.explore.state()}
-
-    def load_state_dict(self, state: dict) -> None:
-        """Inverse of state_dict."""
-        super().load_state_dict(state)
-        self.critic.load_state_dict(state["critic"])
-        self.policy.previous = state["previous"]
-        self.explore.load_state(state["explore"])

@@ -71,13 +71,10 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from grl_bench.agent import Agent
-from grl_bench.critic import FieldCritic
 from grl_bench.energy_policy import augment, sample_energy_policy, weighted_score_gradient
-from grl_bench.exploration import HeldRandomExploration
 from grl_bench.field import AssociateOrInsert, ReinforcementField
 from grl_bench.kernel import ARDRBFKernel, Array
-from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 BASELINES: tuple[str, ...] = ("value", "mean", "none")
 
@@ -123,24 +120,21 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name, ok in {
-            "pg_lr": self.pg_lr > 0,
-            "return_horizon": self.return_horizon >= 1,
-            "update_every": self.update_every >= 1,
-            "baseline_rate": 0.0 < self.baseline_rate <= 1.0,
-            "value_capacity": self.value_capacity >= 1,
-            "score_chains": self.score_chains >= 1,
-            "score_keep": 1 <= self.score_keep <= self.langevin_steps + 1,
-            "max_energy_step": self.max_energy_step > 0,
-            "update_threshold": 0.0 <= self.update_threshold < 1.0,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
-        if self.baseline not in BASELINES:
-            raise ValueError(f"baseline={self.baseline!r} is not one of {BASELINES}")
+        self._validate({
+            "pg_lr": (self.pg_lr > 0, "pg_lr > 0"),
+            "return_horizon": (self.return_horizon >= 1, "return_horizon >= 1"),
+            "update_every": (self.update_every >= 1, "update_every >= 1"),
+            "baseline_rate": (0.0 < self.baseline_rate <= 1.0, "0.0 < baseline_rate <= 1.0"),
+            "value_capacity": (self.value_capacity >= 1, "value_capacity >= 1"),
+            "score_chains": (self.score_chains >= 1, "score_chains >= 1"),
+            "score_keep": (1 <= self.score_keep <= self.langevin_steps + 1, "1 <= score_keep <= langevin_steps + 1"),
+            "max_energy_step": (self.max_energy_step > 0, "max_energy_step > 0"),
+            "update_threshold": (0.0 <= self.update_threshold < 1.0, "0.0 <= update_threshold < 1.0"),
+        })
+        self._one_of("baseline", BASELINES)
 
 
-class FieldPolicyGradient(Agent):
+class FieldPolicyGradient(LangevinAgent):
     """REINFORCE on the particle values of the energy policy (module docstring)."""
 
     name = "field_policy_gradient"
@@ -148,13 +142,9 @@ class FieldPolicyGradient(Agent):
     description = "Solution 5 (§6): energy policy exp(Q+/λ), particle values trained by REINFORCE"
 
     def __init__(self, env: gymnasium.Env, config: FieldPolicyGradientConfig | None = None, seed: int = 0) -> None:
-        super().__init__(env, config, seed)
+        super().__init__(env, config, seed)  # self.critic is only the container of Ω: no TD here
         cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)  # the field's container only
         self.field = self.critic.field
-        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, self.info.action_low, self.info.action_high)
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
-                                             self.action_dim, self.info.action_low, self.info.action_high)
         self.traj_z: list[Array] = []  # decisions of the current episode not yet used
         self.traj_r: list[float] = []
         self.since_update = 0
@@ -166,20 +156,6 @@ class FieldPolicyGradient(Agent):
                                               cfg.eviction)  # type: ignore[arg-type]
         self.value_update = AssociateOrInsert(cfg.tau, cfg.eta)
         self.pg_updates = 0
-
-    def act(self, obs: Array, greedy: bool = False) -> Array:
-        """A Langevin sample of π_Ω(·|s) (greedy: the best point of colder chains)."""
-        phi = self.features(obs)
-        if not greedy:
-            held = self.explore.next(self.rng)
-            if held is not None:
-                self.last_chain = None
-                self.policy.previous = held
-                return held
-        action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
-        if not greedy:
-            self.policy.previous = action
-        return action
 
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:
@@ -259,21 +235,14 @@ class FieldPolicyGradient(Agent):
     # ------------------------------------------------------------ bookkeeping
     def end_episode(self) -> None:
         """Forget the warm start, the held action and any unused decisions."""
-        self.policy.previous = None
-        self.explore.reset()
+        super().end_episode()
         self.traj_z.clear()
         self.traj_r.clear()
         self.since_update = 0
 
-    @property
-    def particle_count(self) -> int:
-        """Particles in Ω."""
-        return self.field.size
-
     def state_dict(self) -> dict[str, Any]:
         """Generator, field, warm start, exploration, pending decisions and baseline state."""
-        return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
-                "explore": self.explore.state(),
+        return {**super().state_dict(),
                 "traj_z": [z.copy() for z in self.traj_z], "traj_r": list(self.traj_r),
                 "since_update": self.since_update, "ret": (self.ret_mean, self.adv_var, self.ret_count),
                 "value_field": self.value_field.state_dict(),
@@ -282,9 +251,6 @@ class FieldPolicyGradient(Agent):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Inverse of state_dict."""
         super().load_state_dict(state)
-        self.critic.load_state_dict(state["critic"])
-        self.policy.previous = state["previous"]
-        self.explore.load_state(state["explore"])
         self.traj_z = [np.array(z) for z in state["traj_z"]]
         self.traj_r = list(state["traj_r"])
         self.since_update = int(state["since_update"])

@@ -111,22 +111,20 @@ class LearnedEmbeddingConfig(FieldConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name, ok in {
-            "embedding_dim": self.embedding_dim >= 1,
-            "temperature": self.temperature > 0,
-            "epsilon": 0.0 <= self.epsilon <= 1.0,
-            "explore_hold_prob": 0.0 <= self.explore_hold_prob <= 1.0,
-            "explore_hold_decisions": self.explore_hold_decisions >= 1,
-            "infonce_temperature": self.infonce_temperature > 0,
-            "embed_every": self.embed_every >= 1,
-            "embed_steps": self.embed_steps >= 0,
-            "embed_batch": self.embed_batch >= 1,
-            "embed_lr": self.embed_lr > 0,
-            "outcome_neighbours": self.outcome_neighbours >= 1,
-            "outcome_capacity": self.outcome_capacity >= 2,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        self._validate({
+            "embedding_dim": (self.embedding_dim >= 1, "embedding_dim >= 1"),
+            "temperature": (self.temperature > 0, "temperature > 0"),
+            "epsilon": (0.0 <= self.epsilon <= 1.0, "0.0 <= epsilon <= 1.0"),
+            "explore_hold_prob": (0.0 <= self.explore_hold_prob <= 1.0, "0.0 <= explore_hold_prob <= 1.0"),
+            "explore_hold_decisions": (self.explore_hold_decisions >= 1, "explore_hold_decisions >= 1"),
+            "infonce_temperature": (self.infonce_temperature > 0, "infonce_temperature > 0"),
+            "embed_every": (self.embed_every >= 1, "embed_every >= 1"),
+            "embed_steps": (self.embed_steps >= 0, "embed_steps >= 0"),
+            "embed_batch": (self.embed_batch >= 1, "embed_batch >= 1"),
+            "embed_lr": (self.embed_lr > 0, "embed_lr > 0"),
+            "outcome_neighbours": (self.outcome_neighbours >= 1, "outcome_neighbours >= 1"),
+            "outcome_capacity": (self.outcome_capacity >= 2, "outcome_capacity >= 2"),
+        })
 
 
 class PrimitiveLabelledField(ReinforcementField):

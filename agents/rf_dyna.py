@@ -52,12 +52,9 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
-from grl_bench.agent import Agent
-from grl_bench.critic import FieldCritic
 from grl_bench.dynamics_model import DynamicsModel
-from grl_bench.exploration import HeldRandomExploration
 from grl_bench.kernel import ARDRBFKernel, Array
-from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
 from grl_bench.maximise import batched_value_and_grad
 
 PLAN_ACTIONS = ("uniform", "policy")
@@ -94,25 +91,22 @@ class RFDynaConfig(LangevinPolicyConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name, ok in {
-            "plan_steps": self.plan_steps >= 0,
-            "plan_min_particles": self.plan_min_particles >= 1,
-            "plan_max_variance": 0.0 < self.plan_max_variance <= 1.0,
-            "model_capacity": self.model_capacity >= 1,
-            "model_state_lengthscale": self.model_state_lengthscale > 0,
-            "model_action_lengthscale": self.model_action_lengthscale > 0,
-            "model_signal_variance": self.model_signal_variance > 0,
-            "model_noise_variance": self.model_noise_variance > 0,
-            "model_tau": 0.0 < self.model_tau <= 1.0,
-            "model_eta": 0.0 < self.model_eta <= 1.0,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
-        if self.plan_actions not in PLAN_ACTIONS:
-            raise ValueError(f"plan_actions={self.plan_actions!r} is not one of {PLAN_ACTIONS}")
+        self._validate({
+            "plan_steps": (self.plan_steps >= 0, "plan_steps >= 0"),
+            "plan_min_particles": (self.plan_min_particles >= 1, "plan_min_particles >= 1"),
+            "plan_max_variance": (0.0 < self.plan_max_variance <= 1.0, "0.0 < plan_max_variance <= 1.0"),
+            "model_capacity": (self.model_capacity >= 1, "model_capacity >= 1"),
+            "model_state_lengthscale": (self.model_state_lengthscale > 0, "model_state_lengthscale > 0"),
+            "model_action_lengthscale": (self.model_action_lengthscale > 0, "model_action_lengthscale > 0"),
+            "model_signal_variance": (self.model_signal_variance > 0, "model_signal_variance > 0"),
+            "model_noise_variance": (self.model_noise_variance > 0, "model_noise_variance > 0"),
+            "model_tau": (0.0 < self.model_tau <= 1.0, "0.0 < model_tau <= 1.0"),
+            "model_eta": (0.0 < self.model_eta <= 1.0, "0.0 < model_eta <= 1.0"),
+        })
+        self._one_of("plan_actions", PLAN_ACTIONS)
 
 
-class RFDyna(Agent):
+class RFDyna(LangevinAgent):
     """Dyna-style RF agent (module docstring)."""
 
     name = "rf_dyna"
@@ -122,30 +116,11 @@ class RFDyna(Agent):
     def __init__(self, env: gymnasium.Env, config: RFDynaConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         cfg: RFDynaConfig = self.config  # type: ignore[assignment]
-        low, high = self.info.action_low, self.info.action_high
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
-        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
-                                             self.action_dim, low, high)
         ls = np.concatenate([np.full(self.obs_dim, cfg.model_state_lengthscale),
                              np.full(self.action_dim, cfg.model_action_lengthscale)])
         self.model = DynamicsModel(ARDRBFKernel.from_lengthscales(ls, cfg.model_signal_variance), self.obs_dim,
                                    cfg.model_capacity, cfg.model_noise_variance, cfg.model_tau, cfg.model_eta)
         self.simulated = 0
-
-    def act(self, obs: Array, greedy: bool = False) -> Array:
-        """Langevin sample of π(θ|s) (or held random exploration when training)."""
-        phi = self.features(obs)
-        if not greedy:
-            held = self.explore.next(self.rng)
-            if held is not None:
-                self.last_chain = None
-                self.policy.previous = held
-                return held
-        action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
-        if not greedy:
-            self.policy.previous = action
-        return action
 
     def policy_actions(self, phi_states: Array) -> Array:
         """One Langevin sample of π(θ|ŝ) per row of ``phi_states`` (B, d_s), all chains in one batch."""
@@ -196,27 +171,12 @@ class RFDyna(Agent):
         used = self.plan()
         return {**stats, "simulated": float(used), "model_particles": float(self.model.size)}
 
-    def end_episode(self) -> None:
-        """Forget the warm start and the held action."""
-        self.policy.previous = None
-        self.explore.reset()
-
-    @property
-    def particle_count(self) -> int:
-        """Particles in Ω (the critic's; the model's are reported by ``update``)."""
-        return self.critic.field.size
-
     def state_dict(self) -> dict:
         """Generator, critic, model, warm start and exploration state."""
-        return {**super().state_dict(), "critic": self.critic.state_dict(), "model": self.model.state_dict(),
-                "previous": self.policy.previous, "explore": self.explore.state(),
-                "simulated": self.simulated}
+        return {**super().state_dict(), "model": self.model.state_dict(), "simulated": self.simulated}
 
     def load_state_dict(self, state: dict) -> None:
         """Inverse of state_dict."""
         super().load_state_dict(state)
-        self.critic.load_state_dict(state["critic"])
         self.model.load_state_dict(state["model"])
-        self.policy.previous = state["previous"]
-        self.explore.load_state(state["explore"])
         self.simulated = int(state["simulated"])

@@ -56,12 +56,10 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
-from grl_bench.agent import Agent
 from grl_bench.critic import FieldCritic, TransitionReplay
-from grl_bench.exploration import HeldRandomExploration
 from grl_bench.kernel import Array
 from grl_bench.langevin import LangevinSampler
-from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
 from grl_bench.maximise import batched_value_and_grad, best_per_problem, maximise_field_batch
 
 MAX_METHODS = ("ascent", "langevin")
@@ -90,16 +88,13 @@ class RFQLearningConfig(LangevinPolicyConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name, ok in {
-            "max_starts": self.max_starts >= 1,
-            "max_steps": self.max_steps >= 0,
-            "max_step_size": self.max_step_size > 0,
-            "max_temperature": self.max_temperature > 0,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
-        if self.max_method not in MAX_METHODS:
-            raise ValueError(f"max_method={self.max_method!r} is not one of {MAX_METHODS}")
+        self._validate({
+            "max_starts": (self.max_starts >= 1, "max_starts >= 1"),
+            "max_steps": (self.max_steps >= 0, "max_steps >= 0"),
+            "max_step_size": (self.max_step_size > 0, "max_step_size > 0"),
+            "max_temperature": (self.max_temperature > 0, "max_temperature > 0"),
+        })
+        self._one_of("max_method", MAX_METHODS)
 
 
 class _GreedyBootstrap:
@@ -119,7 +114,7 @@ class _GreedyBootstrap:
         return self.agent.max_value(Z[:, :ds], Z[:, ds:])[1]
 
 
-class RFQLearning(Agent):
+class RFQLearning(LangevinAgent):
     """Q-learning on the reinforcement field (module docstring)."""
 
     name = "rf_q_learning"
@@ -129,15 +124,15 @@ class RFQLearning(Agent):
     def __init__(self, env: gymnasium.Env, config: RFQLearningConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, dataclasses.replace(cfg, replay_per_step=0),
-                                  self.rng)
         self.replay = (TransitionReplay(cfg.replay_capacity, self.obs_dim + self.action_dim)
                        if cfg.replay_per_step else None)
         low, high = self.info.action_low, self.info.action_high
-        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
-                                             self.action_dim, low, high)
         self.max_sampler = LangevinSampler(cfg.max_step_size, cfg.max_temperature, cfg.max_steps, False, low, high)
+
+    def make_critic(self) -> FieldCritic:
+        """The field critic without its own (SARSA) replay: replay here recomputes max targets."""
+        cfg = dataclasses.replace(self.config, replay_per_step=0)  # type: ignore[type-var]
+        return FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
 
     # ------------------------------------------------------------------ the max
     def max_value(self, phi_states: Array, extra_starts: Array | None = None) -> tuple[Array, Array]:
@@ -165,19 +160,10 @@ class RFQLearning(Agent):
         """Training: Langevin sample of π(θ|s) (or a held random action); greedy: argmax by the maximiser."""
         cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
         phi = self.features(obs)
-        if greedy:
-            if cfg.greedy_by_max:
-                self.last_chain = None
-                return self.max_value(phi[None])[0][0]
-            return self.policy.sample(phi, self.rng, greedy=True)[0]
-        held = self.explore.next(self.rng)
-        if held is not None:
+        if greedy and cfg.greedy_by_max:
             self.last_chain = None
-            self.policy.previous = held
-            return held
-        action, self.last_chain = self.policy.sample(phi, self.rng)
-        self.policy.previous = action
-        return action
+            return self.max_value(phi[None])[0][0]
+        return self.langevin_action(phi, greedy)
 
     # ------------------------------------------------------------------ learning
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
@@ -198,16 +184,6 @@ class RFQLearning(Agent):
                 self.critic.reinforce(zj, float(yj))
         return stats
 
-    def end_episode(self) -> None:
-        """Forget the warm start and the held action."""
-        self.policy.previous = None
-        self.explore.reset()
-
-    @property
-    def particle_count(self) -> int:
-        """Particles in Ω."""
-        return self.critic.field.size
-
     def state_dict(self) -> dict:
         """Generator, critic, replay, warm start and exploration state."""
         rep = None
@@ -215,15 +191,11 @@ class RFQLearning(Agent):
             r = self.replay
             rep = {k: getattr(r, k).copy() for k in ("z", "z_next", "r", "terminal", "boundary")}
             rep.update(size=r.size, head=r.head)
-        return {**super().state_dict(), "critic": self.critic.state_dict(), "replay": rep,
-                "previous": self.policy.previous, "explore": self.explore.state()}
+        return {**super().state_dict(), "replay": rep}
 
     def load_state_dict(self, state: dict) -> None:
         """Inverse of state_dict."""
         super().load_state_dict(state)
-        self.critic.load_state_dict(state["critic"])
         if state["replay"] is not None and self.replay is not None:
             for k, v in state["replay"].items():
                 setattr(self.replay, k, v.copy() if isinstance(v, np.ndarray) else v)
-        self.policy.previous = state["previous"]
-        self.explore.load_state(state["explore"])

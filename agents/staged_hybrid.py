@@ -49,12 +49,9 @@ import gymnasium
 import numpy as np
 
 from grl_bench.actor import ActorConfig, SampleLedger, actor_gradient
-from grl_bench.agent import Agent
-from grl_bench.critic import FieldCritic
 from grl_bench.discovery import choose_k, discover_actions
-from grl_bench.exploration import HeldRandomExploration
 from grl_bench.kernel import Array
-from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 ACTOR_INITS: tuple[str, ...] = ("regress", "none")
 
@@ -92,22 +89,19 @@ class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
     def __post_init__(self) -> None:
         LangevinPolicyConfig.__post_init__(self)
         self._check_actor()
-        for name, ok in {
-            "discovery_start": self.discovery_start >= 0,
-            "actor_start": self.actor_start >= self.discovery_start,
-            "k_max": self.k_max >= 1,
-            "recluster_every": self.recluster_every >= 1,
-            "discrete_temperature": self.discrete_temperature > 0,
-            "discrete_epsilon": 0.0 <= self.discrete_epsilon <= 1.0,
-            "regress_states": self.regress_states >= 1,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
-        if self.init_actor not in ACTOR_INITS:
-            raise ValueError(f"init_actor={self.init_actor!r} is not one of {ACTOR_INITS}")
+        self._validate({
+            "discovery_start": (self.discovery_start >= 0, "discovery_start >= 0"),
+            "actor_start": (self.actor_start >= self.discovery_start, "actor_start >= discovery_start"),
+            "k_max": (self.k_max >= 1, "k_max >= 1"),
+            "recluster_every": (self.recluster_every >= 1, "recluster_every >= 1"),
+            "discrete_temperature": (self.discrete_temperature > 0, "discrete_temperature > 0"),
+            "discrete_epsilon": (0.0 <= self.discrete_epsilon <= 1.0, "0.0 <= discrete_epsilon <= 1.0"),
+            "regress_states": (self.regress_states >= 1, "regress_states >= 1"),
+        })
+        self._one_of("init_actor", ACTOR_INITS)
 
 
-class StagedHybrid(Agent):
+class StagedHybrid(LangevinAgent):
     """Three stages on one particle critic (module docstring)."""
 
     name = "staged_hybrid"
@@ -117,12 +111,8 @@ class StagedHybrid(Agent):
     def __init__(self, env: gymnasium.Env, config: StagedHybridConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
-        low, high = self.info.action_low, self.info.action_high
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
-        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions, self.action_dim,
-                                             low, high)
-        self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, low, high)
+        self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
+                                    self.info.action_high)
         self.ledger = SampleLedger()
         self.discovered: Array | None = None
         self.episodes = 0
@@ -195,16 +185,7 @@ class StagedHybrid(Agent):
         phi = self.features(obs)
         stage = self.stage
         if stage == 1:
-            if not greedy:
-                held = self.explore.next(self.rng)
-                if held is not None:
-                    self.last_chain = None
-                    self.policy.previous = held
-                    return held
-            action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
-            if not greedy:
-                self.policy.previous = action
-            return action
+            return self.langevin_action(phi, greedy)
         self.last_chain = None
         if stage == 2:
             return self._discrete_action(phi, greedy)
@@ -232,33 +213,22 @@ class StagedHybrid(Agent):
 
     def end_episode(self) -> None:
         """Count the episode, reset per-episode state and do the next stage's work."""
-        self.policy.previous = None
-        self.explore.reset()
+        super().end_episode()
         self.ledger.clear()
         self.episodes += 1
         self._enter_stage()
 
     # ------------------------------------------------------------ bookkeeping
-    @property
-    def particle_count(self) -> int:
-        """Particles in the shared critic's Ω."""
-        return self.critic.field.size
-
     def state_dict(self) -> dict[str, Any]:
         """Generator, critic, actor, stage bookkeeping and every per-episode state."""
-        return {**super().state_dict(), "critic": self.critic.state_dict(), "actor": self.actor.state_dict(),
-                "ledger": self.ledger.state_dict(), "previous": self.policy.previous,
-                "explore": self.explore.state(),
+        return {**super().state_dict(), "actor": self.actor.state_dict(), "ledger": self.ledger.state_dict(),
                 "discovered": None if self.discovered is None else self.discovered.copy(),
                 "episodes": self.episodes}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Inverse of state_dict."""
         super().load_state_dict(state)
-        self.critic.load_state_dict(state["critic"])
         self.actor.load_state_dict(state["actor"])
         self.ledger.load_state_dict(state["ledger"])
-        self.policy.previous = state["previous"]
-        self.explore.load_state(state["explore"])
         self.discovered = None if state["discovered"] is None else np.array(state["discovered"])
         self.episodes = int(state["episodes"])

@@ -57,17 +57,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import gymnasium
 import numpy as np
 import scipy.linalg
 
-from grl_bench.agent import Agent
 from grl_bench.ard import ARDBounds, fit_ard
 from grl_bench.dynamics_model import MultiOutputField
-from grl_bench.exploration import HeldRandomExploration
 from grl_bench.kernel import ARDRBFKernel, Array
 from grl_bench.langevin import ValueAndGrad
-from grl_bench.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 FEATURE_OF = ("next", "current")
 
@@ -93,18 +90,15 @@ class SuccessorFieldConfig(LangevinPolicyConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name, ok in {
-            "n_features": self.n_features >= 1,
-            "feature_lengthscale": self.feature_lengthscale > 0,
-            "feature_threshold": 0.0 < self.feature_threshold <= 1.0,
-            "reward_ridge": self.reward_ridge > 0,
-            "reward_window": self.reward_window >= 1,
-            "reward_refit_every": self.reward_refit_every >= 1,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
-        if self.feature_of not in FEATURE_OF:
-            raise ValueError(f"feature_of={self.feature_of!r} is not one of {FEATURE_OF}")
+        self._validate({
+            "n_features": (self.n_features >= 1, "n_features >= 1"),
+            "feature_lengthscale": (self.feature_lengthscale > 0, "feature_lengthscale > 0"),
+            "feature_threshold": (0.0 < self.feature_threshold <= 1.0, "0.0 < feature_threshold <= 1.0"),
+            "reward_ridge": (self.reward_ridge > 0, "reward_ridge > 0"),
+            "reward_window": (self.reward_window >= 1, "reward_window >= 1"),
+            "reward_refit_every": (self.reward_refit_every >= 1, "reward_refit_every >= 1"),
+        })
+        self._one_of("feature_of", FEATURE_OF)
 
 
 class RBFStateFeatures:
@@ -348,36 +342,16 @@ class SuccessorFeatureCritic:
         self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]
 
 
-class SuccessorField(Agent):
+class SuccessorField(LangevinAgent):
     """Successor features over particles with a Langevin policy on Q⁺ = ψᵀw (module docstring)."""
 
     name = "successor_field"
     Config = SuccessorFieldConfig
     description = "§7.3: successor features ψ(s,θ) as a multi-output particle GP, Q+ = ψᵀw, Langevin policy"
 
-    def __init__(self, env: gymnasium.Env, config: SuccessorFieldConfig | None = None, seed: int = 0) -> None:
-        super().__init__(env, config, seed)
-        cfg: SuccessorFieldConfig = self.config  # type: ignore[assignment]
-        low, high = self.info.action_low, self.info.action_high
-        self.critic = SuccessorFeatureCritic(self.obs_dim, self.action_dim, cfg, self.rng)
-        # LangevinPolicy needs only ``value_and_grad_fn`` of its critic, which the SF critic offers.
-        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)  # type: ignore[arg-type]
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
-                                             self.action_dim, low, high)
-
-    def act(self, obs: Array, greedy: bool = False) -> Array:
-        """Langevin sample of π(θ|s) ∝ exp(ψᵀw/λ) (or held random exploration when training)."""
-        phi = self.features(obs)
-        if not greedy:
-            held = self.explore.next(self.rng)
-            if held is not None:
-                self.last_chain = None
-                self.policy.previous = held
-                return held
-        action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
-        if not greedy:
-            self.policy.previous = action
-        return action
+    def make_critic(self) -> SuccessorFeatureCritic:
+        """ψ as a multi-output particle GP and the reward weights w (module docstring)."""
+        return SuccessorFeatureCritic(self.obs_dim, self.action_dim, self.config, self.rng)  # type: ignore[arg-type]
 
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:
@@ -394,24 +368,7 @@ class SuccessorField(Agent):
         """Install known reward weights w (length 1 + n_features) and freeze them."""
         self.critic.set_reward_weights(w)
 
-    def end_episode(self) -> None:
-        """Forget the warm start and the held action."""
-        self.policy.previous = None
-        self.explore.reset()
-
     @property
     def particle_count(self) -> int:
         """Particles of the ψ field."""
         return self.critic.psi.size
-
-    def state_dict(self) -> dict:
-        """Generator, SF critic, warm start and exploration state."""
-        return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
-                "explore": self.explore.state()}
-
-    def load_state_dict(self, state: dict) -> None:
-        """Inverse of state_dict."""
-        super().load_state_dict(state)
-        self.critic.load_state_dict(state["critic"])
-        self.policy.previous = state["previous"]
-        self.explore.load_state(state["explore"])

@@ -51,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from grl_bench.agent import AgentConfig
 from grl_bench.kernel import Array
 
 OPTIMIZERS: tuple[str, ...] = ("adam", "sgd")
@@ -322,7 +323,7 @@ def actor_gradient(actor: GaussianActor, phi: Array, u: Array | None, td_error: 
 
 
 @dataclass(frozen=True)
-class ActorConfig:
+class ActorConfig(AgentConfig):
     """Hyperparameters of the Gaussian actor and its update (mixed into the agent configs that use it)."""
 
     actor_lr: float = 0.002
@@ -347,22 +348,18 @@ class ActorConfig:
     """Decisions before the first actor update."""
 
     def _check_actor(self) -> None:
-        for name, ok in {
-            "actor_lr": self.actor_lr > 0,
-            "advantage_samples": self.advantage_samples >= 2,
-            "n_fourier": self.n_fourier >= 0,
-            "fourier_lengthscale": self.fourier_lengthscale > 0,
-            "std_min": self.std_min > 0,
-            "std_max": self.std_max > self.std_min,
-            "init_std": self.std_min < self.init_std < self.std_max,
-            "actor_warmup": self.actor_warmup >= 0,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
-        if self.optimizer not in OPTIMIZERS:
-            raise ValueError(f"optimizer={self.optimizer!r} is not one of {OPTIMIZERS}")
-        if self.advantage not in ADVANTAGES:
-            raise ValueError(f"advantage={self.advantage!r} is not one of {ADVANTAGES}")
+        self._validate({
+            "actor_lr": (self.actor_lr > 0, "actor_lr > 0"),
+            "advantage_samples": (self.advantage_samples >= 2, "advantage_samples >= 2"),
+            "n_fourier": (self.n_fourier >= 0, "n_fourier >= 0"),
+            "fourier_lengthscale": (self.fourier_lengthscale > 0, "fourier_lengthscale > 0"),
+            "std_min": (self.std_min > 0, "std_min > 0"),
+            "std_max": (self.std_max > self.std_min, "std_max > std_min"),
+            "init_std": (self.std_min < self.init_std < self.std_max, "std_min < init_std < std_max"),
+            "actor_warmup": (self.actor_warmup >= 0, "actor_warmup >= 0"),
+        })
+        self._one_of("optimizer", OPTIMIZERS)
+        self._one_of("advantage", ADVANTAGES)
 
     def make_actor(self, obs_dim: int, action_dim: int, rng: np.random.Generator, low: float,
                    high: float) -> GaussianActor:

@@ -11,6 +11,7 @@ import abc
 import dataclasses
 import functools
 import pickle
+from collections.abc import Collection, Mapping
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, ClassVar
@@ -27,7 +28,24 @@ ENTRY_POINT_GROUP = "grl_bench.agents"
 
 @dataclasses.dataclass(frozen=True)
 class AgentConfig:
-    """Base of every agent's frozen hyperparameter dataclass (no fields of its own)."""
+    """Base of every agent's frozen hyperparameter dataclass (no fields of its own).
+
+    Subclasses validate in ``__post_init__`` with :meth:`_validate` and :meth:`_one_of`, so
+    every bad value is reported the same way: its name, its value and the rule it broke.
+    """
+
+    def _validate(self, checks: Mapping[str, tuple[bool, str]]) -> None:
+        """Raise ValueError for the first field whose check is False: ``{name: (ok, rule)}``."""
+        for name, (ok, rule) in checks.items():
+            if not ok:
+                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}: need {rule}")
+
+    def _one_of(self, name: str, choices: Collection[str]) -> None:
+        """Raise ValueError unless field ``name`` is one of ``choices``."""
+        value = getattr(self, name)
+        if value not in choices:
+            raise ValueError(f"invalid {name}={value!r} in {type(self).__name__}: valid choices are "
+                             f"{', '.join(map(repr, choices))}")
 
 
 class Agent(abc.ABC):

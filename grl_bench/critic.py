@@ -32,13 +32,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grl_bench.agent import AgentConfig
 from grl_bench.ard import ARDBounds, fit_ard
 from grl_bench.field import EVICTION_RULES, AssociateOrInsert, ReinforcementField
 from grl_bench.kernel import ARDRBFKernel, Array
 
 
 @dataclass(frozen=True)
-class FieldConfig:
+class FieldConfig(AgentConfig):
     """Hyperparameters of the particle critic (shared by every field agent)."""
 
     gamma: float = 0.95
@@ -79,28 +80,24 @@ class FieldConfig:
     """Upper ARD bound of σ_f²."""
 
     def __post_init__(self) -> None:
-        checks = {
-            "gamma": 0.0 <= self.gamma < 1.0,
-            "capacity": self.capacity >= 1,
-            "noise_variance": self.noise_variance > 0,
-            "signal_variance": self.signal_variance > 0,
-            "state_lengthscale": self.state_lengthscale > 0,
-            "action_lengthscale": self.action_lengthscale > 0,
-            "tau": 0.0 < self.tau <= 1.0,
-            "eta": 0.0 < self.eta <= 1.0,
-            "replay_per_step": self.replay_per_step >= 0,
-            "n_step": self.n_step >= 1,
-            "replay_capacity": self.replay_capacity >= 1,
-            "ard_every": self.ard_every >= 0,
-            "ard_subset": self.ard_subset >= 2,
-            "ard_min_lengthscale": 0 < self.ard_min_lengthscale < 20.0,
-            "ard_max_signal_variance": self.ard_max_signal_variance > 1e-2,
-        }
-        for name, ok in checks.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
-        if self.eviction not in EVICTION_RULES:
-            raise ValueError(f"eviction={self.eviction!r} is not one of {EVICTION_RULES}")
+        self._validate({
+            "gamma": (0.0 <= self.gamma < 1.0, "0.0 <= gamma < 1.0"),
+            "capacity": (self.capacity >= 1, "capacity >= 1"),
+            "noise_variance": (self.noise_variance > 0, "noise_variance > 0"),
+            "signal_variance": (self.signal_variance > 0, "signal_variance > 0"),
+            "state_lengthscale": (self.state_lengthscale > 0, "state_lengthscale > 0"),
+            "action_lengthscale": (self.action_lengthscale > 0, "action_lengthscale > 0"),
+            "tau": (0.0 < self.tau <= 1.0, "0.0 < tau <= 1.0"),
+            "eta": (0.0 < self.eta <= 1.0, "0.0 < eta <= 1.0"),
+            "replay_per_step": (self.replay_per_step >= 0, "replay_per_step >= 0"),
+            "n_step": (self.n_step >= 1, "n_step >= 1"),
+            "replay_capacity": (self.replay_capacity >= 1, "replay_capacity >= 1"),
+            "ard_every": (self.ard_every >= 0, "ard_every >= 0"),
+            "ard_subset": (self.ard_subset >= 2, "ard_subset >= 2"),
+            "ard_min_lengthscale": (0 < self.ard_min_lengthscale < 20.0, "0 < ard_min_lengthscale < 20.0"),
+            "ard_max_signal_variance": (self.ard_max_signal_variance > 1e-2, "ard_max_signal_variance > 1e-2"),
+        })
+        self._one_of("eviction", EVICTION_RULES)
 
 
 SEED_PRESET = {"replay_per_step": 0, "n_step": 1, "ard_every": 500}

@@ -5,15 +5,22 @@ C chains start uniformly in the box (one warm-started at the previous training a
 run K steps of grl_bench.langevin, and the action is the end of one chain drawn
 uniformly (a sample of π ∝ exp(Q⁺/λ)). Greedy mode samples at λ·greedy_temperature_factor
 without the warm start and returns the chain point of highest Q⁺.
+
+:class:`LangevinAgent` is the agent skeleton they share: a critic, this policy on it, held
+random exploration while training, and the save/load of those three.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
+import gymnasium
 import numpy as np
 
+from grl_bench.agent import Agent
 from grl_bench.critic import FieldConfig, FieldCritic
+from grl_bench.exploration import HeldRandomExploration
 from grl_bench.kernel import Array
 from grl_bench.langevin import LangevinChain, LangevinSampler
 
@@ -41,17 +48,15 @@ class LangevinPolicyConfig(FieldConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name, ok in {
-            "step_size": self.step_size > 0,
-            "temperature": self.temperature > 0,
-            "langevin_steps": self.langevin_steps >= 0,
-            "n_chains": self.n_chains >= 1,
-            "greedy_temperature_factor": self.greedy_temperature_factor > 0,
-            "explore_hold_prob": 0.0 <= self.explore_hold_prob <= 1.0,
-            "explore_hold_decisions": self.explore_hold_decisions >= 1,
-        }.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}")
+        self._validate({
+            "step_size": (self.step_size > 0, "step_size > 0"),
+            "temperature": (self.temperature > 0, "temperature > 0"),
+            "langevin_steps": (self.langevin_steps >= 0, "langevin_steps >= 0"),
+            "n_chains": (self.n_chains >= 1, "n_chains >= 1"),
+            "greedy_temperature_factor": (self.greedy_temperature_factor > 0, "greedy_temperature_factor > 0"),
+            "explore_hold_prob": (0.0 <= self.explore_hold_prob <= 1.0, "0.0 <= explore_hold_prob <= 1.0"),
+            "explore_hold_decisions": (self.explore_hold_decisions >= 1, "explore_hold_decisions >= 1"),
+        })
 
 
 class LangevinPolicy:
@@ -84,3 +89,76 @@ class LangevinPolicy:
         else:
             action = chain.final[rng.integers(C)].copy()
         return action, chain
+
+
+class LangevinAgent(Agent):
+    """Skeleton of the agents that act by Langevin inference on a particle critic.
+
+    It builds ``self.critic`` (:meth:`make_critic`; a :class:`FieldCritic` unless overridden),
+    ``self.policy`` (a :class:`LangevinPolicy` on it) and ``self.explore`` (held random
+    actions while training), in that order. :meth:`act` is the Langevin action with held
+    exploration, :meth:`update` the critic's TD update; subclasses override what they change
+    and extend :meth:`end_episode`, :meth:`state_dict` and :meth:`load_state_dict` with
+    ``super()``.
+    """
+
+    Config = LangevinPolicyConfig
+
+    def __init__(self, env: gymnasium.Env, config: LangevinPolicyConfig | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg: LangevinPolicyConfig = self.config  # type: ignore[assignment]
+        low, high = self.info.action_low, self.info.action_high
+        self.critic = self.make_critic()
+        # LangevinPolicy needs only the critic's ``value_and_grad_fn``.
+        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
+        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
+                                             self.action_dim, low, high)
+
+    def make_critic(self) -> Any:
+        """The critic the policy samples from (called once, in ``__init__``)."""
+        return FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng)  # type: ignore[arg-type]
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """Langevin sample of π(θ|s) ∝ exp(Q⁺/λ) (or a held random action when training)."""
+        return self.langevin_action(self.features(obs), greedy)
+
+    def langevin_action(self, phi: Array, greedy: bool) -> Array:
+        """The Langevin action at φ(s): held exploration first when training; records the chain."""
+        if not greedy:
+            held = self.explore.next(self.rng)
+            if held is not None:
+                self.last_chain = None
+                self.policy.previous = held
+                return held
+        action, self.last_chain = self.policy.sample(phi, self.rng, greedy)
+        if not greedy:
+            self.policy.previous = action
+        return action
+
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """The critic's TD update with MemoryUpdate (§2.4 steps 4–6)."""
+        return self.critic.update(self.features(obs), action, reward, self.features(next_obs), next_action,
+                                  terminated, episode_end)
+
+    def end_episode(self) -> None:
+        """Forget the warm start and the held action."""
+        self.policy.previous = None
+        self.explore.reset()
+
+    @property
+    def particle_count(self) -> int:
+        """Particles in Ω."""
+        return self.critic.field.size
+
+    def state_dict(self) -> dict[str, Any]:
+        """Generator, critic, warm start and exploration state."""
+        return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
+                "explore": self.explore.state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of state_dict."""
+        super().load_state_dict(state)
+        self.critic.load_state_dict(state["critic"])
+        self.policy.previous = state["previous"]
+        self.explore.load_state(state["explore"])

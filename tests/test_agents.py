@@ -36,6 +36,16 @@ def test_config_is_frozen_validated_and_documented(name: str) -> None:
             parse_overrides(cls.Config, ["no_such_option=1"])
 
 
+@pytest.mark.parametrize("name", LEARNERS)
+def test_bad_hyperparameters_name_the_value_and_the_rule(name: str) -> None:
+    """Every field agent rejects gamma ≥ 1 and a bad eviction rule, naming value and rule/choices."""
+    cls = agent_class(name)
+    with pytest.raises(ValueError, match=r"invalid gamma=1\.5 in .*: need 0\.0 <= gamma < 1\.0"):
+        cls.Config(gamma=1.5)
+    with pytest.raises(ValueError, match=r"invalid eviction='fifo' in .*: valid choices are 'lru', 'loo'"):
+        cls.Config(eviction="fifo")
+
+
 @pytest.mark.parametrize("task_id", SMOKE_IDS)
 @pytest.mark.parametrize("name", agent_names())
 def test_runs_a_tiny_budget_on_every_family(name: str, task_id: str) -> None:
