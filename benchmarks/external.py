@@ -7,12 +7,7 @@ is `grl-bench bench --families external ...`; every other flag of `grl-bench ben
 
 import sys
 
-from grl_bench.cli import main
+from grl_bench.cli import bench_family
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    if "--suite" not in args:
-        args += ["--suite", "standard"]
-    if "--out" not in args:
-        args += ["--out", "results/bench"]
-    sys.exit(main(["bench", "--families", "external", *args]))
+    sys.exit(bench_family("external"))

@@ -254,6 +254,19 @@ def main(argv: list[str] | None = None) -> int:
     return int(args.fn(args))
 
 
+def bench_family(family: str, argv: list[str] | None = None) -> int:
+    """``grl-bench bench --families FAMILY ARGV`` with defaults ``--suite standard --out results/bench``.
+
+    The body of every script in benchmarks/ (one per task family).
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    if "--suite" not in args:
+        args += ["--suite", "standard"]
+    if "--out" not in args:
+        args += ["--out", "results/bench"]
+    return main(["bench", "--families", family, *args])
+
+
 if __name__ == "__main__":
     sys.exit(main())
 

@@ -140,3 +140,26 @@ def test_final_scores_reads_normalised_values(tmp_path: Path) -> None:
     execute(cfgs, tmp_path, workers=1, progress=False)
     scores = final_scores(tmp_path, cfgs)
     assert list(scores) == [f"{cfgs[0].task}|{cfgs[0].agent}"]
+
+
+FAMILY_SCRIPT_TASKS = {"point_mass": "grl_bench/PointMass-d2-v0", "reacher": "grl_bench/Reacher-2link-v0",
+                       "navigation": "grl_bench/Navigation-Polar-v0"}
+
+
+@pytest.mark.parametrize("family", sorted(FAMILY_SCRIPT_TASKS))
+def test_benchmark_script_runs_its_own_family_only(family: str, tmp_path: Path) -> None:
+    """benchmarks/<family>.py runs a task of its family and rejects another family's task by name."""
+    script = Path(__file__).parents[1] / "benchmarks" / f"{family}.py"
+    common = ["--suite", "standard", "--agents", "random", "--seeds", "0", "--steps", "200", "--workers", "1",
+              "--no-progress"]
+    own = FAMILY_SCRIPT_TASKS[family]
+    done = subprocess.run([sys.executable, str(script), "--tasks", own, "--out", str(tmp_path / "a"), *common],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    (result,) = (tmp_path / "a").glob("*.json")
+    assert json.loads(result.read_text())["task"]["id"] == own
+    other = next(t for f, t in FAMILY_SCRIPT_TASKS.items() if f != family)
+    bad = subprocess.run([sys.executable, str(script), "--tasks", other, "--out", str(tmp_path / "b"), *common],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and other in bad.stderr
+    assert not (tmp_path / "b").exists() or not list((tmp_path / "b").glob("*.json"))
