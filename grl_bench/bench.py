@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from grl_bench.io import atomic_write_json
-from grl_bench.runner import RunConfig, git_commit, load_result, package_versions
+from grl_bench.runner import RunConfig, git_commit, load_result, package_versions, source_digest
 
 SWEEPS_DIR = Path(__file__).with_name("sweeps")
 SUITES = ("smoke", "standard", "full")
@@ -157,8 +157,16 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
 
         bar = tqdm(total=len(todo), desc="sweep", unit="run", dynamic_ncols=True, file=sys.stderr, disable=None)
     counts = {"done": 0, "skipped": skipped, "failed": 0}
+    digest = source_digest()
 
     def finish(cfg: RunConfig, result: dict[str, Any] | None, err: BaseException | None) -> None:
+        if result is not None and result.get("source_digest") != digest:
+            # Workers import the tree as it is when they start a run: an edit during the sweep
+            # would mix code versions in one leaderboard, so such a result is never written.
+            err = RuntimeError(f"the source changed during the sweep (digest {digest} at the start, "
+                               f"{result.get('source_digest')} in this run); not written — commit or "
+                               f"undo the edit and rerun to resume")
+            result = None
         if result is not None:
             result.pop("path", None)
             atomic_write_json(result_path(out, cfg), result)

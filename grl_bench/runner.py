@@ -117,6 +117,32 @@ def git_commit() -> str:
         return "unknown"
 
 
+SOURCE_PACKAGES = ("grl_bench", "tasks", "agents")
+
+
+def source_digest() -> str:
+    """SHA-256 (first 16 hex digits) of the code a run executes: every .py and .json file of
+    the packages grl_bench, tasks and agents, by relative path and content.
+
+    Unlike :func:`git_commit` it changes with every uncommitted edit, so a sweep can tell that
+    its source changed under it (a worker imports the tree as it is when the worker starts).
+    """
+    import hashlib
+    import importlib.util
+
+    h = hashlib.sha256()
+    for pkg in SOURCE_PACKAGES:
+        spec = importlib.util.find_spec(pkg)
+        if spec is None or not spec.submodule_search_locations:
+            h.update(f"{pkg}: missing".encode())
+            continue
+        root = Path(next(iter(spec.submodule_search_locations)))
+        for f in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".json") and "__pycache__" not in p.parts):
+            h.update(f"{pkg}/{f.relative_to(root).as_posix()}\0".encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def episode_score(kind: str, episode_return: float, info: dict[str, Any]) -> float:
     """The per-episode score: the return, or SPL for ``kind == "spl"``."""
     if kind != "spl":
@@ -174,6 +200,7 @@ def _evaluate_episodes(agent: Agent, env: Any, episodes: int, action_repeat: int
 def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | None = None,
         progress: bool = False) -> dict[str, Any]:
     """Train and evaluate one agent; returns the result dict (and writes it if ``out_dir``)."""
+    digest = source_digest()  # of the code as this run imports it
     spec = task_spec(cfg.task)
     repeat = cfg.action_repeat or spec.default_action_repeat
     env_ss, eval_ss, agent_ss = np.random.SeedSequence(cfg.seed).spawn(3)
@@ -282,6 +309,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
         "seed": cfg.seed,
         "versions": package_versions(),
         "git_commit": git_commit(),
+        "source_digest": digest,
         "machine": {"platform": platform.platform(), "processor": platform.machine(),
                     "python": platform.python_version()},
         "date": datetime.now(UTC).isoformat(timespec="seconds"),

@@ -60,6 +60,24 @@ def test_second_run_of_a_sweep_does_no_work(tmp_path: Path) -> None:
     assert stamps == {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
 
 
+def test_a_run_from_changed_source_is_reported_and_not_written(tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """A worker whose code differs from the driver's at the sweep's start writes nothing."""
+    import grl_bench.bench as bench_mod
+    from grl_bench.runner import source_digest
+
+    real = source_digest()
+    assert len(real) == 16 and real == source_digest()
+    cfgs = _tiny()[:2]
+    monkeypatch.setattr(bench_mod, "source_digest", lambda: "0" * 16)  # the driver saw other code
+    counts = execute(cfgs, tmp_path, workers=1, progress=False)
+    assert counts == {"done": 0, "skipped": 0, "failed": 2}
+    assert not list(tmp_path.glob("*.json"))
+    monkeypatch.setattr(bench_mod, "source_digest", lambda: real)
+    assert execute(cfgs, tmp_path, workers=1, progress=False)["done"] == 2
+    assert all(load_result(result_path(tmp_path, c))["source_digest"] == real for c in cfgs)
+
+
 def _children(pid: int) -> list[int]:
     out = []
     for d in Path("/proc").iterdir():
