@@ -459,6 +459,10 @@ def _provenance_lines(prov: Mapping[str, Any], runs: Sequence[Run], results_dir:
         dates = sorted(r.date for r in runs)
         lines.append(f"- dates of the runs: {dates[0]}" + (f" … {dates[-1]}" if dates[-1] != dates[0] else ""))
         lines.append(f"- machines of the runs: {_counted(Counter(r.machine for r in runs))}")
+        timed = [r.total_s for r in runs if r.total_s is not None]
+        if timed:
+            lines.append(f"- compute: {sum(timed) / 3600:.2f} h summed over {len(timed)} timed runs (one process "
+                         f"each; divide by the workers for wall time)")
         per_pkg: dict[str, Counter[str]] = defaultdict(Counter)
         for r in runs:
             for pkg, ver in r.versions:

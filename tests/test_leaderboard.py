@@ -275,6 +275,7 @@ def test_provenance_heads_every_page(rendered: dict) -> None:
             assert value in text, (page.name, value)
     pm = (rendered["out"] / "point_mass.md").read_text()
     assert "`abc1234` (10 runs); `def5678` (6 runs)" in pm  # distinct commits of this page's runs
+    assert "h summed over 16 timed runs" in pm  # the page's compute, from the runs' timings
     # headline figure right after the provenance on family pages and the summary
     for name, fig in (("point_mass.md", "plots/point_mass__action_dim.png"), ("summary.md", "plots/action_dim.png")):
         text = (rendered["out"] / name).read_text()
@@ -329,3 +330,19 @@ def test_published_scores_file_is_well_formed() -> None:
     tdmpc2 = [r for r in doc["rows"] if r["agent"] == "TD-MPC2" and r["task_name"] == "reacher-hard"]
     assert [(r["steps"], r["mean"], r["std"]) for r in tdmpc2] == [(100000, 414, 137), (500000, 914, 53),
                                                                   (1000000, 981, 3)]
+
+
+def test_committed_leaderboards_are_what_their_committed_results_render(tmp_path: Path) -> None:
+    """Every table row of leaderboards/*.md is reproduced from leaderboards/results/ (no hand edits)."""
+    root = Path(__file__).parents[1] / "leaderboards"
+    pages = sorted(root.glob("*.md"))
+    assert pages and any((root / "results").rglob("*.json")), "committed leaderboards need their results"
+    leaderboard.render_leaderboards(root / "results", tmp_path, {"commit": "test", "suite": "standard"},
+                        published_scores=root / "published_scores.json")
+    for page in pages:
+        def rows(p: Path) -> list[str]:
+            return [ln for ln in p.read_text().splitlines() if ln.startswith("|")]
+
+        committed, rendered = rows(page), rows(tmp_path / page.name)
+        assert committed, f"{page.name} has no table"
+        assert committed == rendered, f"{page.name} differs from a fresh render of leaderboards/results/"
