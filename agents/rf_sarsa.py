@@ -40,10 +40,10 @@ class RFSarsaConfig(FieldConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.temperature <= 0:
-            raise ValueError(f"invalid temperature={self.temperature!r}; must be > 0")
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"invalid epsilon={self.epsilon!r}; must be in [0, 1]")
+        self._validate({
+            "temperature": (self.temperature > 0, "temperature > 0"),
+            "epsilon": (0.0 <= self.epsilon <= 1.0, "0.0 <= epsilon <= 1.0"),
+        })
 
 
 class RFSarsa(Agent):

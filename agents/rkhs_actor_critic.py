@@ -76,10 +76,10 @@ class RKHSActorCriticConfig(ActorConfig, FieldConfig):
     def __post_init__(self) -> None:
         FieldConfig.__post_init__(self)
         self._check_actor()
-        if not 0.0 <= self.explore_hold_prob <= 1.0:
-            raise ValueError(f"invalid explore_hold_prob={self.explore_hold_prob!r} in {type(self).__name__}")
-        if self.explore_hold_decisions < 1:
-            raise ValueError(f"invalid explore_hold_decisions={self.explore_hold_decisions!r} in {type(self).__name__}")
+        self._validate({
+            "explore_hold_prob": (0.0 <= self.explore_hold_prob <= 1.0, "0.0 <= explore_hold_prob <= 1.0"),
+            "explore_hold_decisions": (self.explore_hold_decisions >= 1, "explore_hold_decisions >= 1"),
+        })
 
 
 SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd"}

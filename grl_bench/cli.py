@@ -260,9 +260,10 @@ def bench_family(family: str, argv: list[str] | None = None) -> int:
     The body of every script in benchmarks/ (one per task family).
     """
     args = list(sys.argv[1:] if argv is None else argv)
-    if "--suite" not in args:
+    given = {a.split("=", 1)[0] for a in args}
+    if "--suite" not in given:
         args += ["--suite", "standard"]
-    if "--out" not in args:
+    if "--out" not in given:
         args += ["--out", "results/bench"]
     return main(["bench", "--families", family, *args])
 

@@ -118,11 +118,13 @@ def git_commit() -> str:
 
 
 SOURCE_PACKAGES = ("grl_bench", "tasks", "agents")
+SOURCE_SUFFIXES = (".py", ".json", ".xml")
 
 
 def source_digest() -> str:
-    """SHA-256 (first 16 hex digits) of the code a run executes: every .py and .json file of
-    the packages grl_bench, tasks and agents, by relative path and content.
+    """SHA-256 (first 16 hex digits) of the code a run executes: every .py, .json and .xml file
+    of the packages grl_bench, tasks and agents (hidden files and caches skipped), by relative
+    path and content.
 
     Unlike :func:`git_commit` it changes with every uncommitted edit, so a sweep can tell that
     its source changed under it (a worker imports the tree as it is when the worker starts).
@@ -137,7 +139,9 @@ def source_digest() -> str:
             h.update(f"{pkg}: missing".encode())
             continue
         root = Path(next(iter(spec.submodule_search_locations)))
-        for f in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".json") and "__pycache__" not in p.parts):
+        files = (p for p in root.rglob("*") if p.suffix in SOURCE_SUFFIXES and p.is_file()
+                 and not any(part.startswith((".", "__pycache__")) for part in p.relative_to(root).parts))
+        for f in sorted(files):
             h.update(f"{pkg}/{f.relative_to(root).as_posix()}\0".encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:16]

@@ -181,3 +181,14 @@ def test_benchmark_script_runs_its_own_family_only(family: str, tmp_path: Path) 
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and other in bad.stderr
     assert not (tmp_path / "b").exists() or not list((tmp_path / "b").glob("*.json"))
+
+
+def test_bench_family_adds_defaults_only_where_missing(monkeypatch: pytest.MonkeyPatch) -> None:
+    import grl_bench.cli as cli
+
+    seen: list[list[str]] = []
+    monkeypatch.setattr(cli, "main", lambda argv: seen.append(argv) or 0)
+    cli.bench_family("reacher", [])
+    cli.bench_family("reacher", ["--suite=full", "--out", "o"])
+    assert seen[0] == ["bench", "--families", "reacher", "--suite", "standard", "--out", "results/bench"]
+    assert seen[1] == ["bench", "--families", "reacher", "--suite=full", "--out", "o"]
