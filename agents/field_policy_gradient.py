@@ -222,7 +222,7 @@ class FieldPolicyGradient(LangevinAgent):
         grad = weighted_score_gradient(self.field, Z, augment(Z[:, :ds], samples), A / B, lam)
         dq = cfg.pg_lr * grad
         scale = 1.0
-        d_energy = np.abs(self.field.kernel(Z, self.field.memory.Z) @ (self.field.precision @ dq))
+        d_energy = np.abs(self.field.kernel(Z, self.field.memory.Z) @ self.field.precision_matvec(dq))
         if d_energy.max() > cfg.max_energy_step * lam:
             scale = cfg.max_energy_step * lam / d_energy.max()
         dq *= scale

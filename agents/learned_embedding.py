@@ -143,7 +143,7 @@ class PrimitiveLabelledField(ReinforcementField):
         self.label_of = label_of
 
     def insert(self, z: Array, q: float) -> int:
-        """Insert as the base class (evicting through :meth:`remove`), then label the new slot."""
+        """Insert as the base class (an eviction reuses the evicted slot), then label the slot."""
         label = self.label_of(np.asarray(z, dtype=np.float64).reshape(-1)[self.action_dims])
         j = super().insert(z, q)
         self.labels[j] = label

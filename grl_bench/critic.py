@@ -127,21 +127,18 @@ class TransitionReplay:
 
     def nstep_targets(self, idx: Array, field: ReinforcementField, gamma: float, n: int) -> tuple[Array, Array]:
         """(z_j, Σ_k γ^k r_{j+k} + γ^m Q⁺(z_{j+m})) for each j in ``idx`` (m ≤ n, stops at episode ends)."""
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         newest = (self.head - 1) % self.capacity
-        G = np.zeros(len(idx))
-        boot_z = np.zeros((len(idx), self.z.shape[1]))
-        boot_w = np.zeros(len(idx))
-        for b, j in enumerate(idx):
-            for k in range(n):
-                i = (j + k) % self.capacity
-                G[b] += gamma**k * self.r[i]
-                if self.terminal[i]:
-                    break
-                if self.boundary[i] or k == n - 1 or i == newest:
-                    boot_z[b], boot_w[b] = self.z_next[i], gamma ** (k + 1)
-                    break
-        boot = boot_w * field.value(boot_z) if field.size else boot_w * field.prior_mean
-        return self.z[np.asarray(idx)], G + boot
+        pos = (idx[:, None] + np.arange(n)[None, :]) % self.capacity  # (B, n) ring positions
+        stop = self.boundary[pos] | (pos == newest)  # boundary includes terminal
+        stop[:, -1] = True
+        m = np.argmax(stop, axis=1)  # the first stop: the return has m + 1 rewards
+        disc = gamma ** np.arange(n)
+        G = ((np.arange(n)[None, :] <= m[:, None]) * disc[None, :] * self.r[pos]).sum(1)
+        last = pos[np.arange(idx.size), m]
+        boot_w = np.where(self.terminal[last], 0.0, gamma ** (m + 1.0))
+        boot = boot_w * field.value(self.z_next[last]) if field.size else boot_w * field.prior_mean
+        return self.z[idx], G + boot
 
 
 class FieldCritic:
@@ -194,8 +191,14 @@ class FieldCritic:
 
     def reinforce(self, z: Array, y: float) -> tuple[float, str]:
         """MemoryUpdate with the particle (z, y); returns (δ, what was done)."""
-        delta = y - float(self.field.value(z)[0])
-        report = self.memory_update(self.field, z, y, delta)
+        f = self.field
+        if f.size:
+            k = f.cross_kernel(z)[0]  # one kernel row gives both Q⁺(z) and the association
+            delta = y - (f.prior_mean + float(k @ f.alpha))
+            report = self.memory_update(f, z, y, delta, association=k / f.kernel.signal_variance)
+        else:
+            delta = y - f.prior_mean
+            report = self.memory_update(f, z, y, delta)
         self.inserts += report.kind == "insert"
         return delta, report.kind
 

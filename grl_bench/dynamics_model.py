@@ -163,7 +163,7 @@ class MultiOutputField:
         if np.any((idx < 0) | (idx >= n)):
             raise IndexError(f"particle indices {idx} out of range [0, {n})")
         np.add.at(self._Y, idx, dY)
-        self._A[:n] += self.structure.precision[:, idx] @ dY
+        self._A[:n] += self.structure.precision_columns(idx) @ dY
         self.structure.memory.touch(idx)
 
     def insert(self, z: Array, y: Array) -> int:
@@ -179,9 +179,9 @@ class MultiOutputField:
             raise RuntimeError(f"inner field put the particle at {j}, expected {n}")
         self._Y[n] = y
         # The identities below hold for any exact inverse, so also when the inner field refactored.
-        P = self.structure.precision
-        a_n = P[n] @ (self._Y[: n + 1] - self.prior_mean)
-        self._A[:n] += np.outer(P[:n, n], a_n) / P[n, n]
+        p_n = self.structure.precision_columns([n])[:, 0]
+        a_n = p_n @ (self._Y[: n + 1] - self.prior_mean)
+        self._A[:n] += np.outer(p_n[:n], a_n) / p_n[n]
         self._A[n] = a_n
         self._count_change()
         return n
@@ -191,7 +191,7 @@ class MultiOutputField:
         n = self.size
         if not 0 <= j < n:
             raise IndexError(f"particle index {j} out of range [0, {n})")
-        p = self.structure.precision[:, j].copy()
+        p = self.structure.precision_columns([j])[:, 0]
         self._A[:n] -= np.outer(p, self._A[j]) / p[j]
         self.structure.remove(j)
         last = n - 1
@@ -205,7 +205,7 @@ class MultiOutputField:
         n = self.size
         if self.eviction == "lru":
             return int(np.argmin(self.structure.memory.last_used[:n]))
-        loo = np.linalg.norm(self._A[:n], axis=1) / np.diag(self.precision)
+        loo = np.linalg.norm(self._A[:n], axis=1) / self.structure.precision_diagonal()
         return int(np.argmin(loo))
 
     def memory_update(self, z: Array, target: Array, tau: float, eta: float,
@@ -233,7 +233,7 @@ class MultiOutputField:
 
     def _rebuild_coefficients(self) -> None:
         n = self.size
-        self._A[:n] = self.structure.precision @ (self._Y[:n] - self.prior_mean)
+        self._A[:n] = self.structure.precision_matvec(self._Y[:n] - self.prior_mean)
         self._changes_since_refresh = 0
 
     def _count_change(self) -> None:

@@ -40,7 +40,7 @@ def q_sensitivity(field: ReinforcementField, Z: Array) -> Array:
     Z = _rows(field, Z)
     if field.size == 0:
         return np.zeros((Z.shape[0], 0))
-    return field.kernel(Z, field.memory.Z) @ field.precision
+    return field.precision_matvec(field.cross_kernel(Z).T).T  # k(z, Z) P, P symmetric
 
 
 def score_gradient(field: ReinforcementField, z: Array, samples_z: Array, lam: float) -> Array:
@@ -75,7 +75,7 @@ def weighted_score_gradient(field: ReinforcementField, Z: Array, samples_Z: Arra
     mem = field.memory.Z
     k_taken = field.kernel(Z, mem)  # (B, N)
     k_expected = field.kernel(samples_Z.reshape(B * M, -1), mem).reshape(B, M, -1).mean(1)
-    return (weights @ (k_taken - k_expected)) @ field.precision / lam
+    return field.precision_matvec(weights @ (k_taken - k_expected)) / lam
 
 
 def sample_energy_policy(field: ReinforcementField, states: Array, sampler: LangevinSampler, n_chains: int,

@@ -34,6 +34,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg import blas
 
 from grl_bench.kernel import ARDRBFKernel, Array
 
@@ -79,6 +80,12 @@ class ParticleMemory:
 class ReinforcementField:
     """GPR posterior mean over a :class:`ParticleMemory`, with incrementally maintained α.
 
+    Storage (the speed rules of the module docstring): P lives in a Fortran-ordered
+    ``capacity × capacity`` buffer of which only the upper triangle is maintained; slots
+    ``[size, capacity)`` are *empty slots* whose row and column of P are those of the
+    identity (so P stays block diagonal, and every BLAS call works on one contiguous
+    array in place). Empty slots carry α = 0, so they never touch a value.
+
     Args:
         kernel: the ARD RBF kernel over augmented points z = (φ(s), θ).
         state_dim: length of φ(s); the action dims are z[state_dim:].
@@ -105,16 +112,18 @@ class ReinforcementField:
             raise ValueError(f"noise_variance must be > 0, got {noise_variance}")
         if not 0 <= state_dim < kernel.dim:
             raise ValueError(f"state_dim={state_dim} must be in [0, kernel.dim={kernel.dim})")
-        self.kernel = kernel
         self.state_dim = int(state_dim)
         self.noise_variance = float(noise_variance)
         self.prior_mean = float(prior_mean)
         self.eviction: EvictionName = eviction
         self.refresh_every = int(refresh_every)
         self.memory = ParticleMemory(capacity, kernel.dim)
-        self._P = np.zeros((capacity, capacity))
+        self._P = np.asfortranarray(np.eye(capacity))  # upper triangle maintained (class docstring)
         self._alpha = np.zeros(capacity)
+        self._scaled = np.zeros((capacity, kernel.dim))  # z_i / ℓ, cached for the queries
+        self._sqnorm = np.zeros(capacity)  # ‖z_i / ℓ‖²
         self._changes_since_refresh = 0
+        self._set_kernel_cache(kernel)
 
     # ------------------------------------------------------------------ queries
     @property
@@ -134,36 +143,70 @@ class ReinforcementField:
 
     @property
     def precision(self) -> Array:
-        """P = (K + σ_n² I)⁻¹, shape (N, N) (a view)."""
+        """P = (K + σ_n² I)⁻¹, shape (N, N): a symmetric *copy*, O(N²) — for diagnostics and
+        tests; the updates use :meth:`precision_columns` and :meth:`precision_matvec`."""
         n = self.size
-        return self._P[:n, :n]
+        U = self._P[:n, :n]
+        return np.triu(U) + np.triu(U, 1).T
+
+    def precision_columns(self, idx: Array) -> Array:
+        """P[:, J] for the indices J, shape (N, |J|), read from the upper triangle. O(N |J|)."""
+        n = self.size
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        upper = self._P[:n, idx]  # P[i, j] for i ≤ j
+        lower = self._P[idx, :n].T  # P[j, i] for i > j
+        return np.where(np.arange(n)[:, None] <= idx[None, :], upper, lower)
+
+    def precision_matvec(self, x: Array) -> Array:
+        """P x for x of shape (N,) or (N, m) (BLAS symv/symm on the stored triangle). O(N² m)."""
+        n, cap = self.size, self.memory.capacity
+        x = np.asarray(x, dtype=np.float64)
+        pad = np.zeros((cap,) + x.shape[1:])
+        pad[:n] = x
+        if x.ndim == 1:
+            return blas.dsymv(1.0, self._P, pad, lower=0)[:n]
+        return blas.dsymm(1.0, self._P, pad, side=0, lower=0)[:n]
+
+    def precision_diagonal(self) -> Array:
+        """diag P, shape (N,) (a copy)."""
+        return np.diag(self._P)[: self.size].copy()
+
+    def cross_kernel(self, Z: Array) -> Array:
+        """k(Z, z_i) against every particle, shape (n, N), from the cached scaled particles."""
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        if Z.shape[1] != self.kernel.dim:
+            raise ValueError(f"points must have dim {self.kernel.dim}, got shape {Z.shape}")
+        n = self.size
+        A = Z * self._inv_ls
+        d2 = (A * A).sum(1)[:, None] + self._sqnorm[None, :n] - 2.0 * (A @ self._scaled[:n].T)
+        return self._sf2 * np.exp(-0.5 * np.maximum(d2, 0.0))
 
     def value(self, Z: Array) -> Array:
         """Q⁺(z) for every row of Z, shape (n,)."""
         Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
         if self.size == 0:
             return np.full(Z.shape[0], self.prior_mean)
-        return self.prior_mean + self.kernel(Z, self.memory.Z) @ self.alpha
+        return self.prior_mean + self.cross_kernel(Z) @ self.alpha
 
     def action_gradient(self, Z: Array) -> Array:
         """∇_θ Q⁺(z) = Σ_i α_i ∇_θ k(z, z_i) for every row of Z, shape (n, d_a)."""
-        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
-        if self.size == 0:
-            return np.zeros((Z.shape[0], self.kernel.dim - self.state_dim))
-        return self.kernel.weighted_input_gradient(Z, self.memory.Z, self.alpha, self.action_dims)
+        return self.value_and_action_gradient(Z)[1]
 
     def value_and_action_gradient(self, Z: Array) -> tuple[Array, Array]:
-        """(Q⁺(Z), ∇_θ Q⁺(Z)) sharing one Gram block."""
+        """(Q⁺(Z), ∇_θ Q⁺(Z)) sharing one Gram block.
+
+        ∂k(z, z_i)/∂θ_d = −k(z, z_i)(θ_d − θ_{i,d})/ℓ_d², so Σ_i α_i ∂k/∂θ is
+        −[(Kα)·θ − (K∘α) Θ]/ℓ²: two matrix products, no (n, N, d_a) tensor.
+        """
         Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
         d_a = self.kernel.dim - self.state_dim
         if self.size == 0:
             return np.full(Z.shape[0], self.prior_mean), np.zeros((Z.shape[0], d_a))
-        Zm = self.memory.Z
-        Kw = self.kernel(Z, Zm) * self.alpha[None, :]
-        inv_l2 = np.exp(-2.0 * self.kernel.log_lengthscales[self.action_dims])
         a = self.action_dims
-        grad = -(Kw.sum(1)[:, None] * Z[:, a] - Kw @ Zm[:, a]) * inv_l2
-        return self.prior_mean + Kw.sum(1), grad
+        Kw = self.cross_kernel(Z) * self.alpha[None, :]
+        s = Kw.sum(1)
+        grad = -(s[:, None] * Z[:, a] - Kw @ self.memory.Z[:, a]) * self._inv_l2_action
+        return self.prior_mean + s, grad
 
     def posterior_variance(self, Z: Array) -> Array:
         """GP posterior variance k(z,z) − k(z,Z) P k(Z,z) (an exploration bonus)."""
@@ -171,14 +214,14 @@ class ReinforcementField:
         prior = self.kernel.diag(Z)
         if self.size == 0:
             return prior
-        Kx = self.kernel(Z, self.memory.Z)
-        return np.maximum(prior - ((Kx @ self.precision) * Kx).sum(1), 0.0)
+        Kx = self.cross_kernel(Z)
+        return np.maximum(prior - (Kx * self.precision_matvec(Kx.T).T).sum(1), 0.0)
 
     def association(self, z: Array) -> Array:
         """a_i = k(z, z_i)/σ_f² ∈ (0, 1] for every particle, shape (N,)."""
         if self.size == 0:
             return np.zeros(0)
-        return self.kernel(np.atleast_2d(z), self.memory.Z)[0] / self.kernel.signal_variance
+        return self.cross_kernel(z)[0] / self._sf2
 
     # ------------------------------------------------------------------ changes
     def add_to_values(self, idx: Array, dq: Array) -> None:
@@ -192,7 +235,12 @@ class ReinforcementField:
             raise IndexError(f"particle indices {idx} out of range [0, {n})")
         dq = np.broadcast_to(dq, idx.shape)
         np.add.at(self.memory.values, idx, dq)  # repeated indices accumulate, as in P[:, J] Δq
-        self._alpha[:n] += self._P[:n, idx] @ dq
+        if idx.size <= 32:
+            self._alpha[:n] += self.precision_columns(idx) @ dq
+        else:  # many columns: one symv on a sparse vector is cheaper than gathering them
+            e = np.zeros(n)
+            np.add.at(e, idx, dq)
+            self._alpha[:n] += self.precision_matvec(e)
         self.memory.touch(idx)
 
     def set_value(self, j: int, q: float) -> None:
@@ -200,65 +248,37 @@ class ReinforcementField:
         self.add_to_values(np.array([j]), np.array([q - self.memory.values[j]]))
 
     def insert(self, z: Array, q: float) -> int:
-        """Add the particle (z, q); evict first when full. Returns its index. O(N²)."""
+        """Add the particle (z, q); when full, the evicted particle's slot takes it. Returns its index.
+
+        O(N²): one symv and one or two in-place rank-1 updates of the stored triangle.
+        """
         z = np.asarray(z, dtype=np.float64).reshape(-1)
         if z.shape[0] != self.kernel.dim or not np.all(np.isfinite(z)) or not np.isfinite(q):
             raise ValueError(f"particle must be a finite point of dim {self.kernel.dim} and value, got {z}, {q}")
-        if self.size == self.memory.capacity:
-            self.remove(self._eviction_index())
-        n = self.size
         mem = self.memory
-        y = q - self.prior_mean
-        if n == 0:
-            s = self.kernel.signal_variance + self.noise_variance
-            self._P[0, 0] = 1.0 / s
-            self._alpha[0] = y / s
+        if mem.size == mem.capacity:
+            j = self._eviction_index()
+            self._empty_slot(j)  # the slot keeps its place: no row or column moves
+            changes = 2  # an eviction and an insert (counted once the slot is full again)
         else:
-            b = self.kernel(z[None, :], mem.Z)[0]
-            P = self._P[:n, :n]
-            v = P @ b
-            s = self.kernel.signal_variance + self.noise_variance - b @ v  # Schur complement
-            if s <= 1e-9 * self.noise_variance:
-                mem.points[n], mem.values[n] = z, q
-                mem.size += 1
-                self.refactor()
-                mem.touch(n)
-                return n
-            r = (y - b @ self.alpha) / s
-            P += np.outer(v, v) / s  # block inverse, top-left block
-            self._P[n, :n] = -v / s
-            self._P[:n, n] = -v / s
-            self._P[n, n] = 1.0 / s
-            self._alpha[:n] -= v * r
-            self._alpha[n] = r
-        mem.points[n] = z
-        mem.values[n] = q
-        mem.size += 1
-        mem.touch(n)
-        self._count_change()
-        return n
+            j = mem.size
+            mem.size += 1
+            changes = 1
+        self._fill_slot(j, z, q)
+        mem.touch(j)
+        for _ in range(changes):
+            self._count_change()
+        return j
 
     def remove(self, j: int) -> None:
-        """Drop particle j (rank-1 downdate of P, then swap with the last slot). O(N²)."""
+        """Drop particle j (rank-1 downdate of P; the last particle moves into slot j). O(N²)."""
         n = self.size
         if not 0 <= j < n:
             raise IndexError(f"particle index {j} out of range [0, {n})")
-        P = self._P[:n, :n]
-        pj = P[:, j].copy()
-        pjj = pj[j]
-        self._alpha[:n] -= pj * (self._alpha[j] / pjj)
-        P -= np.outer(pj, pj) / pjj
+        self._empty_slot(j)
         last = n - 1
         if j != last:
-            sw = [j, last]
-            rev = [last, j]
-            self._P[sw, :n] = self._P[rev, :n]
-            self._P[:n, sw] = self._P[:n, rev]
-            self._alpha[sw] = self._alpha[rev]
-            mem = self.memory
-            mem.points[sw] = mem.points[rev]
-            mem.values[sw] = mem.values[rev]
-            mem.last_used[sw] = mem.last_used[rev]
+            self._move_slot(last, j)
         self.memory.size -= 1
         self._count_change()
 
@@ -272,7 +292,12 @@ class ReinforcementField:
         self.refactor()
 
     def refactor(self) -> None:
-        """Rebuild P and α from a Cholesky factor of K + σ_n² I. O(N³); rare."""
+        """Rebuild P and α from a Cholesky factor of K + σ_n² I. O(N³); rare.
+
+        It reads ``memory.points`` afresh, so a caller that moved particles in place (the
+        learned embedding's re-embedding) calls this once afterwards.
+        """
+        self._set_kernel_cache(self.kernel)
         n = self.size
         self._changes_since_refresh = 0
         if n == 0:
@@ -284,6 +309,82 @@ class ReinforcementField:
         self._P[:n, :n] = 0.5 * (P + P.T)
         self._alpha[:n] = self._P[:n, :n] @ (self.memory.q - self.prior_mean)
 
+    # ------------------------------------------------------------------ slot algebra
+    def _set_kernel_cache(self, kernel: ARDRBFKernel) -> None:
+        self.kernel = kernel
+        self._inv_ls = np.exp(-kernel.log_lengthscales)
+        self._inv_l2_action = self._inv_ls[self.state_dim:] ** 2
+        self._sf2 = kernel.signal_variance
+        n = self.memory.size
+        self._scaled[:n] = self.memory.points[:n] * self._inv_ls
+        self._sqnorm[:n] = (self._scaled[:n] ** 2).sum(1)
+
+    def _set_column(self, j: int, col: Array) -> None:
+        """Write the symmetric column (and row) j of P into the stored upper triangle."""
+        self._P[: j + 1, j] = col[: j + 1]
+        self._P[j, j + 1:] = col[j + 1:]
+
+    def _empty_slot(self, j: int) -> None:
+        """Downdate P and α to the memory without particle j; slot j becomes an empty slot.
+
+        P ← P − p pᵀ/p_jj with p = P[:, j] (the inverse of the rest, zero in row j), then
+        P_jj = 1; α ← α − p α_j/p_jj (so α_j = 0).
+        """
+        p = self._column(j)
+        pjj = p[j]
+        self._alpha -= p * (self._alpha[j] / pjj)
+        blas.dsyr(-1.0 / pjj, p, lower=0, a=self._P, overwrite_a=True)
+        e = np.zeros(self.memory.capacity)
+        e[j] = 1.0
+        self._set_column(j, e)
+        self._alpha[j] = 0.0
+
+    def _fill_slot(self, j: int, z: Array, q: float) -> None:
+        """Put particle (z, q) into the empty slot j: the bordered inverse.
+
+        With b = k(Z, z) (0 at j and at empty slots), v = P b, s = σ_f² + σ_n² − bᵀv (the
+        Schur complement) and r = (q − m₀ − bᵀα)/s: P ← P + v vᵀ/s, P[:, j] = −v/s,
+        P_jj = 1/s; α ← α − v r, α_j = r.
+        """
+        mem = self.memory
+        mem.points[j] = z
+        mem.values[j] = q
+        self._scaled[j] = z * self._inv_ls
+        self._sqnorm[j: j + 1] = (self._scaled[j: j + 1] ** 2).sum(1)  # as _set_kernel_cache, bit for bit
+        n = mem.size
+        b = np.zeros(mem.capacity)
+        b[:n] = self.cross_kernel(z)[0]
+        b[j] = 0.0
+        v = blas.dsymv(1.0, self._P, b, lower=0)
+        s = self._sf2 + self.noise_variance - b @ v
+        if s <= 1e-9 * self.noise_variance:  # z (numerically) duplicates particles: refactor
+            self.refactor()
+            return
+        r = (q - self.prior_mean - b @ self._alpha) / s
+        blas.dsyr(1.0 / s, v, lower=0, a=self._P, overwrite_a=True)
+        col = -v / s
+        col[j] = 1.0 / s
+        self._set_column(j, col)
+        self._alpha -= v * r
+        self._alpha[j] = r
+
+    def _move_slot(self, src: int, dst: int) -> None:
+        """Move particle ``src`` into the empty slot ``dst`` (a symmetric permutation of P)."""
+        col = self._column(src)
+        col[dst], col[src] = col[src], 0.0
+        self._set_column(dst, col)
+        e = np.zeros(self.memory.capacity)
+        e[src] = 1.0
+        self._set_column(src, e)
+        self._alpha[dst], self._alpha[src] = self._alpha[src], 0.0
+        mem = self.memory
+        for buf in (mem.points, mem.values, mem.last_used, self._scaled, self._sqnorm):
+            buf[dst] = buf[src]
+
+    def _column(self, j: int) -> Array:
+        """The full symmetric column j of the capacity-sized P (empty slots included)."""
+        return np.concatenate([self._P[: j + 1, j], self._P[j, j + 1:]])
+
     def _count_change(self) -> None:
         self._changes_since_refresh += 1
         if self._changes_since_refresh >= self.refresh_every:
@@ -293,7 +394,7 @@ class ReinforcementField:
         n = self.size
         if self.eviction == "lru":
             return int(np.argmin(self.memory.last_used[:n]))
-        loo = np.abs(self._alpha[:n]) / np.diag(self._P[:n, :n])
+        loo = np.abs(self._alpha[:n]) / self.precision_diagonal()
         return int(np.argmin(loo))
 
     # ------------------------------------------------------------------ state
@@ -310,14 +411,13 @@ class ReinforcementField:
             "values": m.values[:n].copy(),
             "last_used": m.last_used[:n].copy(),
             "clock": m.clock,
-            "P": self._P[:n, :n].copy(),
+            "P": self.precision,
             "alpha": self._alpha[:n].copy(),
             "changes_since_refresh": self._changes_since_refresh,
         }
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Inverse of :meth:`state_dict`."""
-        self.kernel = ARDRBFKernel(np.asarray(state["log_lengthscales"]), float(state["log_signal_variance"]))  # type: ignore[arg-type]
         self.noise_variance = float(state["noise_variance"])  # type: ignore[arg-type]
         self.prior_mean = float(state["prior_mean"])  # type: ignore[arg-type]
         pts = np.asarray(state["points"])
@@ -328,7 +428,11 @@ class ReinforcementField:
         m.values[:n] = np.asarray(state["values"])
         m.last_used[:n] = np.asarray(state["last_used"])
         m.clock = int(state["clock"])  # type: ignore[call-overload]
+        self._set_kernel_cache(ARDRBFKernel(np.asarray(state["log_lengthscales"]),  # type: ignore[arg-type]
+                                            float(state["log_signal_variance"])))  # type: ignore[arg-type]
+        self._P[:] = np.eye(m.capacity)
         self._P[:n, :n] = np.asarray(state["P"])
+        self._alpha[:] = 0.0
         self._alpha[:n] = np.asarray(state["alpha"])
         self._changes_since_refresh = int(state["changes_since_refresh"])  # type: ignore[call-overload]
 
@@ -344,8 +448,13 @@ class UpdateReport:
 class MemoryUpdate(Protocol):
     """Strategy Ω ← MemoryUpdate(ω, δ, k, τ, Ω) of the seed (§2.3 step 6)."""
 
-    def __call__(self, field: ReinforcementField, z: Array, target: float, td_error: float) -> UpdateReport:
-        """Reinforce the field with particle ω = (z, target) whose TD error is ``td_error``."""
+    def __call__(self, field: ReinforcementField, z: Array, target: float, td_error: float,
+                 association: Array | None = None) -> UpdateReport:
+        """Reinforce the field with particle ω = (z, target) whose TD error is ``td_error``.
+
+        ``association``, when given, is :meth:`ReinforcementField.association` at z, already
+        computed by the caller (it saves one kernel row per update).
+        """
         ...
 
 
@@ -367,8 +476,9 @@ class AssociateOrInsert:
         if not 0.0 < self.eta <= 1.0:
             raise ValueError(f"eta must be in (0, 1], got {self.eta}")
 
-    def __call__(self, field: ReinforcementField, z: Array, target: float, td_error: float) -> UpdateReport:
-        a = field.association(z)
+    def __call__(self, field: ReinforcementField, z: Array, target: float, td_error: float,
+                 association: Array | None = None) -> UpdateReport:
+        a = field.association(z) if association is None else association
         assoc = np.flatnonzero(a >= self.tau)
         if assoc.size:
             field.add_to_values(assoc, self.eta * a[assoc] * td_error)

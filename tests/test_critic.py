@@ -1,0 +1,49 @@
+"""The particle critic's replay (grl_bench/critic.py): vectorised n-step targets against the plain loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grl_bench.critic import TransitionReplay
+from grl_bench.field import ReinforcementField
+from grl_bench.kernel import ARDRBFKernel
+
+
+def loop_targets(rep: TransitionReplay, idx: np.ndarray, field: ReinforcementField, gamma: float,
+                 n: int) -> np.ndarray:
+    """The definition, one transition and one step at a time."""
+    newest = (rep.head - 1) % rep.capacity
+    out = np.zeros(len(idx))
+    for b, j in enumerate(idx):
+        G = 0.0
+        for k in range(n):
+            i = (j + k) % rep.capacity
+            G += gamma**k * rep.r[i]
+            if rep.terminal[i]:
+                break
+            if rep.boundary[i] or k == n - 1 or i == newest:
+                G += gamma ** (k + 1) * float(field.value(rep.z_next[i])[0])
+                break
+        out[b] = G
+    return out
+
+
+@pytest.mark.parametrize("filled", [7, 23, 61])  # part full, exactly wrapped once, wrapped twice
+@pytest.mark.parametrize("n", [1, 3, 8])
+def test_vectorised_nstep_targets_equal_the_loop(filled: int, n: int) -> None:
+    rng = np.random.default_rng(filled * 10 + n)
+    d = 3
+    field = ReinforcementField(ARDRBFKernel.from_lengthscales(np.full(d, 0.7), 2.0), 1, capacity=20)
+    for _ in range(15):
+        field.insert(rng.uniform(-1, 1, d), float(rng.normal()))
+    rep = TransitionReplay(capacity=23, dim=d)
+    for _ in range(filled):
+        u = rng.random()
+        rep.add(rng.uniform(-1, 1, d), float(rng.normal()), rng.uniform(-1, 1, d), terminal=u < 0.1,
+                boundary=u > 0.8)
+    stored = (rep.head - rep.size + rng.integers(0, rep.size, size=40)) % rep.capacity
+    Z, G = rep.nstep_targets(stored, field, 0.9, n)
+    np.testing.assert_array_equal(Z, rep.z[stored])
+    np.testing.assert_allclose(G, loop_targets(rep, stored, field, 0.9, n), rtol=1e-12, atol=1e-12)
+    assert rep.terminal.any() and rep.boundary.any()
