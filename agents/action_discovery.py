@@ -1,9 +1,9 @@
-"""``action_discovery``: hierarchical action discovery — RF-SARSA on k-means centres of Ω (seed §5, Solution 4).
+"""``action_discovery``: hierarchical action discovery — RF-SARSA on k-means centres of Ω (Ch. 7a §5, Solution 4).
 
 Two phases on one particle critic (grl_bench.critic) over z = (φ(s), θ):
 
 1. **Exploration** (§5.1 "after initial exploration"): for the first ``explore_episodes``
-   training episodes the agent is continuous RF-SARSA (seed §2.4): Langevin action
+   training episodes the agent is continuous RF-SARSA (Ch. 7a §2.4): Langevin action
    inference on Q⁺ (grl_bench.langevin_policy) with held random actions
    (grl_bench.exploration), field TD with MemoryUpdate.
 2. **Discovery** (§5.1 steps 2–4, §5.2): at the end of episode ``explore_episodes`` and then
@@ -14,18 +14,18 @@ Two phases on one particle critic (grl_bench.critic) over z = (φ(s), θ):
    the centres (grl_bench.policies, the same rule as ``rf_sarsa``), field TD on the chosen
    centre. The critic — and everything learned in phase 1 — carries over.
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
-* **k** (the seed's "K selection" limitation, §5.4): ``n_actions = 0`` (default) picks k by
+* **k** (the chapter's "K selection" limitation, §5.4): ``n_actions = 0`` (default) picks k by
   the rule of Pham, Dimov & Nguyen (2005) over 1..``k_max`` with k_max when Ω's θ show
-  no cluster structure (grl_bench.discovery.choose_k); ``n_actions > 0`` fixes k (the seed's
+  no cluster structure (grl_bench.discovery.choose_k); ``n_actions > 0`` fixes k (the chapter's
   ``n_clusters=10`` is ``n_actions=10``). Empty clusters are dropped, so |A| ≤ k.
 * **Schedule** in training episodes, counted by ``end_episode``: clustering happens exactly
   at the ends of episodes E, E + T, E + 2T, … (E = ``explore_episodes``, T = ``recluster_every``);
   the episode numbers are kept in ``cluster_episodes``.
-* **Which particles**: all of Ω, unweighted (the seed's ``theta_set``).
+* **Which particles**: all of Ω, unweighted (the chapter's ``theta_set``).
 * **Exploration after discovery**: held random actions continue with probability
-  ``discrete_hold_prob`` per decision (0 = the seed's purely discrete phase). They are
+  ``discrete_hold_prob`` per decision (0 = the chapter's purely discrete phase). They are
   the only source of new θ in Ω once the set is fixed, so re-clustering can move the set
   only through them (and through eviction of old particles).
 * **Greedy evaluation** before the first discovery is Langevin's (as ``continuous_rf_sarsa``);
@@ -35,7 +35,7 @@ Rules the seed leaves open, chosen here:
   normalised score at 20k env steps fell from 0.68 / 0.44 / 0.60 (seeds 0–2, no ARD) to
   0.31 / 0.07 / 0.41.
 * T and ε of the Boltzmann law are fixed (no annealing).
-* The seed-literal variant: grl_bench.critic.SEED_PRESET (online, 1-step) with
+* The chapter-literal variant: grl_bench.critic.SEED_PRESET (online, 1-step) with
   ``explore_hold_prob=0``, ``discrete_hold_prob=0`` and ``n_actions=10``.
 """
 

@@ -1,4 +1,4 @@
-"""``continuous_rf_sarsa``: continuous RF-SARSA with Langevin action inference (seed §2.4, Solution 1).
+"""``continuous_rf_sarsa``: continuous RF-SARSA with Langevin action inference (Ch. 7a §2.4, Solution 1).
 
 Action sampling (§2.4 step 2): C chains θ_0 (uniform in the box; one chain warm-started
 at the previous action), then K steps of
@@ -9,18 +9,18 @@ on the field's analytic action gradient (grl_bench.langevin). TD (§2.4 steps 4�
 field supplies both Q⁺(s_t, θ_t) and Q⁺(s_{t+1}, θ_{t+1}) — no Q-table — and the particle
 ((s_t, θ_t), r_t + γ Q⁺(s_{t+1}, θ_{t+1})) goes through MemoryUpdate; ARD every T updates.
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
-* **Which sample is the action.** The seed returns θ_K of one chain. We run C chains in
+* **Which sample is the action.** The chapter returns θ_K of one chain. We run C chains in
   one batch and act with the end of one chain drawn uniformly — still a sample of
   π ∝ exp(Q⁺/λ) — so C only adds robustness against a chain stuck in a local optimum
   when greedy. **Greedy evaluation** runs the chains at temperature λ·``greedy_temperature_factor``
   and takes the point of highest Q⁺ among all chain points.
 * **Initialisation** θ_0 ~ U(box) ("randomly", §2.4), plus a warm start at θ_{t−1}.
-* **Box**: chains reflect at the bounds (the seed's update is unbounded).
-* **Exploration**: the held random actions of the prototype (option, DESIGN.md §9);
-  ``explore_hold_prob=0`` gives the seed's pure Langevin exploration.
-* **MALA** correction off by default (the seed uses the unadjusted update).
+* **Box**: chains reflect at the bounds (the chapter's update is unbounded).
+* **Exploration**: the held random actions of the prototype (option, docs/design.md §9);
+  ``explore_hold_prob=0`` gives the chapter's pure Langevin exploration.
+* **MALA** correction off by default (the chapter uses the unadjusted update).
 * The critic's options (target clipping, n-step replay, ARD) as in grl_bench.critic.
 """
 

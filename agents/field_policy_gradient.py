@@ -1,4 +1,4 @@
-"""``field_policy_gradient``: policy gradient on the field's energy policy (seed §6, Solution 5).
+"""``field_policy_gradient``: policy gradient on the field's energy policy (Ch. 7a §6, Solution 5).
 
 The policy is the field's Boltzmann law π_Ω(θ|s) ∝ exp(Q⁺(s, θ)/λ), sampled by Langevin
 (grl_bench.langevin_policy, as in continuous RF-SARSA). No TD: the particle values q — the
@@ -11,7 +11,7 @@ field's trained weights — ascend the REINFORCE estimate of ∇_Ω J (§6.1),
 ``add_to_values`` (α += P Δq, O(N) per particle, no refactorisation). Q⁺ is therefore an
 energy (a logit field), not a value estimate.
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
 * **Returns**: R_t = Σ_{k<H} γ^k r_{t+k}, the discounted return-to-go over at most H =
   ``return_horizon`` decisions and never past the episode's end (a time-limit truncation
@@ -30,7 +30,7 @@ Rules the seed leaves open, chosen here:
   trains it. On the point mass the return depends far more on the state than on the action:
   greedy return at 15k env steps (best of 3 evaluations, mean of seeds 0–2) 599 with the
   value baseline, 373 with the running mean (random 222). ``"mean"``: A_t = R_t − b, b a
-  running mean of the returns; ``"none"``: A_t = R_t (the seed's formula). In every case A_t
+  running mean of the returns; ``"none"``: A_t = R_t (the chapter's formula). In every case A_t
   is divided by the running standard deviation of A (rate ``baseline_rate``), so β does not
   depend on the reward's scale.
 * **E_π** in the score is estimated by ``score_chains`` Langevin chains per decision (from

@@ -1,4 +1,4 @@
-"""``learned_embedding``: RF-SARSA on learned embeddings of opaque primitives (seed §4, Solution 3).
+"""``learned_embedding``: RF-SARSA on learned embeddings of opaque primitives (Ch. 7a §4, Solution 3).
 
 The task's primitive set is opaque: the agent knows n = len(primitives) and may call
 ``execute(i)`` to obtain the env action it returns, but never looks at those vectors.
@@ -13,7 +13,7 @@ z = (φ(s), f_ψ(a)) (§4.3):
    steps on the InfoNCE loss of grl_bench.infonce over a replay of (φ(s), a, Δ) with
    Δ = φ(s′) − φ(s) the outcome in φ-units; then the particles are re-embedded.
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
 * **Positives** ("pairs with similar outcomes"): for an anchor transition (s, a, Δ), among
   the stored transitions of *other* primitives the ``outcome_neighbours`` nearest in φ(s)
@@ -40,16 +40,16 @@ Rules the seed leaves open, chosen here:
   the indices of its last two training choices (the runner's SARSA order: a then a′) and
   checks that ``execute`` of them is what it was handed; otherwise it finds the index by
   exact identity with an ``execute`` output (identity only — never as a feature).
-* **Exploration**: besides ε, the held random actions of the prototype (DESIGN.md §9,
+* **Exploration**: besides ε, the held random actions of the prototype (docs/design.md §9,
   lesson 4) in primitive form — with probability ``explore_hold_prob`` per training
   decision a uniformly random primitive is held for ``explore_hold_decisions`` decisions
-  (0 turns it off and leaves the seed's Boltzmann policy alone).
+  (0 turns it off and leaves the chapter's Boltzmann policy alone).
 * **No ARD by default** (``ard_every=0``; the critic's option stays available): on
   PointMass-d2 the first ARD fit took every lengthscale to the lower bound 0.05 and σ_f² to
   ~400, the memory then filled (1000 particles, 5–10× slower) and the normalised score at
   20k env steps fell from 0.74 / 0.21 / 0.60 (seeds 0–2, no ARD) to −0.03 / 0.16 / 0.07.
 * T and ε are fixed (no annealing); the embedding keeps training for the whole run.
-* The seed-literal variant: grl_bench.critic.SEED_PRESET (online, 1-step) with
+* The chapter-literal variant: grl_bench.critic.SEED_PRESET (online, 1-step) with
   ``explore_hold_prob=0``.
 """
 

@@ -1,6 +1,6 @@
-"""``rf_dyna``: Dyna-style planning with a particle-GP model of the transitions (seed §7.2).
+"""``rf_dyna``: Dyna-style planning with a particle-GP model of the transitions (Ch. 7a §7.2).
 
-The seed's Dyna-Q analogue: (1) direct learning from real experience, as continuous RF-SARSA;
+The chapter's Dyna-Q analogue: (1) direct learning from real experience, as continuous RF-SARSA;
 (2) model learning — particles encoding (s, θ) → (r, s′); (3) planning — TD updates on
 simulated experience. One real decision:
 
@@ -15,11 +15,11 @@ simulated experience. One real decision:
    model-predicted (r̂, ŝ′), next actions θ̂′ from the Langevin policy at ŝ′ — each reinforced
    with the TD target clip(r̂ + γ Q⁺(ŝ′, θ̂′)) through FieldCritic.reinforce (MemoryUpdate).
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
 * **What is modelled.** The decision reward r̄, termination and the displacement in feature
   space φ(s′) − φ(s) (the GP prior mean 0 then means "nothing moves" far from data, rather
-  than "jump to the origin"). The seed says "query Q⁺(s, θ) to predict r"; Q⁺ is a value,
+  than "jump to the origin"). The chapter says "query Q⁺(s, θ) to predict r"; Q⁺ is a value,
   not a reward, so the reward is a model output of its own.
 * **Model kernel**: fixed RBF, lengthscales ``model_state_lengthscale`` / ``model_action_lengthscale``
   (φ units / box units), σ_f² ``model_signal_variance``, σ_n² ``model_noise_variance`` — no ARD

@@ -1,6 +1,6 @@
-"""``rf_q_learning``: Q-learning in RKHS — the off-policy field update with a max over θ′ (seed §7.1).
+"""``rf_q_learning``: Q-learning in RKHS — the off-policy field update with a max over θ′ (Ch. 7a §7.1).
 
-The seed replaces SARSA's target by Q-learning's,
+The chapter replaces SARSA's target by Q-learning's,
 
     δ = r + γ max_θ′ Q⁺(s′, θ′) − Q⁺(s, θ),      θ* = argmax_θ Q⁺(s′, θ)
 
@@ -16,7 +16,7 @@ found "by gradient ascent or Langevin sampling". One decision:
    not depend on the behaviour's θ′ (SARSA's replay is not: its stored θ′ came from an older
    policy); the default n-step return trades some of that soundness for speed (below).
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
 * **Starts of the max.** ``max_starts`` uniform points in the box plus the behaviour's θ′ at
   s′ (the action the runner already chose; for a replayed transition the stored θ′). Since the
@@ -39,7 +39,7 @@ Rules the seed leaves open, chosen here:
   maximiser — the greedy policy Q-learning learns the value of; ``False`` uses the Langevin
   policy's greedy mode (low-temperature chains, best point).
 * **Overestimation.** A max over a noisy GP mean is biased upward; the critic's target
-  clipping to [r_min/(1−γ), r_max/(1−γ)] bounds it (DESIGN.md §9, lesson 2). No double-Q.
+  clipping to [r_min/(1−γ), r_max/(1−γ)] bounds it (docs/design.md §9, lesson 2). No double-Q.
 * **ARD** off, the critic's default (grl_bench.critic: the marginal likelihood of bootstrapped
   targets drives the lengthscales to their lower bound). Measured here too: with ARD every 500
   updates the fit on PointMass-d2 reached every ℓ = 0.05 with σ_f² ≈ 30–300 by decision 1000

@@ -1,4 +1,4 @@
-"""``rf_sarsa``: RF-SARSA over the task's hand-made discrete set f_A⁺ (seed Ch. 7; §1.1).
+"""``rf_sarsa``: RF-SARSA over the task's hand-made discrete set f_A⁺ (Ch. 7, as restated in Ch. 7a §1.1).
 
 Policy inference (Algorithm 2, step 6): for every a⁽ⁱ⁾ ∈ f_A⁺ form z⁽ⁱ⁾ = (φ(s), x_a⁽ⁱ⁾),
 query Q⁺(z⁽ⁱ⁾) (one batched GPR query), and sample from the Boltzmann law
@@ -6,13 +6,13 @@ softmax(Q⁺/T). Greedy evaluation takes the argmax.
 
 Learning: the field TD of :mod:`grl_bench.critic` — δ = r + γ Q⁺(s′, a′) − Q⁺(s, a) with
 a′ already chosen (SARSA order), particle ω = ((s, a), r + γ Q⁺(s′, a′)), MemoryUpdate,
-periodic ARD. Rules the seed leaves open:
+periodic ARD. Rules the chapter leaves open:
 
 * Chapter 7's "primitive SARSA update" keeps a table Q(s, a); with continuous states a
   table is meaningless, so the field itself supplies Q(s, a) (as in §2.3, Solution 2).
 * The decision reward is the mean control-step reward over the action repeat (in [0, 1]).
 * Target clipping, n-step replay and ARD are the critic's documented options; preset
-  ``seed`` (grl_bench.critic.SEED_PRESET) turns replay off.
+  grl_bench.critic.SEED_PRESET (chapter-literal) turns replay off.
 * Ties in the Boltzmann law are broken by the generator; T is fixed (no annealing).
 """
 

@@ -1,11 +1,11 @@
-"""``rkhs_actor_critic``: a Gaussian actor on a particle critic (seed §3, Solution 2).
+"""``rkhs_actor_critic``: a Gaussian actor on a particle critic (Ch. 7a §3, Solution 2).
 
 Action selection (§3.2): θ_t ~ π_φ(·|s_t) = N(μ_φ(s_t), σ_φ(s_t)²) clipped to the box — one
 forward pass, no Langevin. Critic (§3.2, "unchanged"): the particle TD of
 :class:`grl_bench.critic.FieldCritic`, δ_t = r_t + γ Q⁺(s_{t+1}, θ_{t+1}) − Q⁺(s_t, θ_t) and
 MemoryUpdate. Actor (§3.2–3.3): φ ← φ + β ∇_φ log π_φ(θ_t|s_t) A_t.
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
 * **The actor** is not a neural network but :class:`grl_bench.actor.GaussianActor`: linear in
   a fixed feature map of φ(s) — constant, φ(s) itself and D random Fourier features of an
@@ -15,9 +15,9 @@ Rules the seed leaves open, chosen here:
   of the unclipped u** (kept in a :class:`~grl_bench.actor.SampleLedger` until update(s, θ)
   arrives, SARSA order); this keeps the score-function gradient unbiased.
 * **Advantage** (``advantage``): ``"q_minus_v"`` (default) A = Q⁺(s, θ) − V̂(s), V̂(s) the
-  mean of Q⁺(s, ·) over ``advantage_samples`` fresh actor samples — the seed's own definition
+  mean of Q⁺(s, ·) over ``advantage_samples`` fresh actor samples — the chapter's own definition
   (§3.2, A_t = Q⁺(s_t, θ_t) − V(s_t), V = E_π Q⁺). ``"td"``: A = δ, the simplification of the
-  seed's pseudocode (§3.3), kept for the ``seed`` preset. With a *Q* critic δ is not an
+  chapter's pseudocode (§3.3), kept for the chapter-literal preset. With a *Q* critic δ is not an
   advantage: at the critic's fixed point E[δ | s, θ] = 0 for every θ, so δ carries only the
   critic's lag (MemoryUpdate moves values by η < 1). Measured on PointMass-d2 (seed 1, 20k
   env steps, ARD off, β = 0.002, greedy score every 2 episodes): "td" 60 → 783 → 60,
@@ -27,14 +27,14 @@ Rules the seed leaves open, chosen here:
   uses the mean, so a high floor costs training reward only). With the ``q_minus_v``
   advantage σ shrinks fast — the critic values untried actions at the prior mean 0, below
   the tried ones, so the critic always prefers the familiar — and a floor of 0.05 let the
-  policy freeze. Option: the held random actions of the prototype (DESIGN.md §9;
+  policy freeze. Option: the held random actions of the prototype (docs/design.md §9;
   ``explore_hold_prob``, default 0); the actor did not draw those, so at such decisions its
   update is the ``"expected"`` gradient at s (fresh actor samples scored by the critic),
   never the score of the held action. Measured (greedy return, best of the evaluations at
   1/3, 2/3 and all of the budget, mean of seeds 0–2): PointMass-d2 at 15k env steps — σ_min
   0.3: 811, σ_min 0.2: 776, σ_min 0.2 with held actions (p = 0.1): 636; Navigation-Polar at
   3k — σ_min 0.3: 50, 0.2: 46, 0.2 with held actions: 24 (random: 222 and 10).
-* **Step rule**: Adam with step β (``actor_lr``); ``optimizer="sgd"`` gives the seed's plain
+* **Step rule**: Adam with step β (``actor_lr``); ``optimizer="sgd"`` gives the chapter's plain
   φ ← φ + β g. The actor update uses δ computed before the critic's MemoryUpdate.
 * **Warm-up**: the actor is not updated for the first ``actor_warmup`` decisions, while
   the critic's Q⁺ is still the prior.
@@ -83,7 +83,7 @@ class RKHSActorCriticConfig(ActorConfig, FieldConfig):
 
 
 SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd"}
-"""The seed's pseudocode literally: online 1-step critic, A = δ, plain gradient step."""
+"""The chapter's pseudocode literally: online 1-step critic, A = δ, plain gradient step."""
 
 
 class RKHSActorCritic(Agent):

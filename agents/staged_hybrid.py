@@ -1,6 +1,6 @@
-"""``staged_hybrid``: Langevin exploration → discovered actions → actor-critic (seed §8.2).
+"""``staged_hybrid``: Langevin exploration → discovered actions → actor-critic (Ch. 7a §8.2).
 
-The seed's "best of both worlds" schedule, on one shared particle critic
+The chapter's "best of both worlds" schedule, on one shared particle critic
 (:class:`grl_bench.critic.FieldCritic`, field TD + MemoryUpdate in every stage):
 
 1. **Exploration** (episodes 0 .. ``discovery_start``−1): continuous RF-SARSA's policy —
@@ -10,14 +10,14 @@ The seed's "best of both worlds" schedule, on one shared particle critic
    clustered (grl_bench.discovery: k by the rule of Pham et al. up to ``k_max``, k-means
    centres inside the box) and RF-SARSA acts by a Boltzmann law softmax(Q⁺(s, a)/T) over the
    discovered set (ε-uniform on top), re-clustered every ``recluster_every`` episodes (§5.2).
-3. **Exploitation** (episodes ``actor_start`` ..): the RKHS actor-critic (seed §3) — a
+3. **Exploitation** (episodes ``actor_start`` ..): the RKHS actor-critic (Ch. 7a §3) — a
    :class:`grl_bench.actor.GaussianActor` sampled per decision, updated by the score function
    with the critic's advantage (grl_bench.actor.actor_gradient).
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
 * **Boundaries** are counted in completed training episodes and switch in ``end_episode``
-  (the seed's 100/200 episodes are far beyond a short benchmark budget). Defaults 4 and 8,
+  (the chapter's 100/200 episodes are far beyond a short benchmark budget). Defaults 4 and 8,
   so a run of 8 episodes passes through all three stages: 8000 env steps on point mass or
   reacher (1000 control steps per episode), 1200 decisions on navigation (150 per episode).
   Measured with the greedy return (best of the evaluations at 1/3, 2/3 and all of the
@@ -30,7 +30,7 @@ Rules the seed leaves open, chosen here:
   argmax_a Q⁺(s, a) at up to ``regress_states`` particle states of Ω, so exploitation starts
   from what stage 2 knew; ``"none"`` starts from the untrained actor. σ starts at ``init_std``.
 * **Empty memory** at discovery (no particle yet): ``k_max`` uniform random actions.
-* The seed's "fine-tune via continuous Langevin when needed" in stage 3 is not done: the
+* The chapter's "fine-tune via continuous Langevin when needed" in stage 3 is not done: the
   actor alone acts.
 * **Greedy** evaluation follows the current stage: Langevin's greedy mode, argmax over the
   discovered set, the actor's mean.

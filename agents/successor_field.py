@@ -1,6 +1,6 @@
-"""``successor_field``: successor features represented over particles in the RKHS (seed §7.3).
+"""``successor_field``: successor features represented over particles in the RKHS (Ch. 7a §7.3).
 
-The seed's successor representation
+The chapter's successor representation
 
     ψ(s, θ) = E[Σ_t γ^t φ_sf(s_t) | s_0 = s, θ_0 = θ],        Q⁺(s, θ) = ψ(s, θ)ᵀ w
 
@@ -16,7 +16,7 @@ over the augmented points z = (φ(s), θ), A = P Ψ ∈ ℝ^{N × d_sf}
    (associate: Ψ_i += η a_i δ; else insert);
 4. replay of stored transitions with n-step vector returns Σ_k γ^k f_{j+k} + γ^m ψ(z_{j+m}).
 
-Transfer (the seed's "reuse ψ for new reward functions"): ψ does not depend on the reward.
+Transfer (the chapter's "reuse ψ for new reward functions"): ψ does not depend on the reward.
 :meth:`SuccessorField.reset_reward` forgets w and its data (ψ kept), after which w is refitted
 from the new rewards; :meth:`SuccessorField.set_reward_weights` installs a known w and freezes
 it. ψᵀw_new is then at once the value of the *current* policy under the new reward (no TD);
@@ -27,7 +27,7 @@ PointMass-d2 with the goal moved 8 cm (15k env steps on the task's reward, then 
 one, greedy return under the new reward, 10 episodes) the benefit was not robust: seed 0 —
 ψ kept with TD 673, ψ frozen and only w refitted 463, a fresh agent 225; seed 1 — 160, 391, 407.
 
-Rules the seed leaves open, chosen here:
+Rules the chapter leaves open, chosen here:
 
 * **State features** φ_sf(s) = [1, exp(−½‖(φ(s) − c_k)/ℓ_sf‖²)]_{k<K}: a constant (so constant
   rewards are representable; its ψ is 1/(1−γ)) and K Gaussian bumps whose centres c_k are a
@@ -39,12 +39,12 @@ Rules the seed leaves open, chosen here:
   restricted to s′): f_t = φ_sf(s_{t+1}), r_t ≈ φ_sf(s_{t+1})ᵀw — the decision reward r̄ is
   earned *during* the held action, so it depends on where the action leads; then
   ψ(s, θ) = E[Σ_t γ^t φ_sf(s_{t+1})]. ``"current"``: f_t = φ_sf(s_t), r_t ≈ φ_sf(s_t)ᵀw,
-  ψ(s, θ) = φ_sf(s) + γ E ψ(s′, θ′) (the seed's formula). Both make Q⁺ = ψᵀw exact when the
+  ψ(s, θ) = φ_sf(s) + γ E ψ(s′, θ′) (the chapter's formula). Both make Q⁺ = ψᵀw exact when the
   reward lies in the features' span.
 * **Reward fit**: ridge (λ = ``reward_ridge``) on the last ``reward_window`` (feature state,
   r) pairs, refitted every ``reward_refit_every`` updates with the current dictionary.
 * **Clipping**: ψ targets clipped to [0, 1/(1−γ)] per feature (``clip_targets``), the vector form
-  of the critic's value clipping (DESIGN.md §9, lesson 2).
+  of the critic's value clipping (docs/design.md §9, lesson 2).
 * **ARD** (off by default, as in grl_bench.critic; seed-0 score on PointMass-d2 at 15k env steps
   −0.17 with ARD every 500 updates, 0.71 without) fits the kernel on the scalar Q⁺ values Ψ w
   of a random particle subset — the kernel is shared by all features; the value is what the

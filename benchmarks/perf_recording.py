@@ -8,7 +8,7 @@ an evaluation of 3 episodes every 5000 steps; the recorder has its defaults.
 Both runs happen in this process, after a small warm-up of each (imports, the rendering
 context), alternately ``--repeats`` times; the fastest of each is compared. Times are process
 CPU times (all threads, so rerun's writer threads count against the recorder) on one BLAS
-thread (DESIGN.md §7: the budget is one core), which stay meaningful on a shared machine;
+thread (docs/design.md §7: the budget is one core), which stay meaningful on a shared machine;
 wall times are printed beside them. The time spent inside the recorder's callbacks is also
 measured directly, a steadier estimate of the overhead than the difference of two noisy runs.
 The target is a ratio ≤ 1.2. The script also checks that both runs give the same result.

@@ -1,6 +1,6 @@
-"""A Gaussian actor linear in fixed state features, for the RKHS actor-critic (seed §3, Solution 2).
+"""A Gaussian actor linear in fixed state features, for the RKHS actor-critic (Ch. 7a §3, Solution 2).
 
-The seed's actor is "a neural network s → μ(s), σ(s)" (§3.3). Here it is linear in a fixed
+The chapter's actor is "a neural network s → μ(s), σ(s)" (§3.3). Here it is linear in a fixed
 feature map of φ(s) (numpy only, analytic gradients):
 
     f(s) = [1,  φ(s),  √(2/D) cos(Ω φ(s) + b)]                        (F = 1 + d_s + D)
@@ -294,9 +294,9 @@ def actor_gradient(actor: GaussianActor, phi: Array, u: Array | None, td_error: 
     draw that action (exploration); the score at an action π did not sample is no policy
     gradient, so such decisions always use ``"expected"``, which needs only the state.
 
-    * ``"td"``: ∇ log π(u|s) · δ — the seed's pseudocode (§3.3, "use TD error as advantage").
+    * ``"td"``: ∇ log π(u|s) · δ — the chapter's pseudocode (§3.3, "use TD error as advantage").
     * ``"q_minus_v"``: ∇ log π(u|s) · (Q⁺(s, θ) − V̂(s)), V̂(s) the mean of Q⁺(s, θ_j) over
-      ``n_samples`` fresh θ_j ~ π(·|s) — the seed's A_t = Q⁺(s_t, θ_t) − V(s_t) (§3.2).
+      ``n_samples`` fresh θ_j ~ π(·|s) — the chapter's A_t = Q⁺(s_t, θ_t) − V(s_t) (§3.2).
     * ``"expected"``: (1/M) Σ_j ∇ log π(u_j|s) (Q⁺(s, θ_j) − V̂(s)) over the M fresh samples
       (V̂ their mean): the same A on the critic's own samples, so the gradient is an average
       over M actions instead of the one taken (lower variance, no dependence on δ).
@@ -329,9 +329,9 @@ class ActorConfig(AgentConfig):
     actor_lr: float = 0.002
     """β, the actor's step size."""
     optimizer: str = "adam"
-    """Actor step rule: 'adam' or 'sgd' (the seed's plain gradient step)."""
+    """Actor step rule: 'adam' or 'sgd' (the chapter's plain gradient step)."""
     advantage: str = "q_minus_v"
-    """A_t: 'q_minus_v' (Q⁺ − V̂, seed §3.2), 'td' (δ, the seed's pseudocode) or 'expected' (sample average)."""
+    """A_t: 'q_minus_v' (Q⁺ − V̂, Ch. 7a §3.2), 'td' (δ, the chapter's pseudocode) or 'expected' (sample average)."""
     advantage_samples: int = 16
     """Fresh actor samples per decision for V̂(s) ('q_minus_v' and 'expected')."""
     n_fourier: int = 64

@@ -1,4 +1,4 @@
-"""The agent protocol, the agent registry and hyperparameter overrides (DESIGN.md §2, §4).
+"""The agent protocol, the agent registry and hyperparameter overrides (docs/design.md §2, §4).
 
 Agents are found through the ``grl_bench.agents`` entry-point group (name → class);
 this module never imports ``agents``. An agent learns about its task only from the

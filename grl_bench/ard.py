@@ -1,4 +1,4 @@
-"""ARD: kernel hyperparameters by maximising the GP log marginal likelihood (DESIGN.md §3).
+"""ARD: kernel hyperparameters by maximising the GP log marginal likelihood (docs/design.md §3).
 
     log p(y | Z, θ) = −½ yᵀα − Σ_i log L_ii − (n/2) log 2π          (GPML Alg. 2.1, line 8)
     ∂/∂θ_j log p   = ½ tr((ααᵀ − (K+σ²I)⁻¹) ∂K/∂θ_j)                 (GPML eq. 5.9)

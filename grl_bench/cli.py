@@ -128,7 +128,7 @@ def _cmd_recommend(args: argparse.Namespace) -> int:
     for i, step in enumerate(rec.branch):
         print(f"{'  ' * i}└─ {step}")
     alt = f" (or {', '.join(rec.alternatives)})" if rec.alternatives else ""
-    print(f"recommended agent: {rec.agent}{alt}   [seed §8.1 decision tree]")
+    print(f"recommended agent: {rec.agent}{alt}   [Ch. 7a §8.1 decision tree]")
     return 0
 
 
@@ -241,7 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--update", action="store_true", help="write the baseline instead of checking (commit it)")
     s.set_defaults(fn=_cmd_regress)
 
-    s = sub.add_parser("recommend", help="the seed's §8.1 decision tree for a task's action spec")
+    s = sub.add_parser("recommend", help="the decision tree of Ch. 7a §8.1 for a task's action spec")
     s.add_argument("--task", required=True)
     s.add_argument("--primitives", action="store_true", help="ask about the task's opaque primitive set")
     s.set_defaults(fn=_cmd_recommend)

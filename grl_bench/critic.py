@@ -1,18 +1,18 @@
-"""The particle critic shared by the field agents: TD on Q⁺ with MemoryUpdate (seed §2.3–2.4).
+"""The particle critic shared by the field agents: TD on Q⁺ with MemoryUpdate (Ch. 7a §2.3–2.4).
 
-One decision's update (SARSA order, seed §2.4 steps 4–6):
+One decision's update (SARSA order, Ch. 7a §2.4 steps 4–6):
 
     Q_t = Q⁺(s_t, θ_t),  Q_{t+1} = Q⁺(s_{t+1}, θ_{t+1})
     y_t = clip(r_t + γ Q_{t+1})          (no bootstrap when s_{t+1} is terminal)
     δ_t = y_t − Q_t
     Ω ← MemoryUpdate(((s_t, θ_t), y_t), δ_t, k, τ, Ω)
 
-Departures from the seed's pseudocode, all options of :class:`FieldConfig` (the
-``seed`` preset turns the optional ones off):
+Departures from the chapter's pseudocode, all options of :class:`FieldConfig` (the
+chapter-literal preset turns the optional ones off):
 
 * **Target clipping** to [r_min/(1−γ), r_max/(1−γ)], with r_min/r_max the decision
   rewards seen so far: the GP mean is not an averaging operator and unclipped
-  bootstrapping diverged in the prototype (DESIGN.md §9, lesson 2).
+  bootstrapping diverged in the prototype (docs/design.md §9, lesson 2).
 * **Replay with n-step returns**: after the online update, ``replay_per_step`` stored
   transitions are drawn uniformly and reinforced with their n-step SARSA return
   Σ_k γ^k r_{j+k} + γ^n Q⁺(s_{j+n}, θ_{j+n}) under the current field (lesson 5).
@@ -23,7 +23,7 @@ Departures from the seed's pseudocode, all options of :class:`FieldConfig` (the
   to their lower bound and σ_f² up. Measured on PointMass-d2, continuous_rf_sarsa, 15k env
   steps, seeds 0/1: normalised 0.77/0.68 without ARD, 0.53/0.05 with ARD every 500 updates,
   0.05/0.25 with ARD bounded to ℓ ≥ 0.5, σ_f² ≤ 100. The task-supplied observation scales
-  set the resolution instead (DESIGN.md §9, lesson 1). The ``seed`` preset turns ARD on.
+  set the resolution instead (docs/design.md §9, lesson 1). The chapter-literal preset turns ARD on.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class FieldConfig(AgentConfig):
     signal_variance: float = 4.0
     """Initial σ_f² of the kernel (ARD refits it)."""
     prior_mean: float = 0.0
-    """m₀; 0 because an optimistic prior mean stops exploitation (DESIGN.md §9)."""
+    """m₀; 0 because an optimistic prior mean stops exploitation (docs/design.md §9)."""
     state_lengthscale: float = 1.0
     """Initial lengthscale of every state dim, in units of the task's observation scale."""
     action_lengthscale: float = 0.5
@@ -65,13 +65,13 @@ class FieldConfig(AgentConfig):
     clip_targets: bool = True
     """Clip TD targets to the value range implied by the rewards seen."""
     replay_per_step: int = 4
-    """Replayed transitions per decision (0 = the seed's purely online update)."""
+    """Replayed transitions per decision (0 = the chapter's purely online update)."""
     n_step: int = 8
     """n of the replayed n-step returns."""
     replay_capacity: int = 20000
     """Transitions kept for replay."""
     ard_every: int = 0
-    """Run ARD every this many updates (0 = never; the ``seed`` preset uses 500)."""
+    """Run ARD every this many updates (0 = never; the chapter-literal preset uses 500)."""
     ard_subset: int = 200
     """Particles used by one ARD fit."""
     ard_min_lengthscale: float = 0.05
@@ -101,7 +101,7 @@ class FieldConfig(AgentConfig):
 
 
 SEED_PRESET = {"replay_per_step": 0, "n_step": 1, "ard_every": 500}
-"""Overrides that make a field agent follow the seed's pseudocode literally (online, 1-step)."""
+"""Overrides that make a field agent follow the chapter's pseudocode literally (online, 1-step)."""
 
 
 class TransitionReplay:
@@ -227,7 +227,7 @@ class FieldCritic:
         return {"td_error": delta, "particles": float(self.field.size)}
 
     def fit_hyperparameters(self) -> float | None:
-        """ARD on a random subset of the memory (DESIGN.md §3); returns the LML or None."""
+        """ARD on a random subset of the memory (docs/design.md §3); returns the LML or None."""
         n = self.field.size
         if n < 10:
             return None

@@ -1,8 +1,8 @@
-"""Hierarchical action discovery: k-means over the action parameters in Ω (seed §5, Solution 4).
+"""Hierarchical action discovery: k-means over the action parameters in Ω (Ch. 7a §5, Solution 4).
 
 §5.1–5.2: cluster the action parameters {θ_i} of the particle memory; the cluster
 centres are the "discovered actions", a discrete set for RF-SARSA, re-clustered
-periodically. Rules the seed leaves open, fixed here:
+periodically. Rules the chapter leaves open, fixed here:
 
 * **Clustering.** k-means (Lloyd) by :func:`scipy.cluster.vq.kmeans2` with k-means++
   seeding, the generator passed in, ``iterations`` Lloyd steps, and the best of
@@ -10,7 +10,7 @@ periodically. Rules the seed leaves open, fixed here:
   dropped, so fewer than k centres may come back; centres are clipped into the action
   box [low, high]^d (a mean of points in the box is in the box; the clip only guards
   rounding and points given outside it).
-* **Choosing k** (the seed's "K selection" limitation, §5.4) — the rule of Pham, Dimov &
+* **Choosing k** (the chapter's "K selection" limitation, §5.4) — the rule of Pham, Dimov &
   Nguyen (2005, "Selection of K in K-means clustering", Proc. IMechE C 219):
   with S_K the k-means distortion (sum of squared distances to the nearest centre) and
   d the dimension,

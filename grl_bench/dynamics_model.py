@@ -1,4 +1,4 @@
-"""A multi-output particle GP, and the learned transition model built on it (seed §7.2, §7.3).
+"""A multi-output particle GP, and the learned transition model built on it (Ch. 7a §7.2, §7.3).
 
 :class:`MultiOutputField` is m GP posterior means that share one particle memory and one
 kernel — hence one P = (K + σ_n² I)⁻¹:
@@ -29,7 +29,7 @@ vector target: association a_i = k(z, z_i)/σ_f²; if max a_i ≥ τ, every asso
 moves toward the target, Y_i += η a_i δ (δ ∈ ℝ^m the vector error at z); otherwise (z, y)
 is inserted.
 
-:class:`DynamicsModel` (seed §7.2, "use GP to predict s′") maps z = (φ(s), θ) to the outputs
+:class:`DynamicsModel` (Ch. 7a §7.2, "use GP to predict s′") maps z = (φ(s), θ) to the outputs
 (r, 1[terminated], φ(s′) − φ(s)) — the decision reward, termination and the feature-space
 displacement, one output each, all in one MultiOutputField.
 """
@@ -260,7 +260,7 @@ class MultiOutputField:
 
 
 class DynamicsModel:
-    """A particle-GP model (φ(s), θ) → (r, 1[terminated], φ(s′) − φ(s)) of one decision (seed §7.2).
+    """A particle-GP model (φ(s), θ) → (r, 1[terminated], φ(s′) − φ(s)) of one decision (Ch. 7a §7.2).
 
     Learned online from real transitions with :meth:`MultiOutputField.memory_update` (τ, η);
     predictions are the GP means, with the shared posterior variance as a trust measure.

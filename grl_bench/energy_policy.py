@@ -1,4 +1,4 @@
-"""The energy policy of a reinforcement field and its score function (seed §6, Solution 5).
+"""The energy policy of a reinforcement field and its score function (Ch. 7a §6, Solution 5).
 
 The field Q⁺(z) = m₀ + k(z, Z) α, α = P (q − m₀ 1), P = (K + σ_n² I)⁻¹, induces the policy
 

@@ -1,4 +1,4 @@
-"""Task protocol, task registry and ``make_env`` (DESIGN.md §1, §5).
+"""Task protocol, task registry and ``make_env`` (docs/design.md §1, §5).
 
 Task families are found through the ``grl_bench.tasks`` entry-point group: each
 entry point is a function returning a list of :class:`TaskSpec`. This module never
@@ -30,7 +30,7 @@ class PrimitiveActions:
     """An opaque set of n primitive actions, exposed to agents as indices 0..n−1 only.
 
     ``execute(i)`` returns the action vector the env must be sent for index i; a
-    learning agent that claims to use opaque primitives (seed §4) must treat that
+    learning agent that claims to use opaque primitives (Ch. 7a §4) must treat that
     vector as a black box and never use it as a feature.
     """
 
@@ -57,7 +57,7 @@ class TaskInfo:
             unit lengthscale resolves what matters for the reward.
         discrete_actions: the hand-made set f_A⁺ as rows of action vectors (Ch. 7 baseline),
             or None when the task has none.
-        primitives: the opaque primitive set (seed §4).
+        primitives: the opaque primitive set (Ch. 7a §4).
         oracle: a scripted controller, observation → action, or None.
         score: ``"return"`` (sum of rewards) or ``"spl"`` (navigation).
         action_low: lower bound of every action coordinate.

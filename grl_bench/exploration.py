@@ -1,6 +1,6 @@
 """Held random actions: the undirected exploration that made 2-D work in the prototype
-(DESIGN.md §9, lesson 4) — with probability ``prob`` per decision a uniform random θ is
-drawn and held for ``length`` decisions. Not in the seed; an option of the agents."""
+(docs/design.md §9, lesson 4) — with probability ``prob`` per decision a uniform random θ is
+drawn and held for ``length`` decisions. Not in the chapter; an option of the agents."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The reinforcement field Q⁺ over a particle memory Ω (DESIGN.md §3; seed §2.3–2.4).
+"""The reinforcement field Q⁺ over a particle memory Ω (docs/design.md §3; Ch. 7a §2.3–2.4).
 
 Augmented point z = (φ(s), θ): φ(s) is the task-supplied observation scaling, θ the
 action parameter in the action box. The field is the GPR posterior mean over the
@@ -446,7 +446,7 @@ class UpdateReport:
 
 
 class MemoryUpdate(Protocol):
-    """Strategy Ω ← MemoryUpdate(ω, δ, k, τ, Ω) of the seed (§2.3 step 6)."""
+    """Strategy Ω ← MemoryUpdate(ω, δ, k, τ, Ω) of the chapter (§2.3 step 6)."""
 
     def __call__(self, field: ReinforcementField, z: Array, target: float, td_error: float,
                  association: Array | None = None) -> UpdateReport:

@@ -1,4 +1,4 @@
-"""Contrastive action embedding: InfoNCE on outcome similarity (seed §4.2, Solution 3).
+"""Contrastive action embedding: InfoNCE on outcome similarity (Ch. 7a §4.2, Solution 3).
 
 An embedding f_ψ: primitive index → ℝ^{d_e} is a table; the loss of §4.2 for an anchor
 primitive a with positive a⁺ is

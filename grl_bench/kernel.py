@@ -1,4 +1,4 @@
-"""The ARD RBF kernel of the reinforcement field (DESIGN.md §3).
+"""The ARD RBF kernel of the reinforcement field (docs/design.md §3).
 
 k(z, z') = σ_f² exp(-½ Σ_d (z_d − z'_d)² / ℓ_d²)
 

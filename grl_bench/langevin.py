@@ -1,4 +1,4 @@
-"""Batched Langevin sampling of actions from the field (seed §2.1–2.2, DESIGN.md §3).
+"""Batched Langevin sampling of actions from the field (Ch. 7a §2.1–2.2, docs/design.md §3).
 
     θ_k = reflect(θ_{k−1} + ε ∇_θ Q⁺(s, θ_{k−1}) + √(2ελ) ξ_k),   ξ_k ~ N(0, I)
 

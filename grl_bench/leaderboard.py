@@ -1,4 +1,4 @@
-"""Leaderboards from result files: Markdown pages and PNG plots (DESIGN.md §6).
+"""Leaderboards from result files: Markdown pages and PNG plots (docs/design.md §6).
 
 :func:`collect_results` reads every ``*.json`` under a results directory with
 :func:`grl_bench.runner.load_result`; :func:`render_leaderboards` writes

@@ -1,4 +1,4 @@
-"""max_θ Q⁺(s, θ) over the action box, by projected gradient ascent from several starts (seed §7.1).
+"""max_θ Q⁺(s, θ) over the action box, by projected gradient ascent from several starts (Ch. 7a §7.1).
 
 Q-learning in RKHS replaces SARSA's Q⁺(s′, θ′) by max_θ′ Q⁺(s′, θ′), and "for continuous
 actions [the max is found by] gradient ascent or Langevin sampling" (§7.1). This module is
@@ -7,7 +7,7 @@ each, all chains advanced by one call of ``value_and_grad`` per iteration:
 
     θ_c ← Π_box(θ_c + η_c ∇_θ Q⁺(s, θ_c))                       (projected gradient ascent)
 
-Rules chosen here (the seed names the method only):
+Rules chosen here (the chapter names the method only):
 
 * **Step size.** With ``backtracking=True`` each chain has its own step η_c, starting at
   ``step_size``: a proposal is accepted when it satisfies the projected Armijo condition

@@ -1,4 +1,4 @@
-"""Policies over a finite action set, shared by the discrete agents (seed Ch. 7, step 6; §4.3; §5).
+"""Policies over a finite action set, shared by the discrete agents (Ch. 7, step 6; Ch. 7a §4.3, §5).
 
 :func:`boltzmann_choice` is the ε-mixed Boltzmann law softmax(Q⁺/T) of RF-SARSA's
 Algorithm 2, step 6: with probability ε a uniformly random member, otherwise a sample of

@@ -1,4 +1,4 @@
-"""The seed's §8.1 decision tree, applied to a task's action spec.
+"""The decision tree of Ch. 7a §8.1, applied to a task's action spec.
 
     Is action space discrete with < 100 actions?
     ├─ YES → RF-SARSA (Ch. 7)

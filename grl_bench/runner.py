@@ -1,4 +1,4 @@
-"""The run loop and its bookkeeping (DESIGN.md §2). Agents never write results; this does.
+"""The run loop and its bookkeeping (docs/design.md §2). Agents never write results; this does.
 
 Loop (SARSA order — a′ is chosen before the update)::
 

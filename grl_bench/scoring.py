@@ -1,4 +1,4 @@
-"""Aggregate scores over seeds and tasks, as defined by rliable (DESIGN.md §6).
+"""Aggregate scores over seeds and tasks, as defined by rliable (docs/design.md §6).
 
 Plain numpy functions on score matrices of shape (runs × tasks): ``scores[n, m]`` is
 the (normalised) score of run ``n`` on task ``m``. The definitions are those of
@@ -177,7 +177,7 @@ def normalised_score(raw: ArrayLike, random_ref: ArrayLike, top_ref: ArrayLike) 
     """Normalised score (R − R_random) / (R_top − R_random) (Agarwal et al., 2021, §2).
 
     0 is the random policy's return, 1 the reference policy's (the task's oracle,
-    DESIGN.md §6). Broadcasts: ``raw`` may be a (runs × tasks) matrix with
+    docs/design.md §6). Broadcasts: ``raw`` may be a (runs × tasks) matrix with
     per-task references of shape (tasks,), or scalars throughout (a numpy float64 is
     returned). A top reference below the random one is allowed —
     the formula still maps random to 0 and top to 1.

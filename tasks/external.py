@@ -49,7 +49,7 @@ default control timestep (the task's own time limit, which ``TimeLimit`` repeats
 ``max_episode_steps`` (1000 if none is registered).
 
 Default action repeat (control steps one decision is held for):
-    - dm_control point_mass and reacher: 8 — the setting the prototype of DESIGN.md §9
+    - dm_control point_mass and reacher: 8 — the setting the prototype of docs/design.md §9
       was measured at (so those numbers are the regression reference), 125 decisions of
       0.16 s per 20 s episode. The suite's own reacher family uses 4 (PlaNet's value);
       8 is kept here for comparability with §9.

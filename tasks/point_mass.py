@@ -22,7 +22,7 @@ Reward per control step, in [0, 1]:
 — dm_control's ``rewards.tolerance``; the distance is normalised by √(d/2) so that a
 given per-lane accuracy earns the same reward at every d, and the margin shapes the
 reward so the d_a axis measures action inference, not a needle-in-a-haystack search
-(DESIGN.md §9, lesson 4). dm_control's small control cost is left out (the reward is
+(docs/design.md §9, lesson 4). dm_control's small control cost is left out (the reward is
 a function of the distance alone); ``info`` carries the distance.
 
 Start: positions uniform in [−0.25, 0.25]^d, velocities 0, target uniform in

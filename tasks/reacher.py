@@ -29,7 +29,7 @@ Reward per control step, in [0, 1]:
 — dm_control's ``rewards.tolerance``. The zone radius 0.02 m lies between reacher-hard's
 and reacher-easy's (0.015 and 0.05 m, plus dm_control's 0.01 m finger radius). The
 margin shapes the reward so that the d_a axis measures action inference, not a
-needle-in-a-haystack search (DESIGN.md §9, lesson 4): the reward is ≥ 0.1 within
+needle-in-a-haystack search (docs/design.md §9, lesson 4): the reward is ≥ 0.1 within
 0.12 m of the target, about half the workspace's radius, so a fingertip sweeping its
 half of the workspace feels a gradient. It is not wider because a wider margin pays
 for doing nothing: with margin L = 0.21 m a random or motionless arm earns 40–65% of

@@ -1,4 +1,4 @@
-"""action_discovery (seed §5): k-means discovery, the choice of k, the schedule, smoke run."""
+"""action_discovery (Ch. 7a §5): k-means discovery, the choice of k, the schedule, smoke run."""
 
 from __future__ import annotations
 

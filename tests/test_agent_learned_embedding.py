@@ -1,4 +1,4 @@
-"""learned_embedding (seed §4): InfoNCE maths, particle re-embedding, opaque primitives, smoke run."""
+"""learned_embedding (Ch. 7a §4): InfoNCE maths, particle re-embedding, opaque primitives, smoke run."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Property tests of the ARD RBF kernel (grl_bench/kernel.py, DESIGN.md §3)."""
+"""Property tests of the ARD RBF kernel (grl_bench/kernel.py, docs/design.md §3)."""
 
 from __future__ import annotations
 
