@@ -50,7 +50,7 @@ Rules chosen here (each is also stated on the pages):
 * **Duplicates**: a second file with the same (task, agent label, seed) is reported and
   skipped (files are visited in sorted path order), so no seed counts twice.
 * Published scores (``leaderboards/published_scores.json``, transcribed from
-  ``PUBLISHED_SCORES.md``) appear only on the external page, in a separate table marked
+  the project's table of published scores) appear only on the external page, in a separate table marked
   "published, not run here"; they never enter our rows, aggregates or plots.
 
 Result files are only read, never written. Plots use matplotlib's Agg canvas directly
@@ -678,7 +678,7 @@ def _published_lines(doc: dict[str, Any] | None, why: str | None, path: str | Pa
             ours[row.task].add((r.env_steps, r.action_repeat))
     lines += [
         "**Published, not run here.** These returns are copied from the literature "
-        f"(`{_display_path(path)}`, transcribed from {doc.get('source', 'PUBLISHED_SCORES.md')}) with their sources. "
+        f"(`{_display_path(path)}`, transcribed from {doc.get('source', 'published tables')}) with their sources. "
         "They are not our runs: they are not in the rows above, in any aggregate or in any plot.",
         "",
     ]
