@@ -1,0 +1,124 @@
+"""The repo's citations stay inside the repo: docs/design.md §N exists for every "docs/design.md §N"
+the code cites, the chapter is cited as "Ch. 7a §X" (docs/agents.md), and no file points at a
+design document or a path outside the repository."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DESIGN = ROOT / "docs" / "design.md"
+AGENTS = ROOT / "docs" / "agents.md"
+
+# Forms that point outside the repo: the design notes and the chapter as files beside it.
+BAD = [
+    (re.compile(r"(?<!docs/)DESIGN\.md"), 'cites "DESIGN.md" (use docs/design.md §N)'),
+    (re.compile(r"\bseed §"), 'cites "seed §X" (the chapter is cited as Ch. 7a §X)'),
+    (re.compile(r"\[seed\b"), 'cites "[seed …" (the chapter is cited as Ch. 7a §X)'),
+    (re.compile(r"/work/|\bshared/|\bseed/000_"), "names a path outside the repository"),
+]
+# Path-like .md references (with a folder, or an ALL-CAPS file name) must name a file of the repo.
+MD_REF = re.compile(r"(?<![\w<>/.-])((?:[\w.-]+/)+[\w.-]+\.md|[A-Z][A-Z0-9_]*\.md)\b")
+DESIGN_CITE = re.compile(r"docs/design\.md §(\d+(?:\.\d+)*)")
+
+
+def _repo_files() -> list[Path]:
+    """The repo's .py and .md files (tracked or not ignored), never the venv or caches."""
+    try:
+        out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "*.py", "*.md"],
+                             cwd=ROOT, capture_output=True, text=True, check=True, timeout=30).stdout.split()
+        files = [ROOT / f for f in out]
+    except (OSError, subprocess.SubprocessError):
+        files = [p for p in ROOT.rglob("*") if p.suffix in (".py", ".md")
+                 and not any(part.startswith(".") or part.endswith(".egg-info") for part in p.relative_to(ROOT).parts)]
+    return [f for f in files if f.is_file()]
+
+
+def _headings(path: Path) -> set[str]:
+    """Section numbers of the Markdown headings of ``path`` ("## 3. The field" gives "3")."""
+    nums = set()
+    for line in path.read_text(encoding="utf-8").splitlines():
+        m = re.match(r"#{1,6}\s+(\d+(?:\.\d+)*)\.?\s", line)
+        if m:
+            nums.add(m.group(1))
+    return nums
+
+
+def _citations() -> list[tuple[Path, int, str]]:
+    cites = []
+    for f in _repo_files():
+        for i, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1):
+            for m in DESIGN_CITE.finditer(line):
+                cites.append((f, i, m.group(1)))
+            # "docs/design.md §2, §4": the second number is a citation of the same page
+            for m in re.finditer(r"docs/design\.md §\d+(?:\.\d+)*((?:,\s*§\d+(?:\.\d+)*)+)", line):
+                cites += [(f, i, n) for n in re.findall(r"§(\d+(?:\.\d+)*)", m.group(1))]
+    return cites
+
+
+def test_no_reference_points_outside_the_repo() -> None:
+    problems = []
+    me = Path(__file__).resolve()
+    for f in _repo_files():
+        if f.resolve() == me:
+            continue  # this file spells the forbidden forms out
+        for i, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1):
+            for pat, why in BAD:
+                if pat.search(line):
+                    problems.append(f"{f.relative_to(ROOT)}:{i}: {why}: {line.strip()}")
+            for ref in MD_REF.findall(line):
+                if not ((ROOT / ref).exists() or (f.parent / ref).exists()):
+                    problems.append(f"{f.relative_to(ROOT)}:{i}: names {ref!r}, which is not in the repo")
+    assert not problems, "\n".join(problems)
+
+
+def test_every_cited_design_section_exists() -> None:
+    assert DESIGN.is_file(), "docs/design.md is missing"
+    have = _headings(DESIGN)
+    cites = _citations()
+    assert cites, "no 'docs/design.md §N' citation found: the scan is broken"
+    missing = [f"{f.relative_to(ROOT)}:{i}: docs/design.md §{n}" for f, i, n in cites if n not in have]
+    assert not missing, f"cited sections without a heading in docs/design.md (have {sorted(have)}):\n" + "\n".join(
+        missing)
+
+
+@pytest.mark.parametrize(("section", "words"), [
+    ("2", ["runner", "env steps", "decisions"]),
+    ("3", ["kernel", "MemoryUpdate", "Langevin", "ARD"]),
+    ("6", ["normalised score", "rliable"]),
+    ("7", ["one CPU core"]),
+    ("9", ["1. **Resolution", "2. **Bootstrapping", "3. **An optimistic prior mean", "4. **Exploration",
+           "5. **Replay", "held random actions"]),
+])
+def test_design_sections_say_what_the_code_cites_them_for(section: str, words: list[str]) -> None:
+    """The code cites §9 by lesson number (lesson 1 resolution, 2 clipping, 4 exploration), §3 for the
+    field, §6 for scoring, §7 for the one-core budget: the sections keep those topics."""
+    text = DESIGN.read_text(encoding="utf-8")
+    body = re.split(rf"^## {re.escape(section)}\. .*$", text, flags=re.M)
+    assert len(body) == 2, f"no '## {section}.' heading"
+    body_text = re.split(r"^## \d+\. ", body[1], flags=re.M)[0]
+    for w in words:
+        assert w.lower() in body_text.lower(), f"docs/design.md §{section} does not mention {w!r}"
+
+
+def test_agents_page_maps_every_registered_agent_and_explains_the_citation_form() -> None:
+    from grl_bench.agent import agent_names
+
+    text = AGENTS.read_text(encoding="utf-8")
+    assert "Beyond Discrete Actions" in text and "arXiv:2208.04822" in text and "Ch. 7a §X" in text
+    first_cells = re.findall(r"^\| (`\w+`(?:, `\w+`)*) \|", text, flags=re.M)
+    rows = {name for cell in first_cells for name in re.findall(r"`(\w+)`", cell)}
+    missing = sorted(set(agent_names()) - rows)
+    assert not missing, f"docs/agents.md has no row for {missing}"
+    # every chapter section the code cites is listed on the page
+    cited = set()
+    for f in _repo_files():
+        for m in re.finditer(r"Ch\. 7a §(\d+(?:\.\d+)?)", f.read_text(encoding="utf-8")):
+            cited.add(m.group(1))
+    listed = set(re.findall(r"§(\d+(?:\.\d+)?)", text))
+    assert cited, "no 'Ch. 7a §X' citation found: the scan is broken"
+    assert cited <= listed, f"sections cited as Ch. 7a §X but not listed on docs/agents.md: {sorted(cited - listed)}"
