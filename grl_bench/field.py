@@ -33,8 +33,7 @@ from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 import numpy as np
-import scipy.linalg
-from scipy.linalg import blas
+from scipy.linalg import blas, lapack
 
 from grl_bench.kernel import ARDRBFKernel, Array
 
@@ -80,11 +79,10 @@ class ParticleMemory:
 class ReinforcementField:
     """GPR posterior mean over a :class:`ParticleMemory`, with incrementally maintained α.
 
-    Storage (the speed rules of the module docstring): P lives in a Fortran-ordered
-    ``capacity × capacity`` buffer of which only the upper triangle is maintained; slots
-    ``[size, capacity)`` are *empty slots* whose row and column of P are those of the
-    identity (so P stays block diagonal, and every BLAS call works on one contiguous
-    array in place). Empty slots carry α = 0, so they never touch a value.
+    Storage: P lives in one Fortran-ordered ``capacity × capacity`` buffer, so a column of P
+    is contiguous and every BLAS update works on it in place. Slots ``[size, capacity)`` are
+    *empty slots* whose row and column of P are those of the identity (P stays block
+    diagonal); they carry α = 0, so they never touch a value.
 
     Args:
         kernel: the ARD RBF kernel over augmented points z = (φ(s), θ).
@@ -118,7 +116,7 @@ class ReinforcementField:
         self.eviction: EvictionName = eviction
         self.refresh_every = int(refresh_every)
         self.memory = ParticleMemory(capacity, kernel.dim)
-        self._P = np.asfortranarray(np.eye(capacity))  # upper triangle maintained (class docstring)
+        self._P = np.asfortranarray(np.eye(capacity))  # empty slots are identity (class docstring)
         self._alpha = np.zeros(capacity)
         self._scaled = np.zeros((capacity, kernel.dim))  # z_i / ℓ, cached for the queries
         self._sqnorm = np.zeros(capacity)  # ‖z_i / ℓ‖²
@@ -143,22 +141,17 @@ class ReinforcementField:
 
     @property
     def precision(self) -> Array:
-        """P = (K + σ_n² I)⁻¹, shape (N, N): a symmetric *copy*, O(N²) — for diagnostics and
-        tests; the updates use :meth:`precision_columns` and :meth:`precision_matvec`."""
+        """P = (K + σ_n² I)⁻¹, shape (N, N) (a copy, O(N²); the updates read
+        :meth:`precision_columns` and :meth:`precision_matvec` instead)."""
         n = self.size
-        U = self._P[:n, :n]
-        return np.triu(U) + np.triu(U, 1).T
+        return self._P[:n, :n].copy()
 
     def precision_columns(self, idx: Array) -> Array:
-        """P[:, J] for the indices J, shape (N, |J|), read from the upper triangle. O(N |J|)."""
-        n = self.size
-        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
-        upper = self._P[:n, idx]  # P[i, j] for i ≤ j
-        lower = self._P[idx, :n].T  # P[j, i] for i > j
-        return np.where(np.arange(n)[:, None] <= idx[None, :], upper, lower)
+        """P[:, J] for the indices J, shape (N, |J|) (contiguous columns). O(N |J|)."""
+        return self._P[: self.size, np.asarray(idx, dtype=np.int64).reshape(-1)]
 
     def precision_matvec(self, x: Array) -> Array:
-        """P x for x of shape (N,) or (N, m) (BLAS symv/symm on the stored triangle). O(N² m)."""
+        """P x for x of shape (N,) or (N, m) (BLAS symv/symm). O(N² m)."""
         n, cap = self.size, self.memory.capacity
         x = np.asarray(x, dtype=np.float64)
         pad = np.zeros((cap,) + x.shape[1:])
@@ -250,7 +243,7 @@ class ReinforcementField:
     def insert(self, z: Array, q: float) -> int:
         """Add the particle (z, q); when full, the evicted particle's slot takes it. Returns its index.
 
-        O(N²): one symv and one or two in-place rank-1 updates of the stored triangle.
+        O(N²): one symv and one in-place rank-2 (when full) or rank-1 update of P.
         """
         z = np.asarray(z, dtype=np.float64).reshape(-1)
         if z.shape[0] != self.kernel.dim or not np.all(np.isfinite(z)) or not np.isfinite(q):
@@ -258,13 +251,12 @@ class ReinforcementField:
         mem = self.memory
         if mem.size == mem.capacity:
             j = self._eviction_index()
-            self._empty_slot(j)  # the slot keeps its place: no row or column moves
             changes = 2  # an eviction and an insert (counted once the slot is full again)
         else:
             j = mem.size
             mem.size += 1
             changes = 1
-        self._fill_slot(j, z, q)
+        self._fill_slot(j, z, q, evict=changes == 2)  # an evicted slot keeps its place: nothing moves
         mem.touch(j)
         for _ in range(changes):
             self._count_change()
@@ -304,10 +296,16 @@ class ReinforcementField:
             return
         K = self.kernel(self.memory.Z)
         K[np.diag_indices(n)] += self.noise_variance
-        c = scipy.linalg.cho_factor(K, lower=True, check_finite=False)
-        P = scipy.linalg.cho_solve(c, np.eye(n), check_finite=False)
-        self._P[:n, :n] = 0.5 * (P + P.T)
-        self._alpha[:n] = self._P[:n, :n] @ (self.memory.q - self.prior_mean)
+        L, info = lapack.dpotrf(K, lower=1, clean=0, overwrite_a=1)  # K = L Lᵀ
+        if info != 0:
+            raise np.linalg.LinAlgError(f"K + σ_n² I is not positive definite (LAPACK dpotrf info={info})")
+        Pl, info = lapack.dpotri(L, lower=1, overwrite_c=1)  # (L Lᵀ)⁻¹, lower triangle
+        if info != 0:
+            raise np.linalg.LinAlgError(f"inverting the Cholesky factor failed (LAPACK dpotri info={info})")
+        P = np.tril(Pl)
+        P += np.tril(Pl, -1).T
+        self._P[:n, :n] = P
+        self._alpha[:n] = P @ (self.memory.q - self.prior_mean)
 
     # ------------------------------------------------------------------ slot algebra
     def _set_kernel_cache(self, kernel: ARDRBFKernel) -> None:
@@ -320,57 +318,75 @@ class ReinforcementField:
         self._sqnorm[:n] = (self._scaled[:n] ** 2).sum(1)
 
     def _set_column(self, j: int, col: Array) -> None:
-        """Write the symmetric column (and row) j of P into the stored upper triangle."""
-        self._P[: j + 1, j] = col[: j + 1]
-        self._P[j, j + 1:] = col[j + 1:]
+        """Write the symmetric column and row j of P."""
+        self._P[:, j] = col
+        self._P[j, :] = col
+
+    def _rank_update(self, X: Array, Y: Array) -> None:
+        """P ← P + X Yᵀ in place (BLAS gemm; X, Y of shape (capacity, k))."""
+        blas.dgemm(1.0, X, Y, beta=1.0, c=self._P, trans_b=True, overwrite_c=True)
 
     def _empty_slot(self, j: int) -> None:
         """Downdate P and α to the memory without particle j; slot j becomes an empty slot.
 
         P ← P − p pᵀ/p_jj with p = P[:, j] (the inverse of the rest, zero in row j), then
-        P_jj = 1; α ← α − p α_j/p_jj (so α_j = 0).
+        P[:, j] = e_j; α ← α − p α_j/p_jj (so α_j = 0).
         """
-        p = self._column(j)
+        p = self._P[:, j].copy()
         pjj = p[j]
         self._alpha -= p * (self._alpha[j] / pjj)
-        blas.dsyr(-1.0 / pjj, p, lower=0, a=self._P, overwrite_a=True)
+        self._rank_update(p[:, None], -p[:, None] / pjj)
         e = np.zeros(self.memory.capacity)
         e[j] = 1.0
         self._set_column(j, e)
         self._alpha[j] = 0.0
 
-    def _fill_slot(self, j: int, z: Array, q: float) -> None:
-        """Put particle (z, q) into the empty slot j: the bordered inverse.
+    def _fill_slot(self, j: int, z: Array, q: float, evict: bool) -> None:
+        """Put particle (z, q) into slot j — an empty slot, or (``evict``) the evicted particle's.
 
-        With b = k(Z, z) (0 at j and at empty slots), v = P b, s = σ_f² + σ_n² − bᵀv (the
-        Schur complement) and r = (q − m₀ − bᵀα)/s: P ← P + v vᵀ/s, P[:, j] = −v/s,
-        P_jj = 1/s; α ← α − v r, α_j = r.
+        The bordered inverse: with b = k(Z, z) (0 at j and at empty slots), v = P b,
+        s = σ_f² + σ_n² − bᵀv (the Schur complement) and r = (q − m₀ − bᵀα)/s,
+        P ← P + v vᵀ/s, P[:, j] = −v/s, P_jj = 1/s; α ← α − v r, α_j = r.
+        When evicting, the downdate of particle j (:meth:`_empty_slot`: P − p pᵀ/p_jj with
+        p = P[:, j]) is folded in: v = P b − p (pᵀb)/p_jj and both rank-1 terms go into one
+        rank-2 update — one pass over P instead of two, and no row or column moves.
         """
         mem = self.memory
-        mem.points[j] = z
-        mem.values[j] = q
-        self._scaled[j] = z * self._inv_ls
-        self._sqnorm[j: j + 1] = (self._scaled[j: j + 1] ** 2).sum(1)  # as _set_kernel_cache, bit for bit
         n = mem.size
         b = np.zeros(mem.capacity)
         b[:n] = self.cross_kernel(z)[0]
         b[j] = 0.0
         v = blas.dsymv(1.0, self._P, b, lower=0)
+        alpha = self._alpha
+        if evict:
+            p = self._P[:, j].copy()
+            pjj = p[j]
+            alpha -= p * (alpha[j] / pjj)
+            alpha[j] = 0.0
+            v -= p * ((p @ b) / pjj)
+        v[j] = 0.0
+        mem.points[j] = z
+        mem.values[j] = q
+        self._scaled[j] = z * self._inv_ls
+        self._sqnorm[j: j + 1] = (self._scaled[j: j + 1] ** 2).sum(1)  # as _set_kernel_cache, bit for bit
         s = self._sf2 + self.noise_variance - b @ v
         if s <= 1e-9 * self.noise_variance:  # z (numerically) duplicates particles: refactor
             self.refactor()
             return
-        r = (q - self.prior_mean - b @ self._alpha) / s
-        blas.dsyr(1.0 / s, v, lower=0, a=self._P, overwrite_a=True)
+        r = (q - self.prior_mean - b @ alpha) / s
+        if evict:
+            self._rank_update(np.column_stack([p, v]), np.column_stack([-p / pjj, v / s]))
+        else:
+            self._rank_update(v[:, None], v[:, None] / s)
         col = -v / s
         col[j] = 1.0 / s
         self._set_column(j, col)
-        self._alpha -= v * r
-        self._alpha[j] = r
+        alpha -= v * r
+        alpha[j] = r
 
     def _move_slot(self, src: int, dst: int) -> None:
         """Move particle ``src`` into the empty slot ``dst`` (a symmetric permutation of P)."""
-        col = self._column(src)
+        col = self._P[:, src].copy()
         col[dst], col[src] = col[src], 0.0
         self._set_column(dst, col)
         e = np.zeros(self.memory.capacity)
@@ -380,10 +396,6 @@ class ReinforcementField:
         mem = self.memory
         for buf in (mem.points, mem.values, mem.last_used, self._scaled, self._sqnorm):
             buf[dst] = buf[src]
-
-    def _column(self, j: int) -> Array:
-        """The full symmetric column j of the capacity-sized P (empty slots included)."""
-        return np.concatenate([self._P[: j + 1, j], self._P[j, j + 1:]])
 
     def _count_change(self) -> None:
         self._changes_since_refresh += 1

@@ -1,0 +1,165 @@
+"""Agent speed: milliseconds per decision for every agent, with the particle memories full.
+
+For each agent on PointMass-d2, PointMass-d8 and Reacher-2link (one BLAS thread):
+
+1. ``--warmup`` decisions of the agent's own training loop (SARSA order, as the runner);
+2. every particle memory the agent owns (its critic's field, a value field, a GP model's
+   structure) is topped up to its capacity with the agent's own insert, at jittered copies of
+   its particles (state coordinates jittered, actions kept, targets = the current prediction);
+3. ``--decisions`` timed decisions, split into act (both ``act`` calls of a decision are the
+   same call: one per decision), update and env (the action repeat's control steps).
+
+Each time is printed in ms and as a ratio to ``scipy.linalg.cho_solve`` of one right-hand side
+at N = 1000, d = 24, measured in the same run (issue 10's targets: a field agent ≤ 2× at d_a = 2
+and ≤ 4× at d_a = 8, per decision).
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/perf_agents.py [--agents ...] [--tasks ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import scipy.linalg  # noqa: E402
+
+import grl_bench  # noqa: E402
+from grl_bench.agent import Agent, agent_names, make_agent  # noqa: E402
+from grl_bench.envs import task_spec  # noqa: E402
+from grl_bench.field import ReinforcementField  # noqa: E402
+from grl_bench.kernel import ARDRBFKernel  # noqa: E402
+
+TASKS = ["grl_bench/PointMass-d2-v0", "grl_bench/PointMass-d8-v0", "grl_bench/Reacher-2link-v0"]
+SKIP = {"random", "oracle"}  # no learning: nothing to time
+
+
+def cho_solve_reference(repeats: int = 200) -> float:
+    """Seconds for one cho_solve at N = 1000, d = 24 (the unit of every ratio)."""
+    rng = np.random.default_rng(0)
+    Z = rng.uniform(-1, 1, (1000, 24))
+    K = ARDRBFKernel.from_lengthscales(np.full(24, 1.5), 4.0)(Z)
+    K[np.diag_indices(1000)] += 0.5
+    c = scipy.linalg.cho_factor(K, lower=True, check_finite=False)
+    y = rng.normal(size=1000)
+    runs = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeats // 5):
+            scipy.linalg.cho_solve(c, y, check_finite=False)
+        runs.append((time.perf_counter() - t0) / (repeats // 5))
+    return float(np.median(runs))
+
+
+def memories(agent: Agent) -> list[object]:
+    """The particle memories the agent owns: fields, and GP models built on a field (``structure``)."""
+    found: list[object] = []
+    seen: set[int] = set()
+
+    def walk(obj: object, depth: int) -> None:
+        if id(obj) in seen or depth > 4:
+            return
+        seen.add(id(obj))
+        if isinstance(obj, ReinforcementField):
+            found.append(obj)
+            return
+        if isinstance(getattr(obj, "structure", None), ReinforcementField) and hasattr(obj, "insert"):
+            found.append(obj)  # a vector GP: fill it through its own insert, never its structure alone
+            return
+        for v in getattr(obj, "__dict__", {}).values():
+            if not isinstance(v, np.ndarray | int | float | str | bool):
+                walk(v, depth + 1)
+
+    walk(agent, 0)
+    return found
+
+
+def top_up(mem: object, rng: np.random.Generator) -> None:
+    """Fill a memory to capacity with jittered copies of its particles (its own insert)."""
+    field = mem if isinstance(mem, ReinforcementField) else mem.structure  # type: ignore[attr-defined]
+    if field.size == 0:
+        return
+    ds = field.state_dim
+    jitter = 0.3 * field.kernel.lengthscales[:ds]
+    while field.size < field.memory.capacity:
+        z = field.memory.Z[rng.integers(field.size)].copy()
+        z[:ds] += jitter * rng.standard_normal(ds)
+        if isinstance(mem, ReinforcementField):
+            mem.insert(z, float(mem.value(z)[0]))
+        else:
+            mem.insert(z, mem.predict(z)[0])  # type: ignore[attr-defined]
+
+
+def time_agent(name: str, task: str, warmup: int, decisions: int, seed: int = 0) -> dict[str, float]:
+    """Mean seconds per decision of act, update and env, after filling the memories."""
+    env = grl_bench.make_env(task)
+    repeat = task_spec(task).default_action_repeat
+    agent = make_agent(name, env, seed=seed)
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    action = agent.act(obs)
+    totals = {"act": 0.0, "update": 0.0, "env": 0.0}
+    for t in range(warmup + decisions):
+        if t == warmup:
+            for mem in memories(agent):
+                top_up(mem, rng)
+            totals = dict.fromkeys(totals, 0.0)
+        t0 = time.perf_counter()
+        rewards = []
+        terminated = truncated = False
+        for _ in range(repeat):
+            next_obs, r, terminated, truncated, _ = env.step(action)
+            rewards.append(r)
+            if terminated or truncated:
+                break
+        t1 = time.perf_counter()
+        next_action = agent.act(next_obs)
+        t2 = time.perf_counter()
+        end = terminated or truncated
+        agent.update(obs, action, float(np.mean(rewards)), next_obs, next_action, terminated, end)
+        t3 = time.perf_counter()
+        totals["env"] += t1 - t0
+        totals["act"] += t2 - t1
+        totals["update"] += t3 - t2
+        if end:
+            agent.end_episode()
+            obs, _ = env.reset()
+            action = agent.act(obs)
+        else:
+            obs, action = next_obs, next_action
+    out = {k: v / decisions for k, v in totals.items()}
+    out["particles"] = float(agent.particle_count)
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--agents", nargs="+", default=None, help="agent names (default: every learning agent)")
+    ap.add_argument("--tasks", nargs="+", default=TASKS, help="task ids")
+    ap.add_argument("--warmup", type=int, default=200, help="decisions before the memories are topped up")
+    ap.add_argument("--decisions", type=int, default=200, help="timed decisions")
+    args = ap.parse_args(argv)
+    agents = args.agents or [a for a in agent_names() if a not in SKIP]
+    cho = cho_solve_reference()
+    print(f"cho_solve (N = 1000, d = 24, one right-hand side): {cho * 1e3:.3f} ms = 1×; "
+          f"BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}; {args.decisions} timed decisions after "
+          f"{args.warmup} warm-up and a full memory\n")
+    print("| task | agent | particles | act ms (×cho) | update ms (×cho) | env ms (×cho) | "
+          "agent ms (×cho) |")
+    print("|---|---|---|---|---|---|---|")
+    for task in args.tasks:
+        for name in agents:
+            r = time_agent(name, task, args.warmup, args.decisions)
+            agent_s = r["act"] + r["update"]
+            cells = [f"{r[k] * 1e3:.2f} ({r[k] / cho:.1f}×)" for k in ("act", "update", "env")]
+            print(f"| {task.split('/')[-1]} | {name} | {r['particles']:.0f} | {' | '.join(cells)} | "
+                  f"{agent_s * 1e3:.2f} ({agent_s / cho:.1f}×) |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
