@@ -1,9 +1,9 @@
 """Overhead of the rerun recorder: the same short default run with and without recording.
 
-    MUJOCO_GL=egl .venv/bin/python benchmarks/perf_recording.py [--steps 20000] [--repeats 2]
+    MUJOCO_GL=egl .venv/bin/python benchmarks/perf_recording.py [--steps 3000] [--repeats 2]
 
-The run is ``grl-bench demo``'s: PointMass-d2, continuous RF-SARSA, seed 0, 20000 env steps,
-an evaluation of 3 episodes every 5000 steps; the recorder has its defaults.
+The run is ``grl-bench demo``'s (grl_bench.cli.DEMO: task, agent, pinned hyperparameters, action
+repeat, evaluation schedule; ``--steps`` defaults to its budget); the recorder has its defaults.
 
 Both runs happen in this process, after a small warm-up of each (imports, the rendering
 context), alternately ``--repeats`` times; the fastest of each is compared. Times are process
@@ -30,7 +30,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from grl_bench.cli import DEMO  # noqa: E402
+from grl_bench.cli import DEMO, demo_options  # noqa: E402
 from grl_bench.recording import RerunRecorder  # noqa: E402
 from grl_bench.runner import RunConfig, run  # noqa: E402
 
@@ -87,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--render-every", type=int, default=None, help="default: the recorder's")
     args = p.parse_args(argv)
     cfg = RunConfig(task=DEMO["task"], agent=DEMO["agent"], seed=args.seed, steps=args.steps,
-                    eval_every=min(5000, args.steps), eval_episodes=3)
+                    action_repeat=DEMO["action_repeat"], eval_every=min(DEMO["eval_every"], args.steps),
+                    eval_episodes=DEMO["eval_episodes"], agent_options=dict(o.split("=", 1) for o in demo_options()))
     warm = RunConfig(task=cfg.task, agent=cfg.agent, steps=400, eval_every=400, eval_episodes=1, max_eval_steps=50)
     defaults = {k: v.default for k, v in inspect.signature(RerunRecorder).parameters.items()}
     opts = {k: getattr(args, k) if getattr(args, k) is not None else defaults[k]

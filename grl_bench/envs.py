@@ -148,8 +148,18 @@ def register_gymnasium_envs() -> None:
             )
 
 
-def make_env(task_id: str, **kwargs: Any) -> gymnasium.Env:
-    """A Gymnasium env for any grl-bench id (own or external) with ``task_info`` attached."""
+def make_env(task_id: str, seed: int | None = None, **kwargs: Any) -> gymnasium.Env:
+    """A Gymnasium env for any grl-bench id (own or external) with ``task_info`` attached.
+
+    ``kwargs`` go to the env's constructor. ``seed`` is not a constructor argument: it seeds the
+    env's generators the Gymnasium way, i.e. ``make_env(id, seed=s)`` is ``env = make_env(id)``
+    followed by ``env.reset(seed=s)``, ``env.action_space.seed(s)`` and
+    ``env.observation_space.seed(s)``. The env is returned after that first reset, and every later
+    ``env.reset()`` without a seed continues the seeded generator, so the same seed gives the same
+    sequence of episodes (and of ``action_space.sample()``). ``seed=None`` leaves the env unseeded.
+    """
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
+        raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
     os.environ.setdefault("MUJOCO_GL", "egl")
     spec = task_spec(task_id)
     if spec.family == "external":
@@ -169,6 +179,10 @@ def make_env(task_id: str, **kwargs: Any) -> gymnasium.Env:
         env = gymnasium.make(spec.id, **kwargs)
     if not isinstance(getattr(env.unwrapped, "task_info", None), TaskInfo):
         raise TypeError(f"env of {task_id!r} has no TaskInfo on env.unwrapped.task_info")
+    if seed is not None:
+        env.reset(seed=int(seed))
+        env.action_space.seed(int(seed))
+        env.observation_space.seed(int(seed))
     return env
 
 
