@@ -32,7 +32,7 @@ from typing import Any  # noqa: E402
 
 from grl_bench.cli import DEMO, demo_options  # noqa: E402
 from grl_bench.recording import RerunRecorder  # noqa: E402
-from grl_bench.runner import RunConfig, run  # noqa: E402
+from grl_bench.runner import RunConfig, RunResult, run  # noqa: E402
 
 SAME = ("curve", "train_returns", "td_error_abs_mean", "env_steps", "decisions", "episodes", "particles", "final")
 
@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     cpu: dict[bool, list[float]] = {False: [], True: []}
     wall: dict[bool, list[float]] = {False: [], True: []}
     inside: list[float] = []
-    results: dict[bool, dict] = {}
+    results: dict[bool, RunResult] = {}
     with tempfile.TemporaryDirectory() as tmp:
         rrd = Path(tmp) / "perf.rrd"
         timed(warm, None, opts)
@@ -109,11 +109,11 @@ def main(argv: list[str] | None = None) -> int:
                 if recorded:
                     inside.append(i)
         size = rrd.stat().st_size
-    same = all(results[False][k] == results[True][k] for k in SAME)
+    same = all(getattr(results[False], k) == getattr(results[True], k) for k in SAME)
     base = min(cpu[False])
     ratio = min(cpu[True]) / base
     r = results[False]
-    print(f"{cfg.task} {cfg.agent} steps={cfg.steps} decisions={r['decisions']} particles={r['particles']}")
+    print(f"{cfg.task} {cfg.agent} steps={cfg.steps} decisions={r.decisions} particles={r.particles}")
     print(f"recorder: {opts}; .rrd {size / 1e6:.1f} MB")
     print(f"CPU s   unrecorded {[round(x, 2) for x in cpu[False]]}  recorded {[round(x, 2) for x in cpu[True]]}")
     print(f"wall s  unrecorded {[round(x, 2) for x in wall[False]]}  recorded {[round(x, 2) for x in wall[True]]}")

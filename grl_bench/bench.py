@@ -33,14 +33,14 @@ import os
 import sys
 import time
 from collections.abc import Iterable
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from grl_bench.io import atomic_write_json
-from grl_bench.runner import RunConfig, git_commit, load_result, package_versions, source_digest
+from grl_bench.provenance import git_commit, package_versions, source_digest, utc_now
+from grl_bench.results import RunConfig, RunResult, load_result
 
 SWEEPS_DIR = Path(__file__).with_name("sweeps")
 SUITES = ("smoke", "standard", "full")
@@ -104,12 +104,11 @@ def result_path(out_dir: Path, cfg: RunConfig) -> Path:
     return Path(out_dir) / f"{cfg.run_name}.json"
 
 
-def _config_matches(data: dict[str, Any], cfg: RunConfig) -> bool:
-    c = data["config"]
-    want = dataclasses.asdict(cfg)
-    return all(c.get(k) == want[k] for k in ("task", "agent", "seed", "steps", "eval_every", "eval_episodes",
-                                              "agent_options")) and (
-        cfg.action_repeat is None or c.get("action_repeat") == cfg.action_repeat)
+def _config_matches(result: RunResult, cfg: RunConfig) -> bool:
+    c = result.config
+    return all(getattr(c, k) == getattr(cfg, k) for k in ("task", "agent", "seed", "steps", "eval_every",
+                                                          "eval_episodes", "agent_options")) and (
+        cfg.action_repeat is None or c.action_repeat == cfg.action_repeat)
 
 
 def is_done(out_dir: Path, cfg: RunConfig) -> bool:
@@ -123,7 +122,7 @@ def is_done(out_dir: Path, cfg: RunConfig) -> bool:
         return False
 
 
-def run_one(cfg_dict: dict[str, Any]) -> dict[str, Any]:
+def run_one(cfg_dict: dict[str, Any]) -> RunResult:
     """Worker body (local pool and Ray): one run, returned — the driver writes it."""
     for k, v in SINGLE_THREAD_ENV.items():
         os.environ.setdefault(k, v)
@@ -159,23 +158,21 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
     counts = {"done": 0, "skipped": skipped, "failed": 0}
     digest = source_digest()
 
-    def finish(cfg: RunConfig, result: dict[str, Any] | None, err: BaseException | None) -> None:
-        if result is not None and result.get("source_digest") != digest:
+    def finish(cfg: RunConfig, result: RunResult | None, err: BaseException | None) -> None:
+        if result is not None and result.provenance.source_digest != digest:
             # Workers import the tree as it is when they start a run: an edit during the sweep
             # would mix code versions in one leaderboard, so such a result is never written.
             err = RuntimeError(f"the source changed during the sweep (digest {digest} at the start, "
-                               f"{result.get('source_digest')} in this run); not written — commit or "
+                               f"{result.provenance.source_digest} in this run); not written — commit or "
                                f"undo the edit and rerun to resume")
             result = None
         if result is not None:
-            result.pop("path", None)
-            atomic_write_json(result_path(out, cfg), result)
+            result.write(result_path(out, cfg))
             counts["done"] += 1
-            fin = result["final"]
-            norm = fin["normalised_score"]
-            line = (f"  {cfg.run_name}: score {fin['mean_score']:.3f}"
+            norm = result.final.normalised_score
+            line = (f"  {cfg.run_name}: score {result.final.mean_score:.3f}"
                     + (f" (normalised {norm:.3f})" if norm is not None else "")
-                    + f" in {result['timings']['total_s']:.1f} s")
+                    + f" in {result.timings.total_s:.1f} s")
         else:
             counts["failed"] += 1
             line = f"  {cfg.run_name}: FAILED ({type(err).__name__}: {err})"
@@ -247,9 +244,8 @@ def final_scores(out_dir: Path, configs: list[RunConfig]) -> dict[str, list[floa
     """{"task|agent": [final score per seed]} — normalised where references exist, raw otherwise."""
     scores: dict[str, list[float]] = {}
     for cfg in configs:
-        data = load_result(result_path(out_dir, cfg))
-        fin = data["final"]
-        value = fin["normalised_score"] if fin["normalised_score"] is not None else fin["mean_score"]
+        fin = load_result(result_path(out_dir, cfg)).final
+        value = fin.normalised_score if fin.normalised_score is not None else fin.mean_score
         scores.setdefault(f"{cfg.task}|{cfg.agent}", []).append(float(value))
     return scores
 
@@ -258,7 +254,7 @@ def write_baseline(path: Path, suite: str, scores: dict[str, list[float]], comma
     """Write the regression baseline (explicit command; commit its output)."""
     entries = {k: {"mean": float(np.mean(v)), "std": float(np.std(v)), "scores": v} for k, v in sorted(scores.items())}
     atomic_write_json(path, {"schema": REGRESSION_SCHEMA, "suite": suite, "git_commit": git_commit(),
-                             "date": datetime.now(UTC).isoformat(timespec="seconds"), "command": command,
+                             "date": utc_now(), "command": command,
                              "versions": package_versions(),
                              "tolerance": {"k_std": 2.0, "floor": 0.05}, "entries": entries})
 

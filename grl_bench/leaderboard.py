@@ -1,7 +1,8 @@
 """Leaderboards from result files: Markdown pages and PNG plots (docs/design.md §6).
 
-:func:`collect_results` reads every ``*.json`` under a results directory with
-:func:`grl_bench.runner.load_result`; :func:`render_leaderboards` writes
+:func:`collect_results` reads and checks every ``*.json`` under a results directory once,
+with :func:`grl_bench.results.load_result`, into :class:`Run` s; :func:`render_leaderboards`
+writes
 
 =============================  ===========================================================
 ``<out>/<family>.md``          one row per (task, agent) of that task family: normalised-score
@@ -62,12 +63,10 @@ from __future__ import annotations
 import io
 import json
 import math
-import platform
 import re
 from collections import Counter, defaultdict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -75,7 +74,8 @@ import numpy as np
 
 from grl_bench import scoring
 from grl_bench.io import atomic_write_bytes
-from grl_bench.runner import load_result
+from grl_bench.provenance import Machine, git_commit, package_versions, utc_now
+from grl_bench.results import RunResult, load_result
 
 REPS = 2000
 """Stratified-bootstrap replicates of every interval."""
@@ -98,162 +98,133 @@ Interval = tuple[float, float, float]
 # ----------------------------------------------------------------------------- runs
 @dataclass(frozen=True)
 class Run:
-    """The fields of one result file that the leaderboards use (validated)."""
+    """One result on a leaderboard: its record, its file and the label it is listed under."""
 
+    result: RunResult
     path: str
-    task: str
-    family: str
-    action_dim: int
-    score_kind: str
     agent: str
     """Agent label: name, plus ``[key=value, …]`` for hyperparameter overrides."""
-    seed: int
-    steps: int | None
-    """Budget (``config.steps``)."""
-    action_repeat: int | None
-    env_steps: int
-    decisions: int | None
-    particles: int | None
-    normalised: float | None
-    score: float
-    """Final raw score (return, or SPL for navigation)."""
-    ret: float
-    """Final mean evaluation return."""
-    us_per_env_step: float | None
-    total_s: float | None
-    curve: tuple[tuple[float, float | None, float], ...]
-    """(env steps, normalised score or None, raw score) per evaluation."""
-    commit: str
-    date: str
-    machine: str
-    versions: tuple[tuple[str, str], ...]
+
+    @property
+    def task(self) -> str:
+        return self.result.task.id
+
+    @property
+    def family(self) -> str:
+        return self.result.task.family
+
+    @property
+    def action_dim(self) -> int:
+        return self.result.task.action_dim
+
+    @property
+    def score_kind(self) -> str:
+        return self.result.task.score
+
+    @property
+    def seed(self) -> int:
+        return self.result.seed
+
+    @property
+    def steps(self) -> int:
+        """Budget (``config.steps``)."""
+        return self.result.config.steps
+
+    @property
+    def action_repeat(self) -> int | None:
+        return self.result.config.action_repeat
+
+    @property
+    def env_steps(self) -> int:
+        return self.result.env_steps
+
+    @property
+    def decisions(self) -> int:
+        return self.result.decisions
+
+    @property
+    def particles(self) -> int:
+        return self.result.particles
+
+    @property
+    def normalised(self) -> float | None:
+        return self.result.final.normalised_score
+
+    @property
+    def score(self) -> float:
+        """Final raw score (return, or SPL for navigation)."""
+        return self.result.final.mean_score
+
+    @property
+    def ret(self) -> float:
+        """Final mean evaluation return."""
+        return self.result.final.mean_return
+
+    @property
+    def us_per_env_step(self) -> float:
+        return self.result.timings.per_env_step_us
+
+    @property
+    def total_s(self) -> float:
+        return self.result.timings.total_s
+
+    @property
+    def curve(self) -> tuple[tuple[float, float | None, float], ...]:
+        """(env steps, normalised score or None, raw score) per evaluation."""
+        return tuple((float(e.env_steps), e.normalised_score, e.mean_score) for e in self.result.curve)
+
+    @property
+    def commit(self) -> str:
+        return self.result.provenance.git_commit
+
+    @property
+    def date(self) -> str:
+        return self.result.provenance.date
+
+    @property
+    def machine(self) -> str:
+        return self.result.provenance.machine.label
+
+    @property
+    def versions(self) -> tuple[tuple[str, str], ...]:
+        return tuple(sorted(self.result.provenance.versions.items()))
 
 
-def _field(data: Mapping[str, Any], key: str, where: str) -> Any:
-    if not isinstance(data, Mapping):
-        raise ValueError(f"{where.rsplit('.', 1)[0]} is not an object")
-    if key not in data:
-        raise ValueError(f"result lacks {where!r}")
-    return data[key]
-
-
-def _mapping(data: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
-    value = _field(data, key, where)
-    if not isinstance(value, Mapping):
-        raise ValueError(f"{where} is not an object (got {type(value).__name__})")
-    return value
-
-
-def _str(data: Mapping[str, Any], key: str, where: str) -> str:
-    value = _field(data, key, where)
-    if not isinstance(value, str) or not value:
-        raise ValueError(f"{where} must be a non-empty string, got {value!r}")
-    return value
-
-
-def _int(value: Any, where: str, minimum: int = 0) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{where} must be an int >= {minimum}, got {value!r}")
-    return value
-
-
-def _opt_int(data: Mapping[str, Any], key: str, where: str) -> int | None:
-    value = data.get(key) if isinstance(data, Mapping) else None
-    return None if value is None else _int(value, where)
-
-
-def _float(value: Any, where: str, allow_none: bool = False) -> float | None:
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{where} must be a number{' or null' if allow_none else ''}, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{where} is not finite ({value!r})")
-    return float(value)
-
-
-def _agent_label(agent: str, options: Any) -> str:
+def _agent_label(agent: str, options: Mapping[str, Any]) -> str:
     if not options:
         return agent
-    if not isinstance(options, Mapping):
-        raise ValueError(f"config.agent_options must be an object, got {options!r}")
     return agent + "[" + ", ".join(f"{k}={options[k]}" for k in sorted(options)) + "]"
 
 
-def parse_run(data: Mapping[str, Any], path: str | Path = "") -> Run:
-    """The leaderboard fields of a result dict; ValueError naming the first bad field."""
-    task = _mapping(data, "task", "task")
-    cfg = _mapping(data, "config", "config")
-    final = _mapping(data, "final", "final")
-    timings = data.get("timings") if isinstance(data.get("timings"), Mapping) else {}
-    seed = cfg.get("seed", data.get("seed"))
-    curve_raw = _field(data, "curve", "curve")
-    if not isinstance(curve_raw, list):
-        raise ValueError("curve is not a list")
-    curve = []
-    for i, point in enumerate(curve_raw):
-        where = f"curve[{i}]"
-        if not isinstance(point, Mapping):
-            raise ValueError(f"{where} is not an object")
-        curve.append((float(_float(_field(point, "env_steps", f"{where}.env_steps"), f"{where}.env_steps")),
-                      _float(point.get("normalised_score"), f"{where}.normalised_score", allow_none=True),
-                      float(_float(_field(point, "mean_score", f"{where}.mean_score"), f"{where}.mean_score"))))
-    machine = data.get("machine")
-    if isinstance(machine, Mapping):
-        machine_s = " ".join(str(machine[k]) for k in ("platform", "processor") if machine.get(k)) or "unknown"
-    else:
-        machine_s = str(machine) if machine else "unknown"
-    versions = data.get("versions") if isinstance(data.get("versions"), Mapping) else {}
-    norm_final = final.get("normalised_score")
-    return Run(
-        path=str(path),
-        task=_str(task, "id", "task.id"),
-        family=_str(task, "family", "task.family"),
-        action_dim=_int(_field(task, "action_dim", "task.action_dim"), "task.action_dim", minimum=1),
-        score_kind=str(task.get("score", "return")),
-        agent=_agent_label(_str(cfg, "agent", "config.agent"), cfg.get("agent_options")),
-        seed=_int(seed, "config.seed"),
-        steps=_opt_int(cfg, "steps", "config.steps"),
-        action_repeat=_opt_int(cfg, "action_repeat", "config.action_repeat"),
-        env_steps=_int(_field(data, "env_steps", "env_steps"), "env_steps"),
-        decisions=_opt_int(data, "decisions", "decisions"),
-        particles=_opt_int(data, "particles", "particles"),
-        normalised=_float(norm_final, "final.normalised_score", allow_none=True),
-        score=float(_float(_field(final, "mean_score", "final.mean_score"), "final.mean_score")),
-        ret=float(_float(_field(final, "mean_return", "final.mean_return"), "final.mean_return")),
-        us_per_env_step=_float(timings.get("per_env_step_us"), "timings.per_env_step_us", allow_none=True),
-        total_s=_float(timings.get("total_s"), "timings.total_s", allow_none=True),
-        curve=tuple(curve),
-        commit=str(data.get("git_commit") or "unknown"),
-        date=str(data.get("date") or "unknown"),
-        machine=machine_s,
-        versions=tuple(sorted((str(k), str(v)) for k, v in versions.items())),
-    )
+def parse_run(data: RunResult | Mapping[str, Any], path: str | Path = "") -> Run:
+    """The leaderboard view of a result (a record, or a result file's content, which is checked
+    with :meth:`RunResult.from_json`: ValueError naming the schema or the first bad field)."""
+    result = data if isinstance(data, RunResult) else RunResult.from_json(data, path)
+    return Run(result=result, path=str(path or result.path or ""),
+               agent=_agent_label(result.config.agent, result.config.agent_options))
 
 
-def collect_results(results_dir: str | Path) -> tuple[list[dict[str, Any]], list[str]]:
+def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
     """Every valid result file under ``results_dir`` (recursively), and what was skipped.
 
-    Files are read (never written) in sorted path order with
-    :func:`grl_bench.runner.load_result` and checked for the fields the leaderboards use.
-    A file that is not valid JSON, is foreign (another schema), lacks a field, or repeats
-    the (task, agent label, seed) of an earlier file is skipped and reported as
-    ``"<path>: <reason>"`` in ``problems``; nothing here is fatal.
+    Files are read (never written) in sorted path order, each once, with
+    :func:`grl_bench.results.load_result`. A file that is not valid JSON, is foreign or of
+    another schema, lacks a field or has a bad value, or repeats the (task, agent label,
+    seed) of an earlier file is skipped and reported as ``"<path>: <reason>"`` in
+    ``problems``; nothing here is fatal.
 
     Returns:
-        (runs, problems): the result dicts (each with ``"path"`` added), and one line per
-        skipped file.
+        (runs, problems): the runs, and one line per skipped file.
     """
     root = Path(results_dir)
     if not root.is_dir():
         return [], [f"{root}: results directory does not exist"]
-    runs: list[dict[str, Any]] = []
+    runs: list[Run] = []
     problems: list[str] = []
     seen: dict[tuple[str, str, int], Path] = {}
     for path in sorted(p for p in root.rglob("*.json") if p.is_file()):
         try:
-            data = load_result(path)
-            run = parse_run(data, path)
+            run = parse_run(load_result(path), path)
         except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
             reason = str(exc)
             prefix = f"{path}: "
@@ -265,7 +236,7 @@ def collect_results(results_dir: str | Path) -> tuple[list[dict[str, Any]], list
                             f"seed {run.seed}); skipped")
             continue
         seen[key] = path
-        runs.append({**data, "path": str(path)})
+        runs.append(run)
     return runs, problems
 
 
@@ -415,19 +386,15 @@ def _fill_provenance(provenance: Mapping[str, Any]) -> dict[str, Any]:
     if "versions" not in prov and "package_versions" in prov:
         prov["versions"] = prov.pop("package_versions")
     if not prov.get("commit"):
-        from grl_bench.runner import git_commit
-
         prov["commit"] = git_commit()
     if not prov.get("versions"):
-        from grl_bench.runner import package_versions
-
         prov["versions"] = package_versions()
     if not prov.get("suite"):
         versions = prov["versions"]
         suite_version = versions.get("grl-bench") if isinstance(versions, Mapping) else None
         prov["suite"] = f"grl-bench {suite_version}" if suite_version else "grl-bench"
-    prov.setdefault("date", datetime.now(UTC).isoformat(timespec="seconds"))
-    prov.setdefault("machine", f"{platform.platform()} {platform.machine()}")
+    prov.setdefault("date", utc_now())
+    prov.setdefault("machine", Machine.current().label)
     prov.setdefault("command", "not given")
     return prov
 
@@ -899,7 +866,8 @@ def _poi_matrices(rows: Sequence[Row], agent: str, base: str) -> tuple[np.ndarra
 
 # ------------------------------------------------------------------------ entry point
 def render_leaderboards(results_dir: str | Path, out_dir: str | Path, provenance: Mapping[str, Any],
-                        published_scores: str | Path | None = PUBLISHED_SCORES_PATH, reps: int = REPS) -> list[Path]:
+                        published_scores: str | Path | None = PUBLISHED_SCORES_PATH, reps: int = REPS,
+                        collected: tuple[Sequence[Run], Sequence[str]] | None = None) -> list[Path]:
     """Write the family pages, the summary page and their plots; return the written paths.
 
     Args:
@@ -911,13 +879,13 @@ def render_leaderboards(results_dir: str | Path, out_dir: str | Path, provenance
         published_scores: the published-scores JSON shown on the external page (None or a
             missing file: the section says so and nothing else changes).
         reps: bootstrap replicates of every interval.
+        collected: what :func:`collect_results` returned for ``results_dir``, when the caller
+            has it already (the files are then not read again).
 
-    Skipped files (see :func:`collect_results`) are listed on the summary page; call
-    :func:`collect_results` to get them as a list.
+    Skipped files (see :func:`collect_results`) are listed on the summary page.
     """
     results_dir, out = Path(results_dir), Path(out_dir)
-    dicts, problems = collect_results(results_dir)
-    runs = [parse_run(d, d["path"]) for d in dicts]
+    runs, problems = collected if collected is not None else collect_results(results_dir)
     rows = leaderboard_rows(runs, reps=reps)
     prov = _fill_provenance(provenance)
     families = _family_order(r.family for r in rows)

@@ -9,7 +9,6 @@ For tasks without an oracle the top is the published maximum (dm_control: 1000).
 from __future__ import annotations
 
 import json
-from datetime import UTC, datetime
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from grl_bench.io import atomic_write_json
+from grl_bench.provenance import git_commit, utc_now
 
 REFERENCES_PATH = Path(__file__).with_name("references.json")
 REFERENCES_SCHEMA = "grl-bench/references/v1"
@@ -55,14 +55,14 @@ def measure_references(task_ids: list[str], episodes: int = 20, seed: int = 1234
     """Measure random and oracle scores of ``task_ids`` and merge them into ``path``."""
     from grl_bench.agent import make_agent
     from grl_bench.envs import make_env, task_spec
-    from grl_bench.runner import evaluate, git_commit
+    from grl_bench.evaluation import evaluate
 
     existing = dict(load_references(path)) if path.exists() else {}
     for tid in task_ids:
         spec = task_spec(tid)
         env = make_env(tid)
         entry: dict[str, Any] = {"action_repeat": spec.default_action_repeat, "episodes": episodes, "seed": seed,
-                                 "git_commit": git_commit(), "date": datetime.now(UTC).isoformat(timespec="seconds")}
+                                 "git_commit": git_commit(), "date": utc_now()}
         for name in ("random", "oracle"):
             if name == "oracle" and env.unwrapped.task_info.oracle is None:  # type: ignore[attr-defined]
                 continue

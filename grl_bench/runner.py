@@ -20,18 +20,17 @@ Rules chosen here:
   so checkpoints are compared on the same start states.
 * **Score**: the episode return, or SPL for navigation (S · ℓ / max(p, ℓ) from the env's
   ``info``); normalised by the measured random/top references (grl_bench.references).
+  Evaluation itself (greedy episodes, the score, the action check) is grl_bench.evaluation.
+* **Result**: a :class:`~grl_bench.results.RunResult` (schema ``grl-bench/run/v1``) stamped
+  with a :class:`~grl_bench.provenance.Provenance` whose source digest is taken when the run
+  starts; written atomically as ``<out_dir>/<run_name>.json``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import platform
-import subprocess
 import time
-from dataclasses import dataclass, field
-from datetime import UTC, datetime
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -39,10 +38,19 @@ import numpy as np
 
 from grl_bench.agent import Agent, make_agent
 from grl_bench.envs import make_env, task_info, task_spec
-from grl_bench.io import atomic_write_json
+from grl_bench.evaluation import checked_action, episode_score, evaluate  # noqa: F401  (episode_score re-exported)
+from grl_bench.provenance import Provenance, source_digest
 from grl_bench.references import normalise, reference_pair  # noqa: F401  (re-exported for tests)
-
-RESULT_SCHEMA = "grl-bench/run/v1"
+from grl_bench.results import (  # noqa: F401  (RESULT_SCHEMA, load_result re-exported)
+    RESULT_SCHEMA,
+    Evaluation,
+    FinalScore,
+    RunConfig,
+    RunResult,
+    TaskRef,
+    Timings,
+    load_result,
+)
 
 
 class Recorder(Protocol):
@@ -56,154 +64,10 @@ class Recorder(Protocol):
     def close(self) -> None: ...
 
 
-@dataclass(frozen=True)
-class RunConfig:
-    """One run: task × agent × seed × budget."""
-
-    task: str
-    """Task id, e.g. grl_bench/PointMass-d2-v0."""
-    agent: str
-    """Agent name (``grl-bench list``)."""
-    seed: int = 0
-    """Run seed."""
-    steps: int = 20000
-    """Budget in env (control) steps."""
-    action_repeat: int | None = None
-    """Control steps per decision; None = the task's default."""
-    eval_every: int = 5000
-    """Env steps between greedy evaluations (also one at the start and one at the end)."""
-    eval_episodes: int = 5
-    """Episodes per evaluation."""
-    max_eval_steps: int | None = None
-    """Cap on control steps per eval episode (None = the task's episode length)."""
-    agent_options: dict[str, Any] = field(default_factory=dict)
-    """Hyperparameter overrides for the agent's Config."""
-
-    def __post_init__(self) -> None:
-        if self.steps < 1:
-            raise ValueError(f"steps must be >= 1, got {self.steps}")
-        if self.action_repeat is not None and self.action_repeat < 1:
-            raise ValueError(f"action_repeat must be >= 1, got {self.action_repeat}")
-        if self.eval_every < 1 or self.eval_episodes < 1:
-            raise ValueError(f"eval_every and eval_episodes must be >= 1, got {self.eval_every}, {self.eval_episodes}")
-
-    @property
-    def run_name(self) -> str:
-        """File stem: task, agent, seed (CleanRL-style)."""
-        return f"{self.task.replace('/', '_')}__{self.agent}__s{self.seed}"
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of the packages a result depends on."""
-    out = {"python": platform.python_version()}
-    for pkg in ("grl-bench", "numpy", "scipy", "mujoco", "dm-control", "gymnasium", "rerun-sdk"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "missing"
-    return out
-
-
-def git_commit() -> str:
-    """The commit of the source tree (``unknown`` outside a git checkout), ``+dirty`` if modified."""
-    here = Path(__file__).resolve().parent
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5,
-                             check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-        return sha + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-SOURCE_PACKAGES = ("grl_bench", "tasks", "agents")
-SOURCE_SUFFIXES = (".py", ".json", ".xml")
-
-
-def source_digest() -> str:
-    """SHA-256 (first 16 hex digits) of the code a run executes: every .py, .json and .xml file
-    of the packages grl_bench, tasks and agents (hidden files and caches skipped), by relative
-    path and content.
-
-    Unlike :func:`git_commit` it changes with every uncommitted edit, so a sweep can tell that
-    its source changed under it (a worker imports the tree as it is when the worker starts).
-    """
-    import hashlib
-    import importlib.util
-
-    h = hashlib.sha256()
-    for pkg in SOURCE_PACKAGES:
-        spec = importlib.util.find_spec(pkg)
-        if spec is None or not spec.submodule_search_locations:
-            h.update(f"{pkg}: missing".encode())
-            continue
-        root = Path(next(iter(spec.submodule_search_locations)))
-        files = (p for p in root.rglob("*") if p.suffix in SOURCE_SUFFIXES and p.is_file()
-                 and not any(part.startswith((".", "__pycache__")) for part in p.relative_to(root).parts))
-        for f in sorted(files):
-            h.update(f"{pkg}/{f.relative_to(root).as_posix()}\0".encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def episode_score(kind: str, episode_return: float, info: dict[str, Any]) -> float:
-    """The per-episode score: the return, or SPL for ``kind == "spl"``."""
-    if kind != "spl":
-        return episode_return
-    success = bool(info.get("is_success", False))
-    shortest = float(info.get("shortest_path_length", 0.0))
-    taken = float(info.get("path_length", 0.0))
-    return float(success) * shortest / max(taken, shortest, 1e-12)
-
-
-def checked_action(agent: Agent, action: np.ndarray, low: float, high: float) -> np.ndarray:
-    """The agent's action as float64, or a ValueError naming the agent and the bad value."""
-    a = np.asarray(action, dtype=np.float64)
-    if a.shape != (agent.action_dim,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"agent {agent.name!r} returned action {a!r}; "
-                         f"need a finite vector of shape ({agent.action_dim},)")
-    if np.any(a < low - 1e-9) or np.any(a > high + 1e-9):
-        raise ValueError(f"agent {agent.name!r} returned action {a!r} outside the box [{low}, {high}]")
-    return a
-
-
-def evaluate(agent: Agent, env: Any, episodes: int, action_repeat: int, seed: int,
-             max_steps: int | None = None) -> dict[str, list[float]]:
-    """Greedy episodes on ``env``; returns per-episode returns, scores and successes."""
-    kind = task_info(env).score
-    returns, scores, successes = [], [], []
-    # evaluation must not perturb training: restore the agent's generator afterwards
-    rng_state = agent.rng.bit_generator.state
-    try:
-        _evaluate_episodes(agent, env, episodes, action_repeat, seed, max_steps, kind, returns, scores, successes)
-    finally:
-        agent.rng.bit_generator.state = rng_state
-    return {"returns": returns, "scores": scores, "successes": successes}
-
-
-def _evaluate_episodes(agent: Agent, env: Any, episodes: int, action_repeat: int, seed: int, max_steps: int | None,
-                       kind: str, returns: list[float], scores: list[float], successes: list[float]) -> None:
-    for i in range(episodes):
-        obs, info = env.reset(seed=seed + i)
-        ret, steps, done = 0.0, 0, False
-        while not done:
-            a = checked_action(agent, agent.act(obs, greedy=True), agent.info.action_low, agent.info.action_high)
-            for _ in range(action_repeat):
-                obs, r, term, trunc, info = env.step(a)
-                ret += float(r)
-                steps += 1
-                done = term or trunc or (max_steps is not None and steps >= max_steps)
-                if done:
-                    break
-        returns.append(ret)
-        scores.append(episode_score(kind, ret, info))
-        successes.append(float(bool(info.get("is_success", False))))
-
-
 def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | None = None,
-        progress: bool = False) -> dict[str, Any]:
-    """Train and evaluate one agent; returns the result dict (and writes it if ``out_dir``)."""
+        progress: bool = False) -> RunResult:
+    """Train and evaluate one agent; returns the result (and writes ``<out_dir>/<run_name>.json``
+    if ``out_dir``, with the result's ``path`` set)."""
     digest = source_digest()  # of the code as this run imports it
     spec = task_spec(cfg.task)
     repeat = cfg.action_repeat or spec.default_action_repeat
@@ -223,7 +87,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
 
     t_act = t_update = t_env = t_eval = 0.0
     t0 = time.perf_counter()
-    curve: list[dict[str, Any]] = []
+    curve: list[Evaluation] = []
     train_returns: list[float] = []
     td_errors: list[float] = []
     env_steps = decisions = episodes = 0
@@ -234,9 +98,9 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
         ev = evaluate(agent, eval_env, cfg.eval_episodes, repeat, eval_seed, cfg.max_eval_steps)
         mean_score = float(np.mean(ev["scores"]))
         norm = normalise(cfg.task, mean_score)
-        curve.append({"env_steps": env_steps, "decisions": decisions, "eval_returns": ev["returns"],
-                      "eval_scores": ev["scores"], "eval_successes": ev["successes"], "mean_score": mean_score,
-                      "normalised_score": norm, "particles": agent.particle_count})
+        curve.append(Evaluation(env_steps=env_steps, decisions=decisions, eval_returns=tuple(ev["returns"]),
+                                eval_scores=tuple(ev["scores"]), eval_successes=tuple(ev["successes"]),
+                                mean_score=mean_score, normalised_score=norm, particles=agent.particle_count))
         if recorder is not None:
             recorder.on_evaluation(env_steps, eval_env, agent, mean_score, norm)
         t_eval += time.perf_counter() - te
@@ -304,51 +168,27 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     eval_env.close()
 
     final = curve[-1]
-    result: dict[str, Any] = {
-        "schema": RESULT_SCHEMA,
-        "run_name": cfg.run_name,
-        "config": {**dataclasses.asdict(cfg), "action_repeat": repeat},
-        "agent_config": dataclasses.asdict(agent.config),
-        "task": {"id": spec.id, "family": spec.family, "action_dim": spec.action_dim, "score": task_info(env).score},
-        "seed": cfg.seed,
-        "versions": package_versions(),
-        "git_commit": git_commit(),
-        "source_digest": digest,
-        "machine": {"platform": platform.platform(), "processor": platform.machine(),
-                    "python": platform.python_version()},
-        "date": datetime.now(UTC).isoformat(timespec="seconds"),
-        "curve": curve,
-        "train_returns": train_returns,
-        "td_error_abs_mean": float(np.mean(np.abs(td_errors))) if td_errors else None,
-        "env_steps": env_steps,
-        "decisions": decisions,
-        "episodes": episodes,
-        "particles": agent.particle_count,
-        "final": {"mean_score": final["mean_score"], "normalised_score": final["normalised_score"],
-                  "mean_return": float(np.mean(final["eval_returns"]))},
-        "timings": {
-            "total_s": total, "env_s": t_env, "act_s": t_act, "update_s": t_update, "eval_s": t_eval,
-            "per_env_step_us": 1e6 * (total - t_eval) / max(env_steps, 1),
-            "per_decision_ms": 1e3 * (t_act + t_update) / max(decisions, 1),
-        },
-    }
+    result = RunResult(
+        config=dataclasses.replace(cfg, action_repeat=repeat),
+        # as JSON values, so the returned result equals the one read back from its file
+        agent_config=json.loads(json.dumps(dataclasses.asdict(agent.config))),
+        task=TaskRef(id=spec.id, family=spec.family, action_dim=spec.action_dim, score=task_info(env).score),
+        provenance=Provenance.capture(digest),
+        curve=tuple(curve),
+        train_returns=tuple(train_returns),
+        td_error_abs_mean=float(np.mean(np.abs(td_errors))) if td_errors else None,
+        env_steps=env_steps,
+        decisions=decisions,
+        episodes=episodes,
+        particles=agent.particle_count,
+        final=FinalScore(mean_score=final.mean_score, normalised_score=final.normalised_score,
+                         mean_return=float(np.mean(final.eval_returns))),
+        timings=Timings(
+            total_s=total, env_s=t_env, act_s=t_act, update_s=t_update, eval_s=t_eval,
+            per_env_step_us=1e6 * (total - t_eval) / max(env_steps, 1),
+            per_decision_ms=1e3 * (t_act + t_update) / max(decisions, 1),
+        ),
+    )
     if out_dir is not None:
-        path = Path(out_dir) / f"{cfg.run_name}.json"
-        atomic_write_json(path, result)
-        result["path"] = str(path)
+        result = result.write(Path(out_dir) / f"{cfg.run_name}.json")
     return result
-
-
-def load_result(path: str | Path) -> dict[str, Any]:
-    """Read and validate a result file; ValueError naming what is wrong."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not a readable JSON result ({exc})") from exc
-    if not isinstance(data, dict) or data.get("schema") != RESULT_SCHEMA:
-        schema = data.get("schema") if isinstance(data, dict) else None
-        raise ValueError(f"{path}: not a grl-bench result (schema {schema!r})")
-    for key in ("config", "curve", "final", "timings", "env_steps"):
-        if key not in data:
-            raise ValueError(f"{path}: result lacks {key!r}")
-    return data

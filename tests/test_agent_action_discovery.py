@@ -162,8 +162,8 @@ def test_config_validation_names_the_bad_value() -> None:
 def test_runs_a_tiny_budget_on_point_mass() -> None:
     res = run(RunConfig(task=TASK, agent="action_discovery", seed=0, steps=2400, eval_every=2400, eval_episodes=1,
                         max_eval_steps=200, agent_options={"explore_episodes": 1, "recluster_every": 1}))
-    assert res["env_steps"] == 2400
-    assert np.isfinite(res["final"]["mean_score"])
+    assert res.env_steps == 2400
+    assert np.isfinite(res.final.mean_score)
 
 
 def test_save_load_continue_in_the_discrete_phase(tmp_path) -> None:  # noqa: ANN001

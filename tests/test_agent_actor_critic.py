@@ -166,8 +166,8 @@ def test_save_load_continue_reproduces_the_actions() -> None:
 def test_tiny_run_on_point_mass() -> None:
     res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="rkhs_actor_critic", steps=1600, eval_every=800,
                         eval_episodes=1, max_eval_steps=200))
-    assert res["env_steps"] == 1600 and res["particles"] > 0
-    assert all(np.isfinite(c["mean_score"]) for c in res["curve"])
+    assert res.env_steps == 1600 and res.particles > 0
+    assert all(np.isfinite(c.mean_score) for c in res.curve)
     env = make_env("grl_bench/PointMass-d2-v0")
     agent = RKHSActorCritic(env, RKHSActorCriticConfig(), seed=0)
     assert agent.particle_count == 0

@@ -152,5 +152,5 @@ def test_save_load_continue_reproduces_the_actions() -> None:
 def test_tiny_run_on_point_mass() -> None:
     res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="field_policy_gradient", steps=1600,
                         eval_every=800, eval_episodes=1, max_eval_steps=200))
-    assert res["env_steps"] == 1600 and res["particles"] > 0
-    assert all(np.isfinite(c["mean_score"]) for c in res["curve"])
+    assert res.env_steps == 1600 and res.particles > 0
+    assert all(np.isfinite(c.mean_score) for c in res.curve)

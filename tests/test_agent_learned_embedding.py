@@ -172,8 +172,8 @@ def test_config_validation_names_the_bad_value() -> None:
 def test_runs_a_tiny_budget_on_point_mass() -> None:
     res = run(RunConfig(task=TASK, agent="learned_embedding", seed=0, steps=1600, eval_every=1600, eval_episodes=1,
                         max_eval_steps=200, agent_options={"embed_every": 50}))
-    assert res["env_steps"] == 1600
-    assert np.isfinite(res["final"]["mean_score"])
+    assert res.env_steps == 1600
+    assert np.isfinite(res.final.mean_score)
 
 
 def test_save_load_continue_across_embedding_updates(tmp_path) -> None:  # noqa: ANN001

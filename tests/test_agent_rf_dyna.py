@@ -206,5 +206,5 @@ def test_bad_config_is_named() -> None:
 def test_runs_a_tiny_budget_on_point_mass() -> None:
     res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="rf_dyna", seed=0, steps=800,
                         eval_every=800, eval_episodes=1, max_eval_steps=100))
-    assert res["env_steps"] == 800 and res["particles"] > 0
-    assert np.isfinite(res["final"]["mean_score"])
+    assert res.env_steps == 800 and res.particles > 0
+    assert np.isfinite(res.final.mean_score)

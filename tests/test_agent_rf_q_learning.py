@@ -146,5 +146,5 @@ def test_agent_max_is_at_least_the_behaviour_value(method: str) -> None:
 def test_runs_a_tiny_budget_on_point_mass() -> None:
     res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="rf_q_learning", seed=0, steps=800,
                         eval_every=800, eval_episodes=1, max_eval_steps=100))
-    assert res["env_steps"] == 800 and res["particles"] > 0
-    assert np.isfinite(res["final"]["mean_score"])
+    assert res.env_steps == 800 and res.particles > 0
+    assert np.isfinite(res.final.mean_score)

@@ -105,5 +105,5 @@ def test_tiny_run_on_point_mass_passes_through_every_stage() -> None:
     res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="staged_hybrid", steps=3000, eval_every=1500,
                         eval_episodes=1, max_eval_steps=200,
                         agent_options={"discovery_start": 1, "actor_start": 2}))
-    assert res["episodes"] == 3 and res["particles"] > 0
-    assert all(np.isfinite(c["mean_score"]) for c in res["curve"])
+    assert res.episodes == 3 and res.particles > 0
+    assert all(np.isfinite(c.mean_score) for c in res.curve)

@@ -153,8 +153,8 @@ def test_agent_reset_reward_keeps_psi_and_acts() -> None:
 def test_runs_a_tiny_budget_on_point_mass() -> None:
     res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="successor_field", seed=0, steps=800,
                         eval_every=800, eval_episodes=1, max_eval_steps=100))
-    assert res["env_steps"] == 800 and res["particles"] > 0
-    assert np.isfinite(res["final"]["mean_score"])
+    assert res.env_steps == 800 and res.particles > 0
+    assert np.isfinite(res.final.mean_score)
 
 
 def test_ard_on_q_values_refits_the_shared_kernel_consistently() -> None:

@@ -51,8 +51,8 @@ def test_bad_hyperparameters_name_the_value_and_the_rule(name: str) -> None:
 def test_runs_a_tiny_budget_on_every_family(name: str, task_id: str) -> None:
     res = run(RunConfig(task=task_id, agent=name, seed=0, steps=600, eval_every=600, eval_episodes=1,
                         max_eval_steps=60))
-    assert res["env_steps"] == 600
-    assert np.isfinite(res["final"]["mean_score"])
+    assert res.env_steps == 600
+    assert np.isfinite(res.final.mean_score)
 
 
 def _drive(agent, env, decisions: int, obs, action):  # noqa: ANN001, ANN202
@@ -109,5 +109,5 @@ def test_beats_random_at_a_fixed_seed(name: str, task_id: str) -> None:
     lo, hi = ref["random"]["mean_return"], ref["oracle"]["mean_return"]
     steps = BEATS_RANDOM_BUDGET[task_id]
     res = run(RunConfig(task=task_id, agent=name, seed=0, steps=steps, eval_every=steps // 3, eval_episodes=5))
-    best = max(float(np.mean(c["eval_returns"])) for c in res["curve"][1:])
+    best = max(float(np.mean(c.eval_returns)) for c in res.curve[1:])
     assert best > lo + 0.1 * (hi - lo), f"{name} on {task_id}: best eval return {best:.1f}, random {lo:.1f}"

@@ -64,7 +64,7 @@ def test_a_run_from_changed_source_is_reported_and_not_written(tmp_path: Path,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """A worker whose code differs from the driver's at the sweep's start writes nothing."""
     import grl_bench.bench as bench_mod
-    from grl_bench.runner import source_digest
+    from grl_bench.provenance import source_digest
 
     real = source_digest()
     assert len(real) == 16 and real == source_digest()
@@ -75,7 +75,7 @@ def test_a_run_from_changed_source_is_reported_and_not_written(tmp_path: Path,
     assert not list(tmp_path.glob("*.json"))
     monkeypatch.setattr(bench_mod, "source_digest", lambda: real)
     assert execute(cfgs, tmp_path, workers=1, progress=False)["done"] == 2
-    assert all(load_result(result_path(tmp_path, c))["source_digest"] == real for c in cfgs)
+    assert all(load_result(result_path(tmp_path, c)).provenance.source_digest == real for c in cfgs)
 
 
 def _children(pid: int) -> list[int]:
@@ -114,7 +114,7 @@ def test_sigkilled_sweep_resumes_with_exactly_one_valid_result_per_run(tmp_path:
     files = sorted(tmp_path.glob("*.json"))
     assert len(files) == 4
     for cfg in cfgs:
-        assert load_result(result_path(tmp_path, cfg))["config"]["seed"] == cfg.seed
+        assert load_result(result_path(tmp_path, cfg)).config.seed == cfg.seed
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")], "nothing half-written"
 
 
@@ -128,7 +128,7 @@ def test_ray_executor_equals_local_executor(tmp_path: Path) -> None:
     for cfg in cfgs:
         a = load_result(result_path(tmp_path / "local", cfg))
         b = load_result(result_path(tmp_path / "ray", cfg))
-        assert a["curve"] == b["curve"] and a["particles"] == b["particles"]
+        assert a.curve == b.curve and a.particles == b.particles
 
 
 def test_regression_gate_passes_unchanged_and_fails_when_raised(tmp_path: Path) -> None:

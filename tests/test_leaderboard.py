@@ -165,9 +165,9 @@ def test_real_runner_output_is_accepted(tmp_path: Path) -> None:
         out_dir=tmp_path)
     runs, problems = leaderboard.collect_results(tmp_path)
     assert problems == [] and len(runs) == 1
-    parsed = leaderboard.parse_run(runs[0], runs[0]["path"])
+    parsed = runs[0]
     assert parsed.task == D2 and parsed.agent == "random" and parsed.env_steps == 64 and len(parsed.curve) == 3
-    assert load_result(runs[0]["path"])["run_name"] == parsed.path.rsplit("/", 1)[-1].removesuffix(".json")
+    assert load_result(parsed.path).run_name == parsed.path.rsplit("/", 1)[-1].removesuffix(".json")
 
 
 # ----------------------------------------------------------------------------- pages
@@ -217,7 +217,7 @@ def test_family_rows_have_the_expected_numbers(rendered: dict) -> None:
 
 def test_leaderboard_rows_match_scoring(rendered: dict) -> None:
     runs, _ = leaderboard.collect_results(rendered["results"])
-    rows = leaderboard.leaderboard_rows([leaderboard.parse_run(d, d["path"]) for d in runs])
+    rows = leaderboard.leaderboard_rows(runs)
     by = {(r.task, r.agent): r for r in rows}
     for (task, agent), seeds in RUNS.items():
         row = by[(task, agent)]

@@ -138,12 +138,12 @@ def test_every_documented_entity_path_exists(recorded: SimpleNamespace) -> None:
 
 def test_row_counts_match_the_run(recorded: SimpleNamespace) -> None:
     res, rows, rec = recorded.result, recorded.rows, recorded.recorder
-    decisions, steps, episodes, evals = res["decisions"], res["env_steps"], res["episodes"], len(res["curve"])
+    decisions, steps, episodes, evals = res.decisions, res.env_steps, res.episodes, len(res.curve)
     started = episodes + (steps % 1000 != 0)  # episodes are 1000 control steps
     assert episodes == 1 and started == 2
     assert len(rows["action/heatmap"]) == decisions // HEATMAP_EVERY + evals == rec.counts["heatmaps"]
     assert len(rows["action/particles"]) == len(rows["action/heatmap"])
-    expected = list(range(HEATMAP_EVERY, decisions + 1, HEATMAP_EVERY)) + [c["decisions"] for c in res["curve"]]
+    expected = list(range(HEATMAP_EVERY, decisions + 1, HEATMAP_EVERY)) + [c.decisions for c in res.curve]
     assert sorted(r["decision"] for r in rows["action/heatmap"]) == sorted(expected)
     assert [r["decision"] for r in rows["action/chains"]] == recorded.recorder.chain_decisions
     assert 0 < len(rec.chain_decisions) < decisions
@@ -164,10 +164,10 @@ def test_row_counts_match_the_run(recorded: SimpleNamespace) -> None:
 def test_scalars_hold_the_run_values(recorded: SimpleNamespace) -> None:
     res, rows = recorded.result, recorded.rows
     ret = rows["scalars/train/episode_return"][0]["Scalars:scalars"][0]
-    assert ret == pytest.approx(res["train_returns"][0])
+    assert ret == pytest.approx(res.train_returns[0])
     norm = [r["Scalars:scalars"][0] for r in rows["scalars/eval/normalised_score"]]
-    assert norm == pytest.approx([c["normalised_score"] for c in res["curve"]])
-    assert rows["scalars/train/particles"][-1]["Scalars:scalars"][0] == res["particles"]
+    assert norm == pytest.approx([c.normalised_score for c in res.curve])
+    assert rows["scalars/train/particles"][-1]["Scalars:scalars"][0] == res.particles
 
 
 def test_heatmap_values_round_trip_exactly(recorded: SimpleNamespace) -> None:
@@ -177,10 +177,10 @@ def test_heatmap_values_round_trip_exactly(recorded: SimpleNamespace) -> None:
     checked = 0
     for r in heat:
         d = r["decision"]
-        if d in rec.expected_heatmaps and r["env_steps"] < recorded.result["env_steps"]:
+        if d in rec.expected_heatmaps and r["env_steps"] < recorded.result.env_steps:
             np.testing.assert_array_equal(depth_values(r), rec.expected_heatmaps[d])
             checked += 1
-    assert checked >= recorded.result["decisions"] // HEATMAP_EVERY - 1
+    assert checked >= recorded.result.decisions // HEATMAP_EVERY - 1
     # the final evaluation's heatmap, recomputed from the logged state and the final field
     last = heat[-1]
     obs = np.asarray(last["obs"])
@@ -236,7 +236,7 @@ def testpose_reader_gives_body_poses() -> None:
 def test_recording_does_not_change_the_run(recorded: SimpleNamespace) -> None:
     plain = run(CFG)
     for k in RESULT_KEYS:
-        assert recorded.result[k] == plain[k], k
+        assert getattr(recorded.result, k) == getattr(plain, k), k
 
 
 def test_field_less_agent_records_rollouts_only(tmp_path: Path) -> None:
@@ -396,8 +396,8 @@ def test_navigation_run_records_the_arena(tmp_path: Path) -> None:
     rows = read_rows(path)
     for p in ARENA_ENTITY_PATHS + ("action/heatmap", "action/chains", "world/bodies/agent", "world/target"):
         assert p in rows, p
-    assert len(rows["arena/value"]) == result["decisions"] // 40 + len(result["curve"])
-    assert len(rows["world/bodies/agent"]) == result["env_steps"]  # one control step per decision here
+    assert len(rows["arena/value"]) == result.decisions // 40 + len(result.curve)
+    assert len(rows["world/bodies/agent"]) == result.env_steps  # one control step per decision here
     layout = arena_layout(captured["env"])
     assert layout is not None and layout.bounds == (-1.0, -1.0, 1.0, 1.0)
     boxes = rows["arena/obstacles"][0]

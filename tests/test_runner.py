@@ -25,28 +25,28 @@ def _cfg(**kw: object) -> RunConfig:
 
 def test_result_file_is_complete_and_valid(tmp_path: Path) -> None:
     res = run(_cfg(), out_dir=tmp_path)
-    data = load_result(res["path"])
-    assert data["env_steps"] == 400
-    assert data["decisions"] == 50, "400 control steps at the default action repeat 8"
-    assert [c["env_steps"] for c in data["curve"]] == [0, 200, 400]
-    assert data["config"]["action_repeat"] == 8
-    assert data["particles"] > 0
+    data = load_result(res.path)
+    assert data.env_steps == 400
+    assert data.decisions == 50, "400 control steps at the default action repeat 8"
+    assert [c.env_steps for c in data.curve] == [0, 200, 400]
+    assert data.config.action_repeat == 8
+    assert data.particles > 0
     for key in ("numpy", "mujoco", "dm-control", "gymnasium", "grl-bench"):
-        assert key in data["versions"]
-    assert data["git_commit"]
-    assert data["timings"]["per_decision_ms"] > 0
+        assert key in data.provenance.versions
+    assert data.provenance.git_commit
+    assert data.timings.per_decision_ms > 0
     assert not list(tmp_path.glob(".*.tmp")), "no temporary file left behind"
 
 
 def test_same_seed_same_result_different_seed_differs() -> None:
     a, b, c = run(_cfg()), run(_cfg()), run(_cfg(seed=1))
-    assert a["curve"] == b["curve"] and a["particles"] == b["particles"]
-    assert a["curve"] != c["curve"]
+    assert a.curve == b.curve and a.particles == b.particles
+    assert a.curve != c.curve
 
 
 def test_action_repeat_counts_decisions() -> None:
     res = run(_cfg(action_repeat=2, agent="random"))
-    assert res["decisions"] == 200 and res["env_steps"] == 400
+    assert res.decisions == 200 and res.env_steps == 400
 
 
 def test_sarsa_order_next_action_chosen_before_update(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -77,11 +77,11 @@ def test_sarsa_order_next_action_chosen_before_update(monkeypatch: pytest.Monkey
 
 def test_normalised_score_uses_references() -> None:
     res = run(_cfg(agent="oracle", steps=16, eval_every=16, max_eval_steps=None))
-    assert res["final"]["normalised_score"] == pytest.approx(
-        (res["final"]["mean_score"] - runner.reference_pair(TASK)[0])  # type: ignore[attr-defined]
+    assert res.final.normalised_score == pytest.approx(
+        (res.final.mean_score - runner.reference_pair(TASK)[0])  # type: ignore[attr-defined]
         / (runner.reference_pair(TASK)[1] - runner.reference_pair(TASK)[0]),  # type: ignore[attr-defined]
     )
-    assert res["final"]["normalised_score"] > 0.9, "the oracle scores near 1 by construction"
+    assert res.final.normalised_score > 0.9, "the oracle scores near 1 by construction"
 
 
 def test_load_result_rejects_foreign_files(tmp_path: Path) -> None:
@@ -155,5 +155,5 @@ def test_nan_observation_is_a_clear_error() -> None:
 def test_evaluation_schedule_does_not_change_training() -> None:
     a = run(_cfg(eval_every=100, steps=800))
     b = run(_cfg(eval_every=400, steps=800))
-    assert a["train_returns"] == b["train_returns"] and a["particles"] == b["particles"]
-    assert a["td_error_abs_mean"] == b["td_error_abs_mean"]
+    assert a.train_returns == b.train_returns and a.particles == b.particles
+    assert a.td_error_abs_mean == b.td_error_abs_mean

@@ -1,0 +1,138 @@
+"""Where a result comes from: the code, the packages and the machine — built here only.
+
+The runner stamps every result with a :class:`Provenance`; the sweep harness compares
+source digests, the references and the regression baseline record the commit, and the
+leaderboards fill in what their caller did not give. All of them ask this module.
+
+* :func:`git_commit` — the commit of the checkout, ``+dirty`` with uncommitted changes to
+  tracked files, ``unknown`` outside a git checkout.
+* :func:`source_digest` — a hash of the code a run executes (it changes with every edit,
+  committed or not).
+* :func:`package_versions` — Python and the packages a result depends on.
+* :class:`Machine` — platform, processor and Python of this process.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import platform
+import subprocess
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+PACKAGES = ("grl-bench", "numpy", "scipy", "mujoco", "dm-control", "gymnasium", "rerun-sdk")
+"""Packages whose versions a result records (besides Python)."""
+SOURCE_PACKAGES = ("grl_bench", "tasks", "agents")
+"""Packages whose files :func:`source_digest` hashes."""
+SOURCE_SUFFIXES = (".py", ".json", ".xml")
+"""File types :func:`source_digest` hashes."""
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of :data:`PACKAGES` (``missing`` for one not installed)."""
+    out = {"python": platform.python_version()}
+    for pkg in PACKAGES:
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "missing"
+    return out
+
+
+def git_commit() -> str:
+    """The commit of the source tree (``unknown`` outside a git checkout), ``+dirty`` if modified."""
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def source_digest() -> str:
+    """SHA-256 (first 16 hex digits) of the code a run executes: every .py, .json and .xml file
+    of the packages grl_bench, tasks and agents (hidden files and caches skipped), by relative
+    path and content.
+
+    The packages are located, not imported. Unlike :func:`git_commit` the digest changes with
+    every uncommitted edit, so a sweep can tell that its source changed under it (a worker
+    imports the tree as it is when the worker starts).
+    """
+    h = hashlib.sha256()
+    for pkg in SOURCE_PACKAGES:
+        spec = importlib.util.find_spec(pkg)
+        if spec is None or not spec.submodule_search_locations:
+            h.update(f"{pkg}: missing".encode())
+            continue
+        root = Path(next(iter(spec.submodule_search_locations)))
+        files = (p for p in root.rglob("*") if p.suffix in SOURCE_SUFFIXES and p.is_file()
+                 and not any(part.startswith((".", "__pycache__")) for part in p.relative_to(root).parts))
+        for f in sorted(files):
+            h.update(f"{pkg}/{f.relative_to(root).as_posix()}\0".encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def utc_now() -> str:
+    """The current UTC time, ISO 8601 to the second (the ``date`` of results and pages)."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+@dataclass(frozen=True)
+class Machine:
+    """The machine a result was produced on."""
+
+    platform: str
+    """``platform.platform()``, e.g. ``Linux-6.1-x86_64-with-glibc2.36``."""
+    processor: str
+    """``platform.machine()``, e.g. ``x86_64``."""
+    python: str
+    """``platform.python_version()``."""
+
+    @classmethod
+    def current(cls) -> Machine:
+        """This process's machine."""
+        return cls(platform=platform.platform(), processor=platform.machine(), python=platform.python_version())
+
+    @property
+    def label(self) -> str:
+        """``"<platform> <processor>"`` (what the leaderboards show per run), or ``unknown``."""
+        return " ".join(v for v in (self.platform, self.processor) if v) or "unknown"
+
+    def to_json(self) -> dict[str, str]:
+        return {"platform": self.platform, "processor": self.processor, "python": self.python}
+
+
+def host_description() -> str:
+    """``"<platform> (<n> cores)"``: the machine a leaderboard was rendered on."""
+    return f"{platform.platform()} ({os.cpu_count()} cores)"
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Commit, source digest, package versions, machine and date of one result.
+
+    In a result file these are the top-level keys ``git_commit``, ``source_digest``,
+    ``versions``, ``machine`` and ``date`` (see :mod:`grl_bench.results`).
+    """
+
+    git_commit: str
+    versions: dict[str, str]
+    machine: Machine
+    date: str
+    source_digest: str | None = None
+    """None for results written before runs recorded a digest."""
+
+    @classmethod
+    def capture(cls, digest: str | None = None) -> Provenance:
+        """The provenance of this process now; ``digest`` is the source digest as the caller
+        measured it (e.g. when a run started), or None to measure it here."""
+        return cls(git_commit=git_commit(), versions=package_versions(), machine=Machine.current(), date=utc_now(),
+                   source_digest=source_digest() if digest is None else digest)
