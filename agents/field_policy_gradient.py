@@ -71,6 +71,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from grl_bench.critic import kernel_lengthscales
 from grl_bench.energy_policy import augment, sample_energy_policy, weighted_score_gradient
 from grl_bench.field import AssociateOrInsert, ReinforcementField
 from grl_bench.kernel import ARDRBFKernel, Array
@@ -134,7 +135,7 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
         self._one_of("baseline", BASELINES)
 
 
-class FieldPolicyGradient(LangevinAgent):
+class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
     """REINFORCE on the particle values of the energy policy (module docstring)."""
 
     name = "field_policy_gradient"
@@ -143,7 +144,7 @@ class FieldPolicyGradient(LangevinAgent):
 
     def __init__(self, env: gymnasium.Env, config: FieldPolicyGradientConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)  # self.critic is only the container of Ω: no TD here
-        cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         self.field = self.critic.field
         self.traj_z: list[Array] = []  # decisions of the current episode not yet used
         self.traj_r: list[float] = []
@@ -151,7 +152,7 @@ class FieldPolicyGradient(LangevinAgent):
         self.ret_mean = 0.0
         self.adv_var = 1.0
         self.ret_count = 0
-        kernel = ARDRBFKernel.from_lengthscales(np.full(self.obs_dim, cfg.state_lengthscale), cfg.signal_variance)
+        kernel = ARDRBFKernel.from_lengthscales(kernel_lengthscales(cfg, self.obs_dim, 0), cfg.signal_variance)
         self.value_field = ReinforcementField(kernel, 0, cfg.value_capacity, cfg.noise_variance, 0.0,
                                               cfg.eviction)  # type: ignore[arg-type]
         self.value_update = AssociateOrInsert(cfg.tau, cfg.eta)
@@ -166,7 +167,7 @@ class FieldPolicyGradient(LangevinAgent):
         self.traj_r.append(float(reward))
         self.since_update += 1
         stats: dict[str, float] = {"particles": float(self.field.size)}
-        if episode_end or self.since_update >= self.config.update_every:  # type: ignore[attr-defined]
+        if episode_end or self.since_update >= self.config.update_every:
             stats.update(self._policy_gradient_step(episode_end))
             self.since_update = 0
         return stats
@@ -174,7 +175,7 @@ class FieldPolicyGradient(LangevinAgent):
     # ------------------------------------------------------------ REINFORCE
     def _returns(self, episode_end: bool) -> tuple[int, Array]:
         """(B, R_0..R_{B−1}) for the leading decisions whose return-to-go is complete."""
-        cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         T, H = len(self.traj_r), cfg.return_horizon
         B = T if episode_end else max(T - H, 0)
         r = np.asarray(self.traj_r)
@@ -184,7 +185,7 @@ class FieldPolicyGradient(LangevinAgent):
 
     def _advantages(self, S: Array, R: Array) -> Array:
         """A_t = (R_t − baseline(s_t)) / running std of A; trains the baseline on the batch."""
-        cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         if cfg.baseline == "value":
             A = R - self.value_field.value(S)
             for s, y in zip(S, R, strict=True):  # Monte-Carlo regression of V on the returns
@@ -202,7 +203,7 @@ class FieldPolicyGradient(LangevinAgent):
         return A / np.sqrt(self.adv_var + 1e-8)
 
     def _policy_gradient_step(self, episode_end: bool) -> dict[str, float]:
-        cfg: FieldPolicyGradientConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         B, R = self._returns(episode_end)
         if B == 0:
             return {}

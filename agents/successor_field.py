@@ -61,6 +61,7 @@ import numpy as np
 import scipy.linalg
 
 from grl_bench.ard import ARDBounds, fit_ard
+from grl_bench.critic import kernel_lengthscales
 from grl_bench.dynamics_model import MultiOutputField
 from grl_bench.kernel import ARDRBFKernel, Array
 from grl_bench.langevin import ValueAndGrad
@@ -148,7 +149,7 @@ class SuccessorFeatureCritic:
         self.state_dim, self.action_dim = state_dim, action_dim
         c = config
         self.features = RBFStateFeatures(state_dim, c.n_features, c.feature_lengthscale, c.feature_threshold)
-        ls = np.concatenate([np.full(state_dim, c.state_lengthscale), np.full(action_dim, c.action_lengthscale)])
+        ls = kernel_lengthscales(c, state_dim, action_dim)
         self.psi = MultiOutputField(ARDRBFKernel.from_lengthscales(ls, c.signal_variance), state_dim, c.capacity,
                                     self.features.dim, c.noise_variance, 0.0, c.eviction)  # type: ignore[arg-type]
         self.w = np.zeros(self.features.dim)
@@ -342,7 +343,7 @@ class SuccessorFeatureCritic:
         self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]
 
 
-class SuccessorField(LangevinAgent):
+class SuccessorField(LangevinAgent[SuccessorFieldConfig]):
     """Successor features over particles with a Langevin policy on Q⁺ = ψᵀw (module docstring)."""
 
     name = "successor_field"
@@ -351,7 +352,7 @@ class SuccessorField(LangevinAgent):
 
     def make_critic(self) -> SuccessorFeatureCritic:
         """ψ as a multi-output particle GP and the reward weights w (module docstring)."""
-        return SuccessorFeatureCritic(self.obs_dim, self.action_dim, self.config, self.rng)  # type: ignore[arg-type]
+        return SuccessorFeatureCritic(self.obs_dim, self.action_dim, self.config, self.rng)
 
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:

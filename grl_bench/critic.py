@@ -53,9 +53,15 @@ class FieldConfig(AgentConfig):
     prior_mean: float = 0.0
     """m₀; 0 because an optimistic prior mean stops exploitation (docs/design.md §9)."""
     state_lengthscale: float = 1.0
-    """Initial lengthscale of every state dim, in units of the task's observation scale."""
+    """Initial lengthscale of every state dim, in units of the task's observation scale
+    (multiplied by √(dim φ(s)) under ``lengthscale_rule='sqrt_dim'``)."""
     action_lengthscale: float = 0.5
-    """Initial lengthscale of every action dim (the box is [-1, 1])."""
+    """Initial lengthscale of every action dim, the box being [-1, 1] (multiplied by √d_a under
+    ``lengthscale_rule='sqrt_dim'``)."""
+    lengthscale_rule: str = "fixed"
+    """'fixed': the two lengthscales as given; 'sqrt_dim': each block's lengthscale grows with the
+    square root of its dimension, so that two random points of a block stay at a comparable
+    kernel distance as the dimension grows (kernel_lengthscales)."""
     tau: float = 0.6
     """Association threshold τ of MemoryUpdate."""
     eta: float = 0.5
@@ -98,6 +104,29 @@ class FieldConfig(AgentConfig):
             "ard_max_signal_variance": (self.ard_max_signal_variance > 1e-2, "ard_max_signal_variance > 1e-2"),
         })
         self._one_of("eviction", EVICTION_RULES)
+        self._one_of("lengthscale_rule", LENGTHSCALE_RULES)
+
+
+LENGTHSCALE_RULES: tuple[str, ...] = ("fixed", "sqrt_dim")
+
+
+def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int) -> Array:
+    """The initial lengthscales of z = (φ(s), θ), shape (state_dim + action_dim,).
+
+    ``fixed``: ℓ_s = ``state_lengthscale`` on every state dim, ℓ_a = ``action_lengthscale`` on every
+    action dim. ``sqrt_dim``: ℓ_s = ``state_lengthscale``·√state_dim and ℓ_a =
+    ``action_lengthscale``·√action_dim. Why: for two independent points of a d-dimensional block the
+    expected squared scaled distance is Σ_d E(Δ_d²)/ℓ² ∝ d/ℓ², so with a fixed ℓ the kernel between
+    two random actions decays as e^(−c·d) — at d_a = 8 and ℓ_a = 0.5 it is ≈ e^(−10.7): the field sits
+    at its prior away from a particle and ∇_θQ⁺ ≈ 0. Scaling ℓ² with d keeps that distance constant
+    (the dimension-scaled lengthscale prior of high-dimensional Bayesian optimisation, Hvarfner et
+    al. 2024). Either block may be empty (0 dims).
+    """
+    ls_s, ls_a = config.state_lengthscale, config.action_lengthscale
+    if config.lengthscale_rule == "sqrt_dim":
+        ls_s *= np.sqrt(max(state_dim, 1))
+        ls_a *= np.sqrt(max(action_dim, 1))
+    return np.concatenate([np.full(state_dim, ls_s), np.full(action_dim, ls_a)])
 
 
 SEED_PRESET = {"replay_per_step": 0, "n_step": 1, "ard_every": 500}
@@ -149,8 +178,7 @@ class FieldCritic:
         self.rng = rng
         self.state_dim = state_dim
         self.action_dim = action_dim
-        ls = np.concatenate([np.full(state_dim, config.state_lengthscale),
-                             np.full(action_dim, config.action_lengthscale)])
+        ls = kernel_lengthscales(config, state_dim, action_dim)
         kernel = ARDRBFKernel.from_lengthscales(ls, config.signal_variance)
         self.field = ReinforcementField(
             kernel, state_dim, config.capacity, config.noise_variance, config.prior_mean, config.eviction  # type: ignore[arg-type]

@@ -171,8 +171,16 @@ class ReinforcementField:
             raise ValueError(f"points must have dim {self.kernel.dim}, got shape {Z.shape}")
         n = self.size
         A = Z * self._inv_ls
-        d2 = (A * A).sum(1)[:, None] + self._sqnorm[None, :n] - 2.0 * (A @ self._scaled[:n].T)
-        return self._sf2 * np.exp(-0.5 * np.maximum(d2, 0.0))
+        # k = σ_f² exp(−½ max(‖a‖² + ‖b‖² − 2 a·b, 0)), computed in place in one (n, N) buffer
+        K = A @ self._scaled[:n].T
+        K *= -2.0
+        K += (A * A).sum(1)[:, None]
+        K += self._sqnorm[:n]
+        np.maximum(K, 0.0, out=K)
+        K *= -0.5
+        np.exp(K, out=K)
+        K *= self._sf2
+        return K
 
     def value(self, Z: Array) -> Array:
         """Q⁺(z) for every row of Z, shape (n,)."""

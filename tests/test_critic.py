@@ -47,3 +47,23 @@ def test_vectorised_nstep_targets_equal_the_loop(filled: int, n: int) -> None:
     np.testing.assert_array_equal(Z, rep.z[stored])
     np.testing.assert_allclose(G, loop_targets(rep, stored, field, 0.9, n), rtol=1e-12, atol=1e-12)
     assert rep.terminal.any() and rep.boundary.any()
+
+
+def test_lengthscale_rules() -> None:
+    from grl_bench.critic import FieldConfig, FieldCritic, kernel_lengthscales
+
+    fixed = kernel_lengthscales(FieldConfig(), 16, 8)
+    np.testing.assert_array_equal(fixed, np.r_[np.full(16, 1.0), np.full(8, 0.5)])
+    rule = kernel_lengthscales(FieldConfig(lengthscale_rule="sqrt_dim"), 16, 8)
+    np.testing.assert_allclose(rule, np.r_[np.full(16, 4.0), np.full(8, 0.5 * np.sqrt(8))])
+    # the point of the rule: two uniform random actions keep the same expected scaled distance
+    rng = np.random.default_rng(0)
+    for d_a in (2, 8, 32):
+        ls = kernel_lengthscales(FieldConfig(lengthscale_rule="sqrt_dim"), 4, d_a)[4:]
+        x, y = rng.uniform(-1, 1, (2, 20000, d_a))
+        assert np.mean(np.sum(((x - y) / ls) ** 2, 1)) == pytest.approx((2 / 3) / 0.25, rel=0.05)  # E Δ² = 2/3 per dim
+    critic = FieldCritic(3, 2, FieldConfig(lengthscale_rule="sqrt_dim", state_lengthscale=2.0),
+                         np.random.default_rng(0))
+    np.testing.assert_allclose(critic.field.kernel.lengthscales, [2 * np.sqrt(3)] * 3 + [0.5 * np.sqrt(2)] * 2)
+    with pytest.raises(ValueError, match="lengthscale_rule='sqrt'.*'fixed', 'sqrt_dim'"):
+        FieldConfig(lengthscale_rule="sqrt")
