@@ -6,9 +6,56 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
-DEMO = {"task": "grl_bench/Navigation-Polar-v0", "agent": "continuous_rf_sarsa", "steps": 3000, "seed": 0,
-        "eval_every": 1000}
+DEMO: dict[str, Any] = {
+    "task": "grl_bench/Navigation-Polar-v0",
+    "agent": "field_policy_gradient",
+    "seed": 0,
+    "steps": 3000,
+    "action_repeat": 1,
+    "eval_every": 1000,
+    "eval_episodes": 5,
+    # Every hyperparameter of FieldPolicyGradientConfig, pinned at the values the demo was measured
+    # with (README, "The two commands"), so that a change of an agent or field default cannot
+    # change the demo. tests/test_cli.py checks that these cover every field of the config.
+    "options": {
+        "gamma": 0.8, "capacity": 1000, "noise_variance": 0.5, "signal_variance": 4.0, "prior_mean": 0.0,
+        "state_lengthscale": 1.0, "action_lengthscale": 0.5, "tau": 0.6, "eta": 0.5, "eviction": "lru",
+        "clip_targets": True, "replay_per_step": 0, "n_step": 8, "replay_capacity": 20000, "ard_every": 0,
+        "ard_subset": 200, "ard_min_lengthscale": 0.05, "ard_max_signal_variance": 1000.0,
+        "step_size": 0.05, "temperature": 0.1, "langevin_steps": 20, "n_chains": 8, "metropolis": True,
+        "greedy_temperature_factor": 0.1, "explore_hold_prob": 0.0, "explore_hold_decisions": 10,
+        "pg_lr": 30.0, "return_horizon": 20, "update_every": 25, "baseline": "value", "baseline_rate": 0.01,
+        "value_capacity": 300, "score_chains": 8, "score_keep": 5, "max_energy_step": 4.0,
+        "update_threshold": 0.001,
+    },
+}
+"""The default main job (``grl-bench demo``, ``make demo``): the direct field policy gradient
+(Ch. 7a §6, Solution 5) on the GRL paper's navigation domain, recorded. It learns visibly within
+about two minutes on one core: normalised SPL 0 at the start, above 0.5 at the end at this seed."""
+
+
+_DEMO_DESCRIPTION = (f"The default main job: {DEMO['agent']} on {DEMO['task']} at seed {DEMO['seed']} with every "
+                     "hyperparameter pinned (grl_bench.cli.DEMO), recorded to <out>/demo.rrd (field heatmaps, "
+                     "Langevin chains, rollout); prints the score at the start and at the end.")
+
+
+def demo_options() -> list[str]:
+    """The demo's hyperparameters as ``key=value`` strings (what ``-o`` takes)."""
+    return [f"{k}={v}" for k, v in DEMO["options"].items()]
+
+
+def demo_command(out: str = "results/demo", record: bool = True) -> list[str]:
+    """The ``grl-bench run`` argument list equivalent to ``grl-bench demo --out OUT``."""
+    argv = ["run", "--task", str(DEMO["task"]), "--agent", str(DEMO["agent"]), "--seed", str(DEMO["seed"]),
+            "--steps", str(DEMO["steps"]), "--action-repeat", str(DEMO["action_repeat"]),
+            "--eval-every", str(DEMO["eval_every"]), "--eval-episodes", str(DEMO["eval_episodes"]), "--out", out]
+    if record:
+        argv += ["--record", str(Path(out) / "demo.rrd")]
+    for o in demo_options():
+        argv += ["-o", o]
+    return argv
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
@@ -38,10 +85,25 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_writable(out: Path) -> None:
-    out.mkdir(parents=True, exist_ok=True)
+def _check_out_dir(out: Path, result_name: str | None = None) -> str | None:
+    """None when ``out`` is, or can be made, a writable directory for results; else the error.
+
+    Checked before a run starts, so a bad ``--out`` costs no training, and nothing is overwritten
+    or removed: an existing *file* at ``out`` (or a directory where the result file would go) is
+    refused, not replaced.
+    """
+    if out.exists() and not out.is_dir():
+        return (f"error: --out {str(out)!r} is an existing file, not a directory; results are written into a "
+                "directory (<out>/<run>.json), so give a directory path (it is created if missing)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"error: cannot create the --out directory {str(out)!r}: {exc.strerror or exc}"
     if not os.access(out, os.W_OK):
-        raise SystemExit(f"error: output directory {out} is not writable")
+        return f"error: the --out directory {str(out)!r} is not writable"
+    if result_name is not None and (out / f"{result_name}.json").is_dir():
+        return f"error: {str(out / (result_name + '.json'))!r} is a directory; the result file cannot be written there"
+    return None
 
 
 def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[str], action_repeat: int | None,
@@ -59,7 +121,10 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
     except (KeyError, ValueError, TypeError) as exc:
         print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
         return 2
-    _check_writable(out)
+    problem = _check_out_dir(out, cfg.run_name)
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
     recorder = None
     if record:
         from grl_bench.recording import RerunRecorder, check_record_path
@@ -69,6 +134,9 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
     result = run(cfg, out_dir=out, recorder=recorder, progress=progress)
     fin = result.final
     norm = fin.normalised_score
+    start = result.curve[0]
+    print(f"{cfg.run_name}: score at the start {_score(start.mean_score, start.normalised_score)}"
+          f" -> at the end {_score(fin.mean_score, norm)}")
     print(f"{cfg.run_name}: final score {fin.mean_score:.3f}"
           + (f" (normalised {norm:.3f})" if norm is not None else "")
           + f", {result.env_steps} env steps, {result.decisions} decisions, {result.particles} particles,"
@@ -79,6 +147,10 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
     return 0
 
 
+def _score(mean_score: float, normalised: float | None) -> str:
+    return f"{mean_score:.3f}" + (f" (normalised {normalised:.3f})" if normalised is not None else "")
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     return _run(args.task, args.agent, args.seed, args.steps, Path(args.out), args.option or [], args.action_repeat,
                 args.eval_every, args.eval_episodes, args.record, not args.no_progress)
@@ -87,8 +159,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     record = None if args.no_record else str(out / "demo.rrd")
-    return _run(str(DEMO["task"]), str(DEMO["agent"]), int(DEMO["seed"]), args.steps, out, [], None,
-                int(DEMO["eval_every"]), 3, record, True)
+    print(f"demo: {DEMO['agent']} on {DEMO['task']}, seed {DEMO['seed']}, {args.steps} env steps (= decisions),"
+          " every hyperparameter pinned in grl_bench.cli.DEMO")
+    return _run(str(DEMO["task"]), str(DEMO["agent"]), int(DEMO["seed"]), args.steps, out, demo_options(),
+                int(DEMO["action_repeat"]), int(DEMO["eval_every"]), args.eval_episodes, record,
+                not args.no_progress)
 
 
 def _cmd_references(args: argparse.Namespace) -> int:
@@ -181,66 +256,83 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="grl-bench", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
 
-    s = sub.add_parser("list", help="task ids (with d_a and tags) and agents")
+    workers = max(1, (os.cpu_count() or 2))
+
+    s = sub.add_parser("list", help="task ids (with d_a and tags) and agents", description="Print every task id "
+                       "(action dimension d_a, family, tags) and every agent with its chapter section.")
     s.set_defaults(fn=_cmd_list)
 
-    s = sub.add_parser("run", help="train and evaluate one agent on one task")
-    s.add_argument("--task", required=True)
-    s.add_argument("--agent", required=True)
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--steps", type=int, default=20000, help="budget in env (control) steps")
-    s.add_argument("--out", default="results")
-    s.add_argument("--action-repeat", type=int, default=None)
-    s.add_argument("--eval-every", type=int, default=5000)
-    s.add_argument("--eval-episodes", type=int, default=5)
-    s.add_argument("--option", "-o", action="append", help="agent hyperparameter key=value (repeatable)")
-    s.add_argument("--record", default=None, help="write a rerun recording (.rrd) of the run")
-    s.add_argument("--no-progress", action="store_true")
+    s = sub.add_parser("run", help="train and evaluate one agent on one task",
+                       description="Train one agent on one task, evaluate it greedily along the way, write the "
+                       "result JSON into --out and print the score at the start and at the end.")
+    s.add_argument("--task", required=True, help="task id, e.g. grl_bench/PointMass-d2-v0 (see `grl-bench list`)")
+    s.add_argument("--agent", required=True, help="agent name, e.g. continuous_rf_sarsa (see `grl-bench list`)")
+    s.add_argument("--seed", type=int, default=0, help="run seed: the same seed gives the same result (default 0)")
+    s.add_argument("--steps", type=int, default=20000, help="budget in env (control) steps (default 20000)")
+    s.add_argument("--out", default="results",
+                   help="directory for the result file <out>/<run>.json, created if missing (default results)")
+    s.add_argument("--action-repeat", type=int, default=None,
+                   help="control steps each decision is held for (default: the task's)")
+    s.add_argument("--eval-every", type=int, default=5000,
+                   help="env steps between greedy evaluations; one also runs at the start and the end (default 5000)")
+    s.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation (default 5)")
+    s.add_argument("--option", "-o", action="append", metavar="KEY=VALUE",
+                   help="agent hyperparameter, validated against the agent's config (repeatable)")
+    s.add_argument("--record", default=None, metavar="PATH.rrd", help="write a rerun recording (.rrd) of the run")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(fn=_cmd_run)
 
-    s = sub.add_parser("demo", help="the default main job: a short recorded run")
-    s.add_argument("--out", default="results/demo")
-    s.add_argument("--steps", type=int, default=DEMO["steps"])
-    s.add_argument("--no-record", action="store_true")
+    s = sub.add_parser("demo", help="the default main job: a short recorded run that learns",
+                       description=_DEMO_DESCRIPTION)
+    s.add_argument("--out", default="results/demo",
+                   help="directory for the result file and demo.rrd (default results/demo)")
+    s.add_argument("--steps", type=int, default=DEMO["steps"],
+                   help=f"budget in env steps, one decision each on navigation (default {DEMO['steps']})")
+    s.add_argument("--eval-episodes", type=int, default=DEMO["eval_episodes"],
+                   help=f"episodes per evaluation (default {DEMO['eval_episodes']})")
+    s.add_argument("--no-record", action="store_true", help="do not write the rerun recording")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(fn=_cmd_demo)
 
     s = sub.add_parser("references", help="measure random/oracle reference scores into grl_bench/references.json")
-    s.add_argument("--tasks", nargs="*", default=None)
-    s.add_argument("--episodes", type=int, default=20)
-    s.add_argument("--seed", type=int, default=12345)
+    s.add_argument("--tasks", nargs="*", default=None, help="task ids (default: every own and listed external id)")
+    s.add_argument("--episodes", type=int, default=20, help="evaluation episodes per policy (default 20)")
+    s.add_argument("--seed", type=int, default=12345, help="seed of the evaluation episodes (default 12345)")
     s.set_defaults(fn=_cmd_references)
 
     s = sub.add_parser("bench", help="run a sweep suite (resumable) with a local pool or Ray")
     s.add_argument("--suite", required=True, help="smoke, standard or full")
     s.add_argument("--families", nargs="*", default=None, help="task families (default: all with a sweep spec)")
-    s.add_argument("--tasks", nargs="*", default=None)
-    s.add_argument("--agents", nargs="*", default=None)
-    s.add_argument("--seeds", nargs="*", type=int, default=None)
+    s.add_argument("--tasks", nargs="*", default=None, help="only these task ids of the suite")
+    s.add_argument("--agents", nargs="*", default=None, help="only these agents of the suite")
+    s.add_argument("--seeds", nargs="*", type=int, default=None, help="only these seeds (default: the suite's)")
     s.add_argument("--steps", type=int, default=None, help="override the suite's budget")
-    s.add_argument("--out", required=True)
-    s.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)))
+    s.add_argument("--out", required=True, help="directory of the result files; finished runs there are skipped")
+    s.add_argument("--workers", type=int, default=workers, help=f"parallel runs (default {workers}, the cores)")
     s.add_argument("--executor", default="local", help="local or ray")
     s.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: local Ray)")
-    s.add_argument("--no-progress", action="store_true")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(fn=_cmd_bench)
 
     s = sub.add_parser("leaderboard", help="render Markdown leaderboards and plots from result files")
-    s.add_argument("results_dir")
-    s.add_argument("--out", default="leaderboards")
+    s.add_argument("results_dir", help="directory of result JSON files (searched recursively)")
+    s.add_argument("--out", default="leaderboards", help="directory of the pages and plots (default leaderboards)")
     s.add_argument("--suite", default="standard", help="suite name recorded in the provenance")
-    s.add_argument("--published", default="leaderboards/published_scores.json")
+    s.add_argument("--published", default="leaderboards/published_scores.json",
+                   help="published scores shown on the external page (default leaderboards/published_scores.json)")
     s.set_defaults(fn=_cmd_leaderboard)
 
     s = sub.add_parser("regress", help="rerun a suite and fail if a score fell below its baseline")
-    s.add_argument("--suite", default="smoke")
-    s.add_argument("--baseline", default="leaderboards/regression.json")
-    s.add_argument("--out", default="results/regress")
-    s.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)))
+    s.add_argument("--suite", default="smoke", help="suite to rerun (default smoke)")
+    s.add_argument("--baseline", default="leaderboards/regression.json",
+                   help="baseline scores (default leaderboards/regression.json)")
+    s.add_argument("--out", default="results/regress", help="directory of the rerun's result files")
+    s.add_argument("--workers", type=int, default=workers, help=f"parallel runs (default {workers}, the cores)")
     s.add_argument("--update", action="store_true", help="write the baseline instead of checking (commit it)")
     s.set_defaults(fn=_cmd_regress)
 
     s = sub.add_parser("recommend", help="the decision tree of Ch. 7a §8.1 for a task's action spec")
-    s.add_argument("--task", required=True)
+    s.add_argument("--task", required=True, help="task id (see `grl-bench list`)")
     s.add_argument("--primitives", action="store_true", help="ask about the task's opaque primitive set")
     s.set_defaults(fn=_cmd_recommend)
     return p
