@@ -66,6 +66,9 @@ class FieldConfig(AgentConfig):
     """Association threshold τ of MemoryUpdate."""
     eta: float = 0.5
     """Step η of associated particles toward the target."""
+    novelty: float = 0.0
+    """ν ∈ [0, 1): insert an unassociated point only if its posterior variance ratio exceeds ν,
+    else project the update onto the particles (grl_bench.field.AssociateOrInsert; 0 = off)."""
     eviction: str = "lru"
     """Eviction rule at capacity: 'lru' or 'loo' (grl_bench.field)."""
     clip_targets: bool = True
@@ -95,6 +98,7 @@ class FieldConfig(AgentConfig):
             "action_lengthscale": (self.action_lengthscale > 0, "action_lengthscale > 0"),
             "tau": (0.0 < self.tau <= 1.0, "0.0 < tau <= 1.0"),
             "eta": (0.0 < self.eta <= 1.0, "0.0 < eta <= 1.0"),
+            "novelty": (0.0 <= self.novelty < 1.0, "0.0 <= novelty < 1.0"),
             "replay_per_step": (self.replay_per_step >= 0, "replay_per_step >= 0"),
             "n_step": (self.n_step >= 1, "n_step >= 1"),
             "replay_capacity": (self.replay_capacity >= 1, "replay_capacity >= 1"),
@@ -183,13 +187,14 @@ class FieldCritic:
         self.field = ReinforcementField(
             kernel, state_dim, config.capacity, config.noise_variance, config.prior_mean, config.eviction  # type: ignore[arg-type]
         )
-        self.memory_update = AssociateOrInsert(config.tau, config.eta)
+        self.memory_update = AssociateOrInsert(config.tau, config.eta, config.novelty)
         self.replay = (TransitionReplay(config.replay_capacity, state_dim + action_dim)
                        if config.replay_per_step else None)
         self.r_min = np.inf
         self.r_max = -np.inf
         self.updates = 0
         self.inserts = 0
+        self.born = np.zeros(config.capacity, dtype=np.int64)  # decision at which each slot was filled
 
     def value(self, phi_s: Array, theta: Array) -> Array:
         """Q⁺(φ(s), θ) for a batch of actions at one state (θ: (C, d_a))."""
@@ -227,8 +232,18 @@ class FieldCritic:
         else:
             delta = y - f.prior_mean
             report = self.memory_update(f, z, y, delta)
-        self.inserts += report.kind == "insert"
+        if report.kind == "insert":
+            self.inserts += 1
+            self.born[report.indices] = self.updates
         return delta, report.kind
+
+    @property
+    def memory_horizon(self) -> int:
+        """How many decisions back the oldest particle still in memory was inserted (1: in the latest
+        update) — how far back the field remembers; a FIFO of N particles that all came from inserts
+        has horizon N."""
+        n = self.field.size
+        return int(self.updates - self.born[:n].min()) if n else 0
 
     def update(
         self, phi_s: Array, theta: Array, r: float, phi_s2: Array, theta2: Array, terminated: bool, episode_end: bool
@@ -252,7 +267,7 @@ class FieldCritic:
         self.updates += 1
         if cfg.ard_every and self.updates % cfg.ard_every == 0:
             self.fit_hyperparameters()
-        return {"td_error": delta, "particles": float(self.field.size)}
+        return {"td_error": delta, "particles": float(self.field.size), "memory_horizon": float(self.memory_horizon)}
 
     def fit_hyperparameters(self) -> float | None:
         """ARD on a random subset of the memory (docs/design.md §3); returns the LML or None."""
@@ -277,7 +292,7 @@ class FieldCritic:
             rep = {k: getattr(r, k).copy() for k in ("z", "z_next", "r", "terminal", "boundary")}
             rep.update(size=r.size, head=r.head)
         return {"field": self.field.state_dict(), "replay": rep, "r_min": self.r_min, "r_max": self.r_max,
-                "updates": self.updates, "inserts": self.inserts}
+                "updates": self.updates, "inserts": self.inserts, "born": self.born.copy()}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Inverse of :meth:`state_dict`."""
@@ -288,3 +303,5 @@ class FieldCritic:
                 setattr(self.replay, k, v.copy() if isinstance(v, np.ndarray) else v)
         self.r_min, self.r_max = float(state["r_min"]), float(state["r_max"])  # type: ignore[arg-type]
         self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]
+        if "born" in state:  # states saved before the memory horizon was tracked lack it
+            self.born[:] = state["born"]

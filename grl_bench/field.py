@@ -482,19 +482,30 @@ class MemoryUpdate(Protocol):
 class AssociateOrInsert:
     """The default MemoryUpdate (module docstring).
 
+    With ``novelty`` ν > 0 a point that associates with no particle is inserted only if it is
+    *novel* (the approximate-linear-dependence test of sparse online GPs, Engel et al.'s GPTD,
+    here on the posterior variance that includes the noise): σ²(z)/σ_f² = 1 − k(z)ᵀP k(z)/σ_f² > ν.
+    Otherwise the memory already spans z, and the update is *projected* onto the particles: the
+    smallest value change Δq with Q⁺(z) moving by exactly η δ, Δq = η δ s/‖s‖², s = P k(z)
+    = ∂Q⁺(z)/∂q (kind ``"project"``; no insert, no eviction).
+
     Attributes:
         tau: association threshold τ ∈ (0, 1]; higher means more inserts (and cost).
         eta: step η ∈ (0, 1] of associated particles toward the target.
+        novelty: ν ∈ [0, 1), the novelty threshold of an insert (0: every unassociated point).
     """
 
     tau: float = 0.6
     eta: float = 0.5
+    novelty: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
         if not 0.0 < self.eta <= 1.0:
             raise ValueError(f"eta must be in (0, 1], got {self.eta}")
+        if not 0.0 <= self.novelty < 1.0:
+            raise ValueError(f"novelty must be in [0, 1), got {self.novelty}")
 
     def __call__(self, field: ReinforcementField, z: Array, target: float, td_error: float,
                  association: Array | None = None) -> UpdateReport:
@@ -503,5 +514,12 @@ class AssociateOrInsert:
         if assoc.size:
             field.add_to_values(assoc, self.eta * a[assoc] * td_error)
             return UpdateReport("associate", assoc)
+        if self.novelty > 0.0 and field.size:
+            k = a * field.kernel.signal_variance
+            s = field.precision_matvec(k)
+            if 1.0 - (k @ s) / field.kernel.signal_variance <= self.novelty:
+                idx = np.arange(field.size)
+                field.add_to_values(idx, (self.eta * td_error / (s @ s)) * s)
+                return UpdateReport("project", idx)
         j = field.insert(z, target)
         return UpdateReport("insert", np.array([j]))

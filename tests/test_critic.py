@@ -67,3 +67,19 @@ def test_lengthscale_rules() -> None:
     np.testing.assert_allclose(critic.field.kernel.lengthscales, [2 * np.sqrt(3)] * 3 + [0.5 * np.sqrt(2)] * 2)
     with pytest.raises(ValueError, match="lengthscale_rule='sqrt'.*'fixed', 'sqrt_dim'"):
         FieldConfig(lengthscale_rule="sqrt")
+
+
+def test_memory_horizon_is_the_age_of_the_oldest_particle() -> None:
+    from grl_bench.critic import FieldConfig, FieldCritic
+
+    cfg = FieldConfig(capacity=5, tau=1.0, replay_per_step=0)  # τ = 1: every update inserts
+    critic = FieldCritic(1, 1, cfg, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    horizons = []
+    for _ in range(12):
+        s, s2 = rng.normal(size=1), rng.normal(size=1)
+        st = critic.update(s, rng.uniform(-1, 1, 1), 0.5, s2, rng.uniform(-1, 1, 1), False, False)
+        horizons.append(st["memory_horizon"])
+    # a FIFO of 5 (LRU with no associations): once full the memory spans the last 5 decisions
+    assert horizons[:5] == [1.0, 2.0, 3.0, 4.0, 5.0] and set(horizons[5:]) == {5.0}
+    assert critic.field.size == 5

@@ -460,3 +460,27 @@ def test_insert_refactors_only_every_refresh_every_changes(monkeypatch: pytest.M
     f.insert(rng.uniform(-1, 1, D), float(rng.normal()))
     assert len(calls) == 1  # the 25th change (the eviction) refreshes once
     assert_consistent(f)
+
+
+# ------------------------------------------------------------ novelty (ALD) test
+def test_novelty_rejects_a_duplicate_accepts_a_far_point_and_projects_exactly() -> None:
+    rng = np.random.default_rng(21)
+    f = make_field(capacity=30, noise=0.05)
+    for _ in range(20):
+        f.insert(rng.uniform(-1, 1, D), float(rng.normal()))
+    upd = AssociateOrInsert(tau=1.0, eta=0.5, novelty=0.5)  # τ = 1: nothing associates but an exact copy
+    dup = f.memory.Z[3] + 1e-3  # spanned by the memory: not novel
+    n0 = f.size
+    before = f.value(dup)[0]
+    rep = upd(f, dup, target=before + 1.0, td_error=1.0)
+    assert rep.kind == "project" and f.size == n0
+    assert f.value(dup)[0] == pytest.approx(before + 0.5, rel=1e-9)  # Q⁺(z) moved by exactly η δ
+    assert_consistent(f)
+    far = np.full(D, 40.0)
+    rep = upd(f, far, target=2.0, td_error=2.0)
+    assert rep.kind == "insert" and f.size == n0 + 1
+    assert_consistent(f)
+    off = AssociateOrInsert(tau=1.0, eta=0.5)  # ν = 0: the duplicate is inserted as before
+    assert off(f, f.memory.Z[5] + 1e-3, 0.0, 0.1).kind == "insert"
+    with pytest.raises(ValueError, match="novelty"):
+        AssociateOrInsert(novelty=1.0)
