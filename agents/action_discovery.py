@@ -89,7 +89,7 @@ class ActionDiscoveryConfig(LangevinPolicyConfig):
         })
 
 
-class ActionDiscovery(LangevinAgent):
+class ActionDiscovery(LangevinAgent[ActionDiscoveryConfig]):
     """Langevin exploration, then RF-SARSA on k-means centres of Ω's θ (module docstring)."""
 
     name = "action_discovery"
@@ -98,7 +98,7 @@ class ActionDiscovery(LangevinAgent):
 
     def __init__(self, env: gymnasium.Env, config: ActionDiscoveryConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
-        cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         low, high = self.info.action_low, self.info.action_high
         self.discrete_explore = HeldRandomExploration(cfg.discrete_hold_prob, cfg.explore_hold_decisions,
                                                       self.action_dim, low, high)
@@ -109,7 +109,7 @@ class ActionDiscovery(LangevinAgent):
     # ---------------------------------------------------------------- discovery
     def discover(self) -> Array:
         """Cluster the θ of every particle; the centres become the discrete set A."""
-        cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         thetas = self.critic.field.memory.Z[:, self.obs_dim:]
         k = cfg.n_actions or choose_k(thetas, cfg.k_max, self.rng)
         self.actions = discover_actions(thetas, k, self.rng, self.info.action_low, self.info.action_high)
@@ -118,7 +118,7 @@ class ActionDiscovery(LangevinAgent):
 
     def is_cluster_episode(self, episode: int) -> bool:
         """Whether clustering happens at the end of training episode ``episode`` (1-based)."""
-        cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         e = episode - cfg.explore_episodes
         return e >= 0 and e % cfg.recluster_every == 0
 
@@ -139,7 +139,7 @@ class ActionDiscovery(LangevinAgent):
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """Phase 1: Langevin (or held random); phase 2: ε-Boltzmann over A (or held random)."""
-        cfg: ActionDiscoveryConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         phi = self.features(obs)
         if self.actions is None:
             return self.langevin_action(phi, greedy)

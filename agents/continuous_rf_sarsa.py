@@ -29,7 +29,7 @@ from __future__ import annotations
 from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 
-class ContinuousRFSarsa(LangevinAgent):
+class ContinuousRFSarsa(LangevinAgent[LangevinPolicyConfig]):
     """Continuous RF-SARSA (module docstring): the Langevin agent skeleton as it stands.
 
     Acting (§2.4 step 2), the field TD with MemoryUpdate (steps 4–6) and save/load are all

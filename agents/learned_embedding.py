@@ -199,7 +199,7 @@ class OutcomeStore:
         self.size, self.head = n, int(state["head"])  # type: ignore[call-overload]
 
 
-class LearnedEmbedding(Agent):
+class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
     """RF-SARSA on an InfoNCE-learned embedding of opaque primitives (module docstring)."""
 
     name = "learned_embedding"
@@ -208,7 +208,7 @@ class LearnedEmbedding(Agent):
 
     def __init__(self, env: gymnasium.Env, config: LearnedEmbeddingConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
-        cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         self.n_primitives = len(self.info.primitives)
         if self.n_primitives < 2:
             raise ValueError(f"learned_embedding needs at least 2 primitives, the task has {self.n_primitives}")
@@ -255,7 +255,7 @@ class LearnedEmbedding(Agent):
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """ε-Boltzmann (or greedy) choice among the embedded primitives; returns execute(i)."""
-        cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         if not greedy and self.hold_remaining == 0 and cfg.explore_hold_prob > 0 \
                 and self.rng.random() < cfg.explore_hold_prob:
             self.hold_remaining, self.hold_index = cfg.explore_hold_decisions, int(self.rng.integers(self.n_primitives))
@@ -276,7 +276,7 @@ class LearnedEmbedding(Agent):
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:
         """Field TD on the embedded points; every M decisions an embedding update and re-embedding."""
-        cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         a = self._index_of(action, self.recent[0])
         a2 = self._index_of(next_action, self.recent[1])
         phi, phi2 = self.features(obs), self.features(next_obs)
@@ -294,7 +294,7 @@ class LearnedEmbedding(Agent):
 
     def train_embedding(self) -> float:
         """``embed_steps`` Adam steps on the InfoNCE loss; returns the mean loss (nan if no anchor)."""
-        cfg: LearnedEmbeddingConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         st = self.outcomes
         n = st.size
         S, D, A = st.states[:n], st.outcomes[:n], st.primitives[:n]

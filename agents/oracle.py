@@ -16,7 +16,7 @@ class OracleConfig(AgentConfig):
     """The oracle has no hyperparameters."""
 
 
-class OracleAgent(Agent):
+class OracleAgent(Agent[OracleConfig]):
     """Calls ``TaskInfo.oracle(obs)``; tasks without an oracle reject it with a clear error."""
 
     name = "oracle"

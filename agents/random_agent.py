@@ -13,7 +13,7 @@ class RandomConfig(AgentConfig):
     """The random agent has no hyperparameters."""
 
 
-class RandomAgent(Agent):
+class RandomAgent(Agent[RandomConfig]):
     """θ ~ U([low, high]^d_a) at every decision, from the run-seeded generator."""
 
     name = "random"

@@ -106,7 +106,7 @@ class RFDynaConfig(LangevinPolicyConfig):
         self._one_of("plan_actions", PLAN_ACTIONS)
 
 
-class RFDyna(LangevinAgent):
+class RFDyna(LangevinAgent[RFDynaConfig]):
     """Dyna-style RF agent (module docstring)."""
 
     name = "rf_dyna"
@@ -115,7 +115,7 @@ class RFDyna(LangevinAgent):
 
     def __init__(self, env: gymnasium.Env, config: RFDynaConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
-        cfg: RFDynaConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         ls = np.concatenate([np.full(self.obs_dim, cfg.model_state_lengthscale),
                              np.full(self.action_dim, cfg.model_action_lengthscale)])
         self.model = DynamicsModel(ARDRBFKernel.from_lengthscales(ls, cfg.model_signal_variance), self.obs_dim,
@@ -124,7 +124,7 @@ class RFDyna(LangevinAgent):
 
     def policy_actions(self, phi_states: Array) -> Array:
         """One Langevin sample of π(θ|ŝ) per row of ``phi_states`` (B, d_s), all chains in one batch."""
-        B, C = phi_states.shape[0], self.config.n_chains  # type: ignore[attr-defined]
+        B, C = phi_states.shape[0], self.config.n_chains
         low, high = self.info.action_low, self.info.action_high
         theta0 = self.rng.uniform(low, high, (B * C, self.action_dim))
         vg = batched_value_and_grad(self.critic.field.value_and_action_gradient, phi_states, C)
@@ -133,7 +133,7 @@ class RFDyna(LangevinAgent):
 
     def plan(self) -> int:
         """``plan_steps`` simulated TD updates from model predictions; returns how many were used."""
-        cfg: RFDynaConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         if cfg.plan_steps == 0 or self.model.size < cfg.plan_min_particles:
             return 0
         low, high = self.info.action_low, self.info.action_high

@@ -114,7 +114,7 @@ class _GreedyBootstrap:
         return self.agent.max_value(Z[:, :ds], Z[:, ds:])[1]
 
 
-class RFQLearning(LangevinAgent):
+class RFQLearning(LangevinAgent[RFQLearningConfig]):
     """Q-learning on the reinforcement field (module docstring)."""
 
     name = "rf_q_learning"
@@ -123,7 +123,7 @@ class RFQLearning(LangevinAgent):
 
     def __init__(self, env: gymnasium.Env, config: RFQLearningConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
-        cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         self.replay = (TransitionReplay(cfg.replay_capacity, self.obs_dim + self.action_dim)
                        if cfg.replay_per_step else None)
         low, high = self.info.action_low, self.info.action_high
@@ -131,7 +131,7 @@ class RFQLearning(LangevinAgent):
 
     def make_critic(self) -> FieldCritic:
         """The field critic without its own (SARSA) replay: replay here recomputes max targets."""
-        cfg = dataclasses.replace(self.config, replay_per_step=0)  # type: ignore[type-var]
+        cfg = dataclasses.replace(self.config, replay_per_step=0)
         return FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
 
     # ------------------------------------------------------------------ the max
@@ -140,7 +140,7 @@ class RFQLearning(LangevinAgent):
 
         Starts: ``max_starts`` uniform points, plus row b of ``extra_starts`` (B, d_a) if given.
         """
-        cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         phi_states = np.atleast_2d(phi_states)
         B = phi_states.shape[0]
         low, high = self.info.action_low, self.info.action_high
@@ -158,7 +158,7 @@ class RFQLearning(LangevinAgent):
     # ------------------------------------------------------------------ acting
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """Training: Langevin sample of π(θ|s) (or a held random action); greedy: argmax by the maximiser."""
-        cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         phi = self.features(obs)
         if greedy and cfg.greedy_by_max:
             self.last_chain = None
@@ -169,7 +169,7 @@ class RFQLearning(LangevinAgent):
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:
         """Q-learning TD with MemoryUpdate at (s, θ), then replay with recomputed max targets."""
-        cfg: RFQLearningConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         phi, phi2 = self.features(obs), self.features(next_obs)
         action, next_action = np.asarray(action, dtype=np.float64), np.asarray(next_action, dtype=np.float64)
         theta_star = next_action if terminated else self.max_value(phi2[None], next_action[None])[0][0]

@@ -46,7 +46,7 @@ class RFSarsaConfig(FieldConfig):
         })
 
 
-class RFSarsa(Agent):
+class RFSarsa(Agent[RFSarsaConfig]):
     """Discrete RF-SARSA (module docstring)."""
 
     name = "rf_sarsa"
@@ -58,7 +58,7 @@ class RFSarsa(Agent):
         if self.info.discrete_actions is None:
             raise ValueError("rf_sarsa needs the task's discrete action set f_A+; this task has none")
         self.actions = np.asarray(self.info.discrete_actions, dtype=np.float64)
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng)  # type: ignore[arg-type]
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng)
 
     def action_values(self, obs: Array) -> Array:
         """Q⁺(s, a⁽ⁱ⁾) for every a⁽ⁱ⁾ in f_A⁺."""
@@ -66,7 +66,7 @@ class RFSarsa(Agent):
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """Boltzmann (or greedy) choice among f_A⁺."""
-        cfg: RFSarsaConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         q = self.action_values(obs)
         return self.actions[boltzmann_choice(q, cfg.temperature, cfg.epsilon, self.rng, greedy)].copy()
 

@@ -86,7 +86,7 @@ SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "
 """The chapter's pseudocode literally: online 1-step critic, A = δ, plain gradient step."""
 
 
-class RKHSActorCritic(Agent):
+class RKHSActorCritic(Agent[RKHSActorCriticConfig]):
     """Gaussian actor + particle critic (module docstring)."""
 
     name = "rkhs_actor_critic"
@@ -95,7 +95,7 @@ class RKHSActorCritic(Agent):
 
     def __init__(self, env: gymnasium.Env, config: RKHSActorCriticConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
-        cfg: RKHSActorCriticConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
         self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
                                     self.info.action_high)
@@ -119,7 +119,7 @@ class RKHSActorCritic(Agent):
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:
         """Critic TD with MemoryUpdate, then the actor's score-function step."""
-        cfg: RKHSActorCriticConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         phi = self.features(obs)
         action = np.asarray(action, dtype=np.float64)
         u = self.ledger.lookup(action)

@@ -101,7 +101,7 @@ class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
         self._one_of("init_actor", ACTOR_INITS)
 
 
-class StagedHybrid(LangevinAgent):
+class StagedHybrid(LangevinAgent[StagedHybridConfig]):
     """Three stages on one particle critic (module docstring)."""
 
     name = "staged_hybrid"
@@ -110,7 +110,7 @@ class StagedHybrid(LangevinAgent):
 
     def __init__(self, env: gymnasium.Env, config: StagedHybridConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
-        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
                                     self.info.action_high)
         self.ledger = SampleLedger()
@@ -121,7 +121,7 @@ class StagedHybrid(LangevinAgent):
     # ------------------------------------------------------------ stages
     def stage_of(self, episode: int) -> int:
         """The stage (1, 2 or 3) that training episode ``episode`` (0-based) is in."""
-        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         return 1 if episode < cfg.discovery_start else 2 if episode < cfg.actor_start else 3
 
     @property
@@ -131,7 +131,7 @@ class StagedHybrid(LangevinAgent):
 
     def _enter_stage(self) -> None:
         """Stage work at an episode boundary: (re-)clustering in stage 2, actor fit at stage 3's start."""
-        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         if self.stage == 2 and (self.episodes - cfg.discovery_start) % cfg.recluster_every == 0:
             self.discover()
         if self.stage == 3 and self.episodes == cfg.actor_start:
@@ -142,7 +142,7 @@ class StagedHybrid(LangevinAgent):
 
     def discover(self) -> Array:
         """Cluster the θ of Ω into the discovered action set (grl_bench.discovery)."""
-        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         low, high = self.info.action_low, self.info.action_high
         field = self.critic.field
         if field.size == 0:
@@ -155,7 +155,7 @@ class StagedHybrid(LangevinAgent):
 
     def fit_actor_to_discovered(self) -> None:
         """Ridge-regress the actor's mean onto argmax_a Q⁺(s, a) over the discovered set at particle states."""
-        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         field = self.critic.field
         if field.size == 0 or self.discovered is None:
             return
@@ -169,7 +169,7 @@ class StagedHybrid(LangevinAgent):
 
     # ------------------------------------------------------------ acting
     def _discrete_action(self, phi: Array, greedy: bool) -> Array:
-        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         acts = self.discovered
         assert acts is not None
         q = self.critic.value(phi, acts)
@@ -198,7 +198,7 @@ class StagedHybrid(LangevinAgent):
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:
         """Critic TD in every stage; the actor's score-function step in stage 3."""
-        cfg: StagedHybridConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         phi = self.features(obs)
         action = np.asarray(action, dtype=np.float64)
         stats = self.critic.update(phi, action, reward, self.features(next_obs), next_action, terminated,

@@ -14,7 +14,7 @@ import pickle
 from collections.abc import Collection, Mapping
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Generic, TypeVar, cast
 
 import gymnasium
 import numpy as np
@@ -48,20 +48,30 @@ class AgentConfig:
                              f"{', '.join(map(repr, choices))}")
 
 
-class Agent(abc.ABC):
+C = TypeVar("C", bound=AgentConfig)
+"""An agent's config type."""
+
+
+class Agent(abc.ABC, Generic[C]):
     """An agent: ``act`` then ``update`` in SARSA order (the runner chooses a′ before updating).
 
-    Subclasses set ``name`` and ``Config`` and implement :meth:`act` and :meth:`update`.
+    Generic in its config: ``class X(Agent[XConfig])`` with ``Config = XConfig`` gives
+    ``self.config`` the type ``XConfig``. Subclasses set ``name`` and ``Config`` and implement
+    :meth:`act` and :meth:`update`.
     """
 
     name: ClassVar[str] = "agent"
     Config: ClassVar[type[AgentConfig]] = AgentConfig
+    """The config class (the runtime twin of ``C``); ``__init__`` checks ``config`` against it."""
     description: ClassVar[str] = ""
+    config: C
 
-    def __init__(self, env: gymnasium.Env, config: AgentConfig | None = None, seed: int = 0) -> None:
-        self.config = config if config is not None else self.Config()
-        if not isinstance(self.config, self.Config):
-            raise TypeError(f"{self.name} needs a {self.Config.__name__}, got {type(self.config).__name__}")
+    def __init__(self, env: gymnasium.Env, config: C | None = None, seed: int = 0) -> None:
+        if config is None:
+            config = cast(C, self.Config())
+        if not isinstance(config, self.Config):
+            raise TypeError(f"{self.name} needs a {self.Config.__name__}, got {type(config).__name__}")
+        self.config = config
         space = env.action_space
         if not isinstance(space, gymnasium.spaces.Box):
             raise TypeError(f"{self.name} needs a Box action space, got {space}")
@@ -134,13 +144,13 @@ def agent_names() -> list[str]:
     return sorted(_agent_entry_points())
 
 
-def agent_registry() -> dict[str, type[Agent]]:
+def agent_registry() -> dict[str, type[Agent[Any]]]:
     """Agent classes by name (imports every agent module)."""
     return {name: agent_class(name) for name in agent_names()}
 
 
 @functools.cache
-def agent_class(name: str) -> type[Agent]:
+def agent_class(name: str) -> type[Agent[Any]]:
     """The class of agent ``name``; a clear error listing valid names otherwise."""
     eps = _agent_entry_points()
     if name not in eps:
@@ -187,7 +197,7 @@ def _coerce(f: dataclasses.Field[Any], v: Any) -> Any:
 
 
 def make_agent(name: str, env: gymnasium.Env, seed: int = 0,
-               overrides: dict[str, Any] | list[str] | None = None) -> Agent:
+               overrides: dict[str, Any] | list[str] | None = None) -> Agent[Any]:
     """Construct agent ``name`` for ``env`` with hyperparameter ``overrides``."""
     cls = agent_class(name)
     return cls(env, parse_overrides(cls.Config, overrides), seed=seed)

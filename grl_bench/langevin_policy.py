@@ -13,7 +13,7 @@ random exploration while training, and the save/load of those three.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import gymnasium
 import numpy as np
@@ -91,7 +91,11 @@ class LangevinPolicy:
         return action, chain
 
 
-class LangevinAgent(Agent):
+LC = TypeVar("LC", bound=LangevinPolicyConfig)
+"""The config type of a Langevin agent."""
+
+
+class LangevinAgent(Agent[LC]):
     """Skeleton of the agents that act by Langevin inference on a particle critic.
 
     It builds ``self.critic`` (:meth:`make_critic`; a :class:`FieldCritic` unless overridden),
@@ -104,9 +108,9 @@ class LangevinAgent(Agent):
 
     Config = LangevinPolicyConfig
 
-    def __init__(self, env: gymnasium.Env, config: LangevinPolicyConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, env: gymnasium.Env, config: LC | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
-        cfg: LangevinPolicyConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         low, high = self.info.action_low, self.info.action_high
         self.critic = self.make_critic()
         # LangevinPolicy needs only the critic's ``value_and_grad_fn``.
@@ -116,7 +120,7 @@ class LangevinAgent(Agent):
 
     def make_critic(self) -> Any:
         """The critic the policy samples from (called once, in ``__init__``)."""
-        return FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng)  # type: ignore[arg-type]
+        return FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng)
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """Langevin sample of π(θ|s) ∝ exp(Q⁺/λ) (or a held random action when training)."""
