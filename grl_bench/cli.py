@@ -60,18 +60,12 @@ def demo_command(out: str = "results/demo", record: bool = True) -> list[str]:
 
 def _cmd_list(args: argparse.Namespace) -> int:
     from grl_bench.agent import agent_class, agent_names
-    from grl_bench.envs import task_registry
+    from grl_bench.envs import listed_external_ids, task_registry, task_spec
 
     print(f"{'task id':40s} {'d_a':>4s}  {'family':11s} tags")
     for spec in sorted(task_registry().values(), key=lambda s: (s.family, s.action_dim, s.id)):
         print(f"{spec.id:40s} {spec.action_dim:4d}  {spec.family:11s} {', '.join(spec.tags)}")
-    try:
-        from tasks.external import EXTERNAL_IDS  # type: ignore[attr-defined]
-    except ImportError:
-        EXTERNAL_IDS = []
-    from grl_bench.envs import task_spec
-
-    for tid in EXTERNAL_IDS:
+    for tid in listed_external_ids():
         spec = task_spec(tid)
         print(f"{spec.id:40s} {spec.action_dim:4d}  {spec.family:11s} {', '.join(spec.tags)}")
     print()
@@ -167,17 +161,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_references(args: argparse.Namespace) -> int:
-    from grl_bench.envs import task_registry
+    from grl_bench.envs import listed_external_ids, task_registry
     from grl_bench.references import REFERENCES_PATH, measure_references
 
-    ids = args.tasks or sorted(task_registry())
-    if not args.tasks:
-        try:
-            from tasks.external import EXTERNAL_IDS  # type: ignore[attr-defined]
-
-            ids += list(EXTERNAL_IDS)
-        except ImportError:
-            pass
+    ids = args.tasks or sorted(task_registry()) + listed_external_ids()
     refs = measure_references(ids, episodes=args.episodes, seed=args.seed)
     for tid in ids:
         e = refs[tid]

@@ -24,6 +24,7 @@ import numpy as np
 from grl_bench.kernel import Array
 
 ENTRY_POINT_GROUP = "grl_bench.tasks"
+EXTERNAL_ENTRY_POINT_GROUP = "grl_bench.external"
 
 
 class PrimitiveActions:
@@ -129,11 +130,23 @@ def task_spec(task_id: str) -> TaskSpec:
 
 def _external_spec(task_id: str) -> TaskSpec | None:
     """Specs for ``dm_control/<domain>-<task>-v0`` and other Gymnasium Box-action ids."""
-    for ep in entry_points(group="grl_bench.external"):
+    for ep in entry_points(group=EXTERNAL_ENTRY_POINT_GROUP):
         spec = ep.load()(task_id)
         if spec is not None:
             return spec
     return None
+
+
+def listed_external_ids() -> list[str]:
+    """The external ids the suite lists by default (``grl-bench list``, ``grl-bench references``).
+
+    Each ``grl_bench.external`` entry point is a function ``task_id -> TaskSpec | None``; the
+    ids it lists are its ``listed_ids`` attribute (none if it has no such attribute).
+    """
+    ids: list[str] = []
+    for ep in entry_points(group=EXTERNAL_ENTRY_POINT_GROUP):
+        ids += [i for i in getattr(ep.load(), "listed_ids", ()) if i not in ids]
+    return ids
 
 
 def register_gymnasium_envs() -> None:

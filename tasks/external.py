@@ -317,6 +317,10 @@ def external_spec(task_id: str) -> TaskSpec | None:
     return spec
 
 
+external_spec.listed_ids = tuple(EXTERNAL_IDS)  # type: ignore[attr-defined]
+"""The ids this entry point lists by default (read by ``grl_bench.envs.listed_external_ids``)."""
+
+
 def reference_return(task_id: str) -> float | None:
     """Top of the normalised score of an external id (module docstring), or None."""
     spec = external_spec(task_id)
