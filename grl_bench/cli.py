@@ -21,7 +21,8 @@ DEMO: dict[str, Any] = {
     # change the demo. tests/test_cli.py checks that these cover every field of the config.
     "options": {
         "gamma": 0.8, "capacity": 1000, "noise_variance": 0.5, "signal_variance": 4.0, "prior_mean": 0.0,
-        "state_lengthscale": 1.0, "action_lengthscale": 0.5, "tau": 0.6, "eta": 0.5, "eviction": "lru",
+        "state_lengthscale": 1.0, "action_lengthscale": 0.5, "lengthscale_rule": "fixed", "tau": 0.6, "eta": 0.5,
+        "novelty": 0.0, "eviction": "lru",
         "clip_targets": True, "replay_per_step": 0, "n_step": 8, "replay_capacity": 20000, "ard_every": 0,
         "ard_subset": 200, "ard_min_lengthscale": 0.05, "ard_max_signal_variance": 1000.0,
         "step_size": 0.05, "temperature": 0.1, "langevin_steps": 20, "n_chains": 8, "metropolis": True,
