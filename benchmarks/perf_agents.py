@@ -145,20 +145,21 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--decisions", type=int, default=200, help="timed decisions")
     args = ap.parse_args(argv)
     agents = args.agents or [a for a in agent_names() if a not in SKIP]
-    cho = cho_solve_reference()
-    print(f"cho_solve (N = 1000, d = 24, one right-hand side): {cho * 1e3:.3f} ms = 1×; "
-          f"BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}; {args.decisions} timed decisions after "
-          f"{args.warmup} warm-up and a full memory\n")
+    print(f"BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}; {args.decisions} timed decisions after "
+          f"{args.warmup} warm-up and a full memory; ×cho = ratio to one cho_solve (N = 1000, d = 24, one "
+          "right-hand side) measured just before and after the row (their mean)\n")
     print("| task | agent | particles | act ms (×cho) | update ms (×cho) | env ms (×cho) | "
-          "agent ms (×cho) |")
-    print("|---|---|---|---|---|---|---|")
+          "agent ms (×cho) | cho_solve ms |")
+    print("|---|---|---|---|---|---|---|---|")
     for task in args.tasks:
         for name in agents:
+            before = cho_solve_reference()
             r = time_agent(name, task, args.warmup, args.decisions)
+            cho = 0.5 * (before + cho_solve_reference())
             agent_s = r["act"] + r["update"]
             cells = [f"{r[k] * 1e3:.2f} ({r[k] / cho:.1f}×)" for k in ("act", "update", "env")]
             print(f"| {task.split('/')[-1]} | {name} | {r['particles']:.0f} | {' | '.join(cells)} | "
-                  f"{agent_s * 1e3:.2f} ({agent_s / cho:.1f}×) |", flush=True)
+                  f"{agent_s * 1e3:.2f} ({agent_s / cho:.1f}×) | {cho * 1e3:.2f} |", flush=True)
 
 
 if __name__ == "__main__":
