@@ -6,7 +6,8 @@ imports ``tasks`` itself — the same door a third-party package uses.
 
 Every env made here carries a :class:`TaskInfo` on ``env.unwrapped.task_info``: what
 an agent may learn about the task (observation scales, the hand-made discrete set
-f_A⁺, the opaque primitive set, the oracle policy, how it is scored).
+f_A⁺, the opaque primitive set, the oracle policy, how it is scored, and for a planar
+navigation task the arena's geometry as an :class:`ArenaLayout`).
 """
 
 from __future__ import annotations
@@ -50,6 +51,77 @@ class PrimitiveActions:
 
 
 @dataclass(frozen=True)
+class Rect:
+    """A named axis-aligned rectangle [x_min, x_max] × [y_min, y_max] (metres)."""
+
+    name: str
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+
+    def __post_init__(self) -> None:
+        if not (self.x_min <= self.x_max and self.y_min <= self.y_max):
+            raise ValueError(f"rectangle {self.name!r} has x_min > x_max or y_min > y_max: {self}")
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        """Centre (x, y)."""
+        return (0.5 * (self.x_min + self.x_max), 0.5 * (self.y_min + self.y_max))
+
+    @property
+    def half_size(self) -> tuple[float, float]:
+        """Half extents (x, y)."""
+        return (0.5 * (self.x_max - self.x_min), 0.5 * (self.y_max - self.y_min))
+
+    def as_array(self) -> Array:
+        """(x_min, x_max, y_min, y_max), the order of the fields."""
+        return np.array([self.x_min, self.x_max, self.y_min, self.y_max])
+
+
+@dataclass(frozen=True)
+class ArenaLayout:
+    """The geometry of a planar navigation arena: what a planner, the recorder or a test may draw.
+
+    A task fills it and hands it over as :attr:`TaskInfo.arena`; ``grl_bench.recording`` draws
+    it (bounds, walls and obstacles, flag) and maps the field over it.
+
+    Attributes:
+        bounds: the free floor, as a rectangle (the walls lie outside it).
+        walls: the outer walls.
+        obstacles: the interior box obstacles.
+        flag: flag centre (x, y).
+        flag_radius: success radius around the flag centre (> 0).
+        start_centre: centre of the start square.
+        start_half_size: half-size of the start square.
+        body_radius: the agent's radius (obstacles are inflated by it for planning).
+        position_obs_indices: the observation coordinates that hold the agent's (x, y).
+    """
+
+    bounds: Rect
+    walls: tuple[Rect, ...]
+    obstacles: tuple[Rect, ...]
+    flag: tuple[float, float]
+    flag_radius: float
+    start_centre: tuple[float, float]
+    start_half_size: float
+    body_radius: float
+    position_obs_indices: tuple[int, int] = (0, 1)
+
+    def __post_init__(self) -> None:
+        if not self.flag_radius > 0:
+            raise ValueError(f"flag_radius={self.flag_radius} must be > 0")
+
+    def rectangles(self) -> tuple[Rect, ...]:
+        """Walls and obstacles together."""
+        return self.walls + self.obstacles
+
+    def rectangle_array(self) -> Array:
+        """All walls and obstacles as rows (x_min, x_max, y_min, y_max)."""
+        return np.stack([r.as_array() for r in self.rectangles()])
+
+
+@dataclass(frozen=True)
 class TaskInfo:
     """What an agent may know about a task, handed over by the env.
 
@@ -63,6 +135,7 @@ class TaskInfo:
         score: ``"return"`` (sum of rewards) or ``"spl"`` (navigation).
         action_low: lower bound of every action coordinate.
         action_high: upper bound of every action coordinate.
+        arena: the arena of a planar navigation task (:class:`ArenaLayout`), else None.
     """
 
     obs_scale: Array
@@ -72,6 +145,7 @@ class TaskInfo:
     score: str = "return"
     action_low: float = -1.0
     action_high: float = 1.0
+    arena: ArenaLayout | None = None
 
 
 @dataclass(frozen=True)

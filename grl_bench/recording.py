@@ -41,9 +41,9 @@ Q⁺ over the action slice (the 2-D view "action slice"; agents with a field onl
 ``action/taken``
     ``Points2D`` (white): the executed action a_t, on every decision.
 
-Navigation tasks (the env offers ``obstacle_map()``; 2-D view "arena"; what is read from
-the env is listed in :func:`arena_layout`, the agent's (x, y) in the observation is found
-through ``position_obs_indices`` or ``observation_at``):
+Navigation tasks (the task's ``TaskInfo.arena``, a typed :class:`~grl_bench.envs.ArenaLayout`;
+2-D view "arena"; the agent's (x, y) are the observation coordinates
+``arena.position_obs_indices``):
 
 ``arena/value``
     ``DepthImage`` (float32, G×G) of max_{a ∈ A} Q⁺(φ(s with the agent at (x, y)), a) over the
@@ -51,8 +51,9 @@ through ``position_obs_indices`` or ``observation_at``):
     task's discrete set f_A⁺ (``arena_actions="discrete"``, the default, when the task has
     one) or the executed action a_t alone (``"taken"``) (:func:`arena_slice_values`). Static
     transform to arena coordinates; same rows as ``action/heatmap``, also with ``obs``/``phi``.
-``arena/bounds`` (``LineStrips2D``), ``arena/obstacles`` (``Boxes2D``), ``arena/flag``
-    (``Points2D``, radius = flag radius): logged whenever they change (once per episode at most).
+``arena/bounds`` (``LineStrips2D``), ``arena/obstacles`` (``Boxes2D``: the walls and the
+    obstacles), ``arena/flag`` (``Points2D``, radius = flag radius): logged whenever they change
+    (once per episode at most).
 ``arena/particles``
     ``Points2D``: particles at their state's (x, y), coloured by value, with each heatmap.
 ``arena/trajectory``
@@ -121,8 +122,7 @@ import os
 import re
 import sys
 import uuid
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -130,6 +130,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from grl_bench.envs import ArenaLayout, TaskInfo
 from grl_bench.kernel import ARDRBFKernel, Array
 
 ENTITY_PATHS: tuple[str, ...] = (
@@ -207,140 +208,23 @@ def action_slice_values(field: Any, phi: Array, action_dim: int, grid: int, low:
     return np.asarray(field.value(Z), dtype=np.float64).reshape(rows, grid).astype(np.float32)
 
 
-@dataclass(frozen=True)
-class ArenaLayout:
-    """What the recorder knows of a navigation arena (see :func:`arena_layout`).
-
-    Attributes:
-        bounds: (x_min, y_min, x_max, y_max).
-        obstacles: axis-aligned rectangles, rows (x_min, y_min, x_max, y_max).
-        flag: the flag's (x, y), or None.
-        flag_radius: its radius (0 if unknown).
-        position_obs_indices: the observation coordinates holding the agent's (x, y).
-        observation_at: optional ``(obs, xy) -> obs`` with the agent moved to xy (used instead
-            of overwriting ``position_obs_indices`` when the observation has derived terms).
-    """
-
-    bounds: tuple[float, float, float, float]
-    obstacles: Array
-    flag: Array | None
-    flag_radius: float
-    position_obs_indices: tuple[int, int]
-    observation_at: Callable[[Array, Array], Array] | None = None
-
-
-def _get(obj: Any, name: str) -> Any:
-    """``obj[name]`` for a dict, else ``obj.name`` (called if it is a method); KeyError if absent."""
-    if isinstance(obj, dict):
-        return obj[name]
-    if not hasattr(obj, name):
-        raise KeyError(name)
-    v = getattr(obj, name)
-    return v() if callable(v) else v
-
-
-def _first(names: Sequence[str], *sources: Any) -> Any:
-    """The first of ``names`` found in any of ``sources`` (in order), else None."""
-    for src in sources:
-        if src is None:
-            continue
-        for n in names:
-            try:
-                return _get(src, n)
-            except KeyError:
-                continue
-    return None
-
-
-def _rect(o: Any) -> list[float]:
-    """(x_min, y_min, x_max, y_max) of a rectangle given by named bounds (attributes or keys)."""
-    for keys in (("x_min", "y_min", "x_max", "y_max"), ("xmin", "ymin", "xmax", "ymax")):
-        try:
-            return [float(_get(o, k)) for k in keys]
-        except KeyError:
-            continue
-    for lo_k, hi_k in (("low", "high"), ("lo", "hi"), ("mins", "maxs")):
-        try:
-            lo, hi = np.asarray(_get(o, lo_k), dtype=np.float64), np.asarray(_get(o, hi_k), dtype=np.float64)
-            return [float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])]
-        except KeyError:
-            continue
-    raise ValueError(f"cannot read an axis-aligned rectangle from {o!r}")
-
-
-def _as_rects(obj: Any) -> Array:
-    """Rectangles as rows (x_min, y_min, x_max, y_max): an (n, 4) array in that order, or objects
-    (or dicts) with named bounds (``x_min``…, ``xmin``…, ``low``/``high``)."""
-    if obj is None:
-        return np.zeros((0, 4))
-    if isinstance(obj, np.ndarray) and obj.dtype.kind in "fiu":
-        return obj.astype(np.float64).reshape(-1, 4)
-    items = list(obj)
-    if items and all(isinstance(v, int | float | np.number) for v in np.ravel(np.asarray(items, dtype=object))):
-        return np.asarray(items, dtype=np.float64).reshape(-1, 4)
-    return np.asarray([_rect(o) for o in items], dtype=np.float64).reshape(-1, 4)
-
-
-def _as_bounds(obj: Any) -> tuple[float, float, float, float]:
-    """(x_min, y_min, x_max, y_max) from a rectangle object, 4 numbers in that order, a (2, 2)
-    array of corners (or of (min, max) per axis), or a half-width h (the square [−h, h]²)."""
-    if not isinstance(obj, list | tuple | np.ndarray | int | float | np.number):
-        x0, y0, x1, y1 = _rect(obj)
-    else:
-        a = np.asarray(obj, dtype=np.float64)
-        if a.size == 1:
-            h = float(abs(a.reshape(-1)[0]))
-            return (-h, -h, h, h)
-        if a.shape == (2, 2) and not np.all(a[0] < a[1]):  # rows (x_min, x_max), (y_min, y_max)
-            a = a.T
-        x0, y0, x1, y1 = (float(v) for v in a.reshape(-1)[:4])
-    if not (x0 < x1 and y0 < y1):
-        raise ValueError(f"arena bounds {obj!r} are not (x_min, y_min, x_max, y_max)")
-    return (x0, y0, x1, y1)
-
-
 def arena_layout(env: Any) -> ArenaLayout | None:
-    """The arena of a navigation env, read defensively, or None when the env has none.
-
-    ``env.unwrapped.obstacle_map()`` (required) may return a layout object or dict with
-    ``bounds`` (a rectangle), ``obstacles`` (and ``walls``, drawn too), ``flag`` and
-    ``flag_radius`` — as tasks/navigation.py's ``ArenaLayout`` does — or just the rectangles.
-    What the map lacks is looked up on the env: ``arena_bounds``/``arena``/``bounds``,
-    ``flag_position``/``flag``, ``flag_radius``; ``position_obs_indices`` (default (0, 1):
-    the observation starts with the agent's (x, y)) and an optional ``observation_at(obs, xy)``.
-    Rectangles are objects with named bounds, or rows (x_min, y_min, x_max, y_max).
-    """
-    u = getattr(env, "unwrapped", env)
-    if not hasattr(u, "obstacle_map"):
-        return None
-    m = u.obstacle_map()
-    structured = isinstance(m, dict) or hasattr(m, "obstacles")
-    src = m if structured else None
-    obstacles = _as_rects(_get(m, "obstacles") if structured else m)
-    walls = _first(("walls",), src)
-    if walls is not None:
-        obstacles = np.concatenate([_as_rects(walls), obstacles])
-    bounds_raw = _first(("bounds", "arena_bounds", "arena"), src, u)
-    if bounds_raw is None and obstacles.size:
-        bounds_raw = np.concatenate([obstacles[:, :2].min(0), obstacles[:, 2:].max(0)])
-    bounds = _as_bounds(bounds_raw if bounds_raw is not None else 1.0)
-    flag = _first(("flag", "flag_position", "flag_pos", "goal"), src, u)
-    radius = _first(("flag_radius",), src, u)
-    idx = _first(("position_obs_indices", "xy_obs_indices"), u)
-    obs_at = getattr(u, "observation_at", None)
-    return ArenaLayout(
-        bounds=bounds, obstacles=obstacles,
-        flag=None if flag is None else np.asarray(flag, dtype=np.float64).reshape(-1)[:2],
-        flag_radius=float(radius) if radius is not None else 0.0,
-        position_obs_indices=(0, 1) if idx is None else (int(idx[0]), int(idx[1])),
-        observation_at=obs_at if callable(obs_at) else None,
-    )
+    """The arena of a navigation env, ``env.unwrapped.task_info.arena`` (a typed
+    :class:`~grl_bench.envs.ArenaLayout`), or None when the task has none."""
+    info = getattr(getattr(env, "unwrapped", env), "task_info", None)
+    return info.arena if isinstance(info, TaskInfo) else None
 
 
 def arena_grid(layout: ArenaLayout, grid: int) -> tuple[Array, Array]:
-    """The (x, y) cell centres of a G×G grid over the arena, shapes (G,), (G,)."""
-    x0, y0, x1, y1 = layout.bounds
-    return action_grid(grid, x0, x1), action_grid(grid, y0, y1)
+    """The (x, y) cell centres of a G×G grid over the arena's bounds, shapes (G,), (G,)."""
+    b = layout.bounds
+    return action_grid(grid, b.x_min, b.x_max), action_grid(grid, b.y_min, b.y_max)
+
+
+def _bounds(layout: ArenaLayout) -> tuple[float, float, float, float]:
+    """(x_min, y_min, x_max, y_max) of the arena's bounds."""
+    b = layout.bounds
+    return (b.x_min, b.y_min, b.x_max, b.y_max)
 
 
 def arena_slice_values(field: Any, features: Callable[[Array], Array], obs: Array, layout: ArenaLayout,
@@ -348,7 +232,7 @@ def arena_slice_values(field: Any, features: Callable[[Array], Array], obs: Arra
     """max over ``actions`` of Q⁺ with the agent at each arena cell centre, float32 (G, G).
 
     Pixel [i, j] is x = centre j, y = centre i of :func:`arena_grid`; the observation is ``obs``
-    with the agent moved there (``layout.observation_at`` or the position coordinates replaced).
+    with the agent moved there (its ``layout.position_obs_indices`` coordinates replaced).
     For the ARD RBF kernel, k((φ, θ), z_i) = k_s(φ, φ_i) k_θ(θ, θ_i)/σ_f² factorises, so all
     G²·|A| values cost about one G² evaluation: Q⁺ = m₀ + σ_f² (K_s ∘ α) K_θᵀ; other kernels
     go through ``field.value``.
@@ -357,11 +241,8 @@ def arena_slice_values(field: Any, features: Callable[[Array], Array], obs: Arra
     yy, xx = np.meshgrid(ys, xs, indexing="ij")
     xy = np.stack([xx.reshape(-1), yy.reshape(-1)], axis=1)
     obs = np.asarray(obs, dtype=np.float64).reshape(-1)
-    if layout.observation_at is not None:
-        batch = np.stack([np.asarray(layout.observation_at(obs.copy(), p), dtype=np.float64) for p in xy])
-    else:
-        batch = np.repeat(obs[None, :], xy.shape[0], axis=0)
-        batch[:, list(layout.position_obs_indices)] = xy
+    batch = np.repeat(obs[None, :], xy.shape[0], axis=0)
+    batch[:, list(layout.position_obs_indices)] = xy
     phi = np.asarray(features(batch), dtype=np.float64)
     if phi.shape != (batch.shape[0], field.state_dim):
         phi = np.stack([np.asarray(features(o), dtype=np.float64).reshape(-1) for o in batch])
@@ -606,7 +487,7 @@ class RerunRecorder:
         rec.log("action/taken", rr.Points2D.from_fields(radii=0.03, colors=[[255, 255, 255]],
                                                         draw_order=40.0), static=True)
         if self._layout is not None:
-            x0, y0, x1, y1 = self._layout.bounds
+            x0, y0, x1, y1 = _bounds(self._layout)
             rec.log("arena/value", rr.Transform3D(translation=[x0, y0, 0.0],
                                                   scale=[(x1 - x0) / self.grid, (y1 - y0) / self.grid, 1.0]),
                     static=True)
@@ -620,7 +501,7 @@ class RerunRecorder:
         left: list[Any] = [rrb.Spatial2DView(origin="action", name="action slice: Q⁺ and Langevin chains",
                                              visual_bounds=rrb.VisualBounds2D(x_range=[lo, hi], y_range=[lo, hi]))]
         if self._layout is not None:
-            x0, y0, x1, y1 = self._layout.bounds
+            x0, y0, x1, y1 = _bounds(self._layout)
             left.append(rrb.Spatial2DView(origin="arena", name="arena: value map",
                                           visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1])))
         left.append(rrb.Spatial2DView(origin="camera", name="camera"))
@@ -718,24 +599,22 @@ class RerunRecorder:
         target = self._targets(u)
         if target is not None:
             self.rec.log("world/target", rr.Points3D(target))
-        lay = self._layout
-        if lay is None:
+        if self._layout is None:
             return
-        fresh = arena_layout(u)
-        if fresh is not None:
-            lay = self._layout = ArenaLayout(lay.bounds, fresh.obstacles, fresh.flag, fresh.flag_radius,
-                                             lay.position_obs_indices, lay.observation_at)
-        x0, y0, x1, y1 = lay.bounds
-        self._log_changed("arena/bounds", np.array(lay.bounds), lambda: rr.LineStrips2D(
+        # the task may hand over a new TaskInfo (and arena) with an episode; the view's bounds
+        # stay those of the first
+        lay = self._layout = arena_layout(u) or self._layout
+        x0, y0, x1, y1 = _bounds(lay)
+        self._log_changed("arena/bounds", np.array(_bounds(lay)), lambda: rr.LineStrips2D(
             [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]], colors=[[200, 200, 200]], radii=0.003 * (x1 - x0)))
-        ob = lay.obstacles
-        self._log_changed("arena/obstacles", ob, lambda: rr.Boxes2D(
-            mins=ob[:, :2], sizes=ob[:, 2:] - ob[:, :2], colors=[[120, 120, 130]], draw_order=5.0))
-        if lay.flag is not None:
-            flag = lay.flag
-            r = lay.flag_radius if lay.flag_radius > 0 else 0.02 * (x1 - x0)
-            self._log_changed("arena/flag", np.append(flag, r), lambda: rr.Points2D(
-                [flag], radii=r, colors=[[220, 50, 50]], draw_order=30.0))
+        rects = lay.rectangles()  # the walls and the obstacles
+        centres = np.array([r.centre for r in rects], dtype=np.float64).reshape(-1, 2)
+        half_sizes = np.array([r.half_size for r in rects], dtype=np.float64).reshape(-1, 2)
+        self._log_changed("arena/obstacles", np.concatenate([centres, half_sizes]), lambda: rr.Boxes2D(
+            centers=centres, half_sizes=half_sizes, colors=[[120, 120, 130]], draw_order=5.0))
+        flag, r = lay.flag, lay.flag_radius
+        self._log_changed("arena/flag", np.append(flag, r), lambda: rr.Points2D(
+            [flag], radii=r, colors=[[220, 50, 50]], draw_order=30.0))
 
     def _log_changed(self, path: str, key: Array, make: Callable[[], Any]) -> None:
         b = np.asarray(key, dtype=np.float64).tobytes()

@@ -11,7 +11,8 @@ the trap's inner corner and stays there; a shelf to the right of the trap makes 
 its lower end a second dead end. The only way to the flag is the corridor between the trap's
 top bar and a baffle on the left wall, then east to the flag.
 
-Arena (metres; rectangles ``(x_min, x_max, y_min, y_max)``; also :func:`obstacle_map`)
+Arena (metres; rectangles ``(x_min, x_max, y_min, y_max)``; also :func:`obstacle_map` and
+``env.task_info.arena``, a :class:`grl_bench.envs.ArenaLayout`)
 
     | element    | geometry                                    |
     |------------|---------------------------------------------|
@@ -105,7 +106,8 @@ shortest path from this episode's start to the flag disk), ``reward_flag``, ``ge
 Score: SPL = S · l / max(p, l) (Anderson et al. 2018), :func:`spl`, from the last ``info``: the
 path to the first arrival, as when arrival ended the episode.
 
-Planner: an exact visibility graph (:class:`VisibilityGraphPlanner`) on the configuration
+Planner: an exact visibility graph (:class:`VisibilityGraphPlanner`; it, the arena and the
+geodesic field are in ``tasks/navigation_geometry.py``, re-exported here) on the configuration
 space. Each rectangle grown by the agent's radius c is a rounded rectangle; the planner uses
 the octagon *inscribed* in it (the rectangle grown by c along the axes, corners cut by the
 chords between the arc ends). Every collision-free path of the agent's centre avoids the
@@ -143,7 +145,6 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium
@@ -156,13 +157,29 @@ from dm_control.suite import base
 from dm_control.utils import rewards
 from dm_env import specs
 
-from grl_bench.envs import PrimitiveActions, TaskInfo
+from grl_bench.envs import ArenaLayout, PrimitiveActions, Rect, TaskInfo  # noqa: F401  (Rect: re-exported)
 from grl_bench.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
+# The arena's geometry, the planner and the geodesic field live in tasks/navigation_geometry.py;
+# every public name of it is importable from here too.
+from tasks.navigation_geometry import (  # noqa: F401  (re-exported)
+    ARENA,
+    BODY_RADIUS,
+    GEODESIC_CELL,
+    GeodesicField,
+    VisibilityGraphPlanner,
+    clearance_to_rectangles,
+    geodesic_field,
+    grown_octagon,
+    obstacle_map,
+    planner,
+    shortest_path,
+    shortest_path_to_flag,
+)
+
 WAYPOINT_COUNTS = (2, 4, 8)
 R_MAX = 0.25
-BODY_RADIUS = 0.04
 BODY_MASS = 1.0
 BODY_HEIGHT = 0.04
 TIMESTEP = 0.01
@@ -175,282 +192,18 @@ ORACLE_CLEARANCE = 0.05
 ORACLE_REPLAN_DISTANCE = 0.05
 ORACLE_WAYPOINT_TOLERANCE = 0.01
 CLOCK_DIRECTIONS = np.deg2rad(np.arange(0.0, 360.0, 30.0))
-GEODESIC_CELL = 0.01
 REWARD_MARGINS = (2.0, 0.25)
 REWARD_VALUE_AT_MARGIN = 0.1
 
 
-# --------------------------------------------------------------------------- arena
+# --------------------------------------------------------------------------- reward and score
 
 
-@dataclass(frozen=True)
-class Rect:
-    """An axis-aligned rectangle [x_min, x_max] × [y_min, y_max] (metres)."""
-
-    name: str
-    x_min: float
-    x_max: float
-    y_min: float
-    y_max: float
-
-    @property
-    def centre(self) -> tuple[float, float]:
-        """Centre (x, y)."""
-        return (0.5 * (self.x_min + self.x_max), 0.5 * (self.y_min + self.y_max))
-
-    @property
-    def half_size(self) -> tuple[float, float]:
-        """Half extents (x, y)."""
-        return (0.5 * (self.x_max - self.x_min), 0.5 * (self.y_max - self.y_min))
-
-    def as_array(self) -> Array:
-        """(x_min, x_max, y_min, y_max)."""
-        return np.array([self.x_min, self.x_max, self.y_min, self.y_max])
-
-
-@dataclass(frozen=True)
-class ArenaLayout:
-    """The arena's geometry: what a planner, a heatmap recorder or a test may draw.
-
-    Attributes:
-        bounds: the free floor, as a rectangle (the walls lie outside it).
-        walls: the four outer walls.
-        obstacles: the interior box obstacles.
-        flag: flag centre (x, y).
-        flag_radius: success radius around the flag centre.
-        start_centre: centre of the start square.
-        start_half_size: half-size of the start square.
-        body_radius: the agent's radius (obstacles are inflated by it for planning).
-    """
-
-    bounds: Rect
-    walls: tuple[Rect, ...]
-    obstacles: tuple[Rect, ...]
-    flag: tuple[float, float]
-    flag_radius: float
-    start_centre: tuple[float, float]
-    start_half_size: float
-    body_radius: float
-
-    def rectangles(self) -> tuple[Rect, ...]:
-        """Walls and obstacles together."""
-        return self.walls + self.obstacles
-
-    def rectangle_array(self) -> Array:
-        """All walls and obstacles as rows (x_min, x_max, y_min, y_max)."""
-        return np.stack([r.as_array() for r in self.rectangles()])
-
-
-def _walls(half: float, thickness: float) -> tuple[Rect, ...]:
-    out = half + thickness
-    return (
-        Rect("wall_south", -out, out, -out, -half),
-        Rect("wall_north", -out, out, half, out),
-        Rect("wall_west", -out, -half, -half, half),
-        Rect("wall_east", half, out, -half, half),
-    )
-
-
-ARENA = ArenaLayout(
-    bounds=Rect("floor", -1.0, 1.0, -1.0, 1.0),
-    walls=_walls(1.0, 0.05),
-    obstacles=(
-        Rect("trap_top", -0.35, 0.35, 0.25, 0.35),
-        Rect("trap_side", 0.35, 0.45, -0.45, 0.35),
-        Rect("shelf", 0.45, 1.0, -0.10, 0.0),
-        Rect("baffle", -1.0, -0.65, 0.25, 0.35),
-    ),
-    flag=(0.7, 0.7),
-    flag_radius=0.08,
-    start_centre=(-0.7, -0.7),
-    start_half_size=0.1,
-    body_radius=BODY_RADIUS,
-)
-
-
-def obstacle_map() -> ArenaLayout:
-    """The arena's geometry (walls and obstacles as rectangles, flag, start, bounds)."""
-    return ARENA
-
-
-# --------------------------------------------------------------------------- planner
-
-
-def grown_octagon(rect: Rect, clearance: float, circumscribed: bool = False) -> Array:
-    """An octagon approximating ``rect`` grown by a disk of radius ``clearance`` (8 × 2, ccw).
-
-    Inscribed (default): the corners cut by the chords between the arc ends, so the octagon
-    lies inside the grown rectangle. Circumscribed: the corners cut by the 45° tangents of
-    the arcs, so the octagon contains it.
-    """
-    c = clearance
-    t = c * (math.sqrt(2.0) - 1.0) if circumscribed else 0.0
-    x0, x1, y0, y1 = rect.x_min, rect.x_max, rect.y_min, rect.y_max
-    return np.array([
-        [x1 + c, y0 - t], [x1 + c, y1 + t], [x1 + t, y1 + c], [x0 - t, y1 + c],
-        [x0 - c, y1 + t], [x0 - c, y0 - t], [x0 - t, y0 - c], [x1 + t, y0 - c],
-    ])
-
-
-class VisibilityGraphPlanner:
-    """Shortest paths of a disk of radius ``clearance`` among the layout's rectangles.
-
-    Exact for the octagon obstacles (:func:`grown_octagon`). With inscribed octagons (the
-    default) the length is a tight lower bound on any collision-free path of the disk's
-    centre; with circumscribed ones every path it returns is collision-free.
-    """
-
-    _EPS = 1e-9
-
-    def __init__(self, layout: ArenaLayout = ARENA, clearance: float = BODY_RADIUS,
-                 circumscribed: bool = False) -> None:
-        if not clearance > 0:
-            raise ValueError(f"clearance={clearance} must be > 0")
-        self.layout = layout
-        self.clearance = float(clearance)
-        self.circumscribed = circumscribed
-        polys = np.stack([grown_octagon(r, clearance, circumscribed) for r in layout.rectangles()])
-        edges = np.roll(polys, -1, axis=1) - polys
-        normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
-        normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
-        self._normals = normals  # (P, 8, 2), outward
-        self._offsets = np.einsum("pkd,pkd->pk", normals, polys) - self._EPS  # inside: n·x < offset
-        b = layout.bounds
-        verts = polys.reshape(-1, 2)
-        in_arena = ((verts[:, 0] >= b.x_min + clearance - 1e-12) & (verts[:, 0] <= b.x_max - clearance + 1e-12)
-                    & (verts[:, 1] >= b.y_min + clearance - 1e-12) & (verts[:, 1] <= b.y_max - clearance + 1e-12))
-        verts = verts[in_arena]
-        verts = verts[~self._inside_any(verts)]
-        self.vertices = np.unique(np.round(verts, 12), axis=0)
-        n = len(self.vertices)
-        ii, jj = np.triu_indices(n, 1)
-        clear = self.segments_clear(self.vertices[ii], self.vertices[jj])
-        dist = np.full((n, n), np.inf)
-        np.fill_diagonal(dist, 0.0)
-        lengths = np.linalg.norm(self.vertices[ii] - self.vertices[jj], axis=1)
-        dist[ii[clear], jj[clear]] = lengths[clear]
-        dist[jj[clear], ii[clear]] = lengths[clear]
-        nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
-        for k in range(n):  # Floyd–Warshall, vectorised over (i, j)
-            via = dist[:, k:k + 1] + dist[k:k + 1, :]
-            better = via < dist
-            dist = np.where(better, via, dist)
-            nxt = np.where(better, nxt[:, k:k + 1], nxt)
-        self._dist = dist
-        self._next = nxt
-
-    def _inside_any(self, points: Array) -> Array:
-        """Whether each point (n, 2) lies in the interior of some octagon."""
-        proj = np.einsum("pkd,nd->npk", self._normals, points)
-        return np.any(np.all(proj < self._offsets[None], axis=2), axis=1)
-
-    def is_free(self, point: Array) -> bool:
-        """Whether ``point`` is outside every inflated obstacle and inside the arena."""
-        p = np.asarray(point, dtype=np.float64).reshape(1, 2)
-        b, c = self.layout.bounds, self.clearance
-        inside_bounds = b.x_min + c <= p[0, 0] <= b.x_max - c and b.y_min + c <= p[0, 1] <= b.y_max - c
-        return bool(inside_bounds and not self._inside_any(p)[0])
-
-    def segments_clear(self, p: Array, q: Array) -> Array:
-        """Whether each segment p_i → q_i (arrays (n, 2)) avoids every octagon's interior.
-
-        Cyrus–Beck clipping against each octagon's half-planes; touching a vertex or running
-        along an edge is allowed.
-        """
-        p = np.atleast_2d(p)
-        q = np.atleast_2d(q)
-        d = q - p
-        num = self._offsets[None] - np.einsum("pkd,nd->npk", self._normals, p)  # (n, P, 8)
-        den = np.einsum("pkd,nd->npk", self._normals, d)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = num / den
-        upper = np.where(den > 0, ratio, np.inf)
-        lower = np.where(den < 0, ratio, -np.inf)
-        parallel_out = (den == 0) & (num <= 0)
-        t_hi = np.minimum(upper.min(axis=2), 1.0)
-        t_lo = np.maximum(lower.max(axis=2), 0.0)
-        blocked = (t_hi - t_lo > 1e-9) & ~parallel_out.any(axis=2)
-        return ~blocked.any(axis=1)
-
-    def _exit_point(self, point: Array) -> Array:
-        """``point`` itself when free; else the nearest free point on the boundary of the
-        octagons that contain it (the agent may sit just inside an inflated obstacle)."""
-        p = np.asarray(point, dtype=np.float64)
-        if self.is_free(p):
-            return p
-        b, c = self.layout.bounds, self.clearance
-        q = np.clip(p, [b.x_min + c, b.y_min + c], [b.x_max - c, b.y_max - c])
-        candidates = [q]
-        for _ in range(3):
-            new = []
-            for x in candidates:
-                proj = np.einsum("pkd,d->pk", self._normals, x)
-                inside = np.all(proj < self._offsets, axis=1)
-                for pi in np.flatnonzero(inside):
-                    for k in range(8):
-                        depth = self._offsets[pi, k] - proj[pi, k] + 2 * self._EPS
-                        new.append(x + depth * self._normals[pi, k])
-            free = [x for x in candidates + new if self.is_free(x)]
-            if free:
-                return min(free, key=lambda x: float(np.linalg.norm(x - p)))
-            candidates = new
-        raise ValueError(f"no free point near {p.tolist()}")
-
-    def shortest_path(self, start: Sequence[float] | Array, goal: Sequence[float] | Array) -> tuple[Array, float]:
-        """(waypoints (n, 2) from start to goal, length); (start only, inf) when unreachable."""
-        s_raw = np.asarray(start, dtype=np.float64)
-        s = self._exit_point(s_raw)
-        g = self._exit_point(np.asarray(goal, dtype=np.float64))
-        head = [s_raw] if not np.allclose(s, s_raw) else []
-        lead = float(np.linalg.norm(s - s_raw))
-        if self.segments_clear(s, g)[0]:
-            best, path = float(np.linalg.norm(g - s)), [s, g]
-        else:
-            best, path = math.inf, [s]
-        n = len(self.vertices)
-        if n:
-            s_clear = self.segments_clear(np.repeat(s[None], n, 0), self.vertices)
-            g_clear = self.segments_clear(self.vertices, np.repeat(g[None], n, 0))
-            ds = np.where(s_clear, np.linalg.norm(self.vertices - s, axis=1), np.inf)
-            dg = np.where(g_clear, np.linalg.norm(self.vertices - g, axis=1), np.inf)
-            total = ds[:, None] + self._dist + dg[None, :]
-            i, j = np.unravel_index(int(np.argmin(total)), total.shape)
-            if total[i, j] < best:
-                best = float(total[i, j])
-                path = [s]
-                k = int(i)
-                path.append(self.vertices[k])
-                while k != j:
-                    k = int(self._next[k, j])
-                    path.append(self.vertices[k])
-                path.append(g)
-        if not math.isfinite(best):
-            return np.array([s_raw]), math.inf
-        return np.array(head + path), best + lead
-
-
-_PLANNERS: dict[tuple[float, bool], VisibilityGraphPlanner] = {}
-
-
-def planner(clearance: float = BODY_RADIUS, circumscribed: bool = False) -> VisibilityGraphPlanner:
-    """The (cached) planner of the arena for a disk of radius ``clearance``."""
-    key = (float(clearance), bool(circumscribed))
-    if key not in _PLANNERS:
-        _PLANNERS[key] = VisibilityGraphPlanner(ARENA, clearance, circumscribed)
-    return _PLANNERS[key]
-
-
-def shortest_path(start: Sequence[float] | Array, goal: Sequence[float] | Array,
-                  clearance: float = BODY_RADIUS, circumscribed: bool = False) -> tuple[Array, float]:
-    """(waypoints, length) of the shortest path of the agent's centre from start to goal
-    (the lower-bound planner by default; :class:`VisibilityGraphPlanner`)."""
-    return planner(clearance, circumscribed).shortest_path(start, goal)
-
-
-def shortest_path_to_flag(start: Sequence[float] | Array) -> float:
-    """Length of the shortest path from ``start`` into the flag disk (to its centre − radius)."""
-    _, length = shortest_path(start, ARENA.flag)
-    return max(0.0, length - ARENA.flag_radius)
+def geodesic_reward(distance: float) -> float:
+    """The reward of a geodesic distance to the flag disk: the mean of ``tolerance(d, bounds=(0, 0),
+    margin=m, sigmoid="gaussian", value_at_margin=REWARD_VALUE_AT_MARGIN)`` over m in REWARD_MARGINS."""
+    return 0.5 * (tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGINS[0], REWARD_VALUE_AT_MARGIN)
+                  + tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGINS[1], REWARD_VALUE_AT_MARGIN))
 
 
 def spl(success: bool | Array, shortest: float | Array, taken: float | Array) -> float | Array:
@@ -464,127 +217,6 @@ def spl(success: bool | Array, shortest: float | Array, taken: float | Array) ->
     denom = np.maximum(p, l_)
     out = np.where(denom > 0, s * l_ / np.where(denom > 0, denom, 1.0), s)
     return float(out) if out.ndim == 0 else out
-
-
-# --------------------------------------------------------------------------- geodesic distance field
-
-
-def clearance_to_rectangles(points: Array, layout: ArenaLayout = ARENA) -> Array:
-    """Distance from each point (n, 2) to the nearest wall or obstacle rectangle (0 inside one)."""
-    r = layout.rectangle_array()
-    p = np.atleast_2d(points)[:, None, :]
-    dx = np.maximum(np.maximum(r[None, :, 0] - p[..., 0], p[..., 0] - r[None, :, 1]), 0.0)
-    dy = np.maximum(np.maximum(r[None, :, 2] - p[..., 1], p[..., 1] - r[None, :, 3]), 0.0)
-    return np.hypot(dx, dy).min(axis=1)
-
-
-class GeodesicField:
-    """Obstacle-aware (geodesic) distance from the agent's centre to the flag disk, on a grid.
-
-    Nodes: a ``cell``-spaced grid over the arena's floor (bounds included). Free nodes keep the
-    agent's radius off every wall and obstacle (the rectangles inflated by a disk, exactly).
-    Dijkstra (``scipy.sparse.csgraph``) over the free nodes, 16-connected (king and knight
-    moves, edge weight = Euclidean length), from a source joined to every free node in sight
-    of the flag (planner visibility) by an edge of its exact distance to the disk; so the field
-    is exact where the flag is in sight and a 16-connected grid path elsewhere (at most 2.7 %
-    too long, in practice about 0.5 % — ``tests/test_navigation.py`` checks it against the
-    planner). A node that is not free (the body can sit a millimetre into its inflated
-    obstacle under contact) takes its nearest free node's value plus the distance to it.
-    :meth:`distance` interpolates bilinearly: a handful of float operations per decision.
-    """
-
-    def __init__(self, layout: ArenaLayout = ARENA, cell: float = GEODESIC_CELL) -> None:
-        import scipy.ndimage
-        import scipy.sparse
-        import scipy.sparse.csgraph
-
-        b = layout.bounds
-        self.cell = float(cell)
-        xs = b.x_min + self.cell * np.arange(int(round((b.x_max - b.x_min) / self.cell)) + 1)
-        ys = b.y_min + self.cell * np.arange(int(round((b.y_max - b.y_min) / self.cell)) + 1)
-        nx, ny = len(xs), len(ys)
-        gx, gy = np.meshgrid(xs, ys, indexing="ij")
-        nodes = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        free = (clearance_to_rectangles(nodes, layout) >= layout.body_radius).reshape(nx, ny)
-        ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-        rows, cols, weights = [], [], []
-        for di, dj in [(1, 0), (0, 1), (1, 1), (1, -1), (1, 2), (2, 1), (1, -2), (2, -1)]:
-            i2, j2 = ii + di, jj + dj
-            ok = (i2 >= 0) & (i2 < nx) & (j2 >= 0) & (j2 < ny)
-            a, c = (ii[ok], jj[ok]), (i2[ok], j2[ok])
-            both = free[a] & free[c]
-            rows.append((a[0] * ny + a[1])[both])
-            cols.append((c[0] * ny + c[1])[both])
-            weights.append(np.full(int(both.sum()), self.cell * math.hypot(di, dj)))
-        # the source: node nx·ny, joined to each free node in sight of the flag by 1 + its
-        # distance to the disk (the offset 1 keeps zero-length edges explicit; subtracted below)
-        flag = np.asarray(layout.flag)
-        free_idx = np.flatnonzero(free.ravel())
-        seen = np.concatenate([
-            planner().segments_clear(nodes[chunk], np.repeat(flag[None], len(chunk), 0))
-            for chunk in np.array_split(free_idx, max(1, len(free_idx) // 4096))
-        ])
-        seen_idx = free_idx[seen]
-        to_disk = np.maximum(np.linalg.norm(nodes[seen_idx] - flag, axis=1) - layout.flag_radius, 0.0)
-        source = nx * ny
-        rows.append(np.full(len(seen_idx), source))
-        cols.append(seen_idx)
-        weights.append(1.0 + to_disk)
-        graph = scipy.sparse.coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                                        shape=(source + 1, source + 1)).tocsr()
-        dist = scipy.sparse.csgraph.dijkstra(graph, directed=False, indices=source)[:source] - 1.0
-        dist = dist.reshape(nx, ny)
-        reached = free & np.isfinite(dist)
-        if not reached.any():
-            raise ValueError("no free grid node is in sight of the flag")
-        gap, (ni, nj) = scipy.ndimage.distance_transform_edt(~reached, sampling=self.cell, return_indices=True)
-        self.values = np.where(reached, dist, dist[ni, nj] + gap)  # (nx, ny), metres
-        self.free = free
-        self.xs, self.ys = xs, ys
-        self._x0, self._y0 = float(xs[0]), float(ys[0])
-        self._inv = 1.0 / self.cell
-        self._imax, self._jmax = nx - 2, ny - 2
-        self._rows = self.values.tolist()  # nested lists: scalar indexing without numpy overhead
-        self._flag = (float(flag[0]), float(flag[1]))
-        self._r2 = float(layout.flag_radius) ** 2
-
-    def distance(self, x: float, y: float) -> float:
-        """Geodesic distance (m) from the centre (x, y) to the flag disk: 0 inside it, else the
-        bilinear interpolation of the grid values (positions off the grid are clamped to it)."""
-        fx, fy = self._flag
-        if (x - fx) ** 2 + (y - fy) ** 2 <= self._r2:
-            return 0.0
-        u = (x - self._x0) * self._inv
-        v = (y - self._y0) * self._inv
-        i = min(max(int(math.floor(u)), 0), self._imax)
-        j = min(max(int(math.floor(v)), 0), self._jmax)
-        a = min(max(u - i, 0.0), 1.0)
-        c = min(max(v - j, 0.0), 1.0)
-        r0, r1 = self._rows[i], self._rows[i + 1]
-        return ((1.0 - a) * ((1.0 - c) * r0[j] + c * r0[j + 1])
-                + a * ((1.0 - c) * r1[j] + c * r1[j + 1]))
-
-    def distances(self, points: Array) -> Array:
-        """:meth:`distance` of each point (n, 2)."""
-        return np.array([self.distance(float(x), float(y)) for x, y in np.atleast_2d(points)])
-
-
-_FIELD: GeodesicField | None = None
-
-
-def geodesic_field() -> GeodesicField:
-    """The arena's geodesic distance field (built once per process; the arena and flag are fixed)."""
-    global _FIELD
-    if _FIELD is None:
-        _FIELD = GeodesicField(ARENA, GEODESIC_CELL)
-    return _FIELD
-
-
-def geodesic_reward(distance: float) -> float:
-    """The reward of a geodesic distance to the flag disk: the mean of ``tolerance(d, bounds=(0, 0),
-    margin=m, sigmoid="gaussian", value_at_margin=REWARD_VALUE_AT_MARGIN)`` over m in REWARD_MARGINS."""
-    return 0.5 * (tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGINS[0], REWARD_VALUE_AT_MARGIN)
-                  + tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGINS[1], REWARD_VALUE_AT_MARGIN))
 
 
 # --------------------------------------------------------------------------- model
@@ -994,6 +626,7 @@ class NavigationEnv(gymnasium.Env[Array, Array]):
             primitives=PrimitiveActions(primitive_vectors(self.operator)),
             oracle=PlannerOracle(self.operator),
             score="spl",
+            arena=ARENA,
         )
 
     def _obs(self) -> Array:

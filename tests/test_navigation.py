@@ -113,6 +113,18 @@ def test_model_geoms_match_the_obstacle_map() -> None:
     assert named.geom_size["flag", 0] == nav.ARENA.flag_radius
 
 
+def test_one_arena_layout_from_the_geometry_module() -> None:
+    from grl_bench import envs
+    from tasks import navigation_geometry as geometry
+
+    assert nav.ArenaLayout is envs.ArenaLayout and nav.Rect is envs.Rect, "the engine's one layout class"
+    assert nav.ARENA is geometry.ARENA and nav.obstacle_map() is nav.ARENA
+    for name in ("VisibilityGraphPlanner", "GeodesicField", "grown_octagon", "planner", "shortest_path",
+                 "shortest_path_to_flag", "clearance_to_rectangles", "geodesic_field", "BODY_RADIUS"):
+        assert getattr(nav, name) is getattr(geometry, name), name
+    assert nav.NavigationEnv("polar").task_info.arena is nav.ARENA
+
+
 def test_straight_line_from_start_to_flag_is_blocked() -> None:
     start = np.asarray(nav.ARENA.start_centre)
     t = np.linspace(0.0, 1.0, 2001)[:, None]

@@ -16,7 +16,7 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from grl_bench import cli
-from grl_bench.envs import PrimitiveActions, TaskInfo, make_env, task_registry
+from grl_bench.envs import ArenaLayout, PrimitiveActions, Rect, TaskInfo, make_env, task_registry
 from grl_bench.field import ReinforcementField
 from grl_bench.kernel import ARDRBFKernel
 from grl_bench.langevin import LangevinChain
@@ -273,8 +273,17 @@ def test_cli_fails_before_the_run(tmp_path: Path, bad: str) -> None:
 
 
 # ---------------------------------------------------------------------------- navigation (stub)
+STUB_ARENA = ArenaLayout(
+    bounds=Rect("floor", x_min=-1.0, x_max=1.0, y_min=-1.0, y_max=1.0),
+    walls=(),
+    obstacles=(Rect("a", x_min=-0.5, x_max=-0.2, y_min=-0.5, y_max=0.5),
+               Rect("b", x_min=0.3, x_max=0.6, y_min=0.1, y_max=0.4)),
+    flag=(0.8, 0.8), flag_radius=0.1, start_centre=(-0.7, -0.7), start_half_size=0.1, body_radius=0.04,
+)
+
+
 class StubArenaEnv:
-    """A navigation-like env exposing the arena accessors the recorder reads."""
+    """A navigation-like env whose TaskInfo carries an arena layout."""
 
     metadata = {"render_modes": []}
     render_mode = None
@@ -285,17 +294,9 @@ class StubArenaEnv:
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float64)
         self.task_info = TaskInfo(obs_scale=np.array([0.5, 0.5, 1.0, 1.0]),
                                   discrete_actions=np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]]),
-                                  primitives=PrimitiveActions(np.eye(2)), oracle=None, score="spl")
+                                  primitives=PrimitiveActions(np.eye(2)), oracle=None, score="spl",
+                                  arena=STUB_ARENA)
         self.pos = np.array([0.2, -0.3])
-        self.arena_bounds = (-1.0, -1.0, 1.0, 1.0)
-        self.flag_radius = 0.1
-        self.position_obs_indices = (0, 1)
-
-    def obstacle_map(self) -> np.ndarray:
-        return np.array([[-0.5, -0.5, -0.2, 0.5], [0.3, 0.1, 0.6, 0.4]])
-
-    def flag_position(self) -> np.ndarray:
-        return np.array([0.8, 0.8])
 
     def body_poses(self) -> tuple[list[str], np.ndarray, np.ndarray]:
         return ["agent"], np.array([[*self.pos, 0.05]]), np.array([[1.0, 0.0, 0.0, 0.0]])
@@ -304,24 +305,22 @@ class StubArenaEnv:
         return None
 
 
-def test_arena_layout_reads_other_shapes() -> None:
-    class Env:
-        def obstacle_map(self) -> dict:
-            return {"obstacles": [{"x_min": 0.0, "y_min": 0.1, "x_max": 0.2, "y_max": 0.4}],
-                    "bounds": [[-2.0, -1.0], [2.0, 1.0]], "flag": (0.5, 0.5, 0.0), "flag_radius": 0.2}
-
-    lay = arena_layout(Env())
-    assert lay is not None and lay.bounds == (-2.0, -1.0, 2.0, 1.0)
-    np.testing.assert_array_equal(lay.obstacles, [[0.0, 0.1, 0.2, 0.4]])
-    np.testing.assert_array_equal(lay.flag, [0.5, 0.5])
-    assert lay.flag_radius == 0.2 and lay.position_obs_indices == (0, 1)
-    assert arena_layout(SimpleNamespace()) is None
+def test_arena_layout_is_the_task_infos() -> None:
+    env = StubArenaEnv()
+    lay = arena_layout(env)
+    assert lay is STUB_ARENA and lay.position_obs_indices == (0, 1)
+    assert arena_layout(SimpleNamespace()) is None, "no task_info"
+    assert arena_layout(make_env(TASK)) is None, "a task without an arena"
+    with pytest.raises(ValueError, match="flag_radius"):
+        ArenaLayout(STUB_ARENA.bounds, (), (), (0.0, 0.0), 0.0, (0.0, 0.0), 0.1, 0.04)
+    with pytest.raises(ValueError, match="x_min > x_max"):
+        Rect("bad", x_min=1.0, x_max=0.0, y_min=0.0, y_max=1.0)
 
 
 def test_navigation_arena_views(tmp_path: Path) -> None:
     env = StubArenaEnv()
     layout = arena_layout(env)
-    assert layout is not None and layout.bounds == (-1.0, -1.0, 1.0, 1.0) and layout.flag_radius == 0.1
+    assert layout is not None and layout.bounds == Rect("floor", -1.0, 1.0, -1.0, 1.0) and layout.flag_radius == 0.1
     field = ReinforcementField(ARDRBFKernel.from_lengthscales(np.full(6, 0.7), 1.0), state_dim=4, capacity=50)
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -399,9 +398,9 @@ def test_navigation_run_records_the_arena(tmp_path: Path) -> None:
     assert len(rows["arena/value"]) == result.decisions // 40 + len(result.curve)
     assert len(rows["world/bodies/agent"]) == result.env_steps  # one control step per decision here
     layout = arena_layout(captured["env"])
-    assert layout is not None and layout.bounds == (-1.0, -1.0, 1.0, 1.0)
+    assert layout is not None and layout.bounds == Rect("floor", -1.0, 1.0, -1.0, 1.0)
     boxes = rows["arena/obstacles"][0]
-    assert len(boxes["Boxes2D:half_sizes"]) == len(layout.obstacles) >= 4
+    assert len(boxes["Boxes2D:half_sizes"]) == len(layout.rectangles()) >= 4
     np.testing.assert_allclose(rows["arena/flag"][0]["Points2D:positions"], [layout.flag])
     np.testing.assert_allclose(np.asarray(rows["world/target"][0]["Points3D:positions"])[0, :2], layout.flag)
     agent = captured["agent"]
@@ -411,3 +410,29 @@ def test_navigation_run_records_the_arena(tmp_path: Path) -> None:
     np.testing.assert_array_equal(depth_values(last), expected)
     xy = np.asarray(rows["arena/trajectory"][0]["LineStrips2D:strips"][0])
     assert xy.shape[1] == 2 and np.all(np.abs(xy) <= 1.0)
+
+
+@pytest.mark.skipif(NAV not in task_registry(), reason="no navigation task registered")
+def test_navigation_task_info_carries_the_arena_and_the_recorder_draws_it(tmp_path: Path) -> None:
+    env = make_env(NAV)
+    arena = env.unwrapped.task_info.arena
+    assert isinstance(arena, ArenaLayout) and arena_layout(env) is arena
+    assert arena.bounds == Rect("floor", -1.0, 1.0, -1.0, 1.0)
+    assert arena.flag == (0.7, 0.7) and arena.flag_radius == 0.08 and arena.position_obs_indices == (0, 1)
+    assert len(arena.walls) == 4 and {r.name for r in arena.obstacles} == {"trap_top", "trap_side", "shelf", "baffle"}
+    path = tmp_path / "arena.rrd"
+    rec = RerunRecorder(path, NAV, heatmap_every=0, render_every=0)
+    env.reset(seed=0)
+    rec.on_control_step(1, env)
+    rec.on_episode_end(1, 0.0)
+    rec.close()
+    rows = read_rows(path)
+    corners = np.asarray(rows["arena/bounds"][0]["LineStrips2D:strips"][0])
+    np.testing.assert_allclose(corners, [[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]])
+    boxes = rows["arena/obstacles"][0]
+    rects = arena.rectangles()
+    np.testing.assert_allclose(boxes["Boxes2D:centers"], [r.centre for r in rects], atol=1e-6)
+    np.testing.assert_allclose(boxes["Boxes2D:half_sizes"], [r.half_size for r in rects], atol=1e-6)
+    flag = rows["arena/flag"][0]
+    np.testing.assert_allclose(flag["Points2D:positions"], [[0.7, 0.7]], atol=1e-6)
+    np.testing.assert_allclose(flag["Points2D:radii"], [0.08], atol=1e-6)
