@@ -1,9 +1,10 @@
-"""Scalar fast paths of ``dm_control.utils.rewards.tolerance`` for the lean env loops.
+"""Scalar fast paths of ``dm_control.utils.rewards.tolerance`` for the tasks' reward functions.
 
-dm_control's ``tolerance`` is the definition (the tasks' dm_control ``Task`` classes call
-it); it goes through array machinery that costs several µs per call, more than a lean
-MuJoCo step. :func:`tolerance_gaussian` is the same formula for a scalar and the
-``gaussian`` sigmoid; ``tests/test_rewards.py`` checks it against dm_control's.
+dm_control's ``tolerance`` is the definition the task docstrings state; it goes through array
+machinery that costs several µs per call, more than a lean MuJoCo step. :func:`tolerance_gaussian`
+is the same formula for a scalar and the ``gaussian`` sigmoid, and each task family's one reward
+function (called by its dm_control ``Task`` and its lean env alike) uses it;
+``tests/test_rewards.py`` checks it, and those reward functions, against dm_control's.
 """
 
 from __future__ import annotations

@@ -154,7 +154,6 @@ from dm_control import mjcf
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.utils import rewards
 from dm_env import specs
 
 from grl_bench.envs import ArenaLayout, PrimitiveActions, Rect, TaskInfo  # noqa: F401  (Rect: re-exported)
@@ -196,7 +195,30 @@ REWARD_MARGINS = (2.0, 0.25)
 REWARD_VALUE_AT_MARGIN = 0.1
 
 
-# --------------------------------------------------------------------------- reward and score
+# --------------------------------------------------------------------------- start, reward and score
+# Written once: NavigationTask (dm_control) and NavigationEnv (the lean loop) both call these.
+
+
+def sample_start(rng: np.random.Generator | np.random.RandomState, layout: ArenaLayout = ARENA) -> Array:
+    """A start position uniform in the start square."""
+    return np.asarray(layout.start_centre) + rng.uniform(-layout.start_half_size, layout.start_half_size, 2)
+
+
+def initialize_episode(physics: NavigationPhysics, random: np.random.Generator | np.random.RandomState,
+                       start: Array | None = None) -> Array:
+    """The start state (module docstring): the agent at ``start`` (drawn with :func:`sample_start`
+    from ``random`` when None), at rest, its servos holding it there. Returns the start.
+
+    Writes positions, velocities and controls only; the caller resets the rest of the state
+    before (``mj_resetData``, or dm_control's ``reset_context``) and runs ``mj_forward`` after.
+    """
+    if start is None:
+        start = sample_start(random)
+    data = physics.data
+    data.qpos[:2] = start
+    data.qvel[:] = 0.0
+    data.ctrl[:] = start
+    return start
 
 
 def geodesic_reward(distance: float) -> float:
@@ -204,6 +226,13 @@ def geodesic_reward(distance: float) -> float:
     margin=m, sigmoid="gaussian", value_at_margin=REWARD_VALUE_AT_MARGIN)`` over m in REWARD_MARGINS."""
     return 0.5 * (tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGINS[0], REWARD_VALUE_AT_MARGIN)
                   + tolerance_gaussian(distance, 0.0, 0.0, REWARD_MARGINS[1], REWARD_VALUE_AT_MARGIN))
+
+
+def reward(x: float, y: float, field: GeodesicField | None = None) -> tuple[float, float]:
+    """(reward, geodesic distance g to the flag disk) of the agent's centre at (x, y): the
+    :func:`geodesic_reward` of g from ``field`` (default :func:`geodesic_field`)."""
+    g = (geodesic_field() if field is None else field).distance(x, y)
+    return geodesic_reward(g), g
 
 
 def spl(success: bool | Array, shortest: float | Array, taken: float | Array) -> float | Array:
@@ -487,11 +516,6 @@ def execute_decision(model: mujoco.MjModel, data: mujoco.MjData, controls: Array
     return length, entry
 
 
-def sample_start(rng: np.random.Generator, layout: ArenaLayout = ARENA) -> Array:
-    """A start position uniform in the start square."""
-    return np.asarray(layout.start_centre) + rng.uniform(-layout.start_half_size, layout.start_half_size, 2)
-
-
 # --------------------------------------------------------------------------- dm_control task
 
 
@@ -513,12 +537,8 @@ class NavigationTask(base.Task):
         self._field = geodesic_field()
 
     def initialize_episode(self, physics: NavigationPhysics) -> None:
-        """Random start in the start square, at rest."""
-        start = np.asarray(ARENA.start_centre) + self.random.uniform(-ARENA.start_half_size,
-                                                                     ARENA.start_half_size, 2)
-        physics.data.qpos[:2] = start
-        physics.data.qvel[:] = 0.0
-        physics.data.ctrl[:] = start
+        """Random start in the start square, at rest (:func:`initialize_episode`)."""
+        initialize_episode(physics, self.random)
         self._decisions = 0
         super().initialize_episode(physics)
 
@@ -539,11 +559,9 @@ class NavigationTask(base.Task):
         return OrderedDict(position=physics.body_position(), velocity=physics.body_velocity())
 
     def get_reward(self, physics: NavigationPhysics) -> float:
-        """``tolerance`` of the geodesic distance to the flag disk (1 inside it)."""
+        """The geodesic reward of the agent's position (:func:`reward`; 1 inside the flag)."""
         x, y = physics.body_position()
-        g = self._field.distance(float(x), float(y))
-        return float(np.mean([rewards.tolerance(g, bounds=(0.0, 0.0), margin=m, sigmoid="gaussian",
-                                                value_at_margin=REWARD_VALUE_AT_MARGIN) for m in REWARD_MARGINS]))
+        return reward(float(x), float(y), self._field)[0]
 
     def get_termination(self, physics: NavigationPhysics) -> float | None:
         """1 (truncation) at the decision cap, else None — never terminal."""
@@ -636,15 +654,13 @@ class NavigationEnv(gymnasium.Env[Array, Array]):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Array, dict]:
         """Random start in the start square (or ``options["start"]``), at rest."""
         super().reset(seed=seed)
+        start = None
         if options is not None and "start" in options:
             start = np.asarray(options["start"], dtype=np.float64).reshape(2)
             if not planner().is_free(start):
                 raise ValueError(f"start {start.tolist()} is not free space of the arena")
-        else:
-            start = sample_start(self.np_random)
         mujoco.mj_resetData(self._model, self._data)
-        self._data.qpos[:2] = start
-        self._data.ctrl[:] = start
+        start = initialize_episode(self.physics, self.np_random, start)
         mujoco.mj_forward(self._model, self._data)
         self._path_length = 0.0
         self._shortest = shortest_path_to_flag(start)
@@ -673,8 +689,8 @@ class NavigationEnv(gymnasium.Env[Array, Array]):
             else:
                 self._path_length += entry
                 self._success = True
-        distance = self._field.distance(float(qpos[0]), float(qpos[1]))
-        return self._obs(), geodesic_reward(distance), False, False, self._info(distance)
+        r, distance = reward(float(qpos[0]), float(qpos[1]), self._field)
+        return self._obs(), r, False, False, self._info(distance)
 
     def render(self) -> Array | None:  # type: ignore[override]
         """An RGB frame from the top-down camera (needs MUJOCO_GL=egl or similar)."""

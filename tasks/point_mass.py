@@ -53,7 +53,6 @@ from dm_control import mjcf
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.utils import rewards
 
 from grl_bench.envs import PrimitiveActions, TaskInfo
 from grl_bench.kernel import Array
@@ -118,15 +117,38 @@ class PointMassPhysics(dm_mujoco.Physics):
         return float(np.linalg.norm(self.mass_to_target()) / np.sqrt(self.model.nu / 2))
 
 
+# Written once: PointMassTask (dm_control) and PointMassEnv (the lean loop) both call these two.
+
+
+def initialize_episode(physics: PointMassPhysics, random: np.random.Generator | np.random.RandomState) -> Array:
+    """The start state (module docstring), drawn from ``random``: positions uniform in
+    [−0.25, 0.25]^d, velocities 0, then the target uniform in [−0.2, 0.2]^d, placed in the
+    target geoms. Returns the target.
+
+    Writes positions, velocities and the target only; the caller resets the rest of the state
+    before (``mj_resetData``, or dm_control's ``reset_context``) and runs ``mj_forward`` after.
+    """
+    d = physics.model.nu
+    physics.data.qpos[:] = random.uniform(-0.25, 0.25, d)
+    physics.data.qvel[:] = 0.0
+    target = random.uniform(-0.2, 0.2, d)
+    physics.set_target(target)
+    return target
+
+
+def reward(to_target: Array) -> tuple[float, float]:
+    """(reward, normalised distance) of target − q (shape (d,)): the distance is
+    ‖target − q‖ / √(d/2), the reward dm_control's ``tolerance`` of it (module docstring)."""
+    dist = math.sqrt(float(to_target @ to_target)) / math.sqrt(to_target.shape[0] / 2)
+    return tolerance_gaussian(dist, 0.0, TARGET_SIZE, MARGIN), dist
+
+
 class PointMassTask(base.Task):
     """dm_control Task of the family (used by ``control.Environment`` and the perf benchmark)."""
 
     def initialize_episode(self, physics: PointMassPhysics) -> None:
-        """Random start and target, as in the Gymnasium env."""
-        d = physics.model.nu
-        physics.data.qpos[:] = self.random.uniform(-0.25, 0.25, d)
-        physics.data.qvel[:] = 0.0
-        physics.set_target(self.random.uniform(-0.2, 0.2, d))
+        """Random start and target (:func:`initialize_episode`)."""
+        initialize_episode(physics, self.random)
         super().initialize_episode(physics)
 
     def get_observation(self, physics: PointMassPhysics) -> dict[str, Array]:
@@ -134,8 +156,8 @@ class PointMassTask(base.Task):
         return {"to_target": physics.mass_to_target(), "velocity": physics.velocity().copy()}
 
     def get_reward(self, physics: PointMassPhysics) -> float:
-        """dm_control tolerance on the normalised distance."""
-        return float(rewards.tolerance(physics.mass_to_target_dist(), bounds=(0, TARGET_SIZE), margin=MARGIN))
+        """Tolerance on the normalised distance (:func:`reward`)."""
+        return reward(physics.mass_to_target())[0]
 
 
 def make_physics(d: int) -> PointMassPhysics:
@@ -195,7 +217,6 @@ class PointMassEnv(gymnasium.Env[Array, Array]):
         # views into MjData, cached: each attribute access builds a new array object
         self._ctrl, self._qpos, self._qvel = self._data.ctrl, self._data.qpos, self._data.qvel
         self._target = np.zeros(d)
-        self._norm = float(np.sqrt(d / 2))
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * d,), np.float64)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (d,), np.float64)
         self.task_info = TaskInfo(
@@ -212,9 +233,7 @@ class PointMassEnv(gymnasium.Env[Array, Array]):
         """Random start and target (module docstring)."""
         super().reset(seed=seed)
         mujoco.mj_resetData(self._model, self._data)
-        self._data.qpos[:] = self.np_random.uniform(-0.25, 0.25, self.d)
-        self._target = self.np_random.uniform(-0.2, 0.2, self.d)
-        self.physics.set_target(self._target)
+        self._target = initialize_episode(self.physics, self.np_random)
         mujoco.mj_forward(self._model, self._data)
         return self._obs(), {}
 
@@ -226,10 +245,8 @@ class PointMassEnv(gymnasium.Env[Array, Array]):
         obs = np.empty(2 * d)
         np.subtract(self._target, self._qpos, out=obs[:d])
         obs[d:] = self._qvel
-        to_target = obs[:d]
-        dist = math.sqrt(float(to_target @ to_target)) / self._norm
-        reward = tolerance_gaussian(dist, 0.0, TARGET_SIZE, MARGIN)
-        return obs, reward, False, False, {"distance": dist}
+        r, dist = reward(obs[:d])
+        return obs, r, False, False, {"distance": dist}
 
     def render(self) -> Array | None:  # type: ignore[override]
         """An RGB frame from the fixed camera (needs MUJOCO_GL=egl or similar)."""

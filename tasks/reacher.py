@@ -75,7 +75,6 @@ from dm_control import mjcf
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.utils import rewards
 
 from grl_bench.envs import PrimitiveActions, TaskInfo
 from grl_bench.kernel import Array
@@ -171,15 +170,37 @@ class ReacherPhysics(dm_mujoco.Physics):
         return float(np.linalg.norm(self.finger_to_target()))
 
 
+# Written once: ReacherTask (dm_control) and ReacherEnv (the lean loop) both call these two.
+
+
+def initialize_episode(physics: ReacherPhysics, random: np.random.Generator | np.random.RandomState) -> None:
+    """The start state (module docstring), drawn from ``random``: joint angles uniform in
+    [−π, π), velocities 0, then the target's radius uniform in TARGET_RADIUS and its angle
+    uniform in [0, 2π), placed in the target geom.
+
+    Writes positions, velocities and the target only; the caller resets the rest of the state
+    before (``mj_resetData``, or dm_control's ``reset_context``) and runs ``mj_forward`` after.
+    """
+    n = physics.model.nu
+    physics.data.qpos[:] = random.uniform(-np.pi, np.pi, n)
+    physics.data.qvel[:] = 0.0
+    radius = random.uniform(*TARGET_RADIUS)
+    physics.set_target(target_position(radius, random.uniform(0, 2 * np.pi)))
+
+
+def reward(dx: float, dy: float) -> tuple[float, float]:
+    """(reward, distance) of target − fingertip = (dx, dy): dm_control's ``tolerance`` of the
+    distance ‖target − fingertip‖ (module docstring)."""
+    dist = math.hypot(dx, dy)
+    return tolerance_gaussian(dist, 0.0, TARGET_SIZE, MARGIN), dist
+
+
 class ReacherTask(base.Task):
     """dm_control Task of the family (used by ``control.Environment`` and the perf benchmark)."""
 
     def initialize_episode(self, physics: ReacherPhysics) -> None:
-        """Random joint angles and target, as in the Gymnasium env."""
-        n = physics.model.nu
-        physics.data.qpos[:] = self.random.uniform(-np.pi, np.pi, n)
-        physics.data.qvel[:] = 0.0
-        physics.set_target(target_position(self.random.uniform(*TARGET_RADIUS), self.random.uniform(0, 2 * np.pi)))
+        """Random joint angles and target (:func:`initialize_episode`)."""
+        initialize_episode(physics, self.random)
         super().initialize_episode(physics)
 
     def get_observation(self, physics: ReacherPhysics) -> dict[str, Array]:
@@ -193,8 +214,9 @@ class ReacherTask(base.Task):
         }
 
     def get_reward(self, physics: ReacherPhysics) -> float:
-        """dm_control tolerance on the fingertip-to-target distance."""
-        return float(rewards.tolerance(physics.finger_to_target_dist(), bounds=(0, TARGET_SIZE), margin=MARGIN))
+        """Tolerance on the fingertip-to-target distance (:func:`reward`)."""
+        dx, dy = physics.finger_to_target()
+        return reward(float(dx), float(dy))[0]
 
 
 def target_position(radius: float, angle: float) -> Array:
@@ -280,7 +302,6 @@ class ReacherEnv(gymnasium.Env[Array, Array]):
         self._ctrl = self._data.ctrl
         self._sensordata = self._data.sensordata
         self._obs_index = observation_index(n)
-        self._target_pos = self._model.geom_pos[self.physics.model.name2id("target", "geom")]
         self._link_ids = [self.physics.model.name2id(f"link{i}", "body") for i in range(n)]
         mujoco.mj_forward(self._model, self._data)
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (3 * n + 2,), np.float64)
@@ -296,9 +317,7 @@ class ReacherEnv(gymnasium.Env[Array, Array]):
         """Random joint angles and target (module docstring)."""
         super().reset(seed=seed)
         mujoco.mj_resetData(self._model, self._data)
-        self._data.qpos[:] = self.np_random.uniform(-np.pi, np.pi, self.n)
-        radius = self.np_random.uniform(*TARGET_RADIUS)
-        self._target_pos[:2] = target_position(radius, self.np_random.uniform(0, 2 * np.pi))
+        initialize_episode(self.physics, self.np_random)
         mujoco.mj_forward(self._model, self._data)
         return self._sensordata[self._obs_index], {}
 
@@ -310,9 +329,8 @@ class ReacherEnv(gymnasium.Env[Array, Array]):
         mujoco.mj_step2(self._model, self._data)
         mujoco.mj_step1(self._model, self._data)
         obs = self._sensordata[self._obs_index]
-        dist = math.hypot(obs[-2], obs[-1])
-        reward = tolerance_gaussian(dist, 0.0, TARGET_SIZE, MARGIN)
-        return obs, reward, False, False, {"distance": dist}
+        r, dist = reward(obs[-2], obs[-1])
+        return obs, r, False, False, {"distance": dist}
 
     def render(self) -> Array | None:  # type: ignore[override]
         """An RGB frame from the fixed camera (needs MUJOCO_GL=egl or similar)."""

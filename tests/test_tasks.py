@@ -111,3 +111,37 @@ def test_catalog_agrees_with_the_env_modules() -> None:
     assert catalog.REACHER_LINKS == reacher.LINKS and catalog.REACHER_ACTION_REPEAT == reacher.ACTION_REPEAT
     assert catalog.NAVIGATION_WAYPOINTS == navigation.WAYPOINT_COUNTS
     assert catalog.NAVIGATION_MAX_DECISIONS == navigation.MAX_DECISIONS
+
+
+@pytest.mark.parametrize("family", ["point_mass", "reacher", "navigation"])
+def test_task_and_lean_env_share_one_reward_and_one_start(family: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The dm_control Task and the lean Gymnasium env of a family both call the module's one
+    ``initialize_episode`` and one ``reward``: the task is written once."""
+    import importlib
+
+    module = importlib.import_module(f"tasks.{family}")
+    calls: dict[str, list[str]] = {"initialize_episode": [], "reward": []}
+    caller = {"who": ""}
+    for name in calls:
+        original = getattr(module, name)
+
+        def spy(*args, _name=name, _original=original, **kwargs):  # noqa: ANN002, ANN003, ANN202
+            calls[_name].append(caller["who"])
+            return _original(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, spy)
+    make_lean, make_dm = {
+        "point_mass": (lambda: module.PointMassEnv(2), lambda: module.dm_control_environment(2, seed=0)),
+        "reacher": (lambda: module.ReacherEnv(2), lambda: module.dm_control_environment(2, seed=0)),
+        "navigation": (lambda: module.NavigationEnv("polar"), lambda: module.dm_control_environment("polar", seed=0)),
+    }[family]
+    caller["who"] = "lean"
+    env = make_lean()
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape))
+    caller["who"] = "dm"
+    dm_env = make_dm()
+    dm_env.reset()
+    dm_env.step(np.zeros(dm_env.action_spec().shape))
+    for name, who in calls.items():
+        assert {"lean", "dm"} <= set(who), (name, who)
