@@ -17,7 +17,8 @@ from grl_bench.agent import agent_class, agent_names, make_agent, parse_override
 from grl_bench.envs import task_registry
 from grl_bench.runner import RunConfig, run
 
-LEARNERS = [n for n in agent_names() if n not in ("random", "oracle")]
+BASELINES = ("sac", "td3")  # the reference deep-RL agents: tests/test_baselines.py
+LEARNERS = [n for n in agent_names() if n not in ("random", "oracle", *BASELINES)]
 FAMILY_IDS = ["grl_bench/PointMass-d2-v0", "grl_bench/Reacher-2link-v0", "grl_bench/Navigation-Polar-v0"]
 SMOKE_IDS = [t for t in FAMILY_IDS if t in task_registry()]
 

@@ -1,0 +1,631 @@
+"""Reference deep-RL agents ``sac`` and ``td3``: skrl's JAX SAC and TD3, one decision at a time (issue 11).
+
+The algorithms are the library's (``skrl.agents.jax.sac.SAC``, ``skrl.agents.jax.td3.TD3``,
+skrl 2.1 with jax, flax and optax — no torch): their losses, twin critics, target networks,
+Adam steps, entropy tuning (SAC), delayed actor and target smoothing (TD3) run unchanged.
+This module drives them from the suite's :class:`~grl_bench.agent.Agent` protocol as skrl's
+``SequentialTrainer`` does with one environment:
+
+* ``act(s)`` → ``skrl_agent.act(s, timestep=t)`` (a policy sample; TD3 adds its exploration
+  noise); ``act(s, greedy=True)`` → the policy's mean action, what skrl's own trainers
+  evaluate with (``stochastic_evaluation=False``).
+* ``update(s, a, r, s′, a′, terminated, episode_end)`` → ``record_transition`` then
+  ``post_interaction(timestep=t)``: (s, a, r, s′, terminated) goes into the replay memory
+  and skrl takes its gradient step(s) once ``t >= learning_starts``.
+* The one difference from skrl's loop is the suite's SARSA order: a′ is sampled before the
+  update of decision t (skrl samples it after), i.e. with a policy one gradient step older.
+
+Hyperparameters are skrl's published defaults (``SAC_CFG`` / ``TD3_CFG``); what skrl leaves
+to the user (the networks, the replay size, TD3's noises) is taken from skrl's Gymnasium
+Pendulum examples (``examples/gymnasium/jax_gymnasium_pendulum_{sac,td3}.py``). The README
+("Reference baselines") has the table and the reasons for each deviation.
+
+Rules chosen here (each measured or checked in the skrl 2.1.1 source):
+
+* **SAC's policy is tanh-squashed** (:class:`SquashedGaussianMixin`, Haarnoja et al. 2018,
+  App. C). skrl's example policy (``GaussianMixin``) samples an unsquashed Gaussian around a
+  tanh mean and leaves the box to the environment's clipping. On PointMass-d2 (seed 0) that
+  policy's mean ran into a corner of the box within 250 decisions and log σ grew to its cap
+  (2.0) while α fell: the greedy return stayed at 35 (random: 222) up to 30k env steps, with
+  or without skrl's ``clip_actions``. With the squashed policy, same everything else: 702 at
+  10k and 937 at 20k env steps (oracle 936).
+* **Fresh noise in SAC's policy loss** (:class:`KeyStream`). skrl's mixins keep their PRNG
+  key and counter in Python attributes, which ``jax.jit`` reads once, at trace time: in
+  skrl's compiled ``_update_policy`` the reparameterisation noise is the same at every
+  gradient step (the counter moved twice in 36 updates). Here every policy call gets its key
+  through skrl's state-preprocessor slot (the tasks have no separate state), drawn from the
+  agent's generator.
+* **Seeding.** Everything random derives from the agent's ``seed``: each network gets its
+  own initialisation key (skrl's default, one global key, initialises the twin critics —
+  and their targets — identically, so they stay equal), the sampling keys come from the
+  agent's generator, and the replay memory samples with it (skrl's ``RandomMemory`` uses
+  NumPy's global one).
+* **Replay memory in NumPy** (:class:`SeededMemory`): the same circular buffer and uniform
+  sampling without replacement as skrl's ``RandomMemory``, which keeps JAX arrays (every
+  write copies the buffer, every batch is five eager gathers: half a decision's time here).
+  Target networks are soft-updated by one compiled call (:class:`JitPolyak`), same formula.
+* **Observations** are fed as the env gives them (skrl's default: no preprocessor); the
+  reward is the runner's decision reward (the mean control-step reward of the decision).
+* **Threads**: importing this module before jax sets ``JAX_PLATFORMS=cpu`` and a one-thread
+  XLA CPU client (``PJRT_NPROC=1``, plus ``--xla_cpu_multi_thread_eigen=false``), unless
+  already set, so parallel workers do not compete. (``XLA_FLAGS`` alone does not do it with
+  jaxlib 0.10: a 2048² matmul still ran on 4 threads.)
+* **Save → load → continue** restores every network, target network and optimizer state,
+  the entropy coefficient, the replay memory, the noise keys and the counters — NumPy arrays
+  only in the state — so a restored agent continues exactly (``tests/test_baselines.py``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+if "jax" not in sys.modules:  # must precede the first jax import to take effect
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    os.environ.setdefault("PJRT_NPROC", "1")  # size of the XLA CPU client's intra-op thread pool
+    if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false").strip()
+
+from dataclasses import dataclass  # noqa: E402
+from typing import Any, ClassVar, TypeVar  # noqa: E402
+
+import gymnasium  # noqa: E402
+import numpy as np  # noqa: E402
+
+try:
+    import flax
+    import flax.linen as nn
+    import jax
+    import jax.numpy as jnp
+    from skrl import config as skrl_config
+    from skrl.agents.jax.sac import SAC, SAC_CFG
+    from skrl.agents.jax.td3 import TD3, TD3_CFG
+    from skrl.memories.jax import RandomMemory
+    from skrl.models.jax import DeterministicMixin, Model
+    from skrl.resources.noises.jax import GaussianNoise
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError(f"the sac/td3 baselines need skrl with JAX: pip install 'grl-bench[baselines]' ({exc})") from exc
+
+from grl_bench.agent import Agent, AgentConfig  # noqa: E402
+from grl_bench.kernel import Array  # noqa: E402
+
+CPU = jax.devices("cpu")[0]
+skrl_config.jax.device = CPU
+
+
+def _hidden(text: str) -> tuple[int, ...]:
+    return tuple(int(h) for h in text.split(",") if h.strip())
+
+
+def _valid_hidden(text: str) -> bool:
+    try:
+        sizes = _hidden(text)
+    except ValueError:
+        return False
+    return len(sizes) >= 1 and all(h >= 1 for h in sizes)
+
+
+# ---------------------------------------------------------------------- networks
+@jax.jit
+def _polyak(target: Any, source: Any, polyak: Any) -> Any:
+    return jax.tree_util.tree_map(lambda t, s: polyak * s + (1 - polyak) * t, target, source)
+
+
+class JitPolyak:
+    """skrl's soft target update θ ← (1 − ρ) θ + ρ θ_net as one compiled call instead of one eager op per leaf."""
+
+    def update_parameters(self, model: Any, *, polyak: float = 1.0) -> None:
+        """Hard copy when ρ = 1, else the soft update (Model.update_parameters)."""
+        if polyak == 1:
+            self.state_dict = self.state_dict.replace(params=model.state_dict.params)
+        else:
+            self.state_dict = self.state_dict.replace(
+                params=_polyak(self.state_dict.params, model.state_dict.params, jnp.float32(polyak)))
+
+
+def _mlp(x: Any, hidden: tuple[int, ...]) -> Any:
+    for h in hidden:
+        x = nn.relu(nn.Dense(h)(x))
+    return x
+
+
+LOG_SQRT_2PI = 0.5 * float(np.log(2.0 * np.pi))
+
+
+@jax.jit
+def _squashed_gaussian(loc: Any, log_std: Any, min_log_std: float, max_log_std: float, centre: float, half: float,
+                       key: Any) -> tuple[Any, Any, Any, Any]:
+    """a = c + h·tanh(u), u ~ N(loc, σ²); log π(a) with the tanh change of variables (Haarnoja et al. 2018, App. C)."""
+    log_std = jnp.broadcast_to(jnp.clip(log_std, min_log_std, max_log_std), loc.shape)
+    std = jnp.exp(log_std)
+    eps = jax.random.normal(key, loc.shape)
+    u = loc + std * eps
+    log_prob = -0.5 * eps**2 - log_std - LOG_SQRT_2PI
+    log_prob -= jnp.log(half) + 2.0 * (jnp.log(2.0) - u - jax.nn.softplus(-2.0 * u))  # log |da/du|
+    return centre + half * jnp.tanh(u), log_prob.sum(axis=-1, keepdims=True), centre + half * jnp.tanh(loc), log_std
+
+
+class SquashedGaussianMixin:
+    """A skrl model mixin (the ``GaussianMixin`` interface) for SAC's tanh-squashed Gaussian policy.
+
+    skrl's ``GaussianMixin`` samples an unsquashed Gaussian and leaves the box to clipping; on
+    this suite's box-bounded tasks that policy's mean ran into a corner of the box and its σ
+    grew without bound (README, "Reference baselines"). This mixin is SAC's own policy class.
+
+    The sampling key comes from ``inputs["states"]`` when present (see :class:`KeyStream`),
+    so the reparameterisation noise is fresh in skrl's compiled policy loss too; skrl's mixins
+    read their key from Python state, which a ``jax.jit`` trace freezes into a constant.
+    """
+
+    def __init__(self, *, low: float, high: float, min_log_std: float, max_log_std: float) -> None:
+        self._sq = ((high + low) / 2.0, (high - low) / 2.0, min_log_std, max_log_std)
+        flax.linen.Module.__post_init__(self)  # as skrl's mixins: the Model's own __init__ bypasses Flax's
+
+    def act(self, inputs: dict[str, Any], *, role: str = "",
+            params: Any = None) -> tuple[Any, dict[str, Any]]:
+        """Sample actions; outputs carry ``log_prob``, ``mean_actions`` (the squashed mean) and ``log_std``."""
+        key = inputs.get("states")
+        if key is None:
+            raise ValueError("SquashedGaussianMixin needs a PRNG key in inputs['states'] (KeyStream)")
+        loc, outputs = self.apply(self.state_dict.params if params is None else params, inputs, role)
+        centre, half, lo, hi = self._sq
+        actions, log_prob, mean, log_std = _squashed_gaussian(loc, outputs["log_std"], lo, hi, centre, half, key)
+        outputs.update(log_prob=log_prob, mean_actions=mean, log_std=log_std, stddev=jnp.exp(log_std))
+        return actions, outputs
+
+
+class KeyStream:
+    """skrl's "state preprocessor" slot used as a key source: returns a fresh PRNG key per call.
+
+    The tasks have no separate state (``state_space=None``), so skrl passes ``None`` through
+    this preprocessor into every policy input (acting, the critic target's next actions and
+    the policy loss); the key is drawn from the agent's generator, so the agent's seed (and a
+    saved state) determines it.
+    """
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+
+    def __call__(self, states: Any, train: bool = False, inverse: bool = False) -> Any:
+        """A raw threefry key [0, k], k uniform on 32 bits."""
+        return np.array([0, self.rng.integers(0, 2**32)], dtype=np.uint32)
+
+
+def _model_classes(hidden: tuple[int, ...], low: float, high: float, min_log_std: float,
+                   max_log_std: float) -> tuple[type, type, type]:
+    """skrl's Pendulum-example networks (ReLU MLP of widths ``hidden``; the deterministic actor's
+    output tanh-scaled to the box) and SAC's squashed Gaussian policy on the same trunk with the
+    example's state-independent log σ.
+
+    The constructors keep skrl's signature: Flax clones a module by calling it with its fields.
+    """
+    centre, half = (high + low) / 2.0, (high - low) / 2.0
+
+    class GaussianActor(JitPolyak, SquashedGaussianMixin, Model):  # type: ignore[misc]
+        def __init__(self, observation_space: Any, state_space: Any, action_space: Any, device: Any,
+                     **kwargs: Any) -> None:
+            Model.__init__(self, observation_space=observation_space, state_space=state_space,
+                           action_space=action_space, device=device, **kwargs)
+            SquashedGaussianMixin.__init__(self, low=low, high=high, min_log_std=min_log_std,
+                                           max_log_std=max_log_std)
+
+        @nn.compact
+        def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
+            x = nn.Dense(self.num_actions)(_mlp(inputs["observations"], hidden))
+            log_std = self.param("log_std", lambda _: jnp.zeros(self.num_actions))
+            return x, {"log_std": log_std}
+
+    class DeterministicActor(JitPolyak, DeterministicMixin, Model):  # type: ignore[misc]
+        def __init__(self, observation_space: Any, state_space: Any, action_space: Any, device: Any,
+                     **kwargs: Any) -> None:
+            Model.__init__(self, observation_space=observation_space, state_space=state_space,
+                           action_space=action_space, device=device, **kwargs)
+            DeterministicMixin.__init__(self, clip_actions=False)
+
+        @nn.compact
+        def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
+            x = nn.Dense(self.num_actions)(_mlp(inputs["observations"], hidden))
+            return centre + half * nn.tanh(x), {}
+
+    class Critic(JitPolyak, DeterministicMixin, Model):  # type: ignore[misc]
+        def __init__(self, observation_space: Any, state_space: Any, action_space: Any, device: Any,
+                     **kwargs: Any) -> None:
+            Model.__init__(self, observation_space=observation_space, state_space=state_space,
+                           action_space=action_space, device=device, **kwargs)
+            DeterministicMixin.__init__(self)
+
+        @nn.compact
+        def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
+            x = jnp.concatenate([inputs["observations"], inputs["taken_actions"]], axis=-1)
+            return nn.Dense(1)(_mlp(x, hidden)), {}
+
+    return GaussianActor, DeterministicActor, Critic
+
+
+class SeededMemory(RandomMemory):  # type: ignore[misc]
+    """skrl's ``RandomMemory`` (uniform batches without replacement, a circular buffer of
+    ``memory_size`` transitions) kept in NumPy and drawing from the agent's generator.
+
+    skrl stores the buffer as JAX arrays, so every write copies the whole buffer and every
+    batch is a chain of eager gathers (about half of a decision's time here), and it samples
+    with NumPy's global generator. The sampling rule is unchanged.
+    """
+
+    def __init__(self, rng: np.random.Generator, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        if self.num_envs != 1:
+            raise ValueError("SeededMemory holds one environment's transitions")
+        self._rng = rng
+
+    def create_tensor(self, name: str, *, size: Any, dtype: Any = None, keep_dimensions: bool = False) -> bool:
+        """A (memory_size, size) NumPy buffer (NaN-filled for floats, as skrl's)."""
+        if size is None:
+            return False
+        if keep_dimensions:
+            raise NotImplementedError("keep_dimensions is not used by SAC/TD3")
+        from skrl.utils.spaces.jax import compute_space_size
+
+        width = compute_space_size(size, occupied_size=True)
+        dt = np.dtype(dtype if dtype is not None else np.float32)
+        if name in self.tensors:
+            if self.tensors[name].shape[-1] != width or self.tensors[name].dtype != dt:
+                raise ValueError(f"tensor {name!r} exists with another size or dtype")
+            return False
+        buf = np.zeros((self.memory_size, width), dtype=dt)
+        if np.issubdtype(dt, np.floating):
+            buf[:] = np.nan
+        self.tensors[name] = buf
+        return True
+
+    def add_samples(self, **tensors: Any) -> None:
+        """Store one transition (arrays of shape (1, size)) at the write index; wrap when full."""
+        for name, tensor in tensors.items():
+            if name in self.tensors and tensor is not None:
+                self.tensors[name][self.memory_index] = np.asarray(tensor).reshape(-1)
+        self.memory_index += 1
+        if self.memory_index >= self.memory_size:
+            self.memory_index = 0
+            self.filled = True
+
+    def sample(self, names: list[str], *, batch_size: int, mini_batches: int = 1,
+               sequence_length: int = 1) -> list[list[Any]]:
+        """A uniform batch (without replacement unless ``replacement``), as RandomMemory.sample."""
+        if sequence_length != 1:
+            raise NotImplementedError("sequence sampling is not used by SAC/TD3")
+        size = len(self)
+        if self._replacement:
+            indexes = self._rng.integers(0, size, batch_size)
+        else:
+            indexes = self._rng.choice(size, min(batch_size, size), replace=False)
+        self.sampling_indexes = indexes
+        return self.sample_by_index(names=names, indexes=indexes, mini_batches=mini_batches)
+
+    def sample_by_index(self, names: list[str], *, indexes: Any, mini_batches: int = 1) -> list[list[Any]]:
+        """The rows ``indexes`` of each named tensor (None for a tensor that does not exist)."""
+        batches = np.array_split(indexes, mini_batches) if mini_batches > 1 else [indexes]
+        return [[self.tensors[n][b] if n in self.tensors else None for n in names] for b in batches]
+
+    def state_dict(self) -> dict[str, Any]:
+        """Tensors and the circular-buffer indices."""
+        return {"tensors": {k: v.copy() for k, v in self.tensors.items()}, "filled": self.filled,
+                "memory_index": self.memory_index}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        for k, v in state["tensors"].items():
+            if self.tensors[k].shape != v.shape:
+                raise ValueError(f"replay tensor {k!r} has shape {v.shape}, this agent's {self.tensors[k].shape}")
+            self.tensors[k] = np.array(v, dtype=self.tensors[k].dtype)
+        self.filled = bool(state["filled"])
+        self.memory_index = int(state["memory_index"])
+
+
+def _to_numpy(tree: Any) -> list[np.ndarray]:
+    return [np.array(leaf) for leaf in jax.tree_util.tree_leaves(tree)]
+
+
+def _from_numpy(like: Any, leaves: list[np.ndarray]) -> Any:
+    ref = jax.tree_util.tree_leaves(like)
+    if len(ref) != len(leaves) or any(np.shape(r) != np.shape(x) for r, x in zip(ref, leaves, strict=True)):
+        raise ValueError("saved parameters do not match this agent's networks (other task or hidden sizes?)")
+    return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(like),
+                                        [jnp.asarray(x, dtype=r.dtype) for r, x in zip(ref, leaves, strict=True)])
+
+
+# ---------------------------------------------------------------------- configs
+@dataclass(frozen=True)
+class DeepRLConfig(AgentConfig):
+    """What SAC and TD3 share; defaults are skrl's (``*_CFG``) or its Pendulum example's (README)."""
+
+    gamma: float = 0.99
+    """Discount factor (skrl ``discount_factor``, default 0.99)."""
+    batch_size: int = 64
+    """Transitions per gradient step (skrl default 64)."""
+    polyak: float = 0.005
+    """Target-network averaging rate (skrl default 0.005)."""
+    learning_rate: float = 1e-3
+    """Adam step of every network (skrl default 1e-3)."""
+    gradient_steps: int = 1
+    """Gradient steps per decision (skrl default 1)."""
+    learning_starts: int = 64
+    """Decisions before the first gradient step (skrl's default is 0; 64 = one full batch, see README)."""
+    random_timesteps: int = 0
+    """Decisions with uniform random actions first (skrl default 0; drawn from the agent's generator)."""
+    grad_norm_clip: float = 0.0
+    """Global gradient-norm clip, 0 = off (skrl default)."""
+    memory_size: int = 15000
+    """Replay capacity in decisions (skrl has no default; its Pendulum examples use 15000)."""
+    hidden_sizes: str = "400,300"
+    """Hidden ReLU layers of every network, comma-separated (skrl's Pendulum examples: 400, 300)."""
+
+    def _check_common(self) -> None:
+        self._validate({
+            "gamma": (0.0 <= self.gamma < 1.0, "0.0 <= gamma < 1.0"),
+            "batch_size": (self.batch_size >= 1, "batch_size >= 1"),
+            "polyak": (0.0 < self.polyak <= 1.0, "0.0 < polyak <= 1.0"),
+            "learning_rate": (self.learning_rate > 0.0, "learning_rate > 0.0"),
+            "gradient_steps": (self.gradient_steps >= 1, "gradient_steps >= 1"),
+            "learning_starts": (self.learning_starts >= 1, "learning_starts >= 1 (the memory must hold a transition)"),
+            "random_timesteps": (self.random_timesteps >= 0, "random_timesteps >= 0"),
+            "grad_norm_clip": (self.grad_norm_clip >= 0.0, "grad_norm_clip >= 0.0"),
+            "memory_size": (self.memory_size >= 1, "memory_size >= 1"),
+            "hidden_sizes": (_valid_hidden(self.hidden_sizes), "comma-separated positive layer widths, e.g. 400,300"),
+        })
+
+
+@dataclass(frozen=True)
+class SACConfig(DeepRLConfig):
+    """skrl ``SAC_CFG`` defaults; the Gaussian policy's log-σ bounds are the example's."""
+
+    learn_entropy: bool = True
+    """Tune the entropy coefficient α (skrl default True)."""
+    initial_entropy_value: float = 0.2
+    """Initial α (skrl default 0.2)."""
+    target_entropy: float = 0.0
+    """Target entropy; 0 means skrl's default −d_a."""
+    min_log_std: float = -20.0
+    """Lower clamp of the policy's log σ (skrl's GaussianMixin default and example)."""
+    max_log_std: float = 2.0
+    """Upper clamp of the policy's log σ (skrl's GaussianMixin default and example)."""
+
+    def __post_init__(self) -> None:
+        self._check_common()
+        self._validate({
+            "initial_entropy_value": (self.initial_entropy_value > 0.0, "initial_entropy_value > 0.0"),
+            "max_log_std": (self.max_log_std > self.min_log_std, "max_log_std > min_log_std"),
+        })
+
+
+@dataclass(frozen=True)
+class TD3Config(DeepRLConfig):
+    """skrl ``TD3_CFG`` defaults; the two noises (which skrl leaves unset) are the example's."""
+
+    policy_delay: int = 2
+    """Critic steps per actor and target step (skrl default 2)."""
+    exploration_std: float = 0.1
+    """σ of the Gaussian exploration noise (skrl's example: GaussianNoise(0, 0.1)); 0 = none."""
+    smooth_std: float = 0.2
+    """σ of the target-policy smoothing noise (skrl's example: GaussianNoise(0, 0.2)); 0 = none."""
+    smooth_clip: float = 0.5
+    """Clip of the smoothing noise (skrl default 0.5)."""
+
+    def __post_init__(self) -> None:
+        self._check_common()
+        self._validate({
+            "policy_delay": (self.policy_delay >= 1, "policy_delay >= 1"),
+            "exploration_std": (self.exploration_std >= 0.0, "exploration_std >= 0.0"),
+            "smooth_std": (self.smooth_std >= 0.0, "smooth_std >= 0.0"),
+            "smooth_clip": (self.smooth_clip > 0.0, "smooth_clip > 0.0"),
+        })
+
+
+# ---------------------------------------------------------------------- the agents
+DC = TypeVar("DC", bound=DeepRLConfig)
+"""The config type of a skrl agent."""
+
+
+class SkrlAgent(Agent[DC]):
+    """A skrl JAX off-policy agent behind the suite's Agent protocol (module docstring)."""
+
+    Config: ClassVar[type[AgentConfig]] = DeepRLConfig
+    ROLES: ClassVar[tuple[str, ...]] = ()
+    OPTIMIZERS: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, env: gymnasium.Env, config: DC | None = None, seed: int = 0) -> None:
+        super().__init__(env, config, seed)
+        cfg = self.config
+        self.obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+        low, high = float(self.info.action_low), float(self.info.action_high)
+        self.act_space = gymnasium.spaces.Box(low, high, (self.action_dim,), np.float32)
+        log_std = (getattr(cfg, "min_log_std", -20.0), getattr(cfg, "max_log_std", 2.0))
+        self.classes = _model_classes(_hidden(cfg.hidden_sizes), low, high, *log_std)
+        seeds = self.rng.integers(0, 2**31 - 1, size=len(self.ROLES) + 4)
+        self._keys = [jax.random.PRNGKey(int(s)) for s in seeds]
+        self.models: dict[str, Any] = {}
+        dummy = {"observations": jnp.zeros((1, self.obs_dim)), "taken_actions": jnp.zeros((1, self.action_dim))}
+        for i, role in enumerate(self.ROLES):
+            model = self._make_model(role)
+            model.init_state_dict(dummy, role=role, key=self._keys[i])
+            self.models[role] = model
+        self.memory = SeededMemory(self.rng, memory_size=cfg.memory_size, num_envs=1, device=CPU, replacement=False)
+        self.skrl = self._make_skrl_agent(cfg)
+        self.skrl.init()
+        self.skrl.enable_training_mode(True)
+        self.decisions = 0
+
+    # subclasses
+    def _make_model(self, role: str) -> Any:
+        raise NotImplementedError
+
+    def _make_skrl_agent(self, cfg: Any) -> Any:
+        raise NotImplementedError
+
+    def _common_cfg(self, cfg: DeepRLConfig) -> dict[str, Any]:
+        return {"gradient_steps": cfg.gradient_steps, "batch_size": cfg.batch_size, "discount_factor": cfg.gamma,
+                "polyak": cfg.polyak, "learning_rate": cfg.learning_rate, "random_timesteps": cfg.random_timesteps,
+                "learning_starts": cfg.learning_starts, "grad_norm_clip": cfg.grad_norm_clip}
+
+    def _experiment(self, cfg_obj: Any) -> Any:
+        cfg_obj.experiment.write_interval = 0  # no TensorBoard files
+        cfg_obj.experiment.checkpoint_interval = 0  # the suite saves through state_dict
+        return cfg_obj
+
+    # protocol
+    def _obs(self, obs: Array, as_jax: bool = True) -> Any:
+        o = np.asarray(obs, dtype=np.float32).reshape(1, -1)
+        if not np.all(np.isfinite(o)):
+            raise ValueError(f"observation must be finite, got {obs}")
+        return jnp.asarray(o) if as_jax else o
+
+    def act(self, obs: Array, greedy: bool = False) -> Array:
+        """A sample of the behaviour policy (clipped to the box); greedy: the policy's mean action."""
+        lo, hi = self.info.action_low, self.info.action_high
+        if greedy:
+            return np.clip(np.asarray(self._mean_action(self._obs(obs)), dtype=np.float64)[0], lo, hi)
+        if self.decisions < self.config.random_timesteps:  # skrl's random_act, from the agent's generator
+            return self.rng.uniform(lo, hi, self.action_dim)
+        actions, _ = self.skrl.act(self._obs(obs), None, timestep=self.decisions, timesteps=self.decisions + 1)
+        return np.clip(np.asarray(actions, dtype=np.float64)[0], lo, hi)  # in the box already (tanh / TD3's clip)
+
+    def _mean_action(self, obs: Any) -> Any:
+        """The deterministic policy output (what skrl's trainers evaluate with)."""
+        policy = self.skrl.policy
+        return policy.apply(policy.state_dict.params, {"observations": obs}, "policy")[0]
+
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """skrl's record_transition + post_interaction for decision t (one gradient step once t ≥ learning_starts)."""
+        a = np.asarray(action, dtype=np.float32).reshape(1, -1)
+        t = self.decisions
+        self.skrl.record_transition(  # NumPy in: the memory is NumPy (SeededMemory)
+            observations=self._obs(obs, False), states=None, actions=a,
+            rewards=np.full((1, 1), reward, dtype=np.float32), next_observations=self._obs(next_obs, False),
+            next_states=None, terminated=np.full((1, 1), bool(terminated), dtype=np.int8),
+            truncated=np.full((1, 1), bool(episode_end and not terminated), dtype=np.int8), infos={},
+            timestep=t, timesteps=t + 1)
+        self.skrl.post_interaction(timestep=t, timesteps=t + 1)
+        self.decisions += 1
+        return {}
+
+    # persistence
+    def _extra_state(self) -> dict[str, Any]:
+        return {}
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        pass
+
+    def state_dict(self) -> dict[str, Any]:
+        """Generator, networks, optimizers, replay memory, sampling keys and counters (NumPy only)."""
+        return {**super().state_dict(), "decisions": self.decisions,
+                "params": {r: _to_numpy(m.state_dict.params) for r, m in self.models.items()},
+                "optimizers": {n: _to_numpy(getattr(self.skrl, n)) for n in self.OPTIMIZERS},
+                "memory": self.memory.state_dict(), **self._extra_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        super().load_state_dict(state)
+        self.decisions = int(state["decisions"])
+        for role, leaves in state["params"].items():
+            m = self.models[role]
+            m.state_dict = m.state_dict.replace(params=_from_numpy(m.state_dict.params, leaves))
+        for name, leaves in state["optimizers"].items():
+            setattr(self.skrl, name, _from_numpy(getattr(self.skrl, name), leaves))
+        self.memory.load_state_dict(state["memory"])
+        self._load_extra_state(state)
+
+
+class SACAgent(SkrlAgent[SACConfig]):
+    """skrl's JAX SAC (Haarnoja et al. 2018, twin critics, learned α)."""
+
+    name = "sac"
+    Config = SACConfig
+    description = "reference: skrl's JAX SAC (library defaults, README 'Reference baselines')"
+    ROLES = ("policy", "critic_1", "critic_2", "target_critic_1", "target_critic_2")
+
+    @property
+    def OPTIMIZERS(self) -> tuple[str, ...]:  # type: ignore[override]
+        cfg = self.config
+        opts = ("policy_optimizer", "critic_1_optimizer", "critic_2_optimizer")
+        return (*opts, "entropy_optimizer") if cfg.learn_entropy else opts
+
+    def _make_model(self, role: str) -> Any:
+        actor, _, critic = self.classes
+        if role == "policy":
+            return actor(self.obs_space, None, self.act_space, CPU)
+        return critic(self.obs_space, None, self.act_space, CPU)
+
+    def _make_skrl_agent(self, cfg: SACConfig) -> Any:
+        sac_cfg = self._experiment(SAC_CFG(
+            **self._common_cfg(cfg), learn_entropy=cfg.learn_entropy, initial_entropy_value=cfg.initial_entropy_value,
+            target_entropy=cfg.target_entropy if cfg.target_entropy != 0.0 else None,
+            state_preprocessor=KeyStream, state_preprocessor_kwargs={"rng": self.rng}))
+        return SAC(models=self.models, memory=self.memory, observation_space=self.obs_space, state_space=None,
+                   action_space=self.act_space, device=CPU, cfg=sac_cfg)
+
+    def _mean_action(self, obs: Any) -> Any:
+        """The squashed mean c + h·tanh(μ(s)) (SquashedGaussianMixin's ``mean_actions``)."""
+        policy = self.skrl.policy
+        loc, _ = policy.apply(policy.state_dict.params, {"observations": obs}, "policy")
+        centre, half, _, _ = policy._sq
+        return centre + half * jnp.tanh(loc)
+
+    def _extra_state(self) -> dict[str, Any]:
+        s = self.skrl
+        out: dict[str, Any] = {"entropy_coefficient": np.asarray(s._entropy_coefficient)}
+        if getattr(s, "log_entropy_coefficient", None) is not None:
+            out["log_entropy"] = _to_numpy(s.log_entropy_coefficient.state_dict)
+        return out
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        s = self.skrl
+        e = state["entropy_coefficient"]
+        s._entropy_coefficient = jnp.asarray(e) if np.ndim(e) else float(e)
+        if "log_entropy" in state:
+            s.log_entropy_coefficient.state_dict = _from_numpy(s.log_entropy_coefficient.state_dict,
+                                                               state["log_entropy"])
+
+
+class TD3Agent(SkrlAgent[TD3Config]):
+    """skrl's JAX TD3 (Fujimoto et al. 2018: twin critics, delayed actor, target smoothing)."""
+
+    name = "td3"
+    Config = TD3Config
+    description = "reference: skrl's JAX TD3 (library defaults, README 'Reference baselines')"
+    ROLES = ("policy", "target_policy", "critic_1", "critic_2", "target_critic_1", "target_critic_2")
+    OPTIMIZERS = ("policy_optimizer", "critic_1_optimizer", "critic_2_optimizer")
+
+    def _make_model(self, role: str) -> Any:
+        _, actor, critic = self.classes
+        if role in ("policy", "target_policy"):
+            return actor(self.obs_space, None, self.act_space, CPU)
+        return critic(self.obs_space, None, self.act_space, CPU)
+
+    def _make_skrl_agent(self, cfg: TD3Config) -> Any:
+        noises: dict[str, Any] = {}
+        for kind, std in (("exploration", cfg.exploration_std), ("smooth_regularization", cfg.smooth_std)):
+            if std > 0.0:
+                noises[f"{kind}_noise"] = GaussianNoise
+                noises[f"{kind}_noise_kwargs"] = {"mean": 0.0, "std": std, "device": CPU}
+        td3_cfg = self._experiment(TD3_CFG(**self._common_cfg(cfg), policy_delay=cfg.policy_delay,
+                                           smooth_regularization_clip=cfg.smooth_clip, **noises))
+        agent = TD3(models=self.models, memory=self.memory, observation_space=self.obs_space, state_space=None,
+                    action_space=self.act_space, device=CPU, cfg=td3_cfg)
+        # both noises read the one global key at construction: give each its own
+        for i, n in enumerate(("_exploration_noise", "_smooth_regularization_noise")):
+            if getattr(agent, n, None) is not None:
+                getattr(agent, n)._key = self._keys[len(self.ROLES) + i]
+        return agent
+
+    def _noises(self) -> dict[str, Any]:
+        return {n: getattr(self.skrl, n) for n in ("_exploration_noise", "_smooth_regularization_noise")
+                if getattr(self.skrl, n, None) is not None}
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {"update_counter": int(self.skrl._update_counter),
+                "noises": {n: (np.asarray(z._key), int(z._i)) for n, z in self._noises().items()}}
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        self.skrl._update_counter = int(state["update_counter"])
+        for n, z in self._noises().items():
+            key, i = state["noises"][n]
+            z._key, z._i = jnp.asarray(key), int(i)

@@ -1,0 +1,132 @@
+"""The reference deep-RL agents ``sac`` and ``td3`` (skrl, JAX; agents/deep_rl.py, issue 11).
+
+They beat ``random`` on PointMass-d2 at a fixed seed within a small budget, run through
+``grl-bench run`` (with a recording), through ``bench`` with resume, and continue exactly
+after save → load. They need the ``baselines`` extra, which ``make test`` (and so CI) installs.
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from agent_loop import drive, replay
+
+import grl_bench
+from grl_bench.agent import agent_class, agent_names, make_agent
+from grl_bench.runner import RunConfig, load_result, run
+
+BASELINES = ("sac", "td3")
+TASK = "grl_bench/PointMass-d2-v0"
+
+
+def test_the_baselines_are_registered() -> None:
+    assert set(BASELINES) <= set(agent_names())
+    for name in BASELINES:
+        assert agent_class(name).__module__ == "agents.deep_rl"
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_bad_hyperparameters_name_the_value_and_the_rule(name: str) -> None:
+    cls = agent_class(name)
+    with pytest.raises(ValueError, match=r"invalid gamma=1\.5 in .*: need 0\.0 <= gamma < 1\.0"):
+        cls.Config(gamma=1.5)
+    with pytest.raises(ValueError, match=r"invalid hidden_sizes='400,x' in .*: need comma-separated"):
+        cls.Config(hidden_sizes="400,x")
+
+
+BEATS_RANDOM_STEPS = {"sac": 8000, "td3": 22500}
+"""Env steps (evaluated at half and at the end). Measured at seed 0: SAC 382 at 6k and 513 at
+8k; TD3 with skrl's defaults is slower: 146 at 15k, 223 at 20k, 307 at 22.5k (random 222,
+threshold 293, oracle 936)."""
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_beats_random_on_point_mass_d2(name: str) -> None:
+    """As tests/test_agents.py for the field agents: the best greedy evaluation's mean return
+    beats the measured random reference by 10% of the random→oracle gap, at seed 0."""
+    from grl_bench.references import load_references
+
+    ref = load_references()[TASK]
+    lo, hi = ref["random"]["mean_return"], ref["oracle"]["mean_return"]
+    steps = BEATS_RANDOM_STEPS[name]
+    res = run(RunConfig(task=TASK, agent=name, seed=0, steps=steps, eval_every=steps // 2, eval_episodes=5))
+    best = max(float(np.mean(c.eval_returns)) for c in res.curve[1:])
+    assert best > lo + 0.1 * (hi - lo), f"{name}: best eval return {best:.1f}, random {lo:.1f}, oracle {hi:.1f}"
+
+
+def _numpy_only(x: Any, path: str = "state") -> None:
+    """The saved state holds no JAX array (it must unpickle without jax device state)."""
+    if isinstance(x, dict):
+        for k, v in x.items():
+            _numpy_only(v, f"{path}.{k}")
+    elif isinstance(x, (list, tuple)):
+        for i, v in enumerate(x):
+            _numpy_only(v, f"{path}[{i}]")
+    else:
+        assert type(x).__module__.split(".")[0] not in ("jax", "jaxlib", "flax"), f"{path} is a {type(x)}"
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_save_load_continue_is_exact(name: str, tmp_path: Path) -> None:
+    """Past learning_starts (64 decisions): save to a file, drive on recording every call, load
+    into a copy built with another seed, replay the calls: every action (greedy ones too) repeats."""
+    env = grl_bench.make_env(TASK)
+    agent = make_agent(name, env, seed=3)
+    drive(agent, env, 72, seed=11)
+    _numpy_only(agent.state_dict())
+    agent.save(tmp_path / "agent.pkl")
+    assert pickle.loads((tmp_path / "agent.pkl").read_bytes())["state"]["decisions"] == 72
+    log: list[tuple[str, Any, Any]] = []
+    drive(agent, env, 24, log, seed=12)
+    restored = make_agent(name, grl_bench.make_env(TASK), seed=99)
+    restored.load(tmp_path / "agent.pkl")
+    replay(restored, log)
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_the_seed_determines_the_initial_policy(name: str) -> None:
+    """Initial weights and sampling keys come from the seed (no gradient step yet: 30 < 64 decisions)."""
+    def actions(seed: int) -> list[np.ndarray]:
+        env = grl_bench.make_env(TASK)
+        log: list[tuple[str, Any, Any]] = []
+        drive(make_agent(name, env, seed=seed), env, 30, log, seed=0)
+        return [r for kind, _, r in log if kind == "act"]
+
+    a, b, c = actions(5), actions(5), actions(6)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not any(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
+
+
+def test_grl_bench_run_writes_a_result_and_a_recording(tmp_path: Path) -> None:
+    """``grl-bench run --record`` with sac: the field views are skipped, the rollout is recorded."""
+    from rerun.chunk import RrdReader
+
+    from grl_bench.cli import main
+
+    rrd = tmp_path / "x.rrd"
+    code = main(["run", "--task", TASK, "--agent", "sac", "--steps", "800", "--eval-every", "400",
+                 "--eval-episodes", "1", "--out", str(tmp_path), "--record", str(rrd), "--no-progress"])
+    assert code == 0
+    res = load_result(tmp_path / "grl_bench_PointMass-d2-v0__sac__s0.json")
+    assert res.env_steps == 800 and res.decisions == 100 and res.particles == 0
+    assert res.config.agent == "sac" and np.isfinite(res.final.mean_score)
+    paths = {c.entity_path.lstrip("/") for c in RrdReader(rrd).stream() if not c.is_static}
+    assert "world/bodies/mass0" in paths, sorted(paths)
+    assert not any(p.startswith(("action/heatmap", "action/particles", "arena/value")) for p in paths)
+
+
+def test_bench_runs_and_resumes(tmp_path: Path) -> None:
+    from grl_bench.bench import execute, plan, result_path
+
+    cfgs = plan("smoke", families=["point_mass"], agents=list(BASELINES), seeds=[0], steps=400)
+    assert [c.agent for c in cfgs] == list(BASELINES)
+    assert execute(cfgs, tmp_path, workers=1, progress=False) == {"done": 2, "skipped": 0, "failed": 0}
+    stamps = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
+    assert execute(cfgs, tmp_path, workers=1, progress=False) == {"done": 0, "skipped": 2, "failed": 0}
+    assert stamps == {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
+    for cfg in cfgs:
+        assert load_result(result_path(tmp_path, cfg)).env_steps == 400
