@@ -130,3 +130,27 @@ def test_bench_runs_and_resumes(tmp_path: Path) -> None:
     assert stamps == {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
     for cfg in cfgs:
         assert load_result(result_path(tmp_path, cfg)).env_steps == 400
+
+
+def test_calibration_plan_and_rule() -> None:
+    """benchmarks/calibrate.py: the planned runs, the middle d_a per family and the budget rule (no runs)."""
+    import importlib.util
+
+    script = Path(__file__).parents[1] / "benchmarks" / "calibrate.py"
+    spec = importlib.util.spec_from_file_location("calibrate", script)
+    assert spec is not None and spec.loader is not None
+    cal = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cal)
+    cfgs = cal.plan_runs(cal.own_ids(), [0, 1, 2], [0], list(cal.BUDGETS))
+    assert len(cfgs) == 3 * len(cal.own_ids()) and not any(t.startswith("dm_control/") for t in cal.own_ids())
+    assert {(c.seed, c.steps) for c in cfgs} == {(0, 300_000), (1, 100_000), (2, 100_000)}
+    assert all(c.agent == "sac" and c.eval_every == 10_000 for c in cfgs)
+    assert [cal.middle_task(f) for f in ("point_mass", "reacher", "navigation")] == [
+        "grl_bench/PointMass-d8-v0", "grl_bench/Reacher-5link-v0", "grl_bench/Navigation-Waypoints4-v0"]
+    table = {"grl_bench/PointMass-d8-v0": {10_000: {0: 0.1}, 30_000: {0: 0.5, 1: 0.6}, 100_000: {0: 0.9, 1: 0.6}},
+             "grl_bench/Reacher-5link-v0": {100_000: {0: 0.2}}}
+    rule = cal.apply_rule(table, list(cal.BUDGETS))
+    assert rule["point_mass"].startswith("100k") and rule["reacher"].startswith("> 100k")
+    assert rule["navigation"].startswith("not run")
+    assert "| PointMass-d8 | 8 | 0.10 | 0.55 (0.50, 0.60) | 0.75 (0.90, 0.60) |  |" in cal.render_table(
+        ["grl_bench/PointMass-d8-v0"], table, list(cal.BUDGETS))
