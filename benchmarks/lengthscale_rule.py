@@ -36,6 +36,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
     ap.add_argument("--out", type=Path, required=True, help="output directory (one subdirectory per rule)")
     ap.add_argument("--workers", type=int, default=2, help="parallel runs")
+    ap.add_argument("--report", action="store_true", help="only print the table of the finished runs")
     args = ap.parse_args(argv)
     jobs = []
     for rule in args.rules:
@@ -49,6 +50,8 @@ def main(argv: list[str] | None = None) -> None:
                                  "--seed", str(seed), "--steps", str(args.steps), "--eval-every",
                                  str(args.eval_every), "--out", str(out), "-o", f"lengthscale_rule={rule}",
                                  "--no-progress"])
+    if args.report:
+        jobs = []
     print(f"{len(jobs)} runs to do", flush=True)
 
     def one(cmd: list[str]) -> None:
