@@ -17,13 +17,14 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from grl_bench.results import load_result
+from grl_bench.results import RunConfig, load_result
 
 RULES = ("fixed", "sqrt_dim")
 
 
 def run_name(task: str, agent: str, seed: int) -> str:
-    return f"{task.replace('/', '_')}__{agent}__s{seed}"
+    """The runner's own result-file stem for (task, agent, seed)."""
+    return RunConfig(task=task, agent=agent, seed=seed).run_name
 
 
 def main(argv: list[str] | None = None) -> None:
