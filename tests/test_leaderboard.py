@@ -11,6 +11,7 @@ import pytest
 
 from grl_bench import leaderboard, scoring
 from grl_bench.io import atomic_write_json
+from grl_bench.leaderboard import fmt
 from grl_bench.runner import RESULT_SCHEMA, load_result
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -251,8 +252,8 @@ def test_summary_aggregates(rendered: dict) -> None:
     # rf_sarsa pooled over both point-mass tasks: 0.1 0.2 0.2 0.3 0.4 0.6 -> cut 1 each end -> 0.275
     assert by["rf_sarsa"][3].startswith("0.275 [") and by["rf_sarsa"][1] == "2 of 2"
     expected = scoring.aggregate_table({"rf_sarsa": np.array([[0.2, 0.1], [0.4, 0.2], [0.6, 0.3]])})
-    assert by["rf_sarsa"][3] == leaderboard._fmt_ci(expected["rf_sarsa"]["iqm"])
-    assert by["rf_sarsa"][6] == leaderboard._fmt_ci(expected["rf_sarsa"]["optimality_gap"])
+    assert by["rf_sarsa"][3] == fmt._fmt_ci(expected["rf_sarsa"]["iqm"])
+    assert by["rf_sarsa"][6] == fmt._fmt_ci(expected["rf_sarsa"]["optimality_gap"])
     # continuous_rf_sarsa ran only D2 in point_mass: aggregated over the task it ran, and said so
     assert by["continuous_rf_sarsa"][1] == "1 of 2"
     assert f"continuous_rf_sarsa: not over {D4}" in summary

@@ -1,0 +1,100 @@
+"""Leaderboards from result files: Markdown pages and PNG plots (docs/design.md §6).
+
+:func:`collect_results` reads and checks every ``*.json`` under a results directory once,
+with :func:`grl_bench.results.load_result`, into :class:`Run` s; :func:`render_leaderboards`
+writes
+
+=============================  ===========================================================
+``<out>/<family>.md``          one row per (task, agent) of that task family: normalised-score
+                               IQM [95 % CI] over seeds, per-seed scores, median return, seeds,
+                               env steps, decisions, action repeat, wall time, particles; the
+                               family's score-vs-action-dimension figure on top, a learning
+                               curve and a per-seed strip plot per task; on the ``external``
+                               page also the published scores, in their own table
+``<out>/summary.md``           per agent and family (and over all tasks): IQM, median, mean and
+                               optimality gap of the normalised scores with intervals
+                               (:func:`grl_bench.scoring.aggregate_table`), the probability of
+                               improvement over the reference agents, the skipped files
+``<out>/plots/*.png``          ``action_dim.png`` (headline, one panel per family),
+                               ``<family>__action_dim.png``, ``<task>__curve.png``,
+                               ``<task>__seeds.png``
+=============================  ===========================================================
+
+Every page starts with its provenance: what the caller passes (commit, suite, command,
+date, machine, package versions — missing entries are filled in from this process) and
+what the result files on the page say (their distinct commits, dates, machines and
+package versions).
+
+Rules chosen here (each is also stated on the pages):
+
+* **Statistics** (rliable, Agarwal et al., 2021): IQM with stratified-bootstrap 95 %
+  percentile intervals, :data:`REPS` replicates. Every interval has its own generator seeded
+  from (:data:`SEED`, what it describes), so a row never changes when another agent or
+  task is added. With one seed an interval collapses to the point.
+* **Agent label**: the agent name, plus its hyperparameter overrides (``config.agent_options``)
+  in brackets when there are any — runs with different overrides are different entries.
+* **Missing references**: a run whose ``normalised_score`` is None shows "n/a" and is
+  left out of every normalised aggregate and of the action-dimension figure; its raw
+  return is still shown. Learning curves and strip plots of such a task show raw scores.
+* **Aggregates over tasks** use only the tasks an agent ran (the ``tasks`` column says how
+  many of the scope's tasks that is). :func:`grl_bench.scoring.aggregate_table` needs a
+  (runs × tasks) matrix, so when an agent has different numbers of scored seeds on its
+  tasks, each task keeps its lowest seeds up to the smallest count (noted on the page).
+* **Probability of improvement** (vs ``random`` and vs ``continuous_rf_sarsa``, whichever
+  ran) is computed on the tasks both agents ran, from the raw final scores: it compares
+  runs of the same task only, so it needs no normalisation and tasks without references
+  count too.
+* **Action-dimension figure**: at each d_a the IQM over seeds × the family's tasks of that d_a.
+* **Learning curves**: when the seeds of a row evaluated at the same number of points, point
+  i is placed at the median of their env steps; otherwise each seed is linearly
+  interpolated onto the union of the evaluation steps (no extrapolation).
+* **Duplicates**: a second file with the same (task, agent label, seed) is reported and
+  skipped (files are visited in sorted path order), so no seed counts twice.
+* Published scores (``leaderboards/published_scores.json``, transcribed from
+  the project's table of published scores) appear only on the external page, in a separate table marked
+  "published, not run here"; they never enter our rows, aggregates or plots.
+
+Result files are only read, never written. Plots use matplotlib's Agg canvas directly
+(no pyplot, no global backend switch); every file is written atomically.
+
+Modules (each imports only those above it):
+
+=========================  ==================================================================
+:mod:`.runs`               :class:`Run`, :func:`parse_run`, :func:`collect_results`
+:mod:`.rows`               :class:`Row`, :func:`leaderboard_rows`, the interval and matrix helpers
+:mod:`.fmt`                number, interval and Markdown-table formatting
+:mod:`.plots`              the figures
+:mod:`.published`          :func:`load_published_scores` and the external page's published table
+:mod:`.pages`              provenance lines, family and summary pages, :func:`render_leaderboards`
+=========================  ==================================================================
+"""
+
+from __future__ import annotations
+
+from grl_bench.leaderboard.fmt import FAMILY_ORDER
+from grl_bench.leaderboard.pages import render_leaderboards, row_header
+from grl_bench.leaderboard.plots import MARKERS, PLOTS
+from grl_bench.leaderboard.published import PUBLISHED_SCHEMA, PUBLISHED_SCORES_PATH, load_published_scores
+from grl_bench.leaderboard.rows import BASELINES, CONFIDENCE, REPS, SEED, Interval, Row, leaderboard_rows
+from grl_bench.leaderboard.runs import Run, collect_results, parse_run
+
+__all__ = [
+    "BASELINES",
+    "CONFIDENCE",
+    "FAMILY_ORDER",
+    "MARKERS",
+    "PLOTS",
+    "PUBLISHED_SCHEMA",
+    "PUBLISHED_SCORES_PATH",
+    "REPS",
+    "SEED",
+    "Interval",
+    "Row",
+    "Run",
+    "collect_results",
+    "leaderboard_rows",
+    "load_published_scores",
+    "parse_run",
+    "render_leaderboards",
+    "row_header",
+]

@@ -1,0 +1,155 @@
+"""The runs of a leaderboard: result files read and checked once (docs/design.md §6)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from grl_bench.results import RunResult, load_result
+
+
+@dataclass(frozen=True)
+class Run:
+    """One result on a leaderboard: its record, its file and the label it is listed under."""
+
+    result: RunResult
+    path: str
+    agent: str
+    """Agent label: name, plus ``[key=value, …]`` for hyperparameter overrides."""
+
+    @property
+    def task(self) -> str:
+        return self.result.task.id
+
+    @property
+    def family(self) -> str:
+        return self.result.task.family
+
+    @property
+    def action_dim(self) -> int:
+        return self.result.task.action_dim
+
+    @property
+    def score_kind(self) -> str:
+        return self.result.task.score
+
+    @property
+    def seed(self) -> int:
+        return self.result.seed
+
+    @property
+    def steps(self) -> int:
+        """Budget (``config.steps``)."""
+        return self.result.config.steps
+
+    @property
+    def action_repeat(self) -> int | None:
+        return self.result.config.action_repeat
+
+    @property
+    def env_steps(self) -> int:
+        return self.result.env_steps
+
+    @property
+    def decisions(self) -> int:
+        return self.result.decisions
+
+    @property
+    def particles(self) -> int:
+        return self.result.particles
+
+    @property
+    def normalised(self) -> float | None:
+        return self.result.final.normalised_score
+
+    @property
+    def score(self) -> float:
+        """Final raw score (return, or SPL for navigation)."""
+        return self.result.final.mean_score
+
+    @property
+    def ret(self) -> float:
+        """Final mean evaluation return."""
+        return self.result.final.mean_return
+
+    @property
+    def us_per_env_step(self) -> float:
+        return self.result.timings.per_env_step_us
+
+    @property
+    def total_s(self) -> float:
+        return self.result.timings.total_s
+
+    @property
+    def curve(self) -> tuple[tuple[float, float | None, float], ...]:
+        """(env steps, normalised score or None, raw score) per evaluation."""
+        return tuple((float(e.env_steps), e.normalised_score, e.mean_score) for e in self.result.curve)
+
+    @property
+    def commit(self) -> str:
+        return self.result.provenance.git_commit
+
+    @property
+    def date(self) -> str:
+        return self.result.provenance.date
+
+    @property
+    def machine(self) -> str:
+        return self.result.provenance.machine.label
+
+    @property
+    def versions(self) -> tuple[tuple[str, str], ...]:
+        return tuple(sorted(self.result.provenance.versions.items()))
+
+
+def _agent_label(agent: str, options: Mapping[str, Any]) -> str:
+    if not options:
+        return agent
+    return agent + "[" + ", ".join(f"{k}={options[k]}" for k in sorted(options)) + "]"
+
+
+def parse_run(data: RunResult | Mapping[str, Any], path: str | Path = "") -> Run:
+    """The leaderboard view of a result (a record, or a result file's content, which is checked
+    with :meth:`RunResult.from_json`: ValueError naming the schema or the first bad field)."""
+    result = data if isinstance(data, RunResult) else RunResult.from_json(data, path)
+    return Run(result=result, path=str(path or result.path or ""),
+               agent=_agent_label(result.config.agent, result.config.agent_options))
+
+
+def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
+    """Every valid result file under ``results_dir`` (recursively), and what was skipped.
+
+    Files are read (never written) in sorted path order, each once, with
+    :func:`grl_bench.results.load_result`. A file that is not valid JSON, is foreign or of
+    another schema, lacks a field or has a bad value, or repeats the (task, agent label,
+    seed) of an earlier file is skipped and reported as ``"<path>: <reason>"`` in
+    ``problems``; nothing here is fatal.
+
+    Returns:
+        (runs, problems): the runs, and one line per skipped file.
+    """
+    root = Path(results_dir)
+    if not root.is_dir():
+        return [], [f"{root}: results directory does not exist"]
+    runs: list[Run] = []
+    problems: list[str] = []
+    seen: dict[tuple[str, str, int], Path] = {}
+    for path in sorted(p for p in root.rglob("*.json") if p.is_file()):
+        try:
+            run = parse_run(load_result(path), path)
+        except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
+            reason = str(exc)
+            prefix = f"{path}: "
+            problems.append(prefix + (reason[len(prefix):] if reason.startswith(prefix) else reason))
+            continue
+        key = (run.task, run.agent, run.seed)
+        if key in seen:
+            problems.append(f"{path}: duplicate of {seen[key]} (task {run.task}, agent {run.agent}, "
+                            f"seed {run.seed}); skipped")
+            continue
+        seen[key] = path
+        runs.append(run)
+    return runs, problems
+
