@@ -3,7 +3,10 @@
 A *sweep spec* is a JSON file per task family in ``grl_bench/sweeps/`` (``point_mass.json``,
 ``reacher.json``, ``navigation.json``, ``external.json``) holding suites
 (``smoke``/``standard``/``full``), each a grid tasks × agents × seeds × budget × action
-repeat. :func:`plan` expands it into :class:`~grl_bench.runner.RunConfig` s.
+repeat. :func:`plan` expands it into :class:`~grl_bench.runner.RunConfig` s. An ``agents``
+entry is an agent name or a *variant* ``{"agent": name, "options": {...}}`` (the same agent
+with hyperparameter overrides; its results go to ``<out>/<options_tag>/``, and the
+leaderboards show it as its own entry, ``name [k=v]``).
 
 Execution rules:
 
@@ -63,6 +66,32 @@ def load_sweep(family: str) -> dict[str, Any]:
     return json.loads(path.read_text())  # type: ignore[no-any-return]
 
 
+def _agent_entries(spec: dict[str, Any], agent_filter: list[str] | None) -> list[tuple[str, dict[str, Any]]]:
+    """(agent, options) pairs of a suite, optionally restricted to the agent names in ``agent_filter``.
+
+    A spec's ``agents`` list holds agent names (options from the suite's ``agent_options``
+    for that name, if any) or *variants*, objects ``{"agent": name, "options": {...}}``: the
+    same agent with other hyperparameters, a separate leaderboard entry. A filter keeps
+    every entry of the named agents; a name the suite does not list runs with no options.
+    """
+    entries: list[tuple[str, dict[str, Any]]] = []
+    for entry in spec["agents"]:
+        if isinstance(entry, str):
+            entries.append((entry, dict(spec.get("agent_options", {}).get(entry, {}))))
+        elif isinstance(entry, dict) and set(entry) <= {"agent", "options"} and isinstance(entry.get("agent"), str):
+            entries.append((entry["agent"], dict(entry.get("options", {}))))
+        else:
+            raise ValueError(f"sweep agent entry {entry!r} is neither an agent name nor "
+                             f'{{"agent": name, "options": {{...}}}}')
+    if agent_filter is None:
+        return entries
+    out: list[tuple[str, dict[str, Any]]] = []
+    for name in agent_filter:
+        listed = [e for e in entries if e[0] == name]
+        out += listed or [(name, {})]
+    return out
+
+
 def plan(suite: str, families: Iterable[str] | None = None, tasks: Iterable[str] | None = None,
          agents: Iterable[str] | None = None, seeds: Iterable[int] | None = None,
          steps: int | None = None) -> list[RunConfig]:
@@ -80,7 +109,7 @@ def plan(suite: str, families: Iterable[str] | None = None, tasks: Iterable[str]
         for task in spec["tasks"]:
             if task_filter is not None and task not in task_filter:
                 continue
-            for agent in agent_filter or spec["agents"]:
+            for agent, options in _agent_entries(spec, agent_filter):
                 for seed in (list(seeds) if seeds is not None else spec["seeds"]):
                     budget = steps or spec["steps"]
                     out.append(RunConfig(
@@ -89,7 +118,7 @@ def plan(suite: str, families: Iterable[str] | None = None, tasks: Iterable[str]
                         eval_every=min(int(spec.get("eval_every", budget)), int(budget)),
                         eval_episodes=int(spec.get("eval_episodes", 5)),
                         max_eval_steps=spec.get("max_eval_steps"),
-                        agent_options=dict(spec.get("agent_options", {}).get(agent, {})),
+                        agent_options=options,
                     ))
     if task_filter:
         known = {c.task for c in out}
@@ -99,8 +128,17 @@ def plan(suite: str, families: Iterable[str] | None = None, tasks: Iterable[str]
     return out
 
 
+def options_tag(options: dict[str, Any]) -> str:
+    """Directory name of a variant's results: its overrides, sorted, ``k=v`` joined by ``+``."""
+    return "+".join(f"{k}={options[k]}" for k in sorted(options))
+
+
 def result_path(out_dir: Path, cfg: RunConfig) -> Path:
-    """Where the result of ``cfg`` lives."""
+    """Where the result of ``cfg`` lives: ``<out>/<run_name>.json``, or for a run with
+    hyperparameter overrides ``<out>/<options_tag>/<run_name>.json`` (the run name does not
+    carry the overrides, so each variant gets its own directory)."""
+    if cfg.agent_options:
+        return Path(out_dir) / options_tag(cfg.agent_options) / f"{cfg.run_name}.json"
     return Path(out_dir) / f"{cfg.run_name}.json"
 
 
@@ -132,7 +170,7 @@ def run_one(cfg_dict: dict[str, Any]) -> RunResult:
 
 
 def _clean_stale_tmp(out_dir: Path) -> None:
-    for p in Path(out_dir).glob(".*.json.*.tmp"):
+    for p in Path(out_dir).rglob(".*.json.*.tmp"):
         p.unlink(missing_ok=True)
 
 
@@ -241,12 +279,14 @@ def _execute_ray(todo: list[RunConfig], workers: int, address: str | None, finis
 
 # ---------------------------------------------------------------------- regression
 def final_scores(out_dir: Path, configs: list[RunConfig]) -> dict[str, list[float]]:
-    """{"task|agent": [final score per seed]} — normalised where references exist, raw otherwise."""
+    """{"task|agent": [final score per seed]} — normalised where references exist, raw otherwise
+    (a variant's key is ``task|agent[options_tag]``)."""
     scores: dict[str, list[float]] = {}
     for cfg in configs:
         fin = load_result(result_path(out_dir, cfg)).final
         value = fin.normalised_score if fin.normalised_score is not None else fin.mean_score
-        scores.setdefault(f"{cfg.task}|{cfg.agent}", []).append(float(value))
+        key = f"{cfg.task}|{cfg.agent}" + (f"[{options_tag(cfg.agent_options)}]" if cfg.agent_options else "")
+        scores.setdefault(key, []).append(float(value))
     return scores
 
 

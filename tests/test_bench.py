@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -21,7 +22,7 @@ from grl_bench.bench import (
     result_path,
     write_baseline,
 )
-from grl_bench.runner import load_result
+from grl_bench.runner import RunConfig, load_result
 
 TINY = dict(suite="smoke", families=["point_mass"], agents=["random", "continuous_rf_sarsa"], seeds=[0, 1], steps=400)
 
@@ -192,3 +193,36 @@ def test_bench_family_adds_defaults_only_where_missing(monkeypatch: pytest.Monke
     cli.bench_family("reacher", ["--suite=full", "--out", "o"])
     assert seen[0] == ["bench", "--families", "reacher", "--suite", "standard", "--out", "results/bench"]
     assert seen[1] == ["bench", "--families", "reacher", "--suite=full", "--out", "o"]
+
+
+def test_a_variant_is_its_own_entry_with_its_own_result_directory(tmp_path: Path) -> None:
+    """An agent listed plainly and as a variant gives two configs per seed, two result paths,
+    two regression keys; a filter by agent name keeps both; a malformed entry is rejected."""
+    from grl_bench.bench import _agent_entries, options_tag, result_path
+
+    variant = {"agent": "staged_hybrid", "options": {"lengthscale_rule": "sqrt_dim"}}
+    spec = {"agents": ["random", "staged_hybrid", variant], "agent_options": {"random": {}}}
+    entries = _agent_entries(spec, None)
+    assert entries == [("random", {}), ("staged_hybrid", {}), ("staged_hybrid", {"lengthscale_rule": "sqrt_dim"})]
+    assert _agent_entries(spec, ["staged_hybrid", "sac"]) == [*entries[1:], ("sac", {})]
+    plain = RunConfig(task="grl_bench/PointMass-d2-v0", agent="staged_hybrid", seed=0)
+    tuned = dataclasses.replace(plain, agent_options={"lengthscale_rule": "sqrt_dim", "tau": 0.3})
+    assert options_tag(tuned.agent_options) == "lengthscale_rule=sqrt_dim+tau=0.3"
+    assert result_path(tmp_path, plain) == tmp_path / f"{plain.run_name}.json"
+    assert result_path(tmp_path, tuned) == tmp_path / "lengthscale_rule=sqrt_dim+tau=0.3" / f"{plain.run_name}.json"
+    with pytest.raises(ValueError, match="neither an agent name"):
+        _agent_entries({"agents": [{"name": "staged_hybrid"}]}, None)
+
+
+def test_a_variant_runs_resumes_and_scores_under_its_own_key(tmp_path: Path) -> None:
+    from grl_bench.bench import final_scores
+
+    base = RunConfig(task="grl_bench/PointMass-d2-v0", agent="continuous_rf_sarsa", seed=0, steps=200,
+                     eval_every=200, eval_episodes=1, max_eval_steps=20)
+    cfgs = [base, dataclasses.replace(base, agent_options={"lengthscale_rule": "sqrt_dim"})]
+    assert execute(cfgs, tmp_path, workers=1, progress=False)["done"] == 2
+    assert execute(cfgs, tmp_path, workers=1, progress=False) == {"done": 0, "skipped": 2, "failed": 0}
+    assert set(final_scores(tmp_path, cfgs)) == {
+        "grl_bench/PointMass-d2-v0|continuous_rf_sarsa",
+        "grl_bench/PointMass-d2-v0|continuous_rf_sarsa[lengthscale_rule=sqrt_dim]"}
+    assert load_result(result_path(tmp_path, cfgs[1])).agent_config["lengthscale_rule"] == "sqrt_dim"
