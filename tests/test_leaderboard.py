@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -276,7 +277,11 @@ def test_provenance_heads_every_page(rendered: dict) -> None:
             assert value in text, (page.name, value)
     pm = (rendered["out"] / "point_mass.md").read_text()
     assert "`abc1234` (10 runs); `def5678` (6 runs)" in pm  # distinct commits of this page's runs
-    assert "h summed over 16 timed runs" in pm  # the page's compute, from the runs' timings
+    # the page's compute, from the runs' timings (total_s = 2 + seed): 4 × (2+3+4) + (2+3+4+5) = 50 s
+    assert "- compute: 50.0 s summed over the 16 runs on this page (`timings.total_s`" in pm
+    assert "- wall time: not recorded" in pm  # no wall time or workers in PROVENANCE
+    assert "- commit check: **MIXED COMMITS**: the 16 runs come from 2 commits" in pm
+    assert "all 16 runs from a clean tree" in pm
     # headline figure right after the provenance on family pages and the summary
     for name, fig in (("point_mass.md", "plots/point_mass__action_dim.png"), ("summary.md", "plots/action_dim.png")):
         text = (rendered["out"] / name).read_text()
@@ -347,3 +352,157 @@ def test_committed_leaderboards_are_what_their_committed_results_render(tmp_path
         committed, rendered = rows(page), rows(tmp_path / page.name)
         assert committed, f"{page.name} has no table"
         assert committed == rendered, f"{page.name} differs from a fresh render of leaderboards/results/"
+
+
+# ----------------------------------------------------------------------------- reference agents
+# sac on both point-mass tasks and (without a normalised score) on the reacher, none on the external
+# family; td3 on one point-mass task. Their files carry a dirty commit.
+REF_RUNS: dict[tuple[str, str], list[tuple[int, float | None, float]]] = {
+    (D2, "sac"): [(0, 0.5, 250.0), (1, 0.7, 350.0)],
+    (D4, "sac"): [(0, 0.25, 65.0), (1, 0.35, 75.0)],
+    (REACHER, "sac"): [(0, None, 55.0)],
+    (D2, "td3"): [(0, 0.3, 150.0)],
+}
+WALL = {"wall_time_s": 5400.0, "workers": 2}
+
+
+@pytest.fixture(scope="module")
+def with_sac(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    base = tmp_path_factory.mktemp("lb_sac")
+    results, out = base / "results", base / "out"
+    write_results(results)
+    for (task, agent), seeds in REF_RUNS.items():
+        for seed, norm, ret in seeds:
+            result = make_result(task, agent, seed, norm, ret, commit="abc1234+dirty")
+            atomic_write_json(results / f"{result['run_name']}.json", result)
+    leaderboard.render_leaderboards(results, out, {**PROVENANCE, **WALL}, reps=200)
+    runs, _ = leaderboard.collect_results(results)
+    return {"results": results, "out": out, "runs": runs}
+
+
+def _panels(fig) -> dict:  # noqa: ANN001
+    return {ax.get_title().split(":")[0]: ax for ax in fig.axes if ax.get_visible()}
+
+
+def _legend_lines(ax) -> dict:  # noqa: ANN001
+    """label → the data line of each errorbar on ``ax``."""
+    handles, labels = ax.get_legend_handles_labels()
+    return {lab: h.lines[0] for h, lab in zip(handles, labels, strict=True)}
+
+
+def test_action_dim_figures_draw_sac_and_td3_as_references(with_sac: dict) -> None:
+    from matplotlib.colors import to_rgba
+
+    from grl_bench.leaderboard import plots, rows
+
+    lb_rows = leaderboard.leaderboard_rows(with_sac["runs"], reps=20)
+    families = ["point_mass", "reacher", "external"]
+    series = {f: rows._action_dim_series(lb_rows, f, 20) for f in families}
+    ran = {f: {r.agent for r in lb_rows if r.family == f} for f in families}
+    agents = sorted({r.agent for r in lb_rows})
+    colours = plots._colours(agents)
+    panels = _panels(leaderboard.headline_figure(series, agents, colours, ran))
+    assert set(panels) == set(families)
+    lines = _legend_lines(panels["point_mass"])
+    sac, td3, other = lines["sac (reference)"], lines["td3 (reference)"], lines["rf_sarsa"]
+    assert "sac" not in lines and "td3" not in lines  # only under their reference labels
+    assert to_rgba(sac.get_color()) == to_rgba("k") and sac.get_linestyle() == "--"
+    assert sac.get_linewidth() > other.get_linewidth() and other.get_linestyle() == "-"
+    assert to_rgba(td3.get_color()) == to_rgba("0.5") and td3.get_linestyle() == "--"
+    assert list(sac.get_xdata().round()) == [2, 4]  # at both action dimensions
+    notes = {f: [t.get_text() for t in ax.texts] for f, ax in panels.items()}
+    assert "no sac run in this family" in notes["external"]
+    assert "sac ran here but has no normalised score" in notes["reacher"]
+    assert not any("sac" in t for t in notes["point_mass"])
+    assert {"random", "oracle"} <= set(notes["point_mass"])  # the 0 / 1 reference levels as before
+    # the family page's figure has the same reference line, in its legend
+    fig = leaderboard.family_action_dim_figure("point_mass", series["point_mass"], agents, colours, ran["point_mass"])
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "sac (reference)" in labels and "td3 (reference)" in labels
+    fig = leaderboard.family_action_dim_figure("external", series["external"], agents, colours, ran["external"])
+    assert "no sac run in this family" in [t.get_text() for t in fig.axes[0].texts]
+
+
+def test_summary_ranks_with_p_of_improvement_over_sac(with_sac: dict, rendered: dict) -> None:
+    assert leaderboard.BASELINES[:2] == ("sac", "random") and leaderboard.REFERENCE_AGENT == "sac"
+    summary = (with_sac["out"] / "summary.md").read_text()
+    assert summary.index("### vs sac") < summary.index("### vs random") < summary.index("### vs continuous_rf_sarsa")
+    poi = {r[0]: r for r in table_after(summary, "### vs sac")[2:]}
+    header, _, *body = table_after(summary, "### point_mass")
+    assert header[-1] == "P(X > sac)"
+    by = {r[0]: r for r in body}
+    # ranked by IQM, the P column equals the point_mass column of the vs-sac table (same interval)
+    iqms = [float(r[3].split()[0]) for r in body]
+    assert iqms == sorted(iqms, reverse=True)
+    assert by["sac"][-1] == "—"
+    assert by["rf_sarsa"][-1] == poi["rf_sarsa"][2]
+    # rf_sarsa vs sac on the two point-mass tasks, raw final scores, first 2 seeds of each task
+    y = np.array([[250.0, 65.0], [350.0, 75.0]])
+    x3 = np.array([[100.0, 50.0], [200.0, 60.0], [300.0, 70.0]])
+    expected = scoring.probability_of_improvement(x3, y)
+    assert by["rf_sarsa"][-1].startswith(f"{expected:.2f} [") and by["rf_sarsa"][-1].endswith("(2)")
+    # td3 ran only D2; continuous_rf_sarsa shares D2 with sac
+    assert by["td3"][-1].endswith("(1)") and by["continuous_rf_sarsa"][-1].endswith("(1)")
+    # the external scope has no sac: its table still has the column, with "—"
+    ext_header, _, *ext_body = table_after(summary, "### external")
+    assert ext_header[-1] == "P(X > sac)" and {r[-1] for r in ext_body} == {"—"}
+    # all tasks: rf_sarsa and sac share D2, D4 and the reacher (raw scores count without references)
+    overall = {r[0]: r for r in table_after(summary, "### all tasks")[2:]}
+    assert overall["rf_sarsa"][-1].endswith("(3)") and overall["rf_sarsa"][-1] == poi["rf_sarsa"][1]
+    # without any sac run the tables keep their old columns and the page says why
+    plain = (rendered["out"] / "summary.md").read_text()
+    assert "P(X > sac)" not in table_after(plain, "### all tasks")[0]
+    assert "`sac` has no run here, so the tables have no P(X > sac) column." in plain
+    assert "### vs sac" not in plain
+
+
+def test_pages_state_compute_wall_time_and_commits(with_sac: dict) -> None:
+    out = with_sac["out"]
+    summary = (out / "summary.md").read_text()
+    assert "- wall time: 1.50 h for the sweep on 2 workers" in summary
+    pm = (out / "point_mass.md").read_text()
+    assert "- wall time: 1.50 h for the whole sweep (all pages) on 2 workers" in pm
+    # 50 s of the first fixture + sac (2 + 3) × 2 + td3 2 = 62 s over 16 + 5 runs
+    assert "- compute: 1.0 min summed over the 21 runs on this page (`timings.total_s`" in pm
+    assert "wall_time_s" not in pm and "- workers:" not in pm  # not repeated as unknown provenance keys
+    assert "**MIXED COMMITS**" in pm and "**5 of 21 runs `+dirty`**" in pm
+    reacher = (out / "reacher.md").read_text()
+    assert "one commit: `abc1234`; **1 of 3 runs `+dirty`**" in reacher  # rf_sarsa s0, s1 and sac s0
+
+
+def test_suite_commits_and_commit_base(with_sac: dict) -> None:
+    commits = leaderboard.suite_commits(with_sac["runs"])
+    assert commits == {"abc1234": 16, "def5678": 6, "abc1234+dirty": 6}
+    assert leaderboard.commit_base("abc1234+dirty") == ("abc1234", True)
+    assert leaderboard.commit_base("abc1234") == ("abc1234", False)
+    assert leaderboard.suite_commits([]) == {}
+
+
+def test_compute_with_missing_timings_and_partial_wall_time(tmp_path: Path) -> None:
+    from grl_bench.leaderboard import pages
+
+    runs = []
+    for seed, commit in ((0, "cafe123"), (1, "cafe123"), (2, "cafe123+dirty")):
+        runs.append(leaderboard.parse_run(make_result(D2, "random", seed, 0.0, 10.0, commit=commit), f"s{seed}.json"))
+    # the schema requires timings.total_s; a hand-built record may still lack it
+    r0 = runs[0].result
+    runs[0] = leaderboard.parse_run(dataclasses.replace(r0, timings=dataclasses.replace(r0.timings, total_s=None)))
+    assert leaderboard.summed_run_time(runs) == (3.0 + 4.0, 2, 1)
+    paths = leaderboard.render_leaderboards(tmp_path / "res", tmp_path / "out", PROVENANCE, reps=20,
+                                            collected=(runs, []))
+    text = (tmp_path / "out" / "point_mass.md").read_text()
+    assert tmp_path / "out" / "summary.md" in paths
+    assert ("- compute: 7.0 s summed over 2 of the 3 runs on this page (`timings.total_s`, one process per run); "
+            "1 run lacks it: unknown, not counted") in text
+    assert "- wall time: not recorded\n" in text
+    assert "- commit check: one commit: `cafe123`; **1 of 3 runs `+dirty`**" in text
+    untimed = [leaderboard.parse_run(dataclasses.replace(r.result, timings=dataclasses.replace(r.result.timings,
+                                                                                                total_s=None)))
+               for r in runs]
+    assert pages._compute_lines({"workers": 4}, untimed, "point_mass") == [
+        "- compute: unknown (none of the 3 runs on this page records `timings.total_s`)",
+        "- wall time: not recorded (workers: 4)"]
+    assert pages._compute_lines({"wall_time_s": 90}, runs[1:], "summary")[1] == (
+        "- wall time: 1.5 min for the sweep (workers: not recorded)")
+    assert pages._compute_lines({"wall_time_s": "soon"}, runs[1:], "summary")[1] == (
+        "- wall time: `soon` (not seconds) for the sweep (workers: not recorded)")

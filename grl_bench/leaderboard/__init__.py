@@ -13,17 +13,22 @@ writes
                                page also the published scores, in their own table
 ``<out>/summary.md``           per agent and family (and over all tasks): IQM, median, mean and
                                optimality gap of the normalised scores with intervals
-                               (:func:`grl_bench.scoring.aggregate_table`), the probability of
-                               improvement over the reference agents, the skipped files
+                               (:func:`grl_bench.scoring.aggregate_table`) ranked by IQM, with a
+                               column P(X > sac) when ``sac`` ran; the probability of improvement
+                               over the reference agents; the skipped files
 ``<out>/plots/*.png``          ``action_dim.png`` (headline, one panel per family),
                                ``<family>__action_dim.png``, ``<task>__curve.png``,
                                ``<task>__seeds.png``
 =============================  ===========================================================
 
 Every page starts with its provenance: what the caller passes (commit, suite, command,
-date, machine, package versions — missing entries are filled in from this process) and
-what the result files on the page say (their distinct commits, dates, machines and
-package versions).
+date, machine, package versions — missing entries are filled in from this process — and,
+optionally, the sweep's wall time and workers under the keys :data:`WALL_TIME_KEY` and
+:data:`WORKERS_KEY`, else "wall time: not recorded") and what the result files on the page
+say: their compute (``timings.total_s`` summed over the page's runs, with how many lack it,
+:func:`summed_run_time`), their distinct commits (:func:`suite_commits`) with a commit check
+("one commit: <sha>" or "MIXED COMMITS: …", and how many runs are ``+dirty``), dates,
+machines and package versions.
 
 Rules chosen here (each is also stated on the pages):
 
@@ -40,11 +45,17 @@ Rules chosen here (each is also stated on the pages):
   many of the scope's tasks that is). :func:`grl_bench.scoring.aggregate_table` needs a
   (runs × tasks) matrix, so when an agent has different numbers of scored seeds on its
   tasks, each task keeps its lowest seeds up to the smallest count (noted on the page).
-* **Probability of improvement** (vs ``random`` and vs ``continuous_rf_sarsa``, whichever
-  ran) is computed on the tasks both agents ran, from the raw final scores: it compares
-  runs of the same task only, so it needs no normalisation and tasks without references
-  count too.
+* **Probability of improvement** (vs :data:`BASELINES`: ``sac`` first, then ``random`` and
+  ``continuous_rf_sarsa``, whichever ran) is computed on the tasks both agents ran, from the
+  raw final scores: it compares runs of the same task only, so it needs no normalisation and
+  tasks without references count too. The summary's aggregate tables repeat P(X > sac) of
+  their scope as a column (the same interval as in the PoI table); without any ``sac`` run
+  they have no such column (and say so).
 * **Action-dimension figure**: at each d_a the IQM over seeds × the family's tasks of that d_a.
+  ``sac`` (black, dashed, thick, "sac (reference)") and ``td3`` (grey, dashed) are drawn as
+  reference lines (:data:`REFERENCE_STYLES`); a panel of a family where ``sac`` has no run, or
+  no normalised score, says so in a small note. The dashed/dotted horizontal lines at 0 and 1
+  are the random and oracle policies, as before.
 * **Learning curves**: when the seeds of a row evaluated at the same number of points, point
   i is placed at the median of their env steps; otherwise each seed is linearly
   interpolated onto the union of the evaluation steps (no extrapolation).
@@ -72,29 +83,58 @@ Modules (each imports only those above it):
 from __future__ import annotations
 
 from grl_bench.leaderboard.fmt import FAMILY_ORDER
-from grl_bench.leaderboard.pages import render_leaderboards, row_header
-from grl_bench.leaderboard.plots import MARKERS, PLOTS
+from grl_bench.leaderboard.pages import WALL_TIME_KEY, WORKERS_KEY, render_leaderboards, row_header
+from grl_bench.leaderboard.plots import MARKERS, PLOTS, REFERENCE_STYLES, family_action_dim_figure, headline_figure
 from grl_bench.leaderboard.published import PUBLISHED_SCHEMA, PUBLISHED_SCORES_PATH, load_published_scores
-from grl_bench.leaderboard.rows import BASELINES, CONFIDENCE, REPS, SEED, Interval, Row, leaderboard_rows
-from grl_bench.leaderboard.runs import Run, collect_results, parse_run
+from grl_bench.leaderboard.rows import (
+    BASELINES,
+    CONFIDENCE,
+    REFERENCE_AGENT,
+    REPS,
+    SEED,
+    Interval,
+    Row,
+    leaderboard_rows,
+    probability_of_improvement,
+)
+from grl_bench.leaderboard.runs import (
+    DIRTY,
+    Run,
+    collect_results,
+    commit_base,
+    parse_run,
+    suite_commits,
+    summed_run_time,
+)
 
 __all__ = [
     "BASELINES",
     "CONFIDENCE",
+    "DIRTY",
     "FAMILY_ORDER",
     "MARKERS",
     "PLOTS",
     "PUBLISHED_SCHEMA",
     "PUBLISHED_SCORES_PATH",
+    "REFERENCE_AGENT",
+    "REFERENCE_STYLES",
     "REPS",
     "SEED",
+    "WALL_TIME_KEY",
+    "WORKERS_KEY",
     "Interval",
     "Row",
     "Run",
     "collect_results",
+    "commit_base",
+    "family_action_dim_figure",
+    "headline_figure",
     "leaderboard_rows",
     "load_published_scores",
     "parse_run",
+    "probability_of_improvement",
     "render_leaderboards",
     "row_header",
+    "suite_commits",
+    "summed_run_time",
 ]

@@ -9,8 +9,6 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from grl_bench import scoring
 from grl_bench.io import atomic_write_bytes
 from grl_bench.leaderboard.fmt import (
@@ -18,6 +16,7 @@ from grl_bench.leaderboard.fmt import (
     _fmt,
     _fmt_ci,
     _fmt_count,
+    _fmt_duration,
     _fmt_range,
     _fmt_value,
     _slug,
@@ -26,27 +25,27 @@ from grl_bench.leaderboard.fmt import (
 from grl_bench.leaderboard.plots import (
     PLOTS,
     _colours,
-    _figure,
-    _plot_action_dim,
     _plot_curves,
     _plot_seeds,
     _save,
+    family_action_dim_figure,
+    headline_figure,
 )
 from grl_bench.leaderboard.published import PUBLISHED_SCORES_PATH, _published_lines, load_published_scores
 from grl_bench.leaderboard.rows import (
     BASELINES,
     CONFIDENCE,
+    REFERENCE_AGENT,
     REPS,
     SEED,
     Row,
     _action_dim_series,
     _median,
-    _poi_matrices,
-    _rng,
     _scope_matrices,
     leaderboard_rows,
+    probability_of_improvement,
 )
-from grl_bench.leaderboard.runs import Run, collect_results
+from grl_bench.leaderboard.runs import Run, collect_results, commit_base, suite_commits, summed_run_time
 from grl_bench.provenance import Machine, git_commit, package_versions, utc_now
 
 
@@ -82,25 +81,80 @@ def _counted(counter: Counter[str]) -> str:
     return "; ".join(f"`{k}` ({n} run{'s' if n != 1 else ''})" for k, n in sorted(counter.items()))
 
 
-def _provenance_lines(prov: Mapping[str, Any], runs: Sequence[Run], results_dir: Path) -> list[str]:
+WALL_TIME_KEY = "wall_time_s"
+"""Provenance key: wall time of the sweep that made the results, in seconds (optional)."""
+WORKERS_KEY = "workers"
+"""Provenance key: how many workers ran that sweep in parallel (optional)."""
+_PROVENANCE_KEYS = ("commit", "suite", "command", "date", "machine", "versions", WALL_TIME_KEY, WORKERS_KEY)
+
+
+def _commit_line(runs: Sequence[Run]) -> str:
+    """"one commit: <sha>" or "MIXED COMMITS: …", and how many runs were made from a dirty tree."""
+    commits = suite_commits(runs)
+    bases: Counter[str] = Counter()
+    dirty = 0
+    for commit, n in commits.items():
+        base, is_dirty = commit_base(commit)
+        bases[base] += n
+        dirty += n * is_dirty
+    n_runs = sum(commits.values())
+    dirt = (f"all {n_runs} runs from a clean tree" if not dirty else
+            f"**{dirty} of {n_runs} run{'s' if n_runs != 1 else ''} `+dirty`** (made with uncommitted changes, "
+            "so their code may differ from the commit)")
+    if len(bases) == 1:
+        return f"- commit check: one commit: `{next(iter(bases))}`; {dirt}"
+    listed = ", ".join(f"`{b[:12]}` ({n})" for b, n in sorted(bases.items(), key=lambda kv: (-kv[1], kv[0])))
+    return (f"- commit check: **MIXED COMMITS**: the {n_runs} runs come from {len(bases)} commits ({listed}); "
+            f"compare them with care; {dirt}")
+
+
+def _compute_lines(prov: Mapping[str, Any], runs: Sequence[Run], page: str) -> list[str]:
+    """The page's compute: summed run time of its runs, and the sweep's wall time and workers if given."""
+    total, timed, missing = summed_run_time(runs)
+    n = len(runs)
+    where = f"the {n} run{'s' if n != 1 else ''} on this page"
+    if not n:
+        compute = "- compute: no runs"
+    elif not timed:
+        compute = f"- compute: unknown (none of {where} records `timings.total_s`)"
+    elif missing:
+        compute = (f"- compute: {_fmt_duration(total)} summed over {timed} of {where} (`timings.total_s`, one "
+                   f"process per run); {missing} run{'s lack' if missing != 1 else ' lacks'} it: unknown, not counted")
+    else:
+        compute = f"- compute: {_fmt_duration(total)} summed over {where} (`timings.total_s`, one process per run)"
+    scope = "the whole sweep (all pages)" if page != "summary" else "the sweep"
+    wall, workers = prov.get(WALL_TIME_KEY), prov.get(WORKERS_KEY)
+    on = f" on {workers} worker{'s' if str(workers) != '1' else ''}" if workers not in (None, "") else ""
+    if wall in (None, ""):
+        line = "- wall time: not recorded" + (f" (workers: {workers})" if on else "")
+    else:
+        try:
+            seconds = float(wall)
+        except (TypeError, ValueError):
+            seconds = math.nan
+        shown = _fmt_duration(seconds) if math.isfinite(seconds) and seconds >= 0 else f"`{wall}` (not seconds)"
+        line = f"- wall time: {shown} for {scope}{on or ' (workers: not recorded)'}"
+    return [compute, line]
+
+
+def _provenance_lines(prov: Mapping[str, Any], runs: Sequence[Run], results_dir: Path,
+                      page: str = "summary") -> list[str]:
     lines = ["## Provenance", ""]
     for key, label in (("commit", "commit"), ("suite", "suite"), ("command", "command"), ("date", "date"),
                        ("machine", "machine"), ("versions", "package versions")):
         value = _fmt_prov_value(prov.get(key))
         lines.append(f"- {label}: `{value}`" if key in ("commit", "command") else f"- {label}: {value}")
     for key in prov:
-        if key not in ("commit", "suite", "command", "date", "machine", "versions"):
+        if key not in _PROVENANCE_KEYS:
             lines.append(f"- {key}: {_fmt_prov_value(prov[key])}")
     lines.append(f"- results: {len(runs)} run{'s' if len(runs) != 1 else ''} read from `{results_dir}`")
+    lines += _compute_lines(prov, runs, page)
     if runs:
-        lines.append(f"- commits of the runs: {_counted(Counter(r.commit for r in runs))}")
+        lines.append(f"- commits of the runs: {_counted(suite_commits(runs))}")
+        lines.append(_commit_line(runs))
         dates = sorted(r.date for r in runs)
         lines.append(f"- dates of the runs: {dates[0]}" + (f" … {dates[-1]}" if dates[-1] != dates[0] else ""))
         lines.append(f"- machines of the runs: {_counted(Counter(r.machine for r in runs))}")
-        timed = [r.total_s for r in runs if r.total_s is not None]
-        if timed:
-            lines.append(f"- compute: {sum(timed) / 3600:.2f} h summed over {len(timed)} timed runs (one process "
-                         f"each; divide by the workers for wall time)")
         per_pkg: dict[str, Counter[str]] = defaultdict(Counter)
         for r in runs:
             for pkg, ver in r.versions:
@@ -179,7 +233,7 @@ def _family_page(family: str, rows: Sequence[Row], prov: Mapping[str, Any], resu
     tasks = sorted({(row.action_dim, row.task) for row in rows})
     with_score = any(row.score_kind != "return" for row in rows)
     lines = [f"# grl-bench leaderboard — {family}", ""]
-    lines += _provenance_lines(prov, runs, results_dir)
+    lines += _provenance_lines(prov, runs, results_dir, family)
     lines += [f"![normalised score vs action dimension — {family}]({PLOTS}/{plots['action_dim'].name})", "",
               f"*Final normalised score against action dimension ({family}): at each d_a the IQM over seeds × "
               "tasks with a 95 % stratified-bootstrap interval, one line per agent; 0 = random policy, "
@@ -224,6 +278,12 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
                   "intervals. **Each agent is aggregated only over the tasks it ran** (column *tasks*: how many of "
                   "the scope's tasks with normalised scores); agents with different task sets are not strictly "
                   "comparable. Runs without a normalised score (n/a) are excluded.", ""]
+        ref_ran = any(r.agent == REFERENCE_AGENT for r in rows)
+        poi_col = f"P(X > {REFERENCE_AGENT})"
+        lines += [f"Column *{poi_col}*: the probability of improvement of the row's agent over the reference "
+                  f"`{REFERENCE_AGENT}` on the scope's tasks both ran (raw final scores, as in the section "
+                  "below; (k) = common tasks; — = none in common).", ""] if ref_ran else [
+                  f"`{REFERENCE_AGENT}` has no run here, so the tables have no P(X > {REFERENCE_AGENT}) column.", ""]
         notes: list[str] = []
         scopes = [("all tasks", list(rows))] + [(f, [r for r in rows if r.family == f]) for f in families]
         for scope, scope_rows in scopes:
@@ -236,10 +296,15 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
             table = scoring.aggregate_table({a: m for a, (m, _, _) in mats.items()}, reps=reps, seed=SEED,
                                             confidence=CONFIDENCE)
             order = sorted(table, key=lambda a: (-table[a]["iqm"][0], a))
-            lines += _table(["agent", "tasks", "runs", "IQM [95% CI]", "median [95% CI]", "mean [95% CI]",
-                             "optimality gap [95% CI]"],
-                            [[a, f"{len(mats[a][1])} of {len(scope_tasks)}", mats[a][0].size,
-                              *(_fmt_ci(table[a][m]) for m in scoring.METRICS)] for a in order])
+            header = ["agent", "tasks", "runs", "IQM [95% CI]", "median [95% CI]", "mean [95% CI]",
+                      "optimality gap [95% CI]"]
+            body = [[a, f"{len(mats[a][1])} of {len(scope_tasks)}", mats[a][0].size,
+                     *(_fmt_ci(table[a][m]) for m in scoring.METRICS)] for a in order]
+            if ref_ran:
+                header.append(poi_col)
+                for cells in body:
+                    cells.append(_poi_cell(scope_rows, str(cells[0]), REFERENCE_AGENT, scope, reps))
+            lines += _table(header, body)
             lines.append("")
             for a in order:
                 missing = sorted(set(scope_tasks) - set(mats[a][1]))
@@ -258,6 +323,16 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
     return "\n".join(lines)
 
 
+def _poi_cell(rows: Sequence[Row], agent: str, base: str, scope: str, reps: int) -> str:
+    """"P [lo, hi] (k)" of ``agent`` over ``base`` on ``rows`` (the scope named ``scope``), "—" for the
+    reference itself or when they share no task."""
+    poi = None if agent == base else probability_of_improvement(rows, agent, base, scope, reps)
+    if poi is None:
+        return "—"
+    ci, k = poi
+    return f"{_fmt_ci(ci, 2)} ({k})"
+
+
 def _poi_lines(rows: Sequence[Row], families: Sequence[str], reps: int) -> list[str]:
     agents = sorted({r.agent for r in rows})
     baselines = [b for b in BASELINES if b in agents]
@@ -274,18 +349,7 @@ def _poi_lines(rows: Sequence[Row], families: Sequence[str], reps: int) -> list[
         for agent in agents:
             if agent == base:
                 continue
-            cells: list[object] = [agent]
-            for scope, scope_rows in scopes:
-                mats = _poi_matrices(scope_rows, agent, base)
-                if mats is None:
-                    cells.append("—")
-                    continue
-                x, y, k = mats
-                ci = scoring.stratified_bootstrap_ci(scoring._probability_of_improvement, x, y, reps=reps,
-                                                     confidence=CONFIDENCE, vectorised=True,
-                                                     random_state=_rng("poi", scope, agent, base))
-                cells.append(f"{_fmt_ci(ci, 2)} ({k})")
-            table.append(cells)
+            table.append([agent, *(_poi_cell(scope_rows, agent, base, scope, reps) for scope, scope_rows in scopes)])
         lines += [f"### vs {base}", ""]
         lines += _table(["agent X", *(s for s, _ in scopes)], table) if table else ["No other agent ran."]
         lines.append("")
@@ -293,6 +357,10 @@ def _poi_lines(rows: Sequence[Row], families: Sequence[str], reps: int) -> list[
 
 
 # ------------------------------------------------------------------------ entry point
+def _save_figure(path: Path, fig: Any) -> Path:
+    return _save(fig, path)
+
+
 def render_leaderboards(results_dir: str | Path, out_dir: str | Path, provenance: Mapping[str, Any],
                         published_scores: str | Path | None = PUBLISHED_SCORES_PATH, reps: int = REPS,
                         collected: tuple[Sequence[Run], Sequence[str]] | None = None) -> list[Path]:
@@ -328,36 +396,17 @@ def render_leaderboards(results_dir: str | Path, out_dir: str | Path, provenance
         return path
 
     series = {f: _action_dim_series(rows, f, reps) for f in families}
+    ran = {f: {r.agent for r in rows if r.family == f} for f in families}
     headline = None
     if rows:
-        ncols = min(len(families), 2)
-        nrows = math.ceil(len(families) / ncols)
-        fig = _figure(5.2 * ncols, 3.9 * nrows + 0.5)
-        axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
-        for ax, fam in zip(axes, families, strict=False):
-            _plot_action_dim(ax, series[fam], agents, colours, fam)
-        for ax in axes[len(families):]:
-            ax.set_visible(False)
-        handles, labels = axes[0].get_legend_handles_labels()
-        for ax in axes[1:len(families)]:
-            for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-                if lab not in labels:
-                    handles.append(h)
-                    labels.append(lab)
-        if handles:
-            fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4), fontsize=8)
-        fig.suptitle("grl-bench: final normalised score vs action dimension", fontsize=11)
-        headline = plot(lambda p, f: _save(f, p), plot_dir / "action_dim.png", fig)
+        headline = plot(_save_figure, plot_dir / "action_dim.png", headline_figure(series, agents, colours, ran))
 
     published = load_published_scores(published_scores) if "external" in families else None
     for fam in families:
         fam_rows = [r for r in rows if r.family == fam]
         paths: dict[str, Path] = {}
-        fig = _figure(6.0, 4.2)
-        _plot_action_dim(fig.subplots(), series[fam], agents, colours, f"{fam}: final normalised score vs d_a")
-        if series[fam]:
-            fig.axes[0].legend(fontsize=8)
-        paths["action_dim"] = plot(lambda p, f: _save(f, p), plot_dir / f"{_slug(fam)}__action_dim.png", fig)
+        paths["action_dim"] = plot(_save_figure, plot_dir / f"{_slug(fam)}__action_dim.png",
+                                   family_action_dim_figure(fam, series[fam], agents, colours, ran[fam]))
         for task in sorted({r.task for r in fam_rows}):
             task_rows = [r for r in fam_rows if r.task == task]
             task_runs = [run for r in task_rows for run in r.runs]

@@ -4,14 +4,15 @@ switch) and written atomically."""
 from __future__ import annotations
 
 import io
-from collections.abc import Mapping, Sequence
+import math
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from grl_bench.io import atomic_write_bytes
-from grl_bench.leaderboard.rows import Interval, Row, _iqm_ci
+from grl_bench.leaderboard.rows import REFERENCE_AGENT, Interval, Row, _iqm_ci
 from grl_bench.leaderboard.runs import Run
 
 PLOTS = "plots"
@@ -57,8 +58,20 @@ def _reference_lines(ax: Any) -> None:
                 color="0.45")
 
 
+REFERENCE_STYLES: dict[str, dict[str, Any]] = {
+    "sac": {"color": "k", "ls": "--", "lw": 2.6, "marker": "s", "label": "sac (reference)"},
+    "td3": {"color": "0.5", "ls": "--", "lw": 2.0, "marker": "^", "label": "td3 (reference)"},
+}
+"""Reference agents of the action-dimension figures, drawn in these styles on top of the others (an agent
+label with hyperparameter overrides, ``sac[…]``, is an ordinary entry)."""
+
+
 def _plot_action_dim(ax: Any, series: Mapping[str, list[tuple[int, Interval]]], agents: Sequence[str],
-                     colours: Mapping[str, Any], title: str) -> None:
+                     colours: Mapping[str, Any], title: str, ran: Iterable[str] | None = None) -> None:
+    """One action-dimension panel: a line per agent of ``series``, the reference agents
+    (:data:`REFERENCE_STYLES`) in their own styles, and — when ``ran`` (the agents with a run on this
+    panel's family) is given — a note when :data:`REFERENCE_AGENT` did not run there or has no
+    normalised score there."""
     _reference_lines(ax)
     present = [a for a in sorted(agents) if a in series]
     dims = sorted({d for a in present for d, _ in series[a]})
@@ -68,8 +81,16 @@ def _plot_action_dim(ax: Any, series: Mapping[str, list[tuple[int, Interval]]], 
         x = np.array([d for d, _ in pts], dtype=float) * shift
         y = np.array([c[0] for _, c in pts])
         err = np.array([[c[0] - c[1] for _, c in pts], [c[2] - c[0] for _, c in pts]])
-        ax.errorbar(x, y, yerr=np.clip(err, 0, None), capsize=3, lw=1.5, ms=5, label=agent,
-                    **_style(agents, agent, colours))
+        if agent in REFERENCE_STYLES:
+            ax.errorbar(x, y, yerr=np.clip(err, 0, None), capsize=3, ms=5, zorder=5, **REFERENCE_STYLES[agent])
+        else:
+            ax.errorbar(x, y, yerr=np.clip(err, 0, None), capsize=3, lw=1.5, ms=5, label=agent,
+                        **_style(agents, agent, colours))
+    if ran is not None and REFERENCE_AGENT not in series:
+        note = (f"{REFERENCE_AGENT} ran here but has no normalised score" if REFERENCE_AGENT in set(ran)
+                else f"no {REFERENCE_AGENT} run in this family")
+        ax.text(0.01, 0.01, note, transform=ax.transAxes, ha="left", va="bottom", fontsize=7, color="0.35",
+                style="italic")
     if dims:
         ax.set_xscale("log", base=2)
         ax.set_xticks(dims, [str(d) for d in dims])
@@ -85,6 +106,41 @@ def _plot_action_dim(ax: Any, series: Mapping[str, list[tuple[int, Interval]]], 
     ax.set_ylabel("final normalised score (IQM, 95% CI)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
+
+
+def headline_figure(series: Mapping[str, Mapping[str, list[tuple[int, Interval]]]], agents: Sequence[str],
+                    colours: Mapping[str, Any], ran: Mapping[str, Iterable[str]]) -> Any:
+    """The headline figure: one action-dimension panel per family of ``series`` (family → agent →
+    points, in page order), one shared legend; ``ran``: family → the agents with a run there."""
+    families = list(series)
+    ncols = min(len(families), 2)
+    nrows = math.ceil(len(families) / ncols)
+    fig = _figure(5.2 * ncols, 3.9 * nrows + 0.5)
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    for ax, fam in zip(axes, families, strict=False):
+        _plot_action_dim(ax, series[fam], agents, colours, fam, ran.get(fam, ()))
+    for ax in axes[len(families):]:
+        ax.set_visible(False)
+    handles, labels = axes[0].get_legend_handles_labels()
+    for ax in axes[1:len(families)]:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4), fontsize=8)
+    fig.suptitle("grl-bench: final normalised score vs action dimension", fontsize=11)
+    return fig
+
+
+def family_action_dim_figure(family: str, series: Mapping[str, list[tuple[int, Interval]]], agents: Sequence[str],
+                             colours: Mapping[str, Any], ran: Iterable[str]) -> Any:
+    """The action-dimension figure of one family's page."""
+    fig = _figure(6.0, 4.2)
+    _plot_action_dim(fig.subplots(), series, agents, colours, f"{family}: final normalised score vs d_a", ran)
+    if series:
+        fig.axes[0].legend(fontsize=8)
+    return fig
 
 
 def _curve_points(runs: Sequence[Run], normalised: bool) -> tuple[np.ndarray, np.ndarray]:

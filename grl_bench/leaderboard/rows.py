@@ -18,8 +18,11 @@ CONFIDENCE = 0.95
 """Coverage of every interval."""
 SEED = 0
 """Root seed of the bootstrap generators."""
-BASELINES: tuple[str, ...] = ("random", "continuous_rf_sarsa")
-"""Agents the others are compared with by the probability of improvement (those that ran)."""
+REFERENCE_AGENT = "sac"
+"""The reference the others are measured against first: a reference line on the action-dimension figures,
+the first probability-of-improvement table and a column of the summary's aggregate tables."""
+BASELINES: tuple[str, ...] = (REFERENCE_AGENT, "random", "continuous_rf_sarsa")
+"""Agents the others are compared with by the probability of improvement (those that ran), in this order."""
 
 Interval = tuple[float, float, float]
 
@@ -110,7 +113,6 @@ def _scope_matrices(rows: Sequence[Row], attr: str) -> dict[str, tuple[np.ndarra
     return out
 
 
-
 def _poi_matrices(rows: Sequence[Row], agent: str, base: str) -> tuple[np.ndarray, np.ndarray, int] | None:
     by = {(r.task, r.agent): [run.score for run in r.runs] for r in rows}
     common = sorted({t for t, a in by if a == agent} & {t for t, a in by if a == base})
@@ -120,6 +122,20 @@ def _poi_matrices(rows: Sequence[Row], agent: str, base: str) -> tuple[np.ndarra
     y, _ = _rectangular([by[(t, base)] for t in common])
     return x, y, len(common)
 
+
+def probability_of_improvement(rows: Sequence[Row], agent: str, base: str, scope: str,
+                               reps: int = REPS) -> tuple[Interval, int] | None:
+    """P(``agent`` > ``base``) [95 % CI] on the raw final scores of the tasks of ``rows`` both ran, and the
+    number of those tasks; None if they have none in common. ``scope`` names ``rows`` for the seed of the
+    interval, so the same comparison in the same scope gives the same interval wherever it is shown."""
+    mats = _poi_matrices(rows, agent, base)
+    if mats is None:
+        return None
+    x, y, k = mats
+    ci = scoring.stratified_bootstrap_ci(scoring._probability_of_improvement, x, y, reps=reps,
+                                         confidence=CONFIDENCE, vectorised=True,
+                                         random_state=_rng("poi", scope, agent, base))
+    return ci, k
 
 
 def _action_dim_series(rows: Sequence[Row], family: str, reps: int) -> dict[str, list[tuple[int, Interval]]]:

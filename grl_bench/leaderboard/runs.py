@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections import Counter
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -79,7 +81,8 @@ class Run:
         return self.result.timings.per_env_step_us
 
     @property
-    def total_s(self) -> float:
+    def total_s(self) -> float | None:
+        """Wall time of the run (``timings.total_s``); the schema requires it, a hand-built record may lack it."""
         return self.result.timings.total_s
 
     @property
@@ -153,3 +156,31 @@ def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
         runs.append(run)
     return runs, problems
 
+
+
+DIRTY = "+dirty"
+"""Suffix of a provenance commit made from a tree with uncommitted changes (:func:`grl_bench.provenance.git_commit`)."""
+
+
+def suite_commits(runs: Iterable[Run]) -> Counter[str]:
+    """The distinct provenance commits of ``runs`` as stored (``+dirty`` suffix included), with how many
+    runs carry each."""
+    return Counter(r.commit for r in runs)
+
+
+def commit_base(commit: str) -> tuple[str, bool]:
+    """(the commit without its ``+dirty`` suffix, whether it had one)."""
+    return (commit[: -len(DIRTY)], True) if commit.endswith(DIRTY) else (commit, False)
+
+
+def summed_run_time(runs: Iterable[Run]) -> tuple[float, int, int]:
+    """(seconds summed over the runs' ``timings.total_s``, runs counted, runs without a finite one)."""
+    total, timed, missing = 0.0, 0, 0
+    for r in runs:
+        t = r.total_s
+        if t is None or not math.isfinite(t):
+            missing += 1
+        else:
+            total += t
+            timed += 1
+    return total, timed, missing
