@@ -114,13 +114,18 @@ PUBLISHED_MAX_SCORE: dict[str, float] = {"dm_control": 1000.0}
 DM_CONTROL_EPISODE_STEPS = 1000
 DM_CONTROL_ACTION_REPEAT: dict[str, int] = {
     "point_mass": 8,
-    "reacher": 8,
+    "reacher": 4,
     "cartpole": 8,
     "cheetah": 4,
     "ball_in_cup": 4,
     "finger": 2,
     "walker": 2,
 }
+"""Decisions hold an action this many control steps, per domain: the convention of PlaNet
+(Hafner et al., 2019), CURL (Laskin et al., 2020) and DrQ (Kostrikov et al., 2020) — 8 for
+cartpole, 4 for reacher, cheetah and ball_in_cup, 2 for finger and walker. point_mass is in
+none of them; 8 is the repeat at which SAC learned it here at 100k env steps (with repeat 8
+reacher-easy fell far below the published SAC, hence 4)."""
 DM_CONTROL_DEFAULT_ACTION_REPEAT = 4
 GYMNASIUM_ACTION_REPEAT = 1
 GYMNASIUM_DEFAULT_EPISODE_STEPS = 1000

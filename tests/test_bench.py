@@ -41,14 +41,15 @@ def test_plan_expands_the_grid_and_rejects_bad_names() -> None:
         plan("smoke", families=["nope"])
 
 
-def test_every_sweep_spec_names_real_tasks_and_agents() -> None:
-    from grl_bench.agent import agent_names
+def test_every_sweep_spec_names_real_tasks_agents_and_options() -> None:
+    from grl_bench.agent import agent_class, agent_names, parse_overrides
     from grl_bench.envs import task_spec
 
     for suite in ("smoke", "standard", "full"):
         for cfg in plan(suite):
             task_spec(cfg.task)
             assert cfg.agent in agent_names(), cfg.agent
+            parse_overrides(agent_class(cfg.agent).Config, [f"{k}={v}" for k, v in cfg.agent_options.items()])
 
 
 def test_second_run_of_a_sweep_does_no_work(tmp_path: Path) -> None:

@@ -62,10 +62,10 @@ def test_specs() -> None:
         assert spec.family == "external" and spec.entry_point == "tasks.external:make_external_env"
         assert spec.kwargs == {"source_id": task_id} and spec.action_dim == 2
         assert spec.tags == ("external", "benchmarking")
-    for task_id in ("dm_control/point_mass-easy-v0", "dm_control/reacher-hard-v0"):
+    for task_id, repeat in (("dm_control/point_mass-easy-v0", 8), ("dm_control/reacher-hard-v0", 4)):
         spec = task_spec(task_id)
         assert (spec.max_episode_steps, spec.default_action_repeat, spec.reference_policy) == (
-            1000, 8, "published_max")
+            1000, repeat, "published_max")
         assert external.reference_return(task_id) == external.PUBLISHED_MAX_SCORE["dm_control"] == 1000
     spec = task_spec(GYM)
     assert (spec.max_episode_steps, spec.default_action_repeat, spec.reference_policy) == (
