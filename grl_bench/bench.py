@@ -51,6 +51,11 @@ EXECUTORS = ("local", "ray")
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                      "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
 REGRESSION_SCHEMA = "grl-bench/regression/v1"
+SESSIONS_FILE = "sweep_sessions.json"
+"""Per results directory: one record per ``execute`` call that wrote a result (start, last
+finished run, workers, executor, commit, runs written and failed), rewritten after every
+finished run, so a killed sweep keeps its record up to its last result. The leaderboards
+sum its wall times."""
 
 
 def sweep_families() -> list[str]:
@@ -195,6 +200,8 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
         bar = tqdm(total=len(todo), desc="sweep", unit="run", dynamic_ncols=True, file=sys.stderr, disable=None)
     counts = {"done": 0, "skipped": skipped, "failed": 0}
     digest = source_digest()
+    session = {"start": time.time(), "end": time.time(), "workers": workers, "executor": executor,
+               "commit": git_commit(), "runs_written": 0, "runs_failed": 0}
 
     def finish(cfg: RunConfig, result: RunResult | None, err: BaseException | None) -> None:
         if result is not None and result.provenance.source_digest != digest:
@@ -219,6 +226,9 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
             bar.update(1)
         else:
             print(line, flush=True)
+        session.update(end=time.time(), runs_written=counts["done"], runs_failed=counts["failed"])
+        if counts["done"]:
+            _log_session(out, session)
 
     if executor == "local":
         _execute_local(todo, workers, finish)
@@ -227,6 +237,28 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
     if bar is not None:
         bar.close()
     return counts
+
+
+def _log_session(out_dir: Path, session: dict[str, Any]) -> None:
+    """Write ``session`` as the last record of ``<out_dir>/sweep_sessions.json`` (replacing its
+    own earlier version, matched by start time)."""
+    path = Path(out_dir) / SESSIONS_FILE
+    records = json.loads(path.read_text()) if path.exists() else []
+    records = [r for r in records if r.get("start") != session["start"]] + [dict(session)]
+    atomic_write_json(path, records)
+
+
+def sweep_wall_time(results_dir: Path) -> tuple[float, list[int]] | None:
+    """Summed wall time (s) of the sweep sessions logged in ``results_dir`` that wrote at least
+    one result, and their distinct worker counts; None when nothing is logged."""
+    path = Path(results_dir) / SESSIONS_FILE
+    if not path.exists():
+        return None
+    records = [r for r in json.loads(path.read_text()) if r.get("runs_written", 0) > 0]
+    if not records:
+        return None
+    return (sum(float(r["end"]) - float(r["start"]) for r in records),
+            sorted({int(r["workers"]) for r in records}))
 
 
 def _execute_local(todo: list[RunConfig], workers: int, finish: Any) -> None:

@@ -222,6 +222,13 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     if not Path(args.results_dir).is_dir():
         print(f"error: results directory {args.results_dir} does not exist", file=sys.stderr)
         return 2
+    from grl_bench.bench import SESSIONS_FILE, sweep_wall_time
+
+    logged = sweep_wall_time(Path(args.results_dir))
+    if logged is not None:
+        provenance["wall_time_s"] = logged[0]
+        provenance["workers"] = "/".join(map(str, logged[1]))
+        provenance["wall_time_source"] = f"{args.results_dir}/{SESSIONS_FILE} (written by grl-bench bench)"
     runs, problems = collect_results(Path(args.results_dir))
     written = render_leaderboards(Path(args.results_dir), Path(args.out), provenance,
                                   published_scores=Path(args.published), collected=(runs, problems))

@@ -62,6 +62,25 @@ def test_second_run_of_a_sweep_does_no_work(tmp_path: Path) -> None:
     assert stamps == {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
 
 
+def test_the_session_log_times_the_sweep_and_is_not_a_result(tmp_path: Path) -> None:
+    from grl_bench.bench import SESSIONS_FILE, sweep_wall_time
+    from grl_bench.leaderboard import collect_results
+
+    assert sweep_wall_time(tmp_path) is None
+    t0 = time.time()
+    execute(_tiny()[:2], tmp_path, workers=1, progress=False)
+    elapsed = time.time() - t0
+    execute(_tiny(), tmp_path, workers=2, progress=False)
+    execute(_tiny(), tmp_path, workers=1, progress=False)  # nothing to do: no record
+    records = json.loads((tmp_path / SESSIONS_FILE).read_text())
+    assert [(r["workers"], r["runs_written"]) for r in records] == [(1, 2), (2, 2)]
+    wall, workers = sweep_wall_time(tmp_path)
+    assert 0 < records[0]["end"] - records[0]["start"] <= elapsed and wall >= records[0]["end"] - records[0]["start"]
+    assert workers == [1, 2]
+    runs, problems = collect_results(tmp_path)
+    assert len(runs) == 4 and problems == []
+
+
 def test_a_run_from_changed_source_is_reported_and_not_written(tmp_path: Path,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """A worker whose code differs from the driver's at the sweep's start writes nothing."""
@@ -99,21 +118,21 @@ def test_sigkilled_sweep_resumes_with_exactly_one_valid_result_per_run(tmp_path:
             "--out", str(tmp_path), "--no-progress"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 120
-    while not list(tmp_path.glob("*.json")) and time.time() < deadline:
+    while not list(tmp_path.glob("*__s*.json")) and time.time() < deadline:
         time.sleep(0.2)
-    assert list(tmp_path.glob("*.json")), "the sweep produced a first result"
+    assert list(tmp_path.glob("*__s*.json")), "the sweep produced a first result"
     workers = [c for c in _children(proc.pid) if b"grl_bench" in Path(f"/proc/{c}/cmdline").read_bytes()
                or b"multiprocessing" in Path(f"/proc/{c}/cmdline").read_bytes()]
     assert workers, "a worker process exists"
     for w in workers:
         os.kill(w, signal.SIGKILL)
     proc.wait(timeout=60)
-    done_before = len(list(tmp_path.glob("*.json")))
+    done_before = len(list(tmp_path.glob("*__s*.json")))
     assert done_before < 4, "the kill interrupted the sweep"
     cfgs = plan("smoke", families=["point_mass"], agents=["continuous_rf_sarsa"], seeds=[0, 1, 2, 3], steps=3000)
     counts = execute(cfgs, tmp_path, workers=1, progress=False)
     assert counts["skipped"] == done_before and counts["done"] == 4 - done_before
-    files = sorted(tmp_path.glob("*.json"))
+    files = sorted(tmp_path.glob("*__s*.json"))
     assert len(files) == 4
     for cfg in cfgs:
         assert load_result(result_path(tmp_path, cfg)).config.seed == cfg.seed
@@ -176,7 +195,7 @@ def test_benchmark_script_runs_its_own_family_only(family: str, tmp_path: Path) 
     done = subprocess.run([sys.executable, str(script), "--tasks", own, "--out", str(tmp_path / "a"), *common],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    (result,) = (tmp_path / "a").glob("*.json")
+    (result,) = (tmp_path / "a").glob("*__s0.json")
     assert json.loads(result.read_text())["task"]["id"] == own
     other = next(t for f, t in FAMILY_SCRIPT_TASKS.items() if f != family)
     bad = subprocess.run([sys.executable, str(script), "--tasks", other, "--out", str(tmp_path / "b"), *common],

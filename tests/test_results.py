@@ -152,8 +152,10 @@ def test_provenance_is_built_in_one_module() -> None:
     assert prov.machine == provenance.Machine.current() and prov.machine.label.endswith(prov.machine.processor)
     assert provenance.Provenance.capture("abc").source_digest == "abc"
     # nobody else computes them: the harness modules import these names from grl_bench.provenance
-    for module in ("runner", "bench", "references", "leaderboard", "cli", "results"):
-        text = (ROOT / "grl_bench" / f"{module}.py").read_text()
+    modules = [ROOT / "grl_bench" / f"{m}.py" for m in ("runner", "bench", "references", "cli", "results")]
+    for path in [*modules, *sorted((ROOT / "grl_bench" / "leaderboard").glob("*.py"))]:
+        module = path.stem
+        text = path.read_text()
         for name in ("def git_commit", "def package_versions", "def source_digest", "platform.platform()",
                      "datetime.now("):
             assert name not in text, (module, name)

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from grl_bench.bench import SESSIONS_FILE
 from grl_bench.results import RunResult, load_result
 
 
@@ -128,7 +129,8 @@ def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
     :func:`grl_bench.results.load_result`. A file that is not valid JSON, is foreign or of
     another schema, lacks a field or has a bad value, or repeats the (task, agent label,
     seed) of an earlier file is skipped and reported as ``"<path>: <reason>"`` in
-    ``problems``; nothing here is fatal.
+    ``problems``; nothing here is fatal. The sweep's session log
+    (:data:`grl_bench.bench.SESSIONS_FILE`) is not a result and is not visited.
 
     Returns:
         (runs, problems): the runs, and one line per skipped file.
@@ -139,7 +141,7 @@ def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
     runs: list[Run] = []
     problems: list[str] = []
     seen: dict[tuple[str, str, int], Path] = {}
-    for path in sorted(p for p in root.rglob("*.json") if p.is_file()):
+    for path in sorted(p for p in root.rglob("*.json") if p.is_file() and p.name != SESSIONS_FILE):
         try:
             run = parse_run(load_result(path), path)
         except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
