@@ -97,6 +97,13 @@ def test_save_load_continue_gives_the_same_actions(name: str, tmp_path: Path) ->
 
 
 BEATS_RANDOM_BUDGET = {"grl_bench/PointMass-d2-v0": 15000, "grl_bench/Navigation-Polar-v0": 3000}
+EXPENSIVE = {"continuous_rf_sarsa", "field_policy_gradient", "rf_dyna", "rf_q_learning", "successor_field"}
+SHORT_BUDGET = {("grl_bench/PointMass-d2-v0", a): 5000 for a in EXPENSIVE} | {
+    ("grl_bench/Navigation-Polar-v0", a): 1500 for a in EXPENSIVE | {"learned_embedding", "staged_hybrid"}}
+"""Agents that spend 3–10× more per decision (a max over θ′, a second GP, a vector field,
+MALA steps) get a shorter budget where a scan of their learning curves at seed 0 showed a
+clear pass at a third of it (evaluations every 1/6 of the standard budget); the assertion
+is the same."""
 
 
 @pytest.mark.parametrize("task_id", [t for t in BEATS_RANDOM_BUDGET if t in task_registry()])
@@ -108,7 +115,7 @@ def test_beats_random_at_a_fixed_seed(name: str, task_id: str) -> None:
 
     ref = load_references()[task_id]
     lo, hi = ref["random"]["mean_return"], ref["oracle"]["mean_return"]
-    steps = BEATS_RANDOM_BUDGET[task_id]
+    steps = SHORT_BUDGET.get((task_id, name), BEATS_RANDOM_BUDGET[task_id])
     res = run(RunConfig(task=task_id, agent=name, seed=0, steps=steps, eval_every=steps // 3, eval_episodes=5))
     best = max(float(np.mean(c.eval_returns)) for c in res.curve[1:])
     assert best > lo + 0.1 * (hi - lo), f"{name} on {task_id}: best eval return {best:.1f}, random {lo:.1f}"

@@ -13,7 +13,9 @@ from grl_bench import leaderboard, provenance, results
 from grl_bench.results import RESULT_SCHEMA, RunConfig, RunResult, load_result
 
 ROOT = Path(__file__).parents[1]
-COMMITTED = sorted((ROOT / "leaderboards" / "results").rglob("*.json"))
+COMMITTED = sorted(p for d in ("results", "archive", "ablations") for p in (ROOT / "leaderboards" / d).rglob("*.json")
+                   if p.name != "sweep_sessions.json")
+"""Every committed result file: the leaderboards' (results/), the earlier suites' (archive/), the ablations'."""
 TASK = "grl_bench/PointMass-d2-v0"
 
 
@@ -32,7 +34,7 @@ def _file_bytes(data: dict) -> str:
 
 # ------------------------------------------------------------------ old files
 def test_every_committed_result_file_loads_and_writes_back_byte_identically() -> None:
-    assert len(COMMITTED) >= 200, "the committed standard-suite results"
+    assert len(COMMITTED) >= 200, "the committed results"
     for path in COMMITTED:
         result = load_result(path)
         assert result.path == str(path)
