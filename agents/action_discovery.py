@@ -1,24 +1,24 @@
 """``action_discovery``: hierarchical action discovery — RF-SARSA on k-means centres of Ω (Ch. 7a §5, Solution 4).
 
-Two phases on one particle critic (grl_bench.critic) over z = (φ(s), θ):
+Two phases on one particle critic (grl_bench.parts.critic) over z = (φ(s), θ):
 
 1. **Exploration** (§5.1 "after initial exploration"): for the first ``explore_episodes``
    training episodes the agent is continuous RF-SARSA (Ch. 7a §2.4): Langevin action
-   inference on Q⁺ (grl_bench.langevin_policy) with held random actions
-   (grl_bench.exploration), field TD with MemoryUpdate.
+   inference on Q⁺ (grl_bench.parts.langevin_policy) with held random actions
+   (grl_bench.parts.exploration), field TD with MemoryUpdate.
 2. **Discovery** (§5.1 steps 2–4, §5.2): at the end of episode ``explore_episodes`` and then
    every ``recluster_every`` episodes, the action parameters θ_i = Z[i, state_dim:] of every
-   particle in Ω are clustered (grl_bench.discovery: k-means++ / Lloyd by scipy, seeded from
+   particle in Ω are clustered (grl_bench.parts.discovery: k-means++ / Lloyd by scipy, seeded from
    the agent's generator); the centres are the discovered discrete set A. Between
    re-clusterings the agent is RF-SARSA over A: ε-mixed Boltzmann softmax(Q⁺(s, ·)/T) over
-   the centres (grl_bench.policies, the same rule as ``rf_sarsa``), field TD on the chosen
+   the centres (grl_bench.parts.policies, the same rule as ``rf_sarsa``), field TD on the chosen
    centre. The critic — and everything learned in phase 1 — carries over.
 
 Rules the chapter leaves open, chosen here:
 
 * **k** (the chapter's "K selection" limitation, §5.4): ``n_actions = 0`` (default) picks k by
   the rule of Pham, Dimov & Nguyen (2005) over 1..``k_max`` with k_max when Ω's θ show
-  no cluster structure (grl_bench.discovery.choose_k); ``n_actions > 0`` fixes k (the chapter's
+  no cluster structure (grl_bench.parts.discovery.choose_k); ``n_actions > 0`` fixes k (the chapter's
   ``n_clusters=10`` is ``n_actions=10``). Empty clusters are dropped, so |A| ≤ k.
 * **Schedule** in training episodes, counted by ``end_episode``: clustering happens exactly
   at the ends of episodes E, E + T, E + 2T, … (E = ``explore_episodes``, T = ``recluster_every``);
@@ -35,7 +35,7 @@ Rules the chapter leaves open, chosen here:
   normalised score at 20k env steps fell from 0.68 / 0.44 / 0.60 (seeds 0–2, no ARD) to
   0.31 / 0.07 / 0.41.
 * T and ε of the Boltzmann law are fixed (no annealing).
-* The chapter-literal variant: grl_bench.critic.SEED_PRESET (online, 1-step) with
+* The chapter-literal variant: grl_bench.parts.critic.SEED_PRESET (online, 1-step) with
   ``explore_hold_prob=0``, ``discrete_hold_prob=0`` and ``n_actions=10``.
 """
 
@@ -46,11 +46,11 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
-from grl_bench.discovery import choose_k, discover_actions
-from grl_bench.exploration import HeldRandomExploration
-from grl_bench.kernel import Array
-from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
-from grl_bench.policies import boltzmann_choice
+from grl_bench.field.kernel import Array
+from grl_bench.parts.discovery import choose_k, discover_actions
+from grl_bench.parts.exploration import HeldRandomExploration
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.policies import boltzmann_choice
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class ActionDiscoveryConfig(LangevinPolicyConfig):
     recluster_every: int = 5
     """T: training episodes between re-clusterings."""
     n_actions: int = 0
-    """k of k-means; 0 chooses k in 1..k_max by the rule of grl_bench.discovery.choose_k."""
+    """k of k-means; 0 chooses k in 1..k_max by the rule of grl_bench.parts.discovery.choose_k."""
     k_max: int = 12
     """Largest k considered by the choice rule (and its answer when Ω shows no clusters)."""
     set_temperature: float = 0.1

@@ -5,7 +5,7 @@ at the previous action), then K steps of
 
     θ_k = reflect(θ_{k−1} + ε ∇_θ Q⁺(s, θ_{k−1}) + √(2ελ) ξ_k)
 
-on the field's analytic action gradient (grl_bench.langevin). TD (§2.4 steps 4–6): the
+on the field's analytic action gradient (grl_bench.field.langevin). TD (§2.4 steps 4–6): the
 field supplies both Q⁺(s_t, θ_t) and Q⁺(s_{t+1}, θ_{t+1}) — no Q-table — and the particle
 ((s_t, θ_t), r_t + γ Q⁺(s_{t+1}, θ_{t+1})) goes through MemoryUpdate; ARD every T updates.
 
@@ -21,19 +21,19 @@ Rules the chapter leaves open, chosen here:
 * **Exploration**: the held random actions of the prototype (option, docs/design.md §9);
   ``explore_hold_prob=0`` gives the chapter's pure Langevin exploration.
 * **MALA** correction off by default (the chapter uses the unadjusted update).
-* The critic's options (target clipping, n-step replay, ARD) as in grl_bench.critic.
+* The critic's options (target clipping, n-step replay, ARD) as in grl_bench.parts.critic.
 """
 
 from __future__ import annotations
 
-from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 
 class ContinuousRFSarsa(LangevinAgent[LangevinPolicyConfig]):
     """Continuous RF-SARSA (module docstring): the Langevin agent skeleton as it stands.
 
     Acting (§2.4 step 2), the field TD with MemoryUpdate (steps 4–6) and save/load are all
-    :class:`~grl_bench.langevin_policy.LangevinAgent`'s.
+    :class:`~grl_bench.parts.langevin_policy.LangevinAgent`'s.
     """
 
     name = "continuous_rf_sarsa"

@@ -87,7 +87,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
     raise ImportError(f"the sac/td3 baselines need skrl with JAX: pip install 'grl-bench[baselines]' ({exc})") from exc
 
 from grl_bench.agent import Agent, AgentConfig  # noqa: E402
-from grl_bench.kernel import Array  # noqa: E402
+from grl_bench.field.kernel import Array  # noqa: E402
 
 CPU = jax.devices("cpu")[0]
 skrl_config.jax.device = CPU

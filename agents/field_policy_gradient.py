@@ -1,11 +1,11 @@
 """``field_policy_gradient``: policy gradient on the field's energy policy (Ch. 7a §6, Solution 5).
 
 The policy is the field's Boltzmann law π_Ω(θ|s) ∝ exp(Q⁺(s, θ)/λ), sampled by Langevin
-(grl_bench.langevin_policy, as in continuous RF-SARSA). No TD: the particle values q — the
+(grl_bench.parts.langevin_policy, as in continuous RF-SARSA). No TD: the particle values q — the
 field's trained weights — ascend the REINFORCE estimate of ∇_Ω J (§6.1),
 
     Δq = β · (1/B) Σ_t A_t ∇_q log π_Ω(θ_t|s_t),
-    ∇_q log π_Ω(θ|s) = (k(z, Z) − E_{θ′∼π_Ω}[k(z′, Z)]) P / λ      (grl_bench.energy_policy)
+    ∇_q log π_Ω(θ|s) = (k(z, Z) − E_{θ′∼π_Ω}[k(z′, Z)]) P / λ      (grl_bench.parts.energy_policy)
 
 (Q⁺ = m₀ + k(z, Z) P (q − m₀), so ∂Q⁺/∂q = k(z, Z) P), applied with the field's
 ``add_to_values`` (α += P Δq, O(N) per particle, no refactorisation). Q⁺ is therefore an
@@ -71,11 +71,11 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from grl_bench.critic import kernel_lengthscales
-from grl_bench.energy_policy import augment, sample_energy_policy, weighted_score_gradient
 from grl_bench.field import AssociateOrInsert, ReinforcementField
-from grl_bench.kernel import ARDRBFKernel, Array
-from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.parts.critic import kernel_lengthscales
+from grl_bench.parts.energy_policy import augment, sample_energy_policy, weighted_score_gradient
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 BASELINES: tuple[str, ...] = ("value", "mean", "none")
 

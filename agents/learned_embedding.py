@@ -6,11 +6,11 @@ Instead it learns f_ψ: i ↦ x_i ∈ ℝ^{d_e} (§4.1) and runs RF-SARSA on the
 z = (φ(s), f_ψ(a)) (§4.3):
 
 1. **Policy** (Ch. 7 step 6 on embedded points): Q⁺(φ(s), f_ψ(i)) for all n primitives in one
-   batched query, ε-mixed Boltzmann softmax(Q⁺/T) (grl_bench.policies); greedy = argmax.
-2. **TD** (§4.3 step 4): the critic of grl_bench.critic with action coordinates f_ψ(a), f_ψ(a′)
+   batched query, ε-mixed Boltzmann softmax(Q⁺/T) (grl_bench.parts.policies); greedy = argmax.
+2. **TD** (§4.3 step 4): the critic of grl_bench.parts.critic with action coordinates f_ψ(a), f_ψ(a′)
    (FieldCritic with action_dim = d_e; MemoryUpdate, n-step replay, ARD as there).
 3. **Embedding** (§4.2, §4.3 step 5): every ``embed_every`` decisions, ``embed_steps`` Adam
-   steps on the InfoNCE loss of grl_bench.infonce over a replay of (φ(s), a, Δ) with
+   steps on the InfoNCE loss of grl_bench.parts.infonce over a replay of (φ(s), a, Δ) with
    Δ = φ(s′) − φ(s) the outcome in φ-units; then the particles are re-embedded.
 
 Rules the chapter leaves open, chosen here:
@@ -18,13 +18,13 @@ Rules the chapter leaves open, chosen here:
 * **Positives** ("pairs with similar outcomes"): for an anchor transition (s, a, Δ), among
   the stored transitions of *other* primitives the ``outcome_neighbours`` nearest in φ(s)
   are "at similar s", and the one whose Δ is nearest gives a⁺
-  (grl_bench.infonce.outcome_positives). Negatives: every other primitive (the anchor's
+  (grl_bench.parts.infonce.outcome_positives). Negatives: every other primitive (the anchor's
   own row is left out of the denominator, the positive is in it). Anchors are drawn
   uniformly from the store; an anchor whose primitive is the only one stored is skipped.
 * **Parametrisation**: ψ is an (n, d_e) table w with f_ψ(i) = w_i/‖w_i‖ — the unit sphere,
   so ⟨f, f′⟩ ∈ [−1, 1], the InfoNCE temperature has a fixed meaning and the action
   coordinates stay in [−1, 1] where the kernel's ``action_lengthscale`` is meaningful.
-  The gradient goes through the normalisation (grl_bench.infonce.sphere_normalise_backward).
+  The gradient goes through the normalisation (grl_bench.parts.infonce.sphere_normalise_backward).
   w is initialised to standard normal rows (uniform directions) from the agent's generator.
 * **The moving target** (§4.4): each particle keeps the index of the primitive that made it
   (:class:`PrimitiveLabelledField`, a label array swapped exactly like the particle slots
@@ -49,7 +49,7 @@ Rules the chapter leaves open, chosen here:
   ~400, the memory then filled (1000 particles, 5–10× slower) and the normalised score at
   20k env steps fell from 0.74 / 0.21 / 0.60 (seeds 0–2, no ARD) to −0.03 / 0.16 / 0.07.
 * T and ε are fixed (no annealing); the embedding keeps training for the whole run.
-* The chapter-literal variant: grl_bench.critic.SEED_PRESET (online, 1-step) with
+* The chapter-literal variant: grl_bench.parts.critic.SEED_PRESET (online, 1-step) with
   ``explore_hold_prob=0``.
 """
 
@@ -63,17 +63,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grl_bench.agent import Agent
-from grl_bench.critic import FieldConfig, FieldCritic
 from grl_bench.field import ReinforcementField
-from grl_bench.infonce import (
+from grl_bench.field.kernel import Array
+from grl_bench.parts.critic import FieldConfig, FieldCritic
+from grl_bench.parts.infonce import (
     Adam,
     infonce_loss_and_grad,
     outcome_positives,
     sphere_normalise,
     sphere_normalise_backward,
 )
-from grl_bench.kernel import Array
-from grl_bench.policies import boltzmann_choice
+from grl_bench.parts.policies import boltzmann_choice
 
 
 @dataclass(frozen=True)

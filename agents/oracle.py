@@ -8,7 +8,7 @@ import gymnasium
 import numpy as np
 
 from grl_bench.agent import Agent, AgentConfig
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from grl_bench.agent import Agent, AgentConfig
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 
 @dataclass(frozen=True)

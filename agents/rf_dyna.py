@@ -4,11 +4,11 @@ The chapter's Dyna-Q analogue: (1) direct learning from real experience, as cont
 (2) model learning — particles encoding (s, θ) → (r, s′); (3) planning — TD updates on
 simulated experience. One real decision:
 
-1. act with the Langevin policy (grl_bench.langevin_policy);
+1. act with the Langevin policy (grl_bench.parts.langevin_policy);
 2. direct RL: the critic's SARSA update with MemoryUpdate, n-step replay, ARD
-   (grl_bench.critic.FieldCritic.update);
+   (grl_bench.parts.critic.FieldCritic.update);
 3. model learning: the outcome (r, 1[terminated], φ(s′) − φ(s)) of z = (φ(s), θ) goes into a
-   second, separate particle GP (grl_bench.dynamics_model.DynamicsModel — one multi-output
+   second, separate particle GP (grl_bench.parts.dynamics_model.DynamicsModel — one multi-output
    GP, one P, an N × (2 + d_s) coefficient matrix), by the same associate-or-insert rule;
 4. planning: ``plan_steps`` simulated transitions — start states ŝ drawn uniformly from the
    model's particles (real states), actions θ̂ uniform in the box or from the Langevin policy,
@@ -40,7 +40,7 @@ Rules the chapter leaves open, chosen here:
   already associated with (ŝ, θ̂) — the model propagates values between the particles real
   experience placed, and simulated points (uniform θ̂ are mostly novel) do not compete with real
   ones for the memory's capacity under LRU eviction. ``plan_inserts=True`` lets them insert.
-* **ARD** off, the critic's default (grl_bench.critic); with ARD every 500 updates the seed-0
+* **ARD** off, the critic's default (grl_bench.parts.critic); with ARD every 500 updates the seed-0
   score on PointMass-d2 at 15k env steps was −0.04, without 0.40.
 * Exploration, box, MALA as in ``continuous_rf_sarsa``.
 """
@@ -52,10 +52,10 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
-from grl_bench.dynamics_model import DynamicsModel
-from grl_bench.kernel import ARDRBFKernel, Array
-from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
-from grl_bench.maximise import batched_value_and_grad
+from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.maximise import batched_value_and_grad
+from grl_bench.parts.dynamics_model import DynamicsModel
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 PLAN_ACTIONS = ("uniform", "policy")
 

@@ -6,11 +6,11 @@ The chapter replaces SARSA's target by Q-learning's,
 
 found "by gradient ascent or Langevin sampling". One decision:
 
-1. act with the Langevin behaviour policy (grl_bench.langevin_policy, as continuous RF-SARSA);
-2. θ* ← max over C starts at s′ (grl_bench.maximise: projected gradient ascent with
+1. act with the Langevin behaviour policy (grl_bench.parts.langevin_policy, as continuous RF-SARSA);
+2. θ* ← max over C starts at s′ (grl_bench.field.maximise: projected gradient ascent with
    backtracking, batched chains, best evaluated point; or low-temperature Langevin);
 3. the particle ((s, θ), clip(r + γ Q⁺(s′, θ*))) goes through MemoryUpdate — the critic's
-   ordinary update (grl_bench.critic.FieldCritic.update) with θ* in place of the behaviour's θ′;
+   ordinary update (grl_bench.parts.critic.FieldCritic.update) with θ* in place of the behaviour's θ′;
 4. replay: ``replay_per_step`` stored transitions, their targets recomputed with the max under
    the current field — for 1-step returns sound off-policy, because the Q-learning target does
    not depend on the behaviour's θ′ (SARSA's replay is not: its stored θ′ came from an older
@@ -25,7 +25,7 @@ Rules the chapter leaves open, chosen here:
 * **Method.** ``max_method="ascent"`` (default): projected gradient ascent with Armijo
   backtracking (step ``max_step_size`` is an upper bound), ``max_steps`` iterations.
   ``"langevin"``: ``max_steps`` Langevin steps at temperature ``max_temperature`` from the
-  same starts (grl_bench.langevin), best chain point.
+  same starts (grl_bench.field.langevin), best chain point.
 * **Replay with n-step returns** is the *uncorrected* n-step Q-learning return
   Σ_{k<n} γ^k r_{j+k} + γ^n max_θ Q⁺(s_{j+n}, θ) (as in Rainbow/R2D2): for n > 1 the
   intermediate rewards come from the behaviour policy, so it is biased off-policy; n = 1 is
@@ -34,13 +34,13 @@ Rules the chapter leaves open, chosen here:
   n = 8: 0.26/0.65/0.19/0.90 — n ≥ 4 propagates the reward faster than the bias costs — and
   on Navigation-Polar at 3000 decisions (seed 0) only n = 8 of the three reached the flag
   (SPL 0.24). Episode boundaries and terminals stop the
-  sum (grl_bench.critic.TransitionReplay's rule). The critic's own SARSA replay is switched off.
+  sum (grl_bench.parts.critic.TransitionReplay's rule). The critic's own SARSA replay is switched off.
 * **Greedy evaluation** (``greedy_by_max=True``) acts with θ* = argmax_θ Q⁺(s, θ) by the same
   maximiser — the greedy policy Q-learning learns the value of; ``False`` uses the Langevin
   policy's greedy mode (low-temperature chains, best point).
 * **Overestimation.** A max over a noisy GP mean is biased upward; the critic's target
   clipping to [r_min/(1−γ), r_max/(1−γ)] bounds it (docs/design.md §9, lesson 2). No double-Q.
-* **ARD** off, the critic's default (grl_bench.critic: the marginal likelihood of bootstrapped
+* **ARD** off, the critic's default (grl_bench.parts.critic: the marginal likelihood of bootstrapped
   targets drives the lengthscales to their lower bound). Measured here too: with ARD every 500
   updates the fit on PointMass-d2 reached every ℓ = 0.05 with σ_f² ≈ 30–300 by decision 1000
   and filled the memory; the seed-0 score at 15k env steps (n = 1) was −0.12 with ARD, 0.31 without.
@@ -56,11 +56,11 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
-from grl_bench.critic import FieldCritic, TransitionReplay
-from grl_bench.kernel import Array
-from grl_bench.langevin import LangevinSampler
-from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
-from grl_bench.maximise import batched_value_and_grad, best_per_problem, maximise_field_batch
+from grl_bench.field.kernel import Array
+from grl_bench.field.langevin import LangevinSampler
+from grl_bench.field.maximise import batched_value_and_grad, best_per_problem, maximise_field_batch
+from grl_bench.parts.critic import FieldCritic, TransitionReplay
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 MAX_METHODS = ("ascent", "langevin")
 

@@ -4,7 +4,7 @@ Policy inference (Algorithm 2, step 6): for every a⁽ⁱ⁾ ∈ f_A⁺ form z�
 query Q⁺(z⁽ⁱ⁾) (one batched GPR query), and sample from the Boltzmann law
 softmax(Q⁺/T). Greedy evaluation takes the argmax.
 
-Learning: the field TD of :mod:`grl_bench.critic` — δ = r + γ Q⁺(s′, a′) − Q⁺(s, a) with
+Learning: the field TD of :mod:`grl_bench.parts.critic` — δ = r + γ Q⁺(s′, a′) − Q⁺(s, a) with
 a′ already chosen (SARSA order), particle ω = ((s, a), r + γ Q⁺(s′, a′)), MemoryUpdate,
 periodic ARD. Rules the chapter leaves open:
 
@@ -12,7 +12,7 @@ periodic ARD. Rules the chapter leaves open:
   table is meaningless, so the field itself supplies Q(s, a) (as in §2.3, Solution 2).
 * The decision reward is the mean control-step reward over the action repeat (in [0, 1]).
 * Target clipping, n-step replay and ARD are the critic's documented options; preset
-  grl_bench.critic.SEED_PRESET (chapter-literal) turns replay off.
+  grl_bench.parts.critic.SEED_PRESET (chapter-literal) turns replay off.
 * Ties in the Boltzmann law are broken by the generator; T is fixed (no annealing).
 """
 
@@ -24,9 +24,9 @@ import gymnasium
 import numpy as np
 
 from grl_bench.agent import Agent
-from grl_bench.critic import FieldConfig, FieldCritic
-from grl_bench.kernel import Array
-from grl_bench.policies import boltzmann_choice
+from grl_bench.field.kernel import Array
+from grl_bench.parts.critic import FieldConfig, FieldCritic
+from grl_bench.parts.policies import boltzmann_choice
 
 
 @dataclass(frozen=True)

@@ -2,17 +2,17 @@
 
 Action selection (§3.2): θ_t ~ π_φ(·|s_t) = N(μ_φ(s_t), σ_φ(s_t)²) clipped to the box — one
 forward pass, no Langevin. Critic (§3.2, "unchanged"): the particle TD of
-:class:`grl_bench.critic.FieldCritic`, δ_t = r_t + γ Q⁺(s_{t+1}, θ_{t+1}) − Q⁺(s_t, θ_t) and
+:class:`grl_bench.parts.critic.FieldCritic`, δ_t = r_t + γ Q⁺(s_{t+1}, θ_{t+1}) − Q⁺(s_t, θ_t) and
 MemoryUpdate. Actor (§3.2–3.3): φ ← φ + β ∇_φ log π_φ(θ_t|s_t) A_t.
 
 Rules the chapter leaves open, chosen here:
 
-* **The actor** is not a neural network but :class:`grl_bench.actor.GaussianActor`: linear in
+* **The actor** is not a neural network but :class:`grl_bench.parts.actor.GaussianActor`: linear in
   a fixed feature map of φ(s) — constant, φ(s) itself and D random Fourier features of an
   RBF kernel (numpy, analytic gradients). μ is tanh-squashed into the box; log σ(s) is a
   sigmoid between log σ_min and log σ_max, which is the **entropy floor** (log σ ≥ log σ_min
   whatever the updates). The action sent is θ = clip(u), u ~ N(μ, σ²), and **log π is that
-  of the unclipped u** (kept in a :class:`~grl_bench.actor.SampleLedger` until update(s, θ)
+  of the unclipped u** (kept in a :class:`~grl_bench.parts.actor.SampleLedger` until update(s, θ)
   arrives, SARSA order); this keeps the score-function gradient unbiased.
 * **Advantage** (``advantage``): ``"q_minus_v"`` (default) A = Q⁺(s, θ) − V̂(s), V̂(s) the
   mean of Q⁺(s, ·) over ``advantage_samples`` fresh actor samples — the chapter's own definition
@@ -22,7 +22,7 @@ Rules the chapter leaves open, chosen here:
   critic's lag (MemoryUpdate moves values by η < 1). Measured on PointMass-d2 (seed 1, 20k
   env steps, ARD off, β = 0.002, greedy score every 2 episodes): "td" 60 → 783 → 60,
   swinging; "q_minus_v" 244 → 635 … 788, steady. ``"expected"``: the same advantage averaged over the fresh samples
-  (grl_bench.actor.actor_gradient), lower variance but σ fell to the floor faster.
+  (grl_bench.parts.actor.actor_gradient), lower variance but σ fell to the floor faster.
 * **Exploration** is the actor's σ, floored at σ_min = 0.3 (``std_min``; greedy evaluation
   uses the mean, so a high floor costs training reward only). With the ``q_minus_v``
   advantage σ shrinks fast — the critic values untried actions at the prior mean 0, below
@@ -39,7 +39,7 @@ Rules the chapter leaves open, chosen here:
 * **Warm-up**: the actor is not updated for the first ``actor_warmup`` decisions, while
   the critic's Q⁺ is still the prior.
 * **Greedy** evaluation acts with the mean μ_φ(s) (no sampling).
-* The critic's options (target clipping, n-step replay) as in grl_bench.critic; replay
+* The critic's options (target clipping, n-step replay) as in grl_bench.parts.critic; replay
   trains the critic only (the actor's score function needs on-policy samples). **ARD is off**
   by default (``ard_every=0``): on PointMass-d2 every ARD refit of the critic under this actor
   went degenerate (ℓ → 0.05 with σ_f² ≈ 170, or ℓ → 20 with σ_f² ≈ 0.06 once the actor
@@ -55,11 +55,11 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from grl_bench.actor import ActorConfig, SampleLedger, actor_gradient
 from grl_bench.agent import Agent
-from grl_bench.critic import FieldConfig, FieldCritic
-from grl_bench.exploration import HeldRandomExploration
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
+from grl_bench.parts.actor import ActorConfig, SampleLedger, actor_gradient
+from grl_bench.parts.critic import FieldConfig, FieldCritic
+from grl_bench.parts.exploration import HeldRandomExploration
 
 
 @dataclass(frozen=True)

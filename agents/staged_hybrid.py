@@ -1,18 +1,18 @@
 """``staged_hybrid``: Langevin exploration → discovered actions → actor-critic (Ch. 7a §8.2).
 
 The chapter's "best of both worlds" schedule, on one shared particle critic
-(:class:`grl_bench.critic.FieldCritic`, field TD + MemoryUpdate in every stage):
+(:class:`grl_bench.parts.critic.FieldCritic`, field TD + MemoryUpdate in every stage):
 
 1. **Exploration** (episodes 0 .. ``discovery_start``−1): continuous RF-SARSA's policy —
-   Langevin on Q⁺(s, ·) with the held random actions (grl_bench.langevin_policy,
-   grl_bench.exploration) — builds a diverse particle memory.
+   Langevin on Q⁺(s, ·) with the held random actions (grl_bench.parts.langevin_policy,
+   grl_bench.parts.exploration) — builds a diverse particle memory.
 2. **Discovery** (episodes ``discovery_start`` .. ``actor_start``−1): the θ of the particles are
-   clustered (grl_bench.discovery: k by the rule of Pham et al. up to ``k_max``, k-means
+   clustered (grl_bench.parts.discovery: k by the rule of Pham et al. up to ``k_max``, k-means
    centres inside the box) and RF-SARSA acts by a Boltzmann law softmax(Q⁺(s, a)/T) over the
    discovered set (ε-uniform on top), re-clustered every ``recluster_every`` episodes (§5.2).
 3. **Exploitation** (episodes ``actor_start`` ..): the RKHS actor-critic (Ch. 7a §3) — a
-   :class:`grl_bench.actor.GaussianActor` sampled per decision, updated by the score function
-   with the critic's advantage (grl_bench.actor.actor_gradient).
+   :class:`grl_bench.parts.actor.GaussianActor` sampled per decision, updated by the score function
+   with the critic's advantage (grl_bench.parts.actor.actor_gradient).
 
 Rules the chapter leaves open, chosen here:
 
@@ -34,7 +34,7 @@ Rules the chapter leaves open, chosen here:
   actor alone acts.
 * **Greedy** evaluation follows the current stage: Langevin's greedy mode, argmax over the
   discovered set, the actor's mean.
-* The critic's options (target clipping, n-step replay) as in grl_bench.critic. **ARD is off**
+* The critic's options (target clipping, n-step replay) as in grl_bench.parts.critic. **ARD is off**
   by default (``ard_every=0``): on PointMass-d2 at 20k env steps the hybrid scored 0.24 and
   0.01 (normalised, seeds 0 and 1) with ARD every 500 updates and 0.34 and 0.84 without, and
   ARD's refits wrecked the rkhs_actor_critic's critic the same way.
@@ -48,10 +48,10 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from grl_bench.actor import ActorConfig, SampleLedger, actor_gradient
-from grl_bench.discovery import choose_k, discover_actions
-from grl_bench.kernel import Array
-from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.field.kernel import Array
+from grl_bench.parts.actor import ActorConfig, SampleLedger, actor_gradient
+from grl_bench.parts.discovery import choose_k, discover_actions
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 ACTOR_INITS: tuple[str, ...] = ("regress", "none")
 
@@ -65,7 +65,7 @@ class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
     actor_start: int = 8
     """First episode of stage 3 (actor-critic); must be >= discovery_start."""
     k_max: int = 10
-    """Most discovered actions (k chosen by grl_bench.discovery.choose_k up to this)."""
+    """Most discovered actions (k chosen by grl_bench.parts.discovery.choose_k up to this)."""
     recluster_every: int = 1
     """Episodes between re-clusterings during stage 2."""
     discrete_temperature: float = 0.1
@@ -141,7 +141,7 @@ class StagedHybrid(LangevinAgent[StagedHybridConfig]):
                 self.fit_actor_to_discovered()
 
     def discover(self) -> Array:
-        """Cluster the θ of Ω into the discovered action set (grl_bench.discovery)."""
+        """Cluster the θ of Ω into the discovered action set (grl_bench.parts.discovery)."""
         cfg = self.config
         low, high = self.info.action_low, self.info.action_high
         field = self.critic.field

@@ -6,7 +6,7 @@ The chapter's successor representation
 
 with ψ "represented via particles in RKHS": ψ(z) = k(z, Z) A, one multi-output particle GP
 over the augmented points z = (φ(s), θ), A = P Ψ ∈ ℝ^{N × d_sf}
-(grl_bench.dynamics_model.MultiOutputField — one P shared by every feature). One decision:
+(grl_bench.parts.dynamics_model.MultiOutputField — one P shared by every feature). One decision:
 
 1. act with the Langevin policy on Q⁺ = ψᵀw: ∇_θ Q⁺ = Σ_i (A w)_i ∇_θ k(z, z_i) — the scalar
    field's gradient with α replaced by A w (the kernel's weighted input gradient);
@@ -45,12 +45,12 @@ Rules the chapter leaves open, chosen here:
   r) pairs, refitted every ``reward_refit_every`` updates with the current dictionary.
 * **Clipping**: ψ targets clipped to [0, 1/(1−γ)] per feature (``clip_targets``), the vector form
   of the critic's value clipping (docs/design.md §9, lesson 2).
-* **ARD** (off by default, as in grl_bench.critic; seed-0 score on PointMass-d2 at 15k env steps
+* **ARD** (off by default, as in grl_bench.parts.critic; seed-0 score on PointMass-d2 at 15k env steps
   −0.17 with ARD every 500 updates, 0.71 without) fits the kernel on the scalar Q⁺ values Ψ w
   of a random particle subset — the kernel is shared by all features; the value is what the
   policy needs resolved.
 * Kernel, MemoryUpdate (τ, η), eviction, Langevin policy, held random exploration: as in
-  ``continuous_rf_sarsa`` (grl_bench.critic / grl_bench.langevin_policy options).
+  ``continuous_rf_sarsa`` (grl_bench.parts.critic / grl_bench.parts.langevin_policy options).
 """
 
 from __future__ import annotations
@@ -60,12 +60,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from grl_bench.ard import ARDBounds, fit_ard
-from grl_bench.critic import kernel_lengthscales
-from grl_bench.dynamics_model import MultiOutputField
-from grl_bench.kernel import ARDRBFKernel, Array
-from grl_bench.langevin import ValueAndGrad
-from grl_bench.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.field.ard import ARDBounds, fit_ard
+from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.langevin import ValueAndGrad
+from grl_bench.parts.critic import kernel_lengthscales
+from grl_bench.parts.dynamics_model import MultiOutputField
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
 FEATURE_OF = ("next", "current")
 
@@ -139,7 +139,7 @@ class RBFStateFeatures:
 class SuccessorFeatureCritic:
     """ψ over particles, w by ridge, Q⁺ = ψᵀw; SARSA TD on ψ with MemoryUpdate (module docstring).
 
-    Offers ``value_and_grad_fn`` like grl_bench.critic.FieldCritic, so LangevinPolicy can sample on Q⁺.
+    Offers ``value_and_grad_fn`` like grl_bench.parts.critic.FieldCritic, so LangevinPolicy can sample on Q⁺.
     """
 
     def __init__(self, state_dim: int, action_dim: int, config: SuccessorFieldConfig,

@@ -12,7 +12,7 @@ from the evaluation at that env step (so 10k and 30k come from the same runs as 
 table gives the mean normalised score over the seeds that reached the budget, the seeds in
 brackets. Navigation's action repeat is 1, so its budgets are also decisions.
 
-Execution is the sweep machinery's (:func:`grl_bench.bench.execute`): one result file per
+Execution is the sweep machinery's (:func:`grl_bench.harness.bench.execute`): one result file per
 run in ``--out``, a finished run is never rerun, ``--workers`` processes with one BLAS/XLA
 thread each (``--executor ray`` works too). Rerun the same command to resume.
 
@@ -30,9 +30,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from grl_bench.bench import EXECUTORS, execute, result_path
 from grl_bench.envs import task_registry, task_spec
-from grl_bench.runner import RunConfig, load_result
+from grl_bench.harness.bench import EXECUTORS, execute, result_path
+from grl_bench.harness.runner import RunConfig, load_result
 
 BUDGETS = (10_000, 30_000, 100_000, 300_000)
 SEEDS = (0, 1, 2)

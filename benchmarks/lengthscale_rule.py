@@ -17,7 +17,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from grl_bench.results import RunConfig, load_result
+from grl_bench.harness.results import RunConfig, load_result
 
 RULES = ("fixed", "sqrt_dim")
 

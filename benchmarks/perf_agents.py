@@ -33,7 +33,7 @@ import grl_bench  # noqa: E402
 from grl_bench.agent import Agent, agent_names, make_agent  # noqa: E402
 from grl_bench.envs import task_spec  # noqa: E402
 from grl_bench.field import ReinforcementField  # noqa: E402
-from grl_bench.kernel import ARDRBFKernel  # noqa: E402
+from grl_bench.field.kernel import ARDRBFKernel  # noqa: E402
 
 TASKS = ["grl_bench/PointMass-d2-v0", "grl_bench/PointMass-d8-v0", "grl_bench/Reacher-2link-v0"]
 SKIP = {"random", "oracle"}  # no learning: nothing to time

@@ -8,7 +8,7 @@ At N ∈ {250, 1000, 4000} particles of dimension d = 24 (φ(s) 16, θ 8), one B
   fixed kernel on the same particles;
 * a value change (``add_to_values`` of one particle) and an evicting insert (remove + insert)
   at capacity, against ``scipy.linalg.cho_solve`` of one right-hand side with the same K;
-* ARD (``grl_bench.ard.fit_ard`` on a 200-particle subset), against scikit-learn's fit on it.
+* ARD (``grl_bench.field.ard.fit_ard`` on a 200-particle subset), against scikit-learn's fit on it.
 
 Every number is a ratio to its reference, measured in the same process, because the machines are
 shared and noisy (targets of issue 10: insert ≤ 1× cho_solve at N = 1000, value ≤ 0.2× predict,
@@ -32,9 +32,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 
-from grl_bench.ard import ARDBounds, fit_ard  # noqa: E402
 from grl_bench.field import ReinforcementField  # noqa: E402
-from grl_bench.kernel import ARDRBFKernel  # noqa: E402
+from grl_bench.field.ard import ARDBounds, fit_ard  # noqa: E402
+from grl_bench.field.kernel import ARDRBFKernel  # noqa: E402
 
 D_S, D_A = 16, 8
 NOISE = 0.5

@@ -31,8 +31,8 @@ from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 from grl_bench.cli import DEMO, demo_options  # noqa: E402
-from grl_bench.recording import RerunRecorder  # noqa: E402
-from grl_bench.runner import RunConfig, RunResult, run  # noqa: E402
+from grl_bench.harness.recording import RerunRecorder  # noqa: E402
+from grl_bench.harness.runner import RunConfig, RunResult, run  # noqa: E402
 
 SAME = ("curve", "train_returns", "td_error_abs_mean", "env_steps", "decisions", "episodes", "particles", "final")
 

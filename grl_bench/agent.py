@@ -20,8 +20,8 @@ import gymnasium
 import numpy as np
 
 from grl_bench.envs import TaskInfo, task_info
-from grl_bench.kernel import Array
-from grl_bench.langevin import LangevinChain
+from grl_bench.field.kernel import Array
+from grl_bench.field.langevin import LangevinChain
 
 ENTRY_POINT_GROUP = "grl_bench.agents"
 

@@ -105,7 +105,7 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
          eval_every: int, eval_episodes: int, record: str | None, progress: bool) -> int:
     from grl_bench.agent import agent_class, parse_overrides
     from grl_bench.envs import task_spec
-    from grl_bench.runner import RunConfig, run
+    from grl_bench.harness.runner import RunConfig, run
 
     try:
         task_spec(task)
@@ -122,7 +122,7 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
         return 2
     recorder = None
     if record:
-        from grl_bench.recording import RerunRecorder, check_record_path
+        from grl_bench.harness.recording import RerunRecorder, check_record_path
 
         check_record_path(record)
         recorder = RerunRecorder(record, task)
@@ -163,7 +163,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_references(args: argparse.Namespace) -> int:
     from grl_bench.envs import listed_external_ids, task_registry
-    from grl_bench.references import REFERENCES_PATH, measure_references
+    from grl_bench.harness.references import REFERENCES_PATH, measure_references
 
     ids = args.tasks or sorted(task_registry()) + listed_external_ids()
     refs = measure_references(ids, episodes=args.episodes, seed=args.seed)
@@ -196,7 +196,7 @@ def _cmd_recommend(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from grl_bench.bench import execute, plan
+    from grl_bench.harness.bench import execute, plan
 
     try:
         configs = plan(args.suite, args.families, args.tasks, args.agents, args.seeds, args.steps)
@@ -213,8 +213,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_leaderboard(args: argparse.Namespace) -> int:
-    from grl_bench.leaderboard import collect_results, render_leaderboards
-    from grl_bench.provenance import git_commit, host_description, package_versions
+    from grl_bench.harness.leaderboard import collect_results, render_leaderboards
+    from grl_bench.harness.provenance import git_commit, host_description, package_versions
 
     provenance = {"commit": git_commit(), "suite": args.suite, "command": " ".join(["grl-bench", *sys.argv[1:]]),
                   "machine": host_description(), "versions": package_versions(),
@@ -222,7 +222,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     if not Path(args.results_dir).is_dir():
         print(f"error: results directory {args.results_dir} does not exist", file=sys.stderr)
         return 2
-    from grl_bench.bench import SESSIONS_FILE, sweep_wall_time
+    from grl_bench.harness.bench import SESSIONS_FILE, sweep_wall_time
 
     logged = sweep_wall_time(Path(args.results_dir))
     if logged is not None:
@@ -240,7 +240,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
 
 
 def _cmd_regress(args: argparse.Namespace) -> int:
-    from grl_bench.bench import regress
+    from grl_bench.harness.bench import regress
 
     command = " ".join(["grl-bench", *sys.argv[1:]]) if sys.argv[0].endswith("grl-bench") else "grl-bench regress"
     return regress(args.suite, Path(args.baseline), Path(args.out), args.workers, args.update, command)

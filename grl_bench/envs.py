@@ -22,7 +22,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 ENTRY_POINT_GROUP = "grl_bench.tasks"
 EXTERNAL_ENTRY_POINT_GROUP = "grl_bench.external"
@@ -83,7 +83,7 @@ class Rect:
 class ArenaLayout:
     """The geometry of a planar navigation arena: what a planner, the recorder or a test may draw.
 
-    A task fills it and hands it over as :attr:`TaskInfo.arena`; ``grl_bench.recording`` draws
+    A task fills it and hands it over as :attr:`TaskInfo.arena`; ``grl_bench.harness.recording`` draws
     it (bounds, walls and obstacles, flag) and maps the field over it.
 
     Attributes:

@@ -98,7 +98,7 @@ from gymnasium import spaces
 from gymnasium.wrappers import FlattenObservation, RescaleAction, TimeLimit
 
 from grl_bench.envs import PrimitiveActions, TaskInfo, TaskSpec
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 EXTERNAL_IDS: list[str] = [
     "dm_control/point_mass-easy-v0",

@@ -157,7 +157,7 @@ from dm_control.suite import base
 from dm_env import specs
 
 from grl_bench.envs import ArenaLayout, PrimitiveActions, Rect, TaskInfo  # noqa: F401  (Rect: re-exported)
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
 # The arena's geometry, the planner and the geodesic field live in tasks/navigation_geometry.py;

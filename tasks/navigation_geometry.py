@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from grl_bench.envs import ArenaLayout, Rect
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 BODY_RADIUS = 0.04  # the agent's radius (m): the planner and the field keep it off every obstacle
 GEODESIC_CELL = 0.01  # grid spacing (m) of the geodesic distance field

@@ -77,7 +77,7 @@ from dm_control.rl import control
 from dm_control.suite import base
 
 from grl_bench.envs import PrimitiveActions, TaskInfo
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
 LINKS = (2, 3, 5, 8)

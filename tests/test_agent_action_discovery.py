@@ -8,9 +8,9 @@ import pytest
 import grl_bench
 from agents.action_discovery import ActionDiscovery, ActionDiscoveryConfig
 from agents.rf_sarsa import RFSarsa
-from grl_bench.discovery import choose_k, discover_actions, kmeans, pham_alphas
-from grl_bench.policies import boltzmann_choice, boltzmann_probabilities
-from grl_bench.runner import RunConfig, run
+from grl_bench.harness.runner import RunConfig, run
+from grl_bench.parts.discovery import choose_k, discover_actions, kmeans, pham_alphas
+from grl_bench.parts.policies import boltzmann_choice, boltzmann_probabilities
 
 TASK = "grl_bench/PointMass-d2-v0"
 

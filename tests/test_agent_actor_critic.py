@@ -1,4 +1,4 @@
-"""Tests of the Gaussian actor (grl_bench/actor.py) and the ``rkhs_actor_critic`` agent."""
+"""Tests of the Gaussian actor (grl_bench/parts/actor.py) and the ``rkhs_actor_critic`` agent."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import pytest
 from agent_loop import check_save_load_continues_exactly
 
 from agents.rkhs_actor_critic import RKHSActorCritic, RKHSActorCriticConfig
-from grl_bench.actor import GaussianActor, SampleLedger, actor_gradient
 from grl_bench.envs import make_env
-from grl_bench.runner import RunConfig, run
+from grl_bench.harness.runner import RunConfig, run
+from grl_bench.parts.actor import GaussianActor, SampleLedger, actor_gradient
 
 OBS, ACT = 3, 2
 

@@ -1,4 +1,4 @@
-"""Tests of the energy policy's score function (grl_bench/energy_policy.py) and ``field_policy_gradient``.
+"""Tests of the energy policy's score function (grl_bench/parts/energy_policy.py) and ``field_policy_gradient``.
 
 The score test builds a ReinforcementField with a 1-D state and a 1-D action, so that
 π_Ω(θ|s) ∝ exp(Q⁺(s, θ)/λ) on [−1, 1] can be normalised by quadrature on a fine grid: the
@@ -15,7 +15,12 @@ import pytest
 from agent_loop import check_save_load_continues_exactly
 
 from agents.field_policy_gradient import FieldPolicyGradient, FieldPolicyGradientConfig
-from grl_bench.energy_policy import (
+from grl_bench.envs import make_env
+from grl_bench.field import ReinforcementField
+from grl_bench.field.kernel import ARDRBFKernel
+from grl_bench.field.langevin import LangevinSampler
+from grl_bench.harness.runner import RunConfig, run
+from grl_bench.parts.energy_policy import (
     augment,
     exact_score_gradient_on_grid,
     log_prob_on_grid,
@@ -24,11 +29,6 @@ from grl_bench.energy_policy import (
     score_gradient,
     weighted_score_gradient,
 )
-from grl_bench.envs import make_env
-from grl_bench.field import ReinforcementField
-from grl_bench.kernel import ARDRBFKernel
-from grl_bench.langevin import LangevinSampler
-from grl_bench.runner import RunConfig, run
 
 S = 0.3
 LAM = 0.25

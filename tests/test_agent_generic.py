@@ -38,7 +38,7 @@ def test_every_agent_binds_its_config_type_to_its_config_class(name: str) -> Non
 
 def test_no_config_casts_remain() -> None:
     cast = re.compile(r"=\s*self\.config\b.*#\s*type:\s*ignore")
-    for path in sorted([*(ROOT / "agents").glob("*.py"), *(ROOT / "grl_bench").glob("*.py")]):
+    for path in sorted([*(ROOT / "agents").glob("*.py"), *(ROOT / "grl_bench").rglob("*.py")]):
         for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
             assert not cast.search(line), f"{path.name}:{i}: {line.strip()}"
 

@@ -7,14 +7,14 @@ import pytest
 
 import grl_bench
 from agents.learned_embedding import LearnedEmbedding, LearnedEmbeddingConfig
-from grl_bench.infonce import (
+from grl_bench.harness.runner import RunConfig, run
+from grl_bench.parts.infonce import (
     Adam,
     infonce_loss_and_grad,
     outcome_positives,
     sphere_normalise,
     sphere_normalise_backward,
 )
-from grl_bench.runner import RunConfig, run
 
 TASK = "grl_bench/PointMass-d2-v0"
 

@@ -1,5 +1,5 @@
 """RF-Dyna (agents/rf_dyna.py), its transition model and the multi-output particle GP
-(grl_bench/dynamics_model.py).
+(grl_bench/parts/dynamics_model.py).
 
 The multi-output field must keep A = P (Y − m₀) exactly (a fresh solve) through random
 inserts, evictions, removals and value changes, agree with m scalar ReinforcementFields fed
@@ -14,10 +14,10 @@ import pytest
 
 import grl_bench
 from agents.rf_dyna import RFDyna, RFDynaConfig
-from grl_bench.dynamics_model import DynamicsModel, MultiOutputField
 from grl_bench.field import ReinforcementField
-from grl_bench.kernel import ARDRBFKernel
-from grl_bench.runner import RunConfig, run
+from grl_bench.field.kernel import ARDRBFKernel
+from grl_bench.harness.runner import RunConfig, run
+from grl_bench.parts.dynamics_model import DynamicsModel, MultiOutputField
 
 D_S, D_A, M = 1, 2, 3
 PRIOR = np.array([0.1, -0.2, 0.3])

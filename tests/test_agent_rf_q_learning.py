@@ -1,4 +1,4 @@
-"""RF-Q-learning (agents/rf_q_learning.py) and the field maximiser (grl_bench/maximise.py).
+"""RF-Q-learning (agents/rf_q_learning.py) and the field maximiser (grl_bench/field/maximise.py).
 
 The maximiser is checked against a dense grid search on a 2-D action field whose maximiser is
 known (one dominant particle among weaker bumps and a dip), for both step rules, batched and
@@ -14,10 +14,10 @@ import pytest
 import grl_bench
 from agents.rf_q_learning import RFQLearning, RFQLearningConfig, _GreedyBootstrap
 from grl_bench.field import ReinforcementField
-from grl_bench.kernel import ARDRBFKernel
-from grl_bench.langevin import ValueAndGrad
-from grl_bench.maximise import batched_value_and_grad, best_per_problem, maximise_field, maximise_field_batch
-from grl_bench.runner import RunConfig, run
+from grl_bench.field.kernel import ARDRBFKernel
+from grl_bench.field.langevin import ValueAndGrad
+from grl_bench.field.maximise import batched_value_and_grad, best_per_problem, maximise_field, maximise_field_batch
+from grl_bench.harness.runner import RunConfig, run
 
 STATE = 0.2
 DOMINANT = np.array([0.4, -0.3])

@@ -12,7 +12,7 @@ from agent_loop import drive, replay
 from agents.staged_hybrid import StagedHybrid, StagedHybridConfig
 from grl_bench.agent import make_agent
 from grl_bench.envs import make_env
-from grl_bench.runner import RunConfig, run
+from grl_bench.harness.runner import RunConfig, run
 
 
 def test_stages_switch_at_the_configured_episode_boundaries() -> None:

@@ -19,7 +19,7 @@ import pytest
 
 import grl_bench
 from agents.successor_field import RBFStateFeatures, SuccessorFeatureCritic, SuccessorField, SuccessorFieldConfig
-from grl_bench.runner import RunConfig, run
+from grl_bench.harness.runner import RunConfig, run
 
 N_STATES = 5
 GAMMA = 0.8

@@ -15,7 +15,7 @@ import pytest
 import grl_bench
 from grl_bench.agent import agent_class, agent_names, make_agent, parse_overrides
 from grl_bench.envs import task_registry
-from grl_bench.runner import RunConfig, run
+from grl_bench.harness.runner import RunConfig, run
 
 BASELINES = ("sac", "td3")  # the reference deep-RL agents: tests/test_baselines.py
 LEARNERS = [n for n in agent_names() if n not in ("random", "oracle", *BASELINES)]
@@ -111,7 +111,7 @@ is the same."""
 def test_beats_random_at_a_fixed_seed(name: str, task_id: str) -> None:
     """The best greedy evaluation's mean *return* beats the measured random reference by 10% of
     the random→oracle gap (return, not SPL: SPL is 0 until a policy enters the flag)."""
-    from grl_bench.references import load_references
+    from grl_bench.harness.references import load_references
 
     ref = load_references()[task_id]
     lo, hi = ref["random"]["mean_return"], ref["oracle"]["mean_return"]

@@ -1,4 +1,4 @@
-"""Property tests of the ARD fit by GP log marginal likelihood (grl_bench/ard.py)."""
+"""Property tests of the ARD fit by GP log marginal likelihood (grl_bench/field/ard.py)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import pytest
 import scipy.optimize
 import scipy.stats
 
-from grl_bench.ard import ARDBounds, fit_ard, log_marginal_likelihood
-from grl_bench.kernel import ARDRBFKernel
+from grl_bench.field.ard import ARDBounds, fit_ard, log_marginal_likelihood
+from grl_bench.field.kernel import ARDRBFKernel
 
 
 def _data(seed: int, n: int = 15, d: int = 3) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,7 @@ from agent_loop import drive, replay
 
 import grl_bench
 from grl_bench.agent import agent_class, agent_names, make_agent
-from grl_bench.runner import RunConfig, load_result, run
+from grl_bench.harness.runner import RunConfig, load_result, run
 
 BASELINES = ("sac", "td3")
 TASK = "grl_bench/PointMass-d2-v0"
@@ -48,7 +48,7 @@ threshold 293, oracle 936)."""
 def test_beats_random_on_point_mass_d2(name: str) -> None:
     """As tests/test_agents.py for the field agents: the best greedy evaluation's mean return
     beats the measured random reference by 10% of the random→oracle gap, at seed 0."""
-    from grl_bench.references import load_references
+    from grl_bench.harness.references import load_references
 
     ref = load_references()[TASK]
     lo, hi = ref["random"]["mean_return"], ref["oracle"]["mean_return"]
@@ -120,7 +120,7 @@ def test_grl_bench_run_writes_a_result_and_a_recording(tmp_path: Path) -> None:
 
 
 def test_bench_runs_and_resumes(tmp_path: Path) -> None:
-    from grl_bench.bench import execute, plan, result_path
+    from grl_bench.harness.bench import execute, plan, result_path
 
     cfgs = plan("smoke", families=["point_mass"], agents=list(BASELINES), seeds=[0], steps=400)
     assert [c.agent for c in cfgs] == list(BASELINES)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from grl_bench.bench import (
+from grl_bench.harness.bench import (
     check_regression,
     execute,
     final_scores,
@@ -22,7 +22,7 @@ from grl_bench.bench import (
     result_path,
     write_baseline,
 )
-from grl_bench.runner import RunConfig, load_result
+from grl_bench.harness.runner import RunConfig, load_result
 
 TINY = dict(suite="smoke", families=["point_mass"], agents=["random", "continuous_rf_sarsa"], seeds=[0, 1], steps=400)
 
@@ -63,8 +63,8 @@ def test_second_run_of_a_sweep_does_no_work(tmp_path: Path) -> None:
 
 
 def test_the_session_log_times_the_sweep_and_is_not_a_result(tmp_path: Path) -> None:
-    from grl_bench.bench import SESSIONS_FILE, sweep_wall_time
-    from grl_bench.leaderboard import collect_results
+    from grl_bench.harness.bench import SESSIONS_FILE, sweep_wall_time
+    from grl_bench.harness.leaderboard import collect_results
 
     assert sweep_wall_time(tmp_path) is None
     t0 = time.time()
@@ -84,8 +84,8 @@ def test_the_session_log_times_the_sweep_and_is_not_a_result(tmp_path: Path) -> 
 def test_a_run_from_changed_source_is_reported_and_not_written(tmp_path: Path,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """A worker whose code differs from the driver's at the sweep's start writes nothing."""
-    import grl_bench.bench as bench_mod
-    from grl_bench.provenance import source_digest
+    import grl_bench.harness.bench as bench_mod
+    from grl_bench.harness.provenance import source_digest
 
     real = source_digest()
     assert len(real) == 16 and real == source_digest()
@@ -218,7 +218,7 @@ def test_bench_family_adds_defaults_only_where_missing(monkeypatch: pytest.Monke
 def test_a_variant_is_its_own_entry_with_its_own_result_directory(tmp_path: Path) -> None:
     """An agent listed plainly and as a variant gives two configs per seed, two result paths,
     two regression keys; a filter by agent name keeps both; a malformed entry is rejected."""
-    from grl_bench.bench import _agent_entries, options_tag, result_path
+    from grl_bench.harness.bench import _agent_entries, options_tag, result_path
 
     variant = {"agent": "staged_hybrid", "options": {"lengthscale_rule": "sqrt_dim"}}
     spec = {"agents": ["random", "staged_hybrid", variant], "agent_options": {"random": {}}}
@@ -235,7 +235,7 @@ def test_a_variant_is_its_own_entry_with_its_own_result_directory(tmp_path: Path
 
 
 def test_a_variant_runs_resumes_and_scores_under_its_own_key(tmp_path: Path) -> None:
-    from grl_bench.bench import final_scores
+    from grl_bench.harness.bench import final_scores
 
     base = RunConfig(task="grl_bench/PointMass-d2-v0", agent="continuous_rf_sarsa", seed=0, steps=200,
                      eval_every=200, eval_episodes=1, max_eval_steps=20)

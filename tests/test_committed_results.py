@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
-from grl_bench.bench import SESSIONS_FILE, plan, result_path
-from grl_bench.results import load_result
+from grl_bench.harness.bench import SESSIONS_FILE, plan, result_path
+from grl_bench.harness.results import load_result
 
 STANDARD = Path(__file__).parents[1] / "leaderboards" / "results" / "standard"
 OWN_FAMILIES = ["navigation", "point_mass", "reacher"]

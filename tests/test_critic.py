@@ -1,13 +1,13 @@
-"""The particle critic's replay (grl_bench/critic.py): vectorised n-step targets against the plain loop."""
+"""The particle critic's replay (grl_bench/parts/critic.py): vectorised n-step targets against the plain loop."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from grl_bench.critic import TransitionReplay
 from grl_bench.field import ReinforcementField
-from grl_bench.kernel import ARDRBFKernel
+from grl_bench.field.kernel import ARDRBFKernel
+from grl_bench.parts.critic import TransitionReplay
 
 
 def loop_targets(rep: TransitionReplay, idx: np.ndarray, field: ReinforcementField, gamma: float,
@@ -50,7 +50,7 @@ def test_vectorised_nstep_targets_equal_the_loop(filled: int, n: int) -> None:
 
 
 def test_lengthscale_rules() -> None:
-    from grl_bench.critic import FieldConfig, FieldCritic, kernel_lengthscales
+    from grl_bench.parts.critic import FieldConfig, FieldCritic, kernel_lengthscales
 
     fixed = kernel_lengthscales(FieldConfig(), 16, 8)
     np.testing.assert_array_equal(fixed, np.r_[np.full(16, 1.0), np.full(8, 0.5)])
@@ -70,7 +70,7 @@ def test_lengthscale_rules() -> None:
 
 
 def test_memory_horizon_is_the_age_of_the_oldest_particle() -> None:
-    from grl_bench.critic import FieldConfig, FieldCritic
+    from grl_bench.parts.critic import FieldConfig, FieldCritic
 
     cfg = FieldConfig(capacity=5, tau=1.0, replay_per_step=0)  # τ = 1: every update inserts
     critic = FieldCritic(1, 1, cfg, np.random.default_rng(0))

@@ -1,4 +1,4 @@
-"""Property tests of the reinforcement field and its particle memory (grl_bench/field.py)."""
+"""Property tests of the reinforcement field and its particle memory (grl_bench/field/core.py)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from grl_bench.field import AssociateOrInsert, ReinforcementField
-from grl_bench.kernel import ARDRBFKernel
+from grl_bench.field.kernel import ARDRBFKernel
 
 D_S, D_A = 1, 2
 D = D_S + D_A

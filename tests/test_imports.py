@@ -1,10 +1,13 @@
-"""The engine's imports: no circle between grl_bench modules, and no import of tasks or agents.
+"""The engine's imports: its floors, no circle between grl_bench modules, no import of tasks or agents.
 
 Every ``.py`` file under ``grl_bench/`` is parsed (not imported) and every import statement
 in it is collected — module level and inside functions and classes alike, since a
 function-level import closes a circle as surely as a top-level one, only later. Tasks and
 agents reach the engine only through their entry points (``grl_bench.tasks``,
 ``grl_bench.external``, ``grl_bench.agents``).
+
+The engine stands in floors (docs/design.md §1.1): a module imports only modules of its own
+floor or of a floor below, and every module has a floor.
 """
 
 from __future__ import annotations
@@ -16,6 +19,19 @@ import pytest
 
 ENGINE = Path(__file__).resolve().parents[1] / "grl_bench"
 FORBIDDEN = ("tasks", "agents")
+FLOORS: dict[str, int] = {
+    "grl_bench.field": 1,  # the field maths: numpy and scipy only
+    "grl_bench": 2,  # the package's face: hands on envs
+    "grl_bench.agent": 2,
+    "grl_bench.envs": 2,
+    "grl_bench.rewards": 2,
+    "grl_bench.io": 2,
+    "grl_bench.parts": 3,  # agent building blocks
+    "grl_bench.harness": 4,  # running and reporting
+    "grl_bench.cli": 5,
+    "grl_bench.recommend": 5,
+}
+"""Engine package or module → its floor; a module in a listed subpackage takes the subpackage's."""
 
 
 def engine_modules(root: Path = ENGINE) -> dict[str, Path]:
@@ -107,13 +123,34 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
+def floor(module: str, floors: dict[str, int] = FLOORS) -> int | None:
+    """The floor of ``module``: its own in ``floors``, else that of its longest listed package below the
+    root (the root package's floor is its face's alone, so a new top-level module has none)."""
+    if module in floors:
+        return floors[module]
+    parts = module.split(".")
+    return next((floors[p] for i in range(len(parts) - 1, 1, -1) if (p := ".".join(parts[:i])) in floors), None)
+
+
+def upward_imports(graph: dict[str, set[str]], floors: dict[str, int] = FLOORS) -> list[str]:
+    """``a -> b`` for every import of a module ``b`` on a higher floor than its importer ``a``."""
+    return [f"{a} (floor {floor(a, floors)}) -> {b} (floor {floor(b, floors)})"
+            for a in sorted(graph) for b in sorted(graph[a])
+            if (fa := floor(a, floors)) is not None and (fb := floor(b, floors)) is not None and fb > fa]
+
+
 def test_the_walker_sees_every_engine_module_and_function_level_imports() -> None:
-    assert {"grl_bench", "grl_bench.runner", "grl_bench.references", "grl_bench.results",
-            "grl_bench.provenance", "grl_bench.cli"} <= set(MODULES)
+    assert {"grl_bench", "grl_bench.harness.runner", "grl_bench.harness.references", "grl_bench.harness.results",
+            "grl_bench.harness.provenance", "grl_bench.cli"} <= set(MODULES)
     graph = import_graph(MODULES)
     # cli imports the harness only inside its command functions
-    assert {"grl_bench.runner", "grl_bench.bench", "grl_bench.leaderboard"} <= graph["grl_bench.cli"]
-    assert "grl_bench.results" in graph["grl_bench.runner"]
+    assert {"grl_bench.harness.runner", "grl_bench.harness.bench",
+            "grl_bench.harness.leaderboard"} <= graph["grl_bench.cli"]
+    assert "grl_bench.harness.results" in graph["grl_bench.harness.runner"]
+    # the field's face and the harness's subpackage are modules of their own
+    assert {"grl_bench.field", "grl_bench.field.core", "grl_bench.parts.critic",
+            "grl_bench.harness.leaderboard.pages"} <= set(MODULES)
+    assert {"grl_bench.field", "grl_bench.field.kernel"} <= graph["grl_bench.parts.critic"]
 
 
 def test_the_walker_finds_a_circle_and_a_task_import(tmp_path: Path) -> None:
@@ -130,6 +167,25 @@ def test_the_walker_finds_a_circle_and_a_task_import(tmp_path: Path) -> None:
     assert graph["grl_bench.c"] == {"grl_bench.a"} and graph["grl_bench"] == {"grl_bench.a"}
     assert cycles(graph) == [["grl_bench.a", "grl_bench.b"]]
     assert ("tasks.external", 3) in imported("grl_bench.b", modules["grl_bench.b"], modules)
+
+
+def test_the_floor_check_finds_an_upward_import() -> None:
+    floors = {"p.low": 1, "p.mid": 2, "p.top": 3}
+    graph = {"p.low.a": {"p.low.b"}, "p.low.b": {"p.mid.c"}, "p.mid.c": {"p.low.a"}, "p.top": {"p.mid.c", "p.low.a"}}
+    assert upward_imports(graph, floors) == ["p.low.b (floor 1) -> p.mid.c (floor 2)"]
+    assert floor("p.mid.c.d", floors) == 2 and floor("q", floors) is None
+    assert floor("grl_bench") == 2 and floor("grl_bench.field.core") == 1 and floor("grl_bench.new_module") is None
+
+
+def test_every_engine_module_has_a_floor() -> None:
+    missing = [m for m in MODULES if floor(m) is None]
+    assert not missing, f"engine modules on no floor (give each one in FLOORS and docs/design.md §1.1): {missing}"
+
+
+def test_no_engine_module_imports_a_higher_floor() -> None:
+    """field imports neither parts nor harness (nor agent, envs, cli); parts do not import the harness."""
+    found = upward_imports(import_graph(MODULES))
+    assert not found, "imports that run up a floor (docs/design.md §1.1): " + "; ".join(found)
 
 
 def test_no_import_cycle_between_engine_modules() -> None:

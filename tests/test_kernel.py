@@ -1,11 +1,11 @@
-"""Property tests of the ARD RBF kernel (grl_bench/kernel.py, docs/design.md §3)."""
+"""Property tests of the ARD RBF kernel (grl_bench/field/kernel.py, docs/design.md §3)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from grl_bench.kernel import ARDRBFKernel
+from grl_bench.field.kernel import ARDRBFKernel
 
 
 def _random_kernel(rng: np.random.Generator, d: int) -> ARDRBFKernel:

@@ -1,4 +1,4 @@
-"""Property tests of the batched Langevin / MALA action sampler (grl_bench/langevin.py).
+"""Property tests of the batched Langevin / MALA action sampler (grl_bench/field/langevin.py).
 
 The law test uses a ReinforcementField with three fixed particles, state_dim = 1 (a fixed
 state s) and d_a = 1, so the Boltzmann law π(θ|s) ∝ exp(Q⁺(s, θ)/λ) on [−1, 1] is known
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from scipy.integrate import cumulative_trapezoid
 
-import grl_bench.langevin as langevin
+import grl_bench.field.langevin as langevin
 from grl_bench.field import ReinforcementField
-from grl_bench.kernel import ARDRBFKernel
-from grl_bench.langevin import LangevinSampler, reflect
+from grl_bench.field.kernel import ARDRBFKernel
+from grl_bench.field.langevin import LangevinSampler, reflect
 
 STATE = 0.3
 LAM = 0.25

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grl_bench import leaderboard, scoring
+from grl_bench.harness import leaderboard, scoring
+from grl_bench.harness.leaderboard import fmt
+from grl_bench.harness.runner import RESULT_SCHEMA, load_result
 from grl_bench.io import atomic_write_json
-from grl_bench.leaderboard import fmt
-from grl_bench.runner import RESULT_SCHEMA, load_result
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 PROVENANCE = {
@@ -161,7 +161,7 @@ def test_collect_skips_duplicate_seed_and_missing_dir(tmp_path: Path) -> None:
 
 
 def test_real_runner_output_is_accepted(tmp_path: Path) -> None:
-    from grl_bench.runner import RunConfig, run
+    from grl_bench.harness.runner import RunConfig, run
 
     run(RunConfig(task=D2, agent="random", seed=0, steps=64, eval_every=32, eval_episodes=1, max_eval_steps=50),
         out_dir=tmp_path)
@@ -393,7 +393,7 @@ def _legend_lines(ax) -> dict:  # noqa: ANN001
 def test_action_dim_figures_draw_sac_and_td3_as_references(with_sac: dict) -> None:
     from matplotlib.colors import to_rgba
 
-    from grl_bench.leaderboard import plots, rows
+    from grl_bench.harness.leaderboard import plots, rows
 
     lb_rows = leaderboard.leaderboard_rows(with_sac["runs"], reps=20)
     families = ["point_mass", "reacher", "external"]
@@ -479,7 +479,7 @@ def test_suite_commits_and_commit_base(with_sac: dict) -> None:
 
 
 def test_compute_with_missing_timings_and_partial_wall_time(tmp_path: Path) -> None:
-    from grl_bench.leaderboard import pages
+    from grl_bench.harness.leaderboard import pages
 
     runs = []
     for seed, commit in ((0, "cafe123"), (1, "cafe123"), (2, "cafe123+dirty")):

@@ -18,10 +18,9 @@ from rerun.chunk import RrdReader
 from grl_bench import cli
 from grl_bench.envs import ArenaLayout, PrimitiveActions, Rect, TaskInfo, make_env, task_registry
 from grl_bench.field import ReinforcementField
-from grl_bench.kernel import ARDRBFKernel
-from grl_bench.langevin import LangevinChain
-from grl_bench.langevin_policy import LangevinPolicy
-from grl_bench.recording import (
+from grl_bench.field.kernel import ARDRBFKernel
+from grl_bench.field.langevin import LangevinChain
+from grl_bench.harness.recording import (
     ARENA_ENTITY_PATHS,
     ENTITY_PATHS,
     RecordPathError,
@@ -33,7 +32,8 @@ from grl_bench.recording import (
     check_record_path,
     pose_reader,
 )
-from grl_bench.runner import RunConfig, run
+from grl_bench.harness.runner import RunConfig, run
+from grl_bench.parts.langevin_policy import LangevinPolicy
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

@@ -1,4 +1,5 @@
-"""The typed run result (grl_bench.results) and the one place provenance is built (grl_bench.provenance)."""
+"""The typed run result (grl_bench.harness.results) and the one place provenance is built
+(grl_bench.harness.provenance)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from grl_bench import leaderboard, provenance, results
-from grl_bench.results import RESULT_SCHEMA, RunConfig, RunResult, load_result
+from grl_bench.harness import leaderboard, provenance, results
+from grl_bench.harness.results import RESULT_SCHEMA, RunConfig, RunResult, load_result
 
 ROOT = Path(__file__).parents[1]
 COMMITTED = sorted(p for d in ("results", "archive", "ablations") for p in (ROOT / "leaderboards" / d).rglob("*.json")
@@ -21,7 +22,7 @@ TASK = "grl_bench/PointMass-d2-v0"
 
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory: pytest.TempPathFactory) -> RunResult:
-    from grl_bench.runner import run
+    from grl_bench.harness.runner import run
 
     out = tmp_path_factory.mktemp("run")
     return run(RunConfig(task=TASK, agent="continuous_rf_sarsa", seed=1, steps=96, eval_every=48, eval_episodes=1,
@@ -131,7 +132,7 @@ def test_leaderboard_reads_each_file_once(tmp_path: Path, monkeypatch: pytest.Mo
 
 
 def test_bench_and_leaderboard_read_the_record(tmp_path: Path, fresh: RunResult) -> None:
-    from grl_bench.bench import _config_matches, final_scores, result_path
+    from grl_bench.harness.bench import _config_matches, final_scores, result_path
 
     cfg = dataclasses.replace(fresh.config, action_repeat=None)
     fresh.write(result_path(tmp_path, cfg))
@@ -153,9 +154,11 @@ def test_provenance_is_built_in_one_module() -> None:
     assert {"python", "grl-bench", "numpy", "mujoco", "dm-control", "gymnasium"} <= set(prov.versions)
     assert prov.machine == provenance.Machine.current() and prov.machine.label.endswith(prov.machine.processor)
     assert provenance.Provenance.capture("abc").source_digest == "abc"
-    # nobody else computes them: the harness modules import these names from grl_bench.provenance
-    modules = [ROOT / "grl_bench" / f"{m}.py" for m in ("runner", "bench", "references", "cli", "results")]
-    for path in [*modules, *sorted((ROOT / "grl_bench" / "leaderboard").glob("*.py"))]:
+    # nobody else computes them: the harness modules import these names from grl_bench.harness.provenance
+    harness = ROOT / "grl_bench" / "harness"
+    modules = [*(harness / f"{m}.py" for m in ("runner", "bench", "references", "results")),
+               ROOT / "grl_bench" / "cli.py"]
+    for path in [*modules, *sorted((harness / "leaderboard").glob("*.py"))]:
         module = path.stem
         text = path.read_text()
         for name in ("def git_commit", "def package_versions", "def source_digest", "platform.platform()",

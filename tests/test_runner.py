@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grl_bench import runner
 from grl_bench.agent import make_agent
 from grl_bench.cli import main
-from grl_bench.runner import RunConfig, load_result, run
+from grl_bench.harness import runner
+from grl_bench.harness.runner import RunConfig, load_result, run
 
 TASK = "grl_bench/PointMass-d2-v0"
 
@@ -123,7 +123,7 @@ def test_cli_list(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_references_file_is_measured_with_provenance() -> None:
-    from grl_bench.references import load_references
+    from grl_bench.harness.references import load_references
 
     refs = load_references()
     entry = refs[TASK]

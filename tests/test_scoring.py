@@ -1,4 +1,4 @@
-"""Tests of grl_bench.scoring: rliable's definitions on matrices worked out by hand."""
+"""Tests of grl_bench.harness.scoring: rliable's definitions on matrices worked out by hand."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from grl_bench import scoring
-from grl_bench.scoring import (
+from grl_bench.harness import scoring
+from grl_bench.harness.scoring import (
     aggregate_table,
     interquartile_mean,
     mean,

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from grl_bench.bench import SESSIONS_FILE
-from grl_bench.results import RunResult, load_result
+from grl_bench.harness.bench import SESSIONS_FILE
+from grl_bench.harness.results import RunResult, load_result
 
 
 @dataclass(frozen=True)
@@ -126,11 +126,11 @@ def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
     """Every valid result file under ``results_dir`` (recursively), and what was skipped.
 
     Files are read (never written) in sorted path order, each once, with
-    :func:`grl_bench.results.load_result`. A file that is not valid JSON, is foreign or of
+    :func:`grl_bench.harness.results.load_result`. A file that is not valid JSON, is foreign or of
     another schema, lacks a field or has a bad value, or repeats the (task, agent label,
     seed) of an earlier file is skipped and reported as ``"<path>: <reason>"`` in
     ``problems``; nothing here is fatal. The sweep's session log
-    (:data:`grl_bench.bench.SESSIONS_FILE`) is not a result and is not visited.
+    (:data:`grl_bench.harness.bench.SESSIONS_FILE`) is not a result and is not visited.
 
     Returns:
         (runs, problems): the runs, and one line per skipped file.
@@ -161,7 +161,8 @@ def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
 
 
 DIRTY = "+dirty"
-"""Suffix of a provenance commit made from a tree with uncommitted changes (:func:`grl_bench.provenance.git_commit`)."""
+"""Suffix of a provenance commit made from a tree with uncommitted changes
+(:func:`grl_bench.harness.provenance.git_commit`)."""
 
 
 def suite_commits(runs: Iterable[Run]) -> Counter[str]:

@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from grl_bench.harness.leaderboard.rows import REFERENCE_AGENT, Interval, Row, _iqm_ci
+from grl_bench.harness.leaderboard.runs import Run
 from grl_bench.io import atomic_write_bytes
-from grl_bench.leaderboard.rows import REFERENCE_AGENT, Interval, Row, _iqm_ci
-from grl_bench.leaderboard.runs import Run
 
 PLOTS = "plots"
 """Subdirectory of the output directory that holds the PNGs."""

@@ -41,7 +41,7 @@ from typing import Literal
 import numpy as np
 
 from grl_bench.field import EVICTION_RULES, ReinforcementField, UpdateReport
-from grl_bench.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array
 
 NEVER = 2**62
 

@@ -131,7 +131,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from grl_bench.envs import ArenaLayout, TaskInfo
-from grl_bench.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array
 
 ENTITY_PATHS: tuple[str, ...] = (
     "action/heatmap", "action/particles", "action/chains", "action/chains/start", "action/chains/end",
@@ -523,7 +523,7 @@ class RerunRecorder:
     def _notice(self, key: str, msg: str) -> None:
         if key not in self._notices:
             self._notices.add(key)
-            print(f"grl_bench.recording: {msg}", file=sys.stderr)
+            print(f"grl_bench.harness.recording: {msg}", file=sys.stderr)
 
     def _slice2(self, theta: Array) -> Array:
         """The first two action coordinates (θ_1 ≡ 0 when d_a = 1), shape (..., 2)."""

@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from grl_bench.field import ReinforcementField
-from grl_bench.kernel import Array
-from grl_bench.langevin import LangevinSampler
+from grl_bench.field.kernel import Array
+from grl_bench.field.langevin import LangevinSampler
 
 
 def _rows(field: ReinforcementField, Z: Array) -> Array:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Sequence
 
-from grl_bench.leaderboard.rows import Interval
+from grl_bench.harness.leaderboard.rows import Interval
 
 FAMILY_ORDER: tuple[str, ...] = ("navigation", "point_mass", "reacher", "external")
 """Page order of the known families (others follow alphabetically)."""

@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from grl_bench.agent import AgentConfig
-from grl_bench.ard import ARDBounds, fit_ard
 from grl_bench.field import EVICTION_RULES, AssociateOrInsert, ReinforcementField
-from grl_bench.kernel import ARDRBFKernel, Array
+from grl_bench.field.ard import ARDBounds, fit_ard
+from grl_bench.field.kernel import ARDRBFKernel, Array
 
 
 @dataclass(frozen=True)

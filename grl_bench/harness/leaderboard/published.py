@@ -9,10 +9,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from grl_bench.leaderboard.fmt import _table
-from grl_bench.leaderboard.rows import Row
+from grl_bench.harness.leaderboard.fmt import _table
+from grl_bench.harness.leaderboard.rows import Row
 
-PUBLISHED_SCORES_PATH = Path(__file__).resolve().parents[2] / "leaderboards" / "published_scores.json"
+PUBLISHED_SCORES_PATH = Path(__file__).resolve().parents[3] / "leaderboards" / "published_scores.json"
 """Default published-scores file (relative to the repository)."""
 PUBLISHED_SCHEMA = "grl-bench/published-scores/v1"
 

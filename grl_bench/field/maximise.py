@@ -27,7 +27,7 @@ Rules chosen here (the chapter names the method only):
   gradient (zero gradient, or pressed against the box) or its step has shrunk below ``tol``.
 
 The Langevin half of §7.1 (low-temperature sampling, best chain point) is
-:class:`grl_bench.langevin.LangevinSampler` plus :func:`best_per_problem`.
+:class:`grl_bench.field.langevin.LangevinSampler` plus :func:`best_per_problem`.
 """
 
 from __future__ import annotations
@@ -36,8 +36,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from grl_bench.kernel import Array
-from grl_bench.langevin import ValueAndGrad
+from grl_bench.field.kernel import Array
+from grl_bench.field.langevin import ValueAndGrad
 
 ARMIJO_C = 1e-4
 

@@ -1,7 +1,7 @@
 """Leaderboards from result files: Markdown pages and PNG plots (docs/design.md §6).
 
 :func:`collect_results` reads and checks every ``*.json`` under a results directory once,
-with :func:`grl_bench.results.load_result`, into :class:`Run` s; :func:`render_leaderboards`
+with :func:`grl_bench.harness.results.load_result`, into :class:`Run` s; :func:`render_leaderboards`
 writes
 
 =============================  ===========================================================
@@ -13,7 +13,7 @@ writes
                                page also the published scores, in their own table
 ``<out>/summary.md``           per agent and family (and over all tasks): IQM, median, mean and
                                optimality gap of the normalised scores with intervals
-                               (:func:`grl_bench.scoring.aggregate_table`) ranked by IQM, with a
+                               (:func:`grl_bench.harness.scoring.aggregate_table`) ranked by IQM, with a
                                column P(X > sac) when ``sac`` ran; the probability of improvement
                                over the reference agents; the skipped files
 ``<out>/plots/*.png``          ``action_dim.png`` (headline, one panel per family),
@@ -42,7 +42,7 @@ Rules chosen here (each is also stated on the pages):
   left out of every normalised aggregate and of the action-dimension figure; its raw
   return is still shown. Learning curves and strip plots of such a task show raw scores.
 * **Aggregates over tasks** use only the tasks an agent ran (the ``tasks`` column says how
-  many of the scope's tasks that is). :func:`grl_bench.scoring.aggregate_table` needs a
+  many of the scope's tasks that is). :func:`grl_bench.harness.scoring.aggregate_table` needs a
   (runs × tasks) matrix, so when an agent has different numbers of scored seeds on its
   tasks, each task keeps its lowest seeds up to the smallest count (noted on the page).
 * **Probability of improvement** (vs :data:`BASELINES`: ``sac`` first, then ``random`` and
@@ -82,11 +82,17 @@ Modules (each imports only those above it):
 
 from __future__ import annotations
 
-from grl_bench.leaderboard.fmt import FAMILY_ORDER
-from grl_bench.leaderboard.pages import WALL_TIME_KEY, WORKERS_KEY, render_leaderboards, row_header
-from grl_bench.leaderboard.plots import MARKERS, PLOTS, REFERENCE_STYLES, family_action_dim_figure, headline_figure
-from grl_bench.leaderboard.published import PUBLISHED_SCHEMA, PUBLISHED_SCORES_PATH, load_published_scores
-from grl_bench.leaderboard.rows import (
+from grl_bench.harness.leaderboard.fmt import FAMILY_ORDER
+from grl_bench.harness.leaderboard.pages import WALL_TIME_KEY, WORKERS_KEY, render_leaderboards, row_header
+from grl_bench.harness.leaderboard.plots import (
+    MARKERS,
+    PLOTS,
+    REFERENCE_STYLES,
+    family_action_dim_figure,
+    headline_figure,
+)
+from grl_bench.harness.leaderboard.published import PUBLISHED_SCHEMA, PUBLISHED_SCORES_PATH, load_published_scores
+from grl_bench.harness.leaderboard.rows import (
     BASELINES,
     CONFIDENCE,
     REFERENCE_AGENT,
@@ -97,7 +103,7 @@ from grl_bench.leaderboard.rows import (
     leaderboard_rows,
     probability_of_improvement,
 )
-from grl_bench.leaderboard.runs import (
+from grl_bench.harness.leaderboard.runs import (
     DIRTY,
     Run,
     collect_results,

@@ -9,9 +9,8 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from grl_bench import scoring
-from grl_bench.io import atomic_write_bytes
-from grl_bench.leaderboard.fmt import (
+from grl_bench.harness import scoring
+from grl_bench.harness.leaderboard.fmt import (
     _family_order,
     _fmt,
     _fmt_ci,
@@ -22,7 +21,7 @@ from grl_bench.leaderboard.fmt import (
     _slug,
     _table,
 )
-from grl_bench.leaderboard.plots import (
+from grl_bench.harness.leaderboard.plots import (
     PLOTS,
     _colours,
     _plot_curves,
@@ -31,8 +30,8 @@ from grl_bench.leaderboard.plots import (
     family_action_dim_figure,
     headline_figure,
 )
-from grl_bench.leaderboard.published import PUBLISHED_SCORES_PATH, _published_lines, load_published_scores
-from grl_bench.leaderboard.rows import (
+from grl_bench.harness.leaderboard.published import PUBLISHED_SCORES_PATH, _published_lines, load_published_scores
+from grl_bench.harness.leaderboard.rows import (
     BASELINES,
     CONFIDENCE,
     REFERENCE_AGENT,
@@ -45,8 +44,9 @@ from grl_bench.leaderboard.rows import (
     leaderboard_rows,
     probability_of_improvement,
 )
-from grl_bench.leaderboard.runs import Run, collect_results, commit_base, suite_commits, summed_run_time
-from grl_bench.provenance import Machine, git_commit, package_versions, utc_now
+from grl_bench.harness.leaderboard.runs import Run, collect_results, commit_base, suite_commits, summed_run_time
+from grl_bench.harness.provenance import Machine, git_commit, package_versions, utc_now
+from grl_bench.io import atomic_write_bytes
 
 
 # ------------------------------------------------------------------------ provenance

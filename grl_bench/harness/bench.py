@@ -3,7 +3,7 @@
 A *sweep spec* is a JSON file per task family in ``grl_bench/sweeps/`` (``point_mass.json``,
 ``reacher.json``, ``navigation.json``, ``external.json``) holding suites
 (``smoke``/``standard``/``full``), each a grid tasks × agents × seeds × budget × action
-repeat. :func:`plan` expands it into :class:`~grl_bench.runner.RunConfig` s. An ``agents``
+repeat. :func:`plan` expands it into :class:`~grl_bench.harness.runner.RunConfig` s. An ``agents``
 entry is an agent name or a *variant* ``{"agent": name, "options": {...}}`` (the same agent
 with hyperparameter overrides; its results go to ``<out>/<options_tag>/``, and the
 leaderboards show it as its own entry, ``name [k=v]``).
@@ -41,11 +41,11 @@ from typing import Any
 
 import numpy as np
 
+from grl_bench.harness.provenance import git_commit, package_versions, source_digest, utc_now
+from grl_bench.harness.results import RunConfig, RunResult, load_result
 from grl_bench.io import atomic_write_json
-from grl_bench.provenance import git_commit, package_versions, source_digest, utc_now
-from grl_bench.results import RunConfig, RunResult, load_result
 
-SWEEPS_DIR = Path(__file__).with_name("sweeps")
+SWEEPS_DIR = Path(__file__).parents[1] / "sweeps"
 SUITES = ("smoke", "standard", "full")
 EXECUTORS = ("local", "ray")
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -169,7 +169,7 @@ def run_one(cfg_dict: dict[str, Any]) -> RunResult:
     """Worker body (local pool and Ray): one run, returned — the driver writes it."""
     for k, v in SINGLE_THREAD_ENV.items():
         os.environ.setdefault(k, v)
-    from grl_bench.runner import run
+    from grl_bench.harness.runner import run
 
     return run(RunConfig(**cfg_dict))
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 
 class HeldRandomExploration:

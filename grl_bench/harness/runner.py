@@ -19,10 +19,10 @@ Rules chosen here:
   so the evaluation schedule never changes the training run. Evaluation episode i always resets with the same seed,
   so checkpoints are compared on the same start states.
 * **Score**: the episode return, or SPL for navigation (S · ℓ / max(p, ℓ) from the env's
-  ``info``); normalised by the measured random/top references (grl_bench.references).
-  Evaluation itself (greedy episodes, the score, the action check) is grl_bench.evaluation.
-* **Result**: a :class:`~grl_bench.results.RunResult` (schema ``grl-bench/run/v1``) stamped
-  with a :class:`~grl_bench.provenance.Provenance` whose source digest is taken when the run
+  ``info``); normalised by the measured random/top references (grl_bench.harness.references).
+  Evaluation itself (greedy episodes, the score, the action check) is grl_bench.harness.evaluation.
+* **Result**: a :class:`~grl_bench.harness.results.RunResult` (schema ``grl-bench/run/v1``) stamped
+  with a :class:`~grl_bench.harness.provenance.Provenance` whose source digest is taken when the run
   starts; written atomically as ``<out_dir>/<run_name>.json``.
 """
 
@@ -38,10 +38,10 @@ import numpy as np
 
 from grl_bench.agent import Agent, make_agent
 from grl_bench.envs import make_env, task_info, task_spec
-from grl_bench.evaluation import checked_action, episode_score, evaluate  # noqa: F401  (episode_score re-exported)
-from grl_bench.provenance import Provenance, source_digest
-from grl_bench.references import normalise, reference_pair  # noqa: F401  (re-exported for tests)
-from grl_bench.results import (  # noqa: F401  (RESULT_SCHEMA, load_result re-exported)
+from grl_bench.harness.evaluation import checked_action, episode_score, evaluate  # noqa: F401  (episode_score re-exported)
+from grl_bench.harness.provenance import Provenance, source_digest
+from grl_bench.harness.references import normalise, reference_pair  # noqa: F401  (re-exported for tests)
+from grl_bench.harness.results import (  # noqa: F401  (RESULT_SCHEMA, load_result re-exported)
     RESULT_SCHEMA,
     Evaluation,
     FinalScore,
@@ -54,7 +54,7 @@ from grl_bench.results import (  # noqa: F401  (RESULT_SCHEMA, load_result re-ex
 
 
 class Recorder(Protocol):
-    """What the runner tells a recorder (grl_bench.recording implements it)."""
+    """What the runner tells a recorder (grl_bench.harness.recording implements it)."""
 
     def on_decision(self, env_steps: int, decision: int, env: Any, agent: Agent, obs: np.ndarray,
                     action: np.ndarray, stats: dict[str, float]) -> None: ...

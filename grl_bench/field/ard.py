@@ -16,7 +16,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from grl_bench.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 
 def boltzmann_probabilities(q: Array, temperature: float) -> Array:

@@ -47,8 +47,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
+from grl_bench.harness.provenance import Machine, Provenance
 from grl_bench.io import atomic_write_json
-from grl_bench.provenance import Machine, Provenance
 
 RESULT_SCHEMA = "grl-bench/run/v1"
 """The schema this version writes and reads."""

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 IntArray = NDArray[np.int64]
 

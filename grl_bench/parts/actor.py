@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from grl_bench.agent import AgentConfig
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 OPTIMIZERS: tuple[str, ...] = ("adam", "sgd")
 ADAM_BETAS = (0.9, 0.999)

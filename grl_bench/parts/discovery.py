@@ -35,7 +35,7 @@ import warnings
 import numpy as np
 from scipy.cluster.vq import kmeans2, vq
 
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 
 def _check_thetas(thetas: Array) -> Array:

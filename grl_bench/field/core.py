@@ -35,7 +35,7 @@ from typing import Literal, Protocol
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from grl_bench.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array
 
 EvictionName = Literal["lru", "loo"]
 EVICTION_RULES: tuple[str, ...] = ("lru", "loo")

@@ -120,7 +120,7 @@ class Provenance:
     """Commit, source digest, package versions, machine and date of one result.
 
     In a result file these are the top-level keys ``git_commit``, ``source_digest``,
-    ``versions``, ``machine`` and ``date`` (see :mod:`grl_bench.results`).
+    ``versions``, ``machine`` and ``date`` (see :mod:`grl_bench.harness.results`).
     """
 
     git_commit: str

@@ -2,7 +2,7 @@
 (continuous RF-SARSA, RF-Q-learning, Dyna, successor field, the staged hybrid).
 
 C chains start uniformly in the box (one warm-started at the previous training action),
-run K steps of grl_bench.langevin, and the action is the end of one chain drawn
+run K steps of grl_bench.field.langevin, and the action is the end of one chain drawn
 uniformly (a sample of π ∝ exp(Q⁺/λ)). Greedy mode samples at λ·greedy_temperature_factor
 without the warm start and returns the chain point of highest Q⁺.
 
@@ -19,10 +19,10 @@ import gymnasium
 import numpy as np
 
 from grl_bench.agent import Agent
-from grl_bench.critic import FieldConfig, FieldCritic
-from grl_bench.exploration import HeldRandomExploration
-from grl_bench.kernel import Array
-from grl_bench.langevin import LangevinChain, LangevinSampler
+from grl_bench.field.kernel import Array
+from grl_bench.field.langevin import LangevinChain, LangevinSampler
+from grl_bench.parts.critic import FieldConfig, FieldCritic
+from grl_bench.parts.exploration import HeldRandomExploration
 
 
 @dataclass(frozen=True)

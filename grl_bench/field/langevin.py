@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grl_bench.kernel import Array
+from grl_bench.field.kernel import Array
 
 ValueAndGrad = Callable[[Array], tuple[Array, Array]]
 """θ (C, d) → (Q⁺ (C,), ∇_θ Q⁺ (C, d)) at a fixed state."""

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from grl_bench.harness.provenance import git_commit, utc_now
 from grl_bench.io import atomic_write_json
-from grl_bench.provenance import git_commit, utc_now
 
-REFERENCES_PATH = Path(__file__).with_name("references.json")
+REFERENCES_PATH = Path(__file__).parents[1] / "references.json"
 REFERENCES_SCHEMA = "grl-bench/references/v1"
 PUBLISHED_MAX = {"dm_control": 1000.0}
 
@@ -55,7 +55,7 @@ def measure_references(task_ids: list[str], episodes: int = 20, seed: int = 1234
     """Measure random and oracle scores of ``task_ids`` and merge them into ``path``."""
     from grl_bench.agent import make_agent
     from grl_bench.envs import make_env, task_spec
-    from grl_bench.evaluation import evaluate
+    from grl_bench.harness.evaluation import evaluate
 
     existing = dict(load_references(path)) if path.exists() else {}
     for tid in task_ids:

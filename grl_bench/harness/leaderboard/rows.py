@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grl_bench import scoring
-from grl_bench.leaderboard.runs import Run
+from grl_bench.harness import scoring
+from grl_bench.harness.leaderboard.runs import Run
 
 REPS = 2000
 """Stratified-bootstrap replicates of every interval."""

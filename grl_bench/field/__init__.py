@@ -1,0 +1,38 @@
+"""The field mathematics (docs/design.md §3): the ARD RBF kernel (:mod:`.kernel`), the
+reinforcement field over its particle memory (:mod:`.core`), the ARD fit (:mod:`.ard`), the
+Langevin / MALA sampler (:mod:`.langevin`) and the field maximiser (:mod:`.maximise`).
+
+Imports nothing of ``grl_bench.parts`` or ``grl_bench.harness``. The field's own names and the
+kernel's are handed on here (``from grl_bench.field import ReinforcementField``); ``core`` is
+loaded on first use, so that ``import grl_bench`` (envs → ``field.kernel``) stays free of scipy.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from grl_bench.field.kernel import ARDRBFKernel, Array
+
+if TYPE_CHECKING:
+    from grl_bench.field.core import (
+        EVICTION_RULES,
+        AssociateOrInsert,
+        MemoryUpdate,
+        ParticleMemory,
+        ReinforcementField,
+        UpdateReport,
+    )
+
+__all__ = ["ARDRBFKernel", "Array", "EVICTION_RULES", "AssociateOrInsert", "MemoryUpdate", "ParticleMemory",
+           "ReinforcementField", "UpdateReport"]
+
+_CORE = frozenset(__all__) - {"ARDRBFKernel", "Array"}
+
+
+def __getattr__(name: str) -> object:
+    """The names of :mod:`grl_bench.field.core`, imported on first use."""
+    if name in _CORE:
+        from grl_bench.field import core
+
+        return getattr(core, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
