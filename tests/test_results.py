@@ -17,6 +17,8 @@ ROOT = Path(__file__).parents[1]
 COMMITTED = sorted(p for d in ("results", "archive", "ablations") for p in (ROOT / "leaderboards" / d).rglob("*.json")
                    if p.name != "sweep_sessions.json")
 """Every committed result file: the leaderboards' (results/), the earlier suites' (archive/), the ablations'."""
+ARCHIVED = sorted((ROOT / "leaderboards" / "archive" / "standard-v1-30k").glob("*.json"))
+"""The first standard suite's files, written before runs recorded a source digest."""
 TASK = "grl_bench/PointMass-d2-v0"
 
 
@@ -49,7 +51,7 @@ def test_v1_file_without_source_digest_loads_with_none(fresh: RunResult) -> None
     del data["source_digest"]
     old = RunResult.from_json(data)
     assert old.provenance.source_digest is None and "source_digest" not in old.to_json()
-    assert all(load_result(p).provenance.source_digest is None for p in COMMITTED[:5])
+    assert len(ARCHIVED) == 225 and all(load_result(p).provenance.source_digest is None for p in ARCHIVED[:5])
 
 
 def test_other_schemas_fail_with_a_message_naming_the_schema(tmp_path: Path, fresh: RunResult) -> None:
@@ -78,7 +80,7 @@ def test_the_runner_returns_the_record_it_wrote(fresh: RunResult) -> None:
         "schema", "run_name", "config", "agent_config", "task", "seed", "versions", "git_commit", "source_digest",
         "machine", "date", "curve", "train_returns", "td_error_abs_mean", "env_steps", "decisions", "episodes",
         "particles", "final", "timings"}
-    assert set(json.loads(COMMITTED[0].read_text())) == set(fresh.to_json()) - {"source_digest"}
+    assert set(json.loads(ARCHIVED[0].read_text())) == set(fresh.to_json()) - {"source_digest"}
 
 
 @pytest.mark.parametrize(("edit", "message"), [

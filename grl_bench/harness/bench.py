@@ -204,6 +204,7 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
                "commit": git_commit(), "runs_written": 0, "runs_failed": 0}
 
     def finish(cfg: RunConfig, result: RunResult | None, err: BaseException | None) -> None:
+        label = cfg.run_name + (f" [{options_tag(cfg.agent_options)}]" if cfg.agent_options else "")
         if result is not None and result.provenance.source_digest != digest:
             # Workers import the tree as it is when they start a run: an edit during the sweep
             # would mix code versions in one leaderboard, so such a result is never written.
@@ -215,12 +216,12 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
             result.write(result_path(out, cfg))
             counts["done"] += 1
             norm = result.final.normalised_score
-            line = (f"  {cfg.run_name}: score {result.final.mean_score:.3f}"
+            line = (f"  {label}: score {result.final.mean_score:.3f}"
                     + (f" (normalised {norm:.3f})" if norm is not None else "")
                     + f" in {result.timings.total_s:.1f} s")
         else:
             counts["failed"] += 1
-            line = f"  {cfg.run_name}: FAILED ({type(err).__name__}: {err})"
+            line = f"  {label}: FAILED ({type(err).__name__}: {err})"
         if bar is not None:
             bar.write(line)
             bar.update(1)

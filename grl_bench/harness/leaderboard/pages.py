@@ -274,7 +274,8 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
                   "interval).*", ""]
         lines += ["## Aggregate normalised scores", "",
                   "IQM, median, mean and optimality gap (γ = 1; lower is better) of the final normalised scores over "
-                  "seeds × tasks (rliable; `grl_bench.scoring.aggregate_table`), with 95 % stratified-bootstrap "
+                  "seeds × tasks (rliable; `grl_bench.harness.scoring.aggregate_table`), with 95 % "
+                  "stratified-bootstrap "
                   "intervals. **Each agent is aggregated only over the tasks it ran** (column *tasks*: how many of "
                   "the scope's tasks with normalised scores); agents with different task sets are not strictly "
                   "comparable. Runs without a normalised score (n/a) are excluded.", ""]
