@@ -133,6 +133,18 @@ def test_references_file_is_measured_with_provenance() -> None:
     assert np.isfinite(entry["random"]["std"])
 
 
+def test_every_reference_was_measured_at_its_tasks_default_action_repeat() -> None:
+    """A reference measured at another action repeat normalises against the wrong random score
+    (dm_control's reacher moved from repeat 8 to 4; its references were re-measured)."""
+    from grl_bench.envs import task_registry, task_spec
+    from grl_bench.harness.references import load_references
+
+    listed = set(task_registry())
+    for task_id, entry in load_references().items():
+        if task_id in listed or task_id.startswith("dm_control/"):
+            assert entry["action_repeat"] == task_spec(task_id).default_action_repeat, task_id
+
+
 def test_nan_action_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
     def bad_agent(name: str, env, seed: int = 0, overrides=None):  # noqa: ANN001, ANN202
         agent = make_agent("random", env, seed=seed)
