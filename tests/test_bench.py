@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from grl_bench.harness.bench import (
@@ -246,3 +247,21 @@ def test_a_variant_runs_resumes_and_scores_under_its_own_key(tmp_path: Path) -> 
         "grl_bench/PointMass-d2-v0|continuous_rf_sarsa",
         "grl_bench/PointMass-d2-v0|continuous_rf_sarsa[lengthscale_rule=sqrt_dim]"}
     assert load_result(result_path(tmp_path, cfgs[1])).agent_config["lengthscale_rule"] == "sqrt_dim"
+
+
+def test_diagnose_actions_reports_saturation(capsys: pytest.CaptureFixture[str]) -> None:
+    """benchmarks/diagnose_actions.py: a row per eighth of the run; uniform random actions have
+    about 5 % of their coordinates within 5 % of the box edge."""
+    import importlib.util
+
+    path = Path(__file__).parents[1] / "benchmarks" / "diagnose_actions.py"
+    spec = importlib.util.spec_from_file_location("diagnose_actions", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.main(["--task", "grl_bench/PointMass-d2-v0", "--agent", "random", "--steps", "800", "--eval-every", "800",
+              "--every", "1"])
+    out = capsys.readouterr().out
+    rows = [ln for ln in out.splitlines() if ln.startswith("| ") and not ln.startswith("| from")]
+    assert out.startswith("greedy evaluations") and len(rows) == 8
+    saturated = [float(r.split("|")[3]) for r in rows]
+    assert 0.01 < float(np.mean(saturated)) < 0.12, saturated  # uniform actions: 5 % of each coordinate

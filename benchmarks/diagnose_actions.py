@@ -1,0 +1,67 @@
+"""What an agent's actions do over training: a first look when a policy ends below random.
+
+    python benchmarks/diagnose_actions.py --task grl_bench/PointMass-d8-v0 --agent staged_hybrid --steps 40000
+
+Runs one training run (``grl_bench.harness.runner.run``) with a recorder that keeps every
+``--every``-th decision's action and the agent's update stats, then prints the greedy
+evaluations and, per eighth of the run, the mean |θ|, the fraction of action coordinates
+within 5 % of the box edge (saturated), the mean action and the last update's stats (TD
+error, particles, memory horizon, stage). A policy whose saturation grows while its
+evaluations fall, with a TD error near 0, drifts on noise: the critic has nothing to say.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from grl_bench.harness.runner import RunConfig, run
+
+
+class ActionLog:
+    """A recorder (the runner's hooks) that keeps sampled actions and update stats."""
+
+    def __init__(self, every: int) -> None:
+        self.every = every
+        self.rows: list[tuple[int, np.ndarray, dict[str, Any]]] = []
+
+    def on_decision(self, env_steps: int, decisions: int, env: Any, agent: Any, obs: Any, action: Any,
+                    stats: dict[str, Any] | None) -> None:
+        if decisions % self.every == 0:
+            self.rows.append((env_steps, np.asarray(action, dtype=float).copy(), dict(stats or {})))
+
+    def on_evaluation(self, *args: Any) -> None: ...
+    def on_control_step(self, *args: Any) -> None: ...
+    def on_episode_end(self, *args: Any) -> None: ...
+    def close(self) -> None: ...
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--task", required=True, help="task id")
+    ap.add_argument("--agent", required=True, help="agent name")
+    ap.add_argument("--seed", type=int, default=0, help="run seed")
+    ap.add_argument("--steps", type=int, default=40000, help="budget in env steps")
+    ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
+    ap.add_argument("--every", type=int, default=50, help="keep every n-th decision")
+    ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE", help="agent override")
+    args = ap.parse_args(argv)
+    log = ActionLog(args.every)
+    res = run(RunConfig(task=args.task, agent=args.agent, seed=args.seed, steps=args.steps,
+                        eval_every=args.eval_every, eval_episodes=3,
+                        agent_options=dict(o.split("=", 1) for o in args.option)), recorder=log)
+    print("greedy evaluations (env steps: mean return):",
+          ", ".join(f"{c.env_steps}: {np.mean(c.eval_returns):.1f}" for c in res.curve))
+    print("| from env step | mean abs(θ) | saturated | mean θ | last stats |\n|---|---|---|---|---|")
+    for idx in np.array_split(np.arange(len(log.rows)), min(8, len(log.rows))):
+        chunk = [log.rows[i] for i in idx]
+        acts = np.array([r[1] for r in chunk])
+        stats = {k: round(float(v), 3) for k, v in chunk[-1][2].items() if np.isscalar(v)}
+        print(f"| {chunk[0][0]} | {np.abs(acts).mean():.2f} | {(np.abs(acts) > 0.95).mean():.2f} | "
+              f"{np.round(acts.mean(0), 2).tolist()} | {stats} |")
+
+
+if __name__ == "__main__":
+    main()
