@@ -80,6 +80,14 @@ def test_the_session_log_times_the_sweep_and_is_not_a_result(tmp_path: Path) -> 
     assert workers == [1, 2]
     runs, problems = collect_results(tmp_path)
     assert len(runs) == 4 and problems == []
+    # sessions side by side count once: the union of their intervals
+    log = [{"start": 0.0, "end": 100.0, "workers": 1, "runs_written": 3},
+           {"start": 50.0, "end": 120.0, "workers": 1, "runs_written": 1},
+           {"start": 60.0, "end": 90.0, "workers": 2, "runs_written": 1},
+           {"start": 200.0, "end": 230.0, "workers": 2, "runs_written": 2},
+           {"start": 300.0, "end": 900.0, "workers": 4, "runs_written": 0}]
+    (tmp_path / SESSIONS_FILE).write_text(json.dumps(log))
+    assert sweep_wall_time(tmp_path) == (150.0, [1, 2])
 
 
 def test_a_run_from_changed_source_is_reported_and_not_written(tmp_path: Path,

@@ -250,16 +250,21 @@ def _log_session(out_dir: Path, session: dict[str, Any]) -> None:
 
 
 def sweep_wall_time(results_dir: Path) -> tuple[float, list[int]] | None:
-    """Summed wall time (s) of the sweep sessions logged in ``results_dir`` that wrote at least
-    one result, and their distinct worker counts; None when nothing is logged."""
+    """Wall time (s) of the sweep sessions logged in ``results_dir`` that wrote at least one
+    result — the length of the union of their [start, last result] intervals, so sessions that
+    ran side by side count once — and their distinct worker counts; None when nothing is logged."""
     path = Path(results_dir) / SESSIONS_FILE
     if not path.exists():
         return None
     records = [r for r in json.loads(path.read_text()) if r.get("runs_written", 0) > 0]
     if not records:
         return None
-    return (sum(float(r["end"]) - float(r["start"]) for r in records),
-            sorted({int(r["workers"]) for r in records}))
+    total, reach = 0.0, -np.inf
+    for start, end in sorted((float(r["start"]), float(r["end"])) for r in records):
+        if end > reach:
+            total += end - max(start, reach)
+            reach = end
+    return total, sorted({int(r["workers"]) for r in records})
 
 
 def _execute_local(todo: list[RunConfig], workers: int, finish: Any) -> None:
