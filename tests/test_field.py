@@ -191,6 +191,32 @@ def test_posterior_variance_nonnegative_prior_far_small_at_particle() -> None:
     assert np.all(at >= 0) and np.all(at < 1e-4 * g.kernel.signal_variance)
 
 
+def test_posterior_std_and_its_action_gradient_match_variance_and_finite_differences() -> None:
+    rng = np.random.default_rng(17)
+    f = make_field()
+    random_ops(f, rng, 40, check=False)
+    Zq = rng.uniform(-1, 1, (6, D))
+    q, gq, std, gstd = f.value_gradient_and_std(Zq)
+    v_ref, g_ref = f.value_and_action_gradient(Zq)
+    np.testing.assert_allclose(q, v_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(gq, g_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(std**2, f.posterior_variance(Zq), rtol=1e-10, atol=1e-14)
+    assert np.all(std > 1e-3)  # away from the particles, so the finite differences are smooth
+    h = 1e-6
+    fd = np.empty_like(gstd)
+    for c in range(D_A):
+        e = np.zeros(D)
+        e[D_S + c] = h
+        fd[:, c] = (np.sqrt(f.posterior_variance(Zq + e)) - np.sqrt(f.posterior_variance(Zq - e))) / (2 * h)
+    np.testing.assert_allclose(gstd, fd, rtol=1e-5, atol=1e-8)
+    assert np.max(np.abs(gstd)) > 1e-3  # the check is not vacuous
+    # empty field: the prior's σ_f and no gradient
+    q0, g0, s0, gs0 = make_field().value_gradient_and_std(Zq)
+    np.testing.assert_allclose(s0, np.sqrt(1.3))
+    np.testing.assert_array_equal(gs0, 0.0)
+    np.testing.assert_allclose(q0, 0.2)
+
+
 def test_association_is_normalised_kernel() -> None:
     rng = np.random.default_rng(9)
     f = make_field()

@@ -218,6 +218,34 @@ class ReinforcementField:
         Kx = self.cross_kernel(Z)
         return np.maximum(prior - (Kx * self.precision_matvec(Kx.T).T).sum(1), 0.0)
 
+    def value_gradient_and_std(self, Z: Array) -> tuple[Array, Array, Array, Array]:
+        """(Q⁺, ∇_θ Q⁺, σ, ∇_θ σ) at every row of Z, σ² the posterior variance, from one Gram block.
+
+        With k = k(z, Z) and v = P k, σ² = k(z, z) − kᵀ v and, P being symmetric,
+        ∂σ²/∂θ_d = −2 Σ_i v_i ∂k_i/∂θ_d = 2 Σ_i k_i v_i (θ_d − θ_{i,d})/ℓ_d² — the same two
+        products as the mean's gradient with weights k∘v; ∇σ = ∇σ²/(2σ) (σ floored at 1e-12).
+        Cost O(n N²) for the P k product, against O(n N) for the mean alone.
+        """
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        n_q, d_a = Z.shape[0], self.kernel.dim - self.state_dim
+        prior = self.kernel.diag(Z)
+        if self.size == 0:
+            zero = np.zeros((n_q, d_a))
+            return np.full(n_q, self.prior_mean), zero, np.sqrt(prior), zero.copy()
+        a = self.action_dims
+        K = self.cross_kernel(Z)
+        theta, Theta = Z[:, a], self.memory.Z[:, a]
+        Kw = K * self.alpha[None, :]
+        s = Kw.sum(1)
+        grad_q = -(s[:, None] * theta - Kw @ Theta) * self._inv_l2_action
+        W = K * self.precision_matvec(K.T).T
+        w = W.sum(1)
+        var = np.maximum(prior - w, 0.0)
+        grad_var = 2.0 * (w[:, None] * theta - W @ Theta) * self._inv_l2_action
+        std = np.sqrt(var)
+        grad_std = grad_var / (2.0 * np.maximum(std, 1e-12))[:, None]
+        return self.prior_mean + s, grad_q, std, grad_std
+
     def association(self, z: Array) -> Array:
         """a_i = k(z, z_i)/σ_f² ∈ (0, 1] for every particle, shape (N,)."""
         if self.size == 0:

@@ -210,6 +210,17 @@ class FieldCritic:
 
         return f
 
+    def optimistic_value_and_grad_fn(self, phi_s: Array, beta: float):  # noqa: ANN201
+        """θ (C, d_a) → (Q⁺ + β σ, ∇_θ(Q⁺ + β σ)) at a fixed state, σ the field's posterior std
+        (the directed-exploration energy of LangevinPolicy's ``ucb_bonus``)."""
+
+        def f(theta: Array) -> tuple[Array, Array]:
+            Z = np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta])
+            q, gq, std, gstd = self.field.value_gradient_and_std(Z)
+            return q + beta * std, gq + beta * gstd
+
+        return f
+
     def clip(self, y: float | Array) -> float | Array:
         """Clip targets to [r_min/(1−γ), r_max/(1−γ)] (when enabled and rewards were seen)."""
         if not self.config.clip_targets or not np.isfinite(self.r_min):

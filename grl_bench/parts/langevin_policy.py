@@ -6,6 +6,17 @@ run K steps of grl_bench.field.langevin, and the action is the end of one chain 
 uniformly (a sample of π ∝ exp(Q⁺/λ)). Greedy mode samples at λ·greedy_temperature_factor
 without the warm start and returns the chain point of highest Q⁺.
 
+Two options of issue 12, both off by default (docs/design.md §3):
+
+* **Directed exploration** (``ucb_bonus`` β > 0): the training chains sample
+  π ∝ exp((Q⁺ + β σ)/λ), σ(s, θ) the field's posterior standard deviation
+  (ReinforcementField.value_gradient_and_std), so they drift toward actions the memory has
+  not seen — the GP-UCB energy. Greedy mode keeps Q⁺ alone. Each step then costs an
+  O(C N²) product instead of O(C N).
+* **Amortised starts** (``elite_starts`` E > 0): E further chains start at the E points of
+  highest energy of the previous training decision's chains (the planner's elites of
+  TD-MPC2 / AQL), instead of uniform starts; forgotten at the end of an episode.
+
 :class:`LangevinAgent` is the agent skeleton they share: a critic, this policy on it, held
 random exploration while training, and the save/load of those three.
 """
@@ -45,6 +56,10 @@ class LangevinPolicyConfig(FieldConfig):
     """Probability per decision of starting to hold a uniform random action."""
     explore_hold_decisions: int = 10
     """How many decisions a random action is held."""
+    ucb_bonus: float = 0.0
+    """β of the training chains' energy Q⁺ + β σ (σ the field's posterior std; 0 = Q⁺ alone)."""
+    elite_starts: int = 0
+    """Chains started at the previous training decision's best chain points (0 = none; < n_chains)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -56,6 +71,8 @@ class LangevinPolicyConfig(FieldConfig):
             "greedy_temperature_factor": (self.greedy_temperature_factor > 0, "greedy_temperature_factor > 0"),
             "explore_hold_prob": (0.0 <= self.explore_hold_prob <= 1.0, "0.0 <= explore_hold_prob <= 1.0"),
             "explore_hold_decisions": (self.explore_hold_decisions >= 1, "explore_hold_decisions >= 1"),
+            "ucb_bonus": (self.ucb_bonus >= 0, "ucb_bonus >= 0"),
+            "elite_starts": (0 <= self.elite_starts < self.n_chains, "0 <= elite_starts < n_chains"),
         })
 
 
@@ -73,16 +90,36 @@ class LangevinPolicy:
         self.greedy_sampler = LangevinSampler(
             config.step_size, config.temperature * config.greedy_temperature_factor, config.langevin_steps,
             config.metropolis, low, high)
+        if config.ucb_bonus > 0 and not hasattr(critic, "optimistic_value_and_grad_fn"):
+            raise ValueError(f"ucb_bonus={config.ucb_bonus} needs a critic with a posterior std; "
+                             f"{type(critic).__name__} has none (valid: ucb_bonus=0)")
         self.previous: Array | None = None
+        self.elites: Array | None = None
+
+    def reset(self) -> None:
+        """Forget the warm start and the elites (end of an episode)."""
+        self.previous = None
+        self.elites = None
 
     def sample(self, phi_s: Array, rng: np.random.Generator, greedy: bool = False) -> tuple[Array, LangevinChain]:
         """Run the chains at φ(s); returns (action, chain)."""
-        C = self.config.n_chains
+        cfg = self.config
+        C, E = cfg.n_chains, cfg.elite_starts
         theta0 = rng.uniform(self.low, self.high, (C, self.action_dim))
-        if self.previous is not None and not greedy:
-            theta0[0] = self.previous
+        if not greedy:
+            if self.previous is not None:
+                theta0[0] = self.previous
+            if self.elites is not None:
+                theta0[1: 1 + len(self.elites)] = self.elites
         sampler = self.greedy_sampler if greedy else self.sampler
-        chain = sampler.sample(self.critic.value_and_grad_fn(phi_s), theta0, rng)
+        if greedy or cfg.ucb_bonus == 0:
+            energy = self.critic.value_and_grad_fn(phi_s)
+        else:
+            energy = self.critic.optimistic_value_and_grad_fn(phi_s, cfg.ucb_bonus)
+        chain = sampler.sample(energy, theta0, rng)
+        if E and not greedy:
+            best = np.argsort(chain.values.reshape(-1))[::-1][:E]
+            self.elites = chain.points.reshape(-1, self.action_dim)[best].copy()
         if greedy:
             k, c = np.unravel_index(int(np.argmax(chain.values)), chain.values.shape)
             action = chain.points[k, c].copy()
@@ -146,8 +183,8 @@ class LangevinAgent(Agent[LC]):
                                   terminated, episode_end)
 
     def end_episode(self) -> None:
-        """Forget the warm start and the held action."""
-        self.policy.previous = None
+        """Forget the warm start, the elites and the held action."""
+        self.policy.reset()
         self.explore.reset()
 
     @property
@@ -158,11 +195,12 @@ class LangevinAgent(Agent[LC]):
     def state_dict(self) -> dict[str, Any]:
         """Generator, critic, warm start and exploration state."""
         return {**super().state_dict(), "critic": self.critic.state_dict(), "previous": self.policy.previous,
-                "explore": self.explore.state()}
+                "elites": self.policy.elites, "explore": self.explore.state()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Inverse of state_dict."""
         super().load_state_dict(state)
         self.critic.load_state_dict(state["critic"])
         self.policy.previous = state["previous"]
+        self.policy.elites = state.get("elites")  # absent in checkpoints written before elite_starts
         self.explore.load_state(state["explore"])
