@@ -273,3 +273,25 @@ def test_diagnose_actions_reports_saturation(capsys: pytest.CaptureFixture[str])
     assert out.startswith("greedy evaluations") and len(rows) == 8
     saturated = [float(r.split("|")[3]) for r in rows]
     assert 0.01 < float(np.mean(saturated)) < 0.12, saturated  # uniform actions: 5 % of each coordinate
+
+
+def test_ablate_runs_each_variant_into_its_own_directory_resumes_and_rejects_bad_variants(tmp_path: Path) -> None:
+    """benchmarks/ablate.py: one result per (variant, seed), the variant's overrides in its agent
+    config, nothing re-run on a second call, and a malformed variant named in the error."""
+    script = Path(__file__).parents[1] / "benchmarks" / "ablate.py"
+    common = ["--tasks", "grl_bench/PointMass-d2-v0", "--agents", "continuous_rf_sarsa", "--seeds", "0",
+              "--steps", "200", "--eval-every", "200", "--out", str(tmp_path), "--workers", "2",
+              "--variant", "plain:", "--variant", "elite:elite_starts=2,ucb_bonus=1.5"]
+    first = subprocess.run([sys.executable, str(script), *common], capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.startswith("2 runs to do")
+    plain = json.loads(next((tmp_path / "plain").glob("*.json")).read_text())
+    elite = json.loads(next((tmp_path / "elite").glob("*.json")).read_text())
+    assert (plain["agent_config"]["elite_starts"], plain["agent_config"]["ucb_bonus"]) == (0, 0.0)
+    assert (elite["agent_config"]["elite_starts"], elite["agent_config"]["ucb_bonus"]) == (2, 1.5)
+    assert "| PointMass-d2-v0 | continuous_rf_sarsa |" in first.stdout
+    again = subprocess.run([sys.executable, str(script), *common], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and again.stdout.startswith("0 runs to do")
+    bad = subprocess.run([sys.executable, str(script), *common[:-4], "--variant", "no colon"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "'no colon'" in bad.stderr
