@@ -216,7 +216,7 @@ class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
         self.weights = self.rng.standard_normal((self.n_primitives, d_e))
         self.embedding = sphere_normalise(self.weights)
         self.optimiser = Adam((self.n_primitives, d_e), lr=cfg.embed_lr)
-        self.critic = FieldCritic(self.obs_dim, d_e, cfg, self.rng)
+        self.critic = FieldCritic(self.obs_dim, d_e, cfg, self.rng, self.info.reward_dims)
         self.field = PrimitiveLabelledField(self.critic.field, self._label_of)
         self.critic.field = self.field
         replay_cap = cfg.replay_capacity if self.critic.replay is not None else 1

@@ -132,7 +132,7 @@ class RFQLearning(LangevinAgent[RFQLearningConfig]):
     def make_critic(self) -> FieldCritic:
         """The field critic without its own (SARSA) replay: replay here recomputes max targets."""
         cfg = dataclasses.replace(self.config, replay_per_step=0)
-        return FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
+        return FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng, self.info.reward_dims)
 
     # ------------------------------------------------------------------ the max
     def max_value(self, phi_states: Array, extra_starts: Array | None = None) -> tuple[Array, Array]:

@@ -58,7 +58,7 @@ class RFSarsa(Agent[RFSarsaConfig]):
         if self.info.discrete_actions is None:
             raise ValueError("rf_sarsa needs the task's discrete action set f_A+; this task has none")
         self.actions = np.asarray(self.info.discrete_actions, dtype=np.float64)
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng)
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng, self.info.reward_dims)
 
     def action_values(self, obs: Array) -> Array:
         """Q⁺(s, a⁽ⁱ⁾) for every a⁽ⁱ⁾ in f_A⁺."""

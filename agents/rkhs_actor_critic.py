@@ -96,7 +96,7 @@ class RKHSActorCritic(Agent[RKHSActorCriticConfig]):
     def __init__(self, env: gymnasium.Env, config: RKHSActorCriticConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         cfg = self.config
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng)
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng, self.info.reward_dims)
         self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
                                     self.info.action_high)
         self.ledger = SampleLedger()

@@ -143,13 +143,13 @@ class SuccessorFeatureCritic:
     """
 
     def __init__(self, state_dim: int, action_dim: int, config: SuccessorFieldConfig,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, reward_dims: tuple[int, ...] = ()) -> None:
         self.config = config
         self.rng = rng
         self.state_dim, self.action_dim = state_dim, action_dim
         c = config
         self.features = RBFStateFeatures(state_dim, c.n_features, c.feature_lengthscale, c.feature_threshold)
-        ls = kernel_lengthscales(c, state_dim, action_dim)
+        ls = kernel_lengthscales(c, state_dim, action_dim, reward_dims)
         self.psi = MultiOutputField(ARDRBFKernel.from_lengthscales(ls, c.signal_variance), state_dim, c.capacity,
                                     self.features.dim, c.noise_variance, 0.0, c.eviction)  # type: ignore[arg-type]
         self.w = np.zeros(self.features.dim)
@@ -352,7 +352,7 @@ class SuccessorField(LangevinAgent[SuccessorFieldConfig]):
 
     def make_critic(self) -> SuccessorFeatureCritic:
         """ψ as a multi-output particle GP and the reward weights w (module docstring)."""
-        return SuccessorFeatureCritic(self.obs_dim, self.action_dim, self.config, self.rng)
+        return SuccessorFeatureCritic(self.obs_dim, self.action_dim, self.config, self.rng, self.info.reward_dims)
 
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
                terminated: bool, episode_end: bool = False) -> dict[str, float]:

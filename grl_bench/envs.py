@@ -136,6 +136,9 @@ class TaskInfo:
         action_low: lower bound of every action coordinate.
         action_high: upper bound of every action coordinate.
         arena: the arena of a planar navigation task (:class:`ArenaLayout`), else None.
+        reward_dims: indices of the observation that decide the reward on their own (the
+            reacher's target − fingertip), or () when the task marks none; the kernel rule
+            ``lengthscale_rule='sqrt_rest'`` keeps them at the base lengthscale.
     """
 
     obs_scale: Array
@@ -146,6 +149,7 @@ class TaskInfo:
     action_low: float = -1.0
     action_high: float = 1.0
     arena: ArenaLayout | None = None
+    reward_dims: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)

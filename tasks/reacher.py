@@ -311,6 +311,7 @@ class ReacherEnv(gymnasium.Env[Array, Array]):
             discrete_actions=discrete_actions(n),
             primitives=PrimitiveActions(primitive_vectors(n)),
             oracle=oracle_policy,
+            reward_dims=(3 * n, 3 * n + 1),  # target − fingertip: the reward is a function of it alone
         )
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Array, dict]:

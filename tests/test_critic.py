@@ -65,8 +65,34 @@ def test_lengthscale_rules() -> None:
     critic = FieldCritic(3, 2, FieldConfig(lengthscale_rule="sqrt_dim", state_lengthscale=2.0),
                          np.random.default_rng(0))
     np.testing.assert_allclose(critic.field.kernel.lengthscales, [2 * np.sqrt(3)] * 3 + [0.5 * np.sqrt(2)] * 2)
-    with pytest.raises(ValueError, match="lengthscale_rule='sqrt'.*'fixed', 'sqrt_dim'"):
+    with pytest.raises(ValueError, match="lengthscale_rule='sqrt'.*'fixed', 'sqrt_dim', 'sqrt_rest'"):
         FieldConfig(lengthscale_rule="sqrt")
+
+
+def test_sqrt_rest_keeps_the_reward_dims_and_widens_the_rest() -> None:
+    from grl_bench.parts.critic import FieldConfig, kernel_lengthscales
+
+    cfg = FieldConfig(lengthscale_rule="sqrt_rest", state_lengthscale=1.5)
+    ls = kernel_lengthscales(cfg, 8, 2, reward_dims=(6, 7))
+    np.testing.assert_allclose(ls, [1.5 * np.sqrt(6)] * 6 + [1.5, 1.5] + [0.5 * np.sqrt(2)] * 2)
+    # no reward dims marked: the same as sqrt_dim
+    np.testing.assert_array_equal(kernel_lengthscales(cfg, 8, 2),
+                                  kernel_lengthscales(FieldConfig(lengthscale_rule="sqrt_dim", state_lengthscale=1.5),
+                                                      8, 2))
+    # the other rules ignore the marks
+    np.testing.assert_array_equal(kernel_lengthscales(FieldConfig(), 8, 2, (6, 7)), kernel_lengthscales(FieldConfig(), 8, 2))
+    with pytest.raises(ValueError, match=r"reward_dims \[8\].*0\.\.7"):
+        kernel_lengthscales(cfg, 8, 2, reward_dims=(7, 8))
+
+
+def test_the_reacher_marks_target_minus_fingertip_and_the_agents_use_it() -> None:
+    from agents.rkhs_actor_critic import RKHSActorCritic
+    from grl_bench.envs import make_env, task_info
+
+    env = make_env("grl_bench/Reacher-2link-v0")
+    assert task_info(env).reward_dims == (6, 7)
+    agent = RKHSActorCritic(env, RKHSActorCritic.Config(lengthscale_rule="sqrt_rest"), seed=0)
+    np.testing.assert_allclose(agent.critic.field.kernel.lengthscales[:8], [np.sqrt(6)] * 6 + [1.0, 1.0])
 
 
 def test_memory_horizon_is_the_age_of_the_oldest_particle() -> None:

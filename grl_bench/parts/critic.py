@@ -61,7 +61,9 @@ class FieldConfig(AgentConfig):
     lengthscale_rule: str = "fixed"
     """'fixed': the two lengthscales as given; 'sqrt_dim': each block's lengthscale grows with the
     square root of its dimension, so that two random points of a block stay at a comparable
-    kernel distance as the dimension grows (kernel_lengthscales)."""
+    kernel distance as the dimension grows; 'sqrt_rest': as 'sqrt_dim', except that the state dims
+    the task marks as deciding the reward (TaskInfo.reward_dims) keep ``state_lengthscale`` and
+    only the rest of φ(s) is widened, by √(their number) (kernel_lengthscales)."""
     tau: float = 0.6
     """Association threshold τ of MemoryUpdate."""
     eta: float = 0.5
@@ -111,10 +113,11 @@ class FieldConfig(AgentConfig):
         self._one_of("lengthscale_rule", LENGTHSCALE_RULES)
 
 
-LENGTHSCALE_RULES: tuple[str, ...] = ("fixed", "sqrt_dim")
+LENGTHSCALE_RULES: tuple[str, ...] = ("fixed", "sqrt_dim", "sqrt_rest")
 
 
-def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int) -> Array:
+def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
+                        reward_dims: tuple[int, ...] = ()) -> Array:
     """The initial lengthscales of z = (φ(s), θ), shape (state_dim + action_dim,).
 
     ``fixed``: ℓ_s = ``state_lengthscale`` on every state dim, ℓ_a = ``action_lengthscale`` on every
@@ -125,12 +128,28 @@ def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int) ->
     at its prior away from a particle and ∇_θQ⁺ ≈ 0. Scaling ℓ² with d keeps that distance constant
     (the dimension-scaled lengthscale prior of high-dimensional Bayesian optimisation, Hvarfner et
     al. 2024). Either block may be empty (0 dims).
+
+    ``sqrt_rest``: the state dims in ``reward_dims`` (those that decide the reward on their own,
+    e.g. the reacher's target − fingertip) keep ℓ_s, the other R state dims get ℓ_s·√R, actions as
+    under ``sqrt_dim``. The hypothesis it tests: widening the reward-deciding dims by √state_dim
+    blurs the reward zone, while the redundant dims (joint angles, velocities) are what make two
+    states look far apart. With no ``reward_dims`` it equals ``sqrt_dim``.
     """
+    bad = [j for j in reward_dims if not 0 <= j < state_dim]
+    if bad:
+        raise ValueError(f"reward_dims {bad} are not state dims (valid: 0..{state_dim - 1})")
+    rule = config.lengthscale_rule
     ls_s, ls_a = config.state_lengthscale, config.action_lengthscale
-    if config.lengthscale_rule == "sqrt_dim":
-        ls_s *= np.sqrt(max(state_dim, 1))
+    state = np.full(state_dim, ls_s)
+    if rule == "sqrt_dim" or (rule == "sqrt_rest" and not reward_dims):
+        state *= np.sqrt(max(state_dim, 1))
+    elif rule == "sqrt_rest":
+        rest = np.ones(state_dim, dtype=bool)
+        rest[list(reward_dims)] = False
+        state[rest] *= np.sqrt(max(int(rest.sum()), 1))
+    if rule != "fixed":
         ls_a *= np.sqrt(max(action_dim, 1))
-    return np.concatenate([np.full(state_dim, ls_s), np.full(action_dim, ls_a)])
+    return np.concatenate([state, np.full(action_dim, ls_a)])
 
 
 SEED_PRESET = {"replay_per_step": 0, "n_step": 1, "ard_every": 500}
@@ -177,12 +196,13 @@ class TransitionReplay:
 class FieldCritic:
     """Q⁺ over particles, trained by field TD with MemoryUpdate (module docstring)."""
 
-    def __init__(self, state_dim: int, action_dim: int, config: FieldConfig, rng: np.random.Generator) -> None:
+    def __init__(self, state_dim: int, action_dim: int, config: FieldConfig, rng: np.random.Generator,
+                 reward_dims: tuple[int, ...] = ()) -> None:
         self.config = config
         self.rng = rng
         self.state_dim = state_dim
         self.action_dim = action_dim
-        ls = kernel_lengthscales(config, state_dim, action_dim)
+        ls = kernel_lengthscales(config, state_dim, action_dim, reward_dims)
         kernel = ARDRBFKernel.from_lengthscales(ls, config.signal_variance)
         self.field = ReinforcementField(
             kernel, state_dim, config.capacity, config.noise_variance, config.prior_mean, config.eviction  # type: ignore[arg-type]

@@ -157,7 +157,7 @@ class LangevinAgent(Agent[LC]):
 
     def make_critic(self) -> Any:
         """The critic the policy samples from (called once, in ``__init__``)."""
-        return FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng)
+        return FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng, self.info.reward_dims)
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """Langevin sample of π(θ|s) ∝ exp(Q⁺/λ) (or a held random action when training)."""
