@@ -132,3 +132,39 @@ def test_fit_ard_falls_back_to_the_clipped_start_when_the_optimiser_fails(
         np.testing.assert_allclose(k.lengthscales, [0.1, 1.0])
         assert k.signal_variance == pytest.approx(1.0) and nv == pytest.approx(0.3)
         assert lml == pytest.approx(log_marginal_likelihood(k, nv, Z, y)[0], rel=1e-12)
+
+
+def test_a_lengthscale_prior_pulls_the_fit_toward_its_centre_and_its_gradient_is_exact() -> None:
+    from grl_bench.field.ard import LengthscalePrior
+
+    Z, y = _gp_sample(0)
+    k0 = ARDRBFKernel.from_lengthscales([0.8, 0.8], 1.0)
+    free = fit_ard(k0, 0.05, Z, y)[0].lengthscales
+    tight = fit_ard(k0, 0.05, Z, y, prior=LengthscalePrior(np.array([0.8, 0.8]), 1e-3))[0].lengthscales
+    loose = fit_ard(k0, 0.05, Z, y, prior=LengthscalePrior(np.array([0.8, 0.8]), 0.5))[0].lengthscales
+    assert free[1] > 5.0  # without a prior the irrelevant dim runs far
+    np.testing.assert_allclose(tight, [0.8, 0.8], rtol=1e-2)  # a very narrow prior holds the centre
+    assert 0.8 < loose[1] < free[1]  # a moderate one lets the data move it, not as far
+    # the prior's gradient is the derivative of its log density
+    prior = LengthscalePrior(np.array([0.5, 2.0]), 0.7)
+    x = np.log([0.9, 1.1])
+    fd = scipy.optimize.approx_fprime(x, lambda v: prior.log_density(v)[0], 1e-7)
+    np.testing.assert_allclose(prior.log_density(x)[1], fd, rtol=1e-5)
+    with pytest.raises(ValueError, match="width must be > 0, got 0"):
+        LengthscalePrior(np.array([1.0]), 0.0)
+    with pytest.raises(ValueError, match="shape"):
+        fit_ard(k0, 0.05, Z, y, prior=LengthscalePrior(np.array([1.0, 1.0, 1.0]), 0.5))
+
+
+def test_the_critic_fits_ard_under_its_rule_centred_prior() -> None:
+    from grl_bench.parts.critic import FieldConfig, FieldCritic
+
+    rng = np.random.default_rng(0)
+    cfg = FieldConfig(lengthscale_rule="sqrt_dim", ard_prior_width=1e-3, replay_per_step=0)
+    critic = FieldCritic(2, 2, cfg, rng)
+    for _ in range(60):
+        critic.field.insert(rng.uniform(-1, 1, 4), float(rng.normal()))
+    critic.fit_hyperparameters()
+    np.testing.assert_allclose(critic.field.kernel.lengthscales, critic.initial_lengthscales, rtol=1e-2)
+    with pytest.raises(ValueError, match="ard_prior_width"):
+        FieldConfig(ard_prior_width=-1.0)

@@ -6,6 +6,11 @@
 θ = [log ℓ_1..log ℓ_d, log σ_f²] (and log σ_n² when ``fit_noise``), optimised with
 L-BFGS-B inside log-space bounds on a bounded subset of the memory (the caller picks
 the subset; the fit is O(n³) in its size).
+
+With a :class:`LengthscalePrior` the fit is MAP instead of type-II maximum likelihood: a
+log-normal hyperprior log ℓ_d ~ N(log ℓ⁰_d, s²) adds −½ Σ_d ((log ℓ_d − log ℓ⁰_d)/s)² to the
+objective (GPML §5.2 on hyperpriors), which keeps the lengthscales near a rule's values unless
+the data say otherwise — the issue-12 remedy for ARD fits that ran to their bounds on TD targets.
 """
 
 from __future__ import annotations
@@ -34,6 +39,30 @@ class ARDBounds:
     noise_variance: tuple[float, float] = (1e-2, 10.0)
 
 
+@dataclass(frozen=True)
+class LengthscalePrior:
+    """log ℓ_d ~ N(log ℓ⁰_d, width²) for every lengthscale (a log-normal hyperprior).
+
+    Attributes:
+        centre: ℓ⁰, shape (d,) (not logs).
+        width: s > 0, in log units (0.5: a factor e^0.5 ≈ 1.6 is one standard deviation).
+    """
+
+    centre: Array
+    width: float
+
+    def __post_init__(self) -> None:
+        if not self.width > 0:
+            raise ValueError(f"prior width must be > 0, got {self.width}")
+        if np.any(np.asarray(self.centre) <= 0):
+            raise ValueError(f"prior centre must be positive lengthscales, got {self.centre}")
+
+    def log_density(self, log_ls: Array) -> tuple[float, Array]:
+        """(log prior up to a constant, its gradient) at the log lengthscales."""
+        r = (log_ls - np.log(self.centre)) / self.width
+        return float(-0.5 * r @ r), -r / self.width
+
+
 def log_marginal_likelihood(
     kernel: ARDRBFKernel, noise_variance: float, Z: Array, y: Array, fit_noise: bool = False
 ) -> tuple[float, Array]:
@@ -59,8 +88,10 @@ def fit_ard(
     bounds: ARDBounds = ARDBounds(),
     fit_noise: bool = False,
     max_iter: int = 50,
+    prior: LengthscalePrior | None = None,
 ) -> tuple[ARDRBFKernel, float, float]:
-    """Maximise the LML from the current hyperparameters; returns (kernel, σ_n², LML).
+    """Maximise the LML (plus the log hyperprior, with ``prior``) from the current hyperparameters;
+    returns (kernel, σ_n², the maximised objective).
 
     Falls back to the starting point when the optimiser fails or does not improve.
     """
@@ -75,6 +106,8 @@ def fit_ard(
         ub.append(np.log(bounds.noise_variance[1]))
         x0 = np.append(x0, np.log(noise_variance))
     x0 = np.clip(x0, lb, ub)
+    if prior is not None and np.shape(prior.centre) != (d,):
+        raise ValueError(f"prior centre has shape {np.shape(prior.centre)}, the kernel has {d} lengthscales")
 
     def split(x: Array) -> tuple[ARDRBFKernel, float]:
         if fit_noise:
@@ -87,6 +120,11 @@ def fit_ard(
             lml, g = log_marginal_likelihood(k, nv, Z, y, fit_noise)
         except np.linalg.LinAlgError:
             return 1e25, np.zeros_like(x)
+        if prior is not None:
+            lp, gp = prior.log_density(x[:d])
+            lml += lp
+            g = g.copy()
+            g[:d] += gp
         return -lml, -g
 
     start, _ = neg(x0)

@@ -34,7 +34,7 @@ import numpy as np
 
 from grl_bench.agent import AgentConfig
 from grl_bench.field import EVICTION_RULES, AssociateOrInsert, ReinforcementField
-from grl_bench.field.ard import ARDBounds, fit_ard
+from grl_bench.field.ard import ARDBounds, LengthscalePrior, fit_ard
 from grl_bench.field.kernel import ARDRBFKernel, Array
 
 
@@ -89,6 +89,10 @@ class FieldConfig(AgentConfig):
     """Lower ARD bound of every lengthscale (state dims in observation-scale units)."""
     ard_max_signal_variance: float = 1000.0
     """Upper ARD bound of σ_f²."""
+    ard_prior_width: float = 0.0
+    """s of a log-normal hyperprior on every lengthscale, centred at its initial value (the
+    lengthscale rule's), in log units: ARD becomes a MAP fit (grl_bench.field.ard.LengthscalePrior).
+    0 = no prior, plain type-II maximum likelihood."""
 
     def __post_init__(self) -> None:
         self._validate({
@@ -108,6 +112,7 @@ class FieldConfig(AgentConfig):
             "ard_subset": (self.ard_subset >= 2, "ard_subset >= 2"),
             "ard_min_lengthscale": (0 < self.ard_min_lengthscale < 20.0, "0 < ard_min_lengthscale < 20.0"),
             "ard_max_signal_variance": (self.ard_max_signal_variance > 1e-2, "ard_max_signal_variance > 1e-2"),
+            "ard_prior_width": (self.ard_prior_width >= 0, "ard_prior_width >= 0"),
         })
         self._one_of("eviction", EVICTION_RULES)
         self._one_of("lengthscale_rule", LENGTHSCALE_RULES)
@@ -203,6 +208,7 @@ class FieldCritic:
         self.state_dim = state_dim
         self.action_dim = action_dim
         ls = kernel_lengthscales(config, state_dim, action_dim, reward_dims)
+        self.initial_lengthscales = ls
         kernel = ARDRBFKernel.from_lengthscales(ls, config.signal_variance)
         self.field = ReinforcementField(
             kernel, state_dim, config.capacity, config.noise_variance, config.prior_mean, config.eviction  # type: ignore[arg-type]
@@ -311,7 +317,9 @@ class FieldCritic:
         y = self.field.memory.q[sub] - self.field.prior_mean
         bounds = ARDBounds(lengthscale=(self.config.ard_min_lengthscale, 20.0),
                            signal_variance=(1e-2, self.config.ard_max_signal_variance))
-        kernel, _, lml = fit_ard(self.field.kernel, self.field.noise_variance, Z, y, bounds)
+        prior = (LengthscalePrior(self.initial_lengthscales, self.config.ard_prior_width)
+                 if self.config.ard_prior_width > 0 else None)
+        kernel, _, lml = fit_ard(self.field.kernel, self.field.noise_variance, Z, y, bounds, prior=prior)
         self.field.set_kernel(kernel)
         return lml
 
