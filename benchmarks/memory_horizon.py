@@ -26,6 +26,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ablate  # noqa: E402  (a sibling script, not a package)
 
+from grl_bench.harness.provenance import git_commit  # noqa: E402
+from grl_bench.io import atomic_write_bytes  # noqa: E402
 from grl_bench.harness.results import RunConfig  # noqa: E402
 from grl_bench.harness.runner import run  # noqa: E402
 
@@ -67,6 +69,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seeds", nargs="+", type=int, default=[0], help="run seeds")
     ap.add_argument("--steps", type=int, required=True, help="budget in env steps")
     ap.add_argument("--workers", type=int, default=2, help="parallel runs")
+    ap.add_argument("--out", type=Path, help="also write the table, the command and its commit to this markdown file")
     args = ap.parse_args(argv)
     variants = args.variants or [ablate.Variant("defaults", ())]
     keys, cfgs = [], []
@@ -80,16 +83,21 @@ def main(argv: list[str] | None = None) -> None:
                                           eval_every=args.steps, agent_options=options))
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(probe, cfgs))
-    print("| task | agent | variant | seed | decisions | particles | memory horizon (decisions) "
-          "| inserts / decision | score |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    lines = ["| task | agent | variant | seed | decisions | particles | memory horizon (decisions) "
+             "| inserts / decision | score |", "|---|---|---|---|---|---|---|---|---|"]
     for (task, agent, name, seed), r in zip(keys, rows, strict=True):
         if "horizon" in r:
             mem = f"{r['particles']} | {r['horizon']} | {r['inserts_per_decision']:.2f}"
         else:
             mem = "— | — | —"
         score = "—" if r["score"] is None or not np.isfinite(r["score"]) else f"{r['score']:.2f}"
-        print(f"| {task.split('/')[-1]} | {agent} | {name} | {seed} | {r['decisions']} | {mem} | {score} |")
+        lines.append(f"| {task.split('/')[-1]} | {agent} | {name} | {seed} | {r['decisions']} | {mem} | {score} |")
+    table = "\n".join(lines)
+    print(table)
+    if args.out is not None:
+        command = "python benchmarks/memory_horizon.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        atomic_write_bytes(args.out, (f"# Memory horizon\n\nWritten by `{command}` at commit {git_commit()}.\n\n"
+                                    f"{table}\n").encode())
 
 
 if __name__ == "__main__":

@@ -297,15 +297,19 @@ def test_ablate_runs_each_variant_into_its_own_directory_resumes_and_rejects_bad
     assert bad.returncode != 0 and "'no colon'" in bad.stderr
 
 
-def test_memory_horizon_script_reports_a_short_horizon_for_a_small_full_memory() -> None:
+def test_memory_horizon_script_reports_a_short_horizon_for_a_small_full_memory(tmp_path: Path) -> None:
     """benchmarks/memory_horizon.py: a 5-particle memory that keeps inserting is full, and its
     oldest particle is younger than the run; an agent without a particle critic gets dashes."""
     script = Path(__file__).parents[1] / "benchmarks" / "memory_horizon.py"
     common = ["--tasks", "grl_bench/PointMass-d2-v0", "--steps", "400", "--workers", "1"]
     done = subprocess.run([sys.executable, str(script), *common, "--agents", "continuous_rf_sarsa",
-                           "--variant", "small:capacity=5,tau=1.0"], capture_output=True, text=True, timeout=300)
+                           "--variant", "small:capacity=5,tau=1.0", "--out", str(tmp_path / "h.md")],
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
+    page = (tmp_path / "h.md").read_text()
+    assert "--variant small:capacity=5,tau=1.0" in page and "at commit " in page
     row = next(ln for ln in done.stdout.splitlines() if ln.startswith("| PointMass-d2-v0"))
+    assert row in page
     cells = [c.strip() for c in row.strip("|").split("|")]
     decisions, particles, horizon = int(cells[4]), int(cells[5]), int(cells[6])
     assert decisions == 50 and particles == 5
