@@ -1,6 +1,7 @@
-"""Ablation of the kernel-scale rule (issue 12): ``lengthscale_rule=fixed`` against ``sqrt_dim``.
+"""Ablation of the kernel-scale rule (issue 12): ``lengthscale_rule=fixed`` against ``sqrt_dim``
+(and ``sqrt_rest``).
 
-The two rules as variants of benchmarks/ablate.py: each run is one ``grl-bench run`` with
+The rules as variants of benchmarks/ablate.py: each run is one ``grl-bench run`` with
 ``-o lengthscale_rule=<rule>`` (the standard suite's evaluation schedule), written to
 ``<out>/<rule>/``; finished runs are skipped, so the script resumes. It prints, per task and
 agent, the final normalised score per seed under each rule, their means, and the mean particle
@@ -19,7 +20,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ablate  # noqa: E402  (a sibling script, not a package)
 
-RULES = ("fixed", "sqrt_dim")
+from grl_bench.parts.critic import LENGTHSCALE_RULES  # noqa: E402
+
+RULES = LENGTHSCALE_RULES
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -27,7 +30,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--tasks", nargs="+", required=True, help="task ids")
     ap.add_argument("--agents", nargs="+", required=True, help="field agents")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="run seeds")
-    ap.add_argument("--rules", nargs="+", default=list(RULES), choices=RULES, help="rules to run")
+    ap.add_argument("--rules", nargs="+", default=["fixed", "sqrt_dim"], choices=RULES, help="rules to run")
     ap.add_argument("--steps", type=int, required=True, help="budget in env steps")
     ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
     ap.add_argument("--out", type=Path, required=True, help="output directory (one subdirectory per rule)")
