@@ -318,3 +318,21 @@ def test_memory_horizon_script_reports_a_short_horizon_for_a_small_full_memory(t
     plain = subprocess.run([sys.executable, str(script), *common, "--agents", "random"], capture_output=True,
                            text=True, timeout=300)
     assert plain.returncode == 0 and "| random | defaults | 0 | 50 | — | — | — |" in plain.stdout
+
+
+def test_langevin_drift_reports_drift_and_noise_and_refuses_an_agent_without_chains() -> None:
+    """benchmarks/langevin_drift.py: one row per evaluation after the start, the noise column is
+    √(2ελ d_a) of the defaults (ε = 0.01, λ = 0.1, d_a = 2 → 0.0632); an agent without a Langevin
+    step on a particle critic is refused."""
+    script = Path(__file__).parents[1] / "benchmarks" / "langevin_drift.py"
+    common = ["--task", "grl_bench/PointMass-d2-v0", "--steps", "800", "--eval-every", "400"]
+    done = subprocess.run([sys.executable, str(script), *common, "--agent", "continuous_rf_sarsa"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    rows = [ln.split("|")[1:-1] for ln in done.stdout.splitlines() if ln.startswith("| 400") or ln.startswith("| 800")]
+    assert len(rows) == 2
+    assert all(float(r[5]) == pytest.approx(np.sqrt(2 * 0.01 * 0.1 * 2), abs=1e-4) for r in rows)
+    assert all(float(r[3]) > 0 for r in rows)  # the field has a gradient once it has particles
+    bad = subprocess.run([sys.executable, str(script), *common, "--agent", "random"], capture_output=True, text=True,
+                         timeout=300)
+    assert bad.returncode != 0 and "'random'" in bad.stderr
