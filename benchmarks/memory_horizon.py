@@ -60,6 +60,18 @@ def probe(cfg: RunConfig) -> dict[str, Any]:
     return {"decisions": res.decisions, "score": res.final.normalised_score, **last}
 
 
+def _repo_relative(path: Path) -> str:
+    """``path`` relative to the root of the git checkout it lies in (as given when it lies in none)."""
+    import subprocess
+
+    parent = Path(path).resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=parent, capture_output=True, text=True)
+    if top.returncode:
+        return str(path)
+    return str(Path(path).resolve().relative_to(Path(top.stdout.strip()).resolve()))
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tasks", nargs="+", required=True, help="task ids")
@@ -95,7 +107,10 @@ def main(argv: list[str] | None = None) -> None:
     table = "\n".join(lines)
     print(table)
     if args.out is not None:
-        command = "python benchmarks/memory_horizon.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        given = list(argv if argv is not None else sys.argv[1:])
+        # the page names its own path relative to the repository it is written into (portable)
+        given[given.index("--out") + 1] = _repo_relative(args.out)
+        command = "python benchmarks/memory_horizon.py " + " ".join(given)
         atomic_write_bytes(args.out, (f"# Memory horizon\n\nWritten by `{command}` at commit {git_commit()}.\n\n"
                                     f"{table}\n").encode())
 
