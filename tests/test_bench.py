@@ -336,3 +336,19 @@ def test_langevin_drift_reports_drift_and_noise_and_refuses_an_agent_without_cha
     bad = subprocess.run([sys.executable, str(script), *common, "--agent", "random"], capture_output=True, text=True,
                          timeout=300)
     assert bad.returncode != 0 and "'random'" in bad.stderr
+
+
+def test_embedding_geometry_correlation_is_one_for_the_true_directions_and_near_zero_for_random() -> None:
+    import importlib.util
+
+    path = Path(__file__).parents[1] / "benchmarks" / "embedding_geometry.py"
+    spec = importlib.util.spec_from_file_location("embedding_geometry", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rng = np.random.default_rng(0)
+    vectors = rng.standard_normal((40, 3))
+    vectors /= np.linalg.norm(vectors, axis=1, keepdims=True)  # equal norms: ⟨a_i, a_j⟩ is monotone in −‖a_i − a_j‖
+    assert mod.geometry_correlation(vectors, vectors) == pytest.approx(1.0)
+    random = rng.standard_normal((40, 3))
+    random /= np.linalg.norm(random, axis=1, keepdims=True)
+    assert abs(mod.geometry_correlation(random, vectors)) < 0.15

@@ -1,0 +1,73 @@
+"""Does Solution 3's learned embedding learn the primitives' geometry? (issue 12, Solution 3.)
+
+One harness run of ``learned_embedding``; at every evaluation it compares the agent's embedding
+f_ψ(i) with the primitives' true action vectors (which the agent never sees; this diagnostic
+peeks through ``execute``): the Spearman rank correlation, over all pairs i < j, between the
+embedding similarity ⟨f_i, f_j⟩ and −‖a_i − a_j‖. A random embedding has a correlation near 0;
+one that has learned which primitives act alike has a clearly positive one. It also prints the
+last InfoNCE loss and the normalised score.
+
+    python benchmarks/embedding_geometry.py --task grl_bench/PointMass-d2-v0 --steps 30000
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+import scipy.stats
+
+from grl_bench.harness.results import RunConfig
+from grl_bench.harness.runner import run
+
+
+def geometry_correlation(embedding: np.ndarray, vectors: np.ndarray) -> float:
+    """Spearman ρ over pairs i < j between ⟨f_i, f_j⟩ and −‖a_i − a_j‖."""
+    i, j = np.triu_indices(len(vectors), k=1)
+    sim = np.einsum("pd,pd->p", embedding[i], embedding[j])
+    close = -np.linalg.norm(vectors[i] - vectors[j], axis=1)
+    return float(scipy.stats.spearmanr(sim, close).statistic)
+
+
+class GeometryProbe:
+    """A runner recorder that scores the agent's embedding against the primitives at each evaluation."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict[str, float]] = []
+
+    def on_evaluation(self, env_steps: int, env: Any, agent: Any, mean_score: float, normalised: float) -> None:
+        prims = agent.info.primitives
+        vectors = np.stack([prims.execute(i) for i in range(len(prims))])
+        self.rows.append({"env_steps": env_steps, "score": normalised, "loss": agent.last_loss,
+                          "rho": geometry_correlation(agent.embedding, vectors)})
+
+    def on_decision(self, *args: Any) -> None: ...
+    def on_control_step(self, *args: Any) -> None: ...
+    def on_episode_end(self, *args: Any) -> None: ...
+    def close(self) -> None: ...
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--task", required=True, help="task id")
+    ap.add_argument("--seed", type=int, default=0, help="run seed")
+    ap.add_argument("--steps", type=int, default=30000, help="budget in env steps")
+    ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
+    ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE", help="agent override")
+    args = ap.parse_args(argv)
+    bad = [o for o in args.option if "=" not in o]
+    if bad:
+        ap.error(f"options {bad} are not KEY=VALUE")
+    probe = GeometryProbe()
+    run(RunConfig(task=args.task, agent="learned_embedding", seed=args.seed, steps=args.steps,
+                  eval_every=args.eval_every, agent_options=dict(o.split("=", 1) for o in args.option)),
+        recorder=probe)
+    print("| env steps | score | InfoNCE loss | Spearman ρ(⟨f_i, f_j⟩, −‖a_i − a_j‖) |")
+    print("|---|---|---|---|")
+    for r in probe.rows:
+        print(f"| {r['env_steps']} | {r['score']:.2f} | {r['loss']:.3f} | {r['rho']:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
