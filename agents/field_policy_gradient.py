@@ -152,7 +152,8 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         self.ret_mean = 0.0
         self.adv_var = 1.0
         self.ret_count = 0
-        kernel = ARDRBFKernel.from_lengthscales(kernel_lengthscales(cfg, self.obs_dim, 0, self.info.reward_dims), cfg.signal_variance)
+        ls = kernel_lengthscales(cfg, self.obs_dim, 0, self.info.reward_dims)
+        kernel = ARDRBFKernel.from_lengthscales(ls, cfg.signal_variance)
         self.value_field = ReinforcementField(kernel, 0, cfg.value_capacity, cfg.noise_variance, 0.0,
                                               cfg.eviction)  # type: ignore[arg-type]
         self.value_update = AssociateOrInsert(cfg.tau, cfg.eta)

@@ -61,7 +61,7 @@ import numpy as np
 import scipy.linalg
 
 from grl_bench.field.ard import ARDBounds, fit_ard
-from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.parts.critic import kernel_lengthscales
 from grl_bench.parts.dynamics_model import MultiOutputField
@@ -173,7 +173,7 @@ class SuccessorFeatureCritic:
     def value(self, phi_s: Array, theta: Array) -> Array:
         """Q⁺(φ(s), θ) = ψᵀw for a batch of actions at one state (θ: (C, d_a))."""
         theta = np.atleast_2d(theta)
-        Z = np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta])
+        Z = state_action_points(phi_s, theta)
         return self.psi.predict(Z) @ self.w
 
     def value_and_action_gradient(self, Z: Array) -> tuple[Array, Array]:
@@ -184,7 +184,7 @@ class SuccessorFeatureCritic:
         """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler."""
 
         def f(theta: Array) -> tuple[Array, Array]:
-            Z = np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta])
+            Z = state_action_points(phi_s, theta)
             return self.value_and_action_gradient(Z)
 
         return f

@@ -80,7 +80,8 @@ def test_sqrt_rest_keeps_the_reward_dims_and_widens_the_rest() -> None:
                                   kernel_lengthscales(FieldConfig(lengthscale_rule="sqrt_dim", state_lengthscale=1.5),
                                                       8, 2))
     # the other rules ignore the marks
-    np.testing.assert_array_equal(kernel_lengthscales(FieldConfig(), 8, 2, (6, 7)), kernel_lengthscales(FieldConfig(), 8, 2))
+    np.testing.assert_array_equal(kernel_lengthscales(FieldConfig(), 8, 2, (6, 7)),
+                                  kernel_lengthscales(FieldConfig(), 8, 2))
     with pytest.raises(ValueError, match=r"reward_dims \[8\].*0\.\.7"):
         kernel_lengthscales(cfg, 8, 2, reward_dims=(7, 8))
 

@@ -203,11 +203,16 @@ class ReinforcementField:
         d_a = self.kernel.dim - self.state_dim
         if self.size == 0:
             return np.full(Z.shape[0], self.prior_mean), np.zeros((Z.shape[0], d_a))
+        s, moment = self._weighted_action_moment(self.cross_kernel(Z) * self.alpha[None, :], Z)
+        return self.prior_mean + s, -moment
+
+    def _weighted_action_moment(self, W: Array, Z: Array) -> tuple[Array, Array]:
+        """(Σ_i W_ni, Σ_i W_ni (θ_n − θ_i)/ℓ²) for weights W (n, N) on the particles, θ_n the action
+        part of Z's rows: with ∂k_i/∂θ = −k_i (θ − θ_i)/ℓ², the mean's action gradient is minus this
+        moment at W = K∘α and the posterior variance's is twice it at W = K∘(P k)."""
         a = self.action_dims
-        Kw = self.cross_kernel(Z) * self.alpha[None, :]
-        s = Kw.sum(1)
-        grad = -(s[:, None] * Z[:, a] - Kw @ self.memory.Z[:, a]) * self._inv_l2_action
-        return self.prior_mean + s, grad
+        w = W.sum(1)
+        return w, (w[:, None] * Z[:, a] - W @ self.memory.Z[:, a]) * self._inv_l2_action
 
     def posterior_variance(self, Z: Array) -> Array:
         """GP posterior variance k(z,z) − k(z,Z) P k(Z,z) (an exploration bonus)."""
@@ -232,19 +237,12 @@ class ReinforcementField:
         if self.size == 0:
             zero = np.zeros((n_q, d_a))
             return np.full(n_q, self.prior_mean), zero, np.sqrt(prior), zero.copy()
-        a = self.action_dims
         K = self.cross_kernel(Z)
-        theta, Theta = Z[:, a], self.memory.Z[:, a]
-        Kw = K * self.alpha[None, :]
-        s = Kw.sum(1)
-        grad_q = -(s[:, None] * theta - Kw @ Theta) * self._inv_l2_action
-        W = K * self.precision_matvec(K.T).T
-        w = W.sum(1)
-        var = np.maximum(prior - w, 0.0)
-        grad_var = 2.0 * (w[:, None] * theta - W @ Theta) * self._inv_l2_action
-        std = np.sqrt(var)
-        grad_std = grad_var / (2.0 * np.maximum(std, 1e-12))[:, None]
-        return self.prior_mean + s, grad_q, std, grad_std
+        s, q_moment = self._weighted_action_moment(K * self.alpha[None, :], Z)
+        w, var_moment = self._weighted_action_moment(K * self.precision_matvec(K.T).T, Z)
+        std = np.sqrt(np.maximum(prior - w, 0.0))
+        grad_var = 2.0 * var_moment
+        return self.prior_mean + s, -q_moment, std, grad_var / (2.0 * np.maximum(std, 1e-12))[:, None]
 
     def association(self, z: Array) -> Array:
         """a_i = k(z, z_i)/σ_f² ∈ (0, 1] for every particle, shape (N,)."""

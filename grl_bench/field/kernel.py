@@ -18,6 +18,12 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
+def state_action_points(phi_s: Array, theta: Array) -> Array:
+    """The augmented points z = (φ(s), θ) of a batch of actions θ (C, d_a) at one state φ(s)."""
+    phi_s = np.asarray(phi_s, dtype=np.float64).reshape(-1)
+    return np.hstack([np.broadcast_to(phi_s, (theta.shape[0], phi_s.shape[0])), theta])
+
+
 def _as_2d(x: Array) -> Array:
     x = np.asarray(x, dtype=np.float64)
     return x[None, :] if x.ndim == 1 else x

@@ -131,7 +131,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from grl_bench.envs import ArenaLayout, TaskInfo
-from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 
 ENTITY_PATHS: tuple[str, ...] = (
     "action/heatmap", "action/particles", "action/chains", "action/chains/start", "action/chains/end",
@@ -197,7 +197,7 @@ def action_slice_points(phi: Array, action_dim: int, grid: int, low: float = -1.
     theta[:, 0] = t0.reshape(-1)
     if action_dim >= 2:
         theta[:, 1] = t1.reshape(-1)
-    return np.hstack([np.broadcast_to(phi, (theta.shape[0], phi.shape[0])), theta])
+    return state_action_points(phi, theta)
 
 
 def action_slice_values(field: Any, phi: Array, action_dim: int, grid: int, low: float = -1.0,

@@ -35,7 +35,7 @@ import numpy as np
 from grl_bench.agent import AgentConfig
 from grl_bench.field import EVICTION_RULES, AssociateOrInsert, ReinforcementField
 from grl_bench.field.ard import ARDBounds, LengthscalePrior, fit_ard
-from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 
 
 @dataclass(frozen=True)
@@ -146,13 +146,11 @@ def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
     rule = config.lengthscale_rule
     ls_s, ls_a = config.state_lengthscale, config.action_lengthscale
     state = np.full(state_dim, ls_s)
-    if rule == "sqrt_dim" or (rule == "sqrt_rest" and not reward_dims):
-        state *= np.sqrt(max(state_dim, 1))
-    elif rule == "sqrt_rest":
-        rest = np.ones(state_dim, dtype=bool)
-        rest[list(reward_dims)] = False
-        state[rest] *= np.sqrt(max(int(rest.sum()), 1))
     if rule != "fixed":
+        widened = np.ones(state_dim, dtype=bool)  # sqrt_dim: every state dim
+        if rule == "sqrt_rest":
+            widened[list(reward_dims)] = False
+        state[widened] *= np.sqrt(max(int(widened.sum()), 1))
         ls_a *= np.sqrt(max(action_dim, 1))
     return np.concatenate([state, np.full(action_dim, ls_a)])
 
@@ -225,13 +223,13 @@ class FieldCritic:
     def value(self, phi_s: Array, theta: Array) -> Array:
         """Q⁺(φ(s), θ) for a batch of actions at one state (θ: (C, d_a))."""
         theta = np.atleast_2d(theta)
-        return self.field.value(np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta]))
+        return self.field.value(state_action_points(phi_s, theta))
 
     def value_and_grad_fn(self, phi_s: Array):  # noqa: ANN201
         """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler."""
 
         def f(theta: Array) -> tuple[Array, Array]:
-            Z = np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta])
+            Z = state_action_points(phi_s, theta)
             return self.field.value_and_action_gradient(Z)
 
         return f
@@ -241,7 +239,7 @@ class FieldCritic:
         (the directed-exploration energy of LangevinPolicy's ``ucb_bonus``)."""
 
         def f(theta: Array) -> tuple[Array, Array]:
-            Z = np.hstack([np.broadcast_to(phi_s, (theta.shape[0], self.state_dim)), theta])
+            Z = state_action_points(phi_s, theta)
             q, gq, std, gstd = self.field.value_gradient_and_std(Z)
             return q + beta * std, gq + beta * gstd
 
