@@ -109,29 +109,40 @@ def run_all(jobs: list[list[str]], workers: int) -> int:
     return failures
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def add_sweep_arguments(ap: argparse.ArgumentParser, agents_help: str = "agents",
+                        out_help: str = "output directory (one subdirectory per variant)") -> None:
+    """The arguments of an ablation grid: tasks, agents, seeds, budget, schedule, output, workers."""
     ap.add_argument("--tasks", nargs="+", required=True, help="task ids")
-    ap.add_argument("--agents", nargs="+", required=True, help="agents")
-    ap.add_argument("--variant", dest="variants", action="append", type=parse_variant, required=True,
-                    help="NAME:key=value,... (repeat for each variant)")
+    ap.add_argument("--agents", nargs="+", required=True, help=agents_help)
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="run seeds")
     ap.add_argument("--steps", type=int, required=True, help="budget in env steps")
     ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
-    ap.add_argument("--out", type=Path, required=True, help="output directory (one subdirectory per variant)")
+    ap.add_argument("--out", type=Path, required=True, help=out_help)
     ap.add_argument("--workers", type=int, default=2, help="parallel runs")
     ap.add_argument("--report", action="store_true", help="only print the table of the finished runs")
+
+
+def run_ablation(args: argparse.Namespace, variants: list[Variant]) -> None:
+    """Run the grid's unfinished runs (none with ``--report``), then print the table."""
+    jobs = [] if args.report else commands(args.tasks, args.agents, args.seeds, variants, args.steps,
+                                           args.eval_every, args.out)
+    print(f"{len(jobs)} runs to do", flush=True)
+    failures = run_all(jobs, args.workers)
+    print("\n" + report(args.tasks, args.agents, args.seeds, variants, args.out))
+    if failures:
+        sys.exit(f"{failures} run(s) failed")
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    add_sweep_arguments(ap)
+    ap.add_argument("--variant", dest="variants", action="append", type=parse_variant, required=True,
+                    help="NAME:key=value,... (repeat for each variant)")
     args = ap.parse_args(argv)
     names = [v.name for v in args.variants]
     if len(set(names)) != len(names):
         ap.error(f"variant names must differ, got {names}")
-    jobs = [] if args.report else commands(args.tasks, args.agents, args.seeds, args.variants, args.steps,
-                                           args.eval_every, args.out)
-    print(f"{len(jobs)} runs to do", flush=True)
-    failures = run_all(jobs, args.workers)
-    print("\n" + report(args.tasks, args.agents, args.seeds, args.variants, args.out))
-    if failures:
-        sys.exit(f"{failures} run(s) failed")
+    run_ablation(args, args.variants)
 
 
 if __name__ == "__main__":

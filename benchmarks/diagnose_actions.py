@@ -13,14 +13,19 @@ evaluations fall, with a TD error near 0, drifts on noise: the critic has nothin
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from grl_bench.harness.runner import RunConfig, run
+from grl_bench.harness.runner import NullRecorder, run
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from probe import add_run_arguments, run_config  # noqa: E402  (a sibling module, not a package)
 
 
-class ActionLog:
+class ActionLog(NullRecorder):
     """A recorder (the runner's hooks) that keeps sampled actions and update stats."""
 
     def __init__(self, every: int) -> None:
@@ -32,26 +37,14 @@ class ActionLog:
         if decisions % self.every == 0:
             self.rows.append((env_steps, np.asarray(action, dtype=float).copy(), dict(stats or {})))
 
-    def on_evaluation(self, *args: Any) -> None: ...
-    def on_control_step(self, *args: Any) -> None: ...
-    def on_episode_end(self, *args: Any) -> None: ...
-    def close(self) -> None: ...
-
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--task", required=True, help="task id")
-    ap.add_argument("--agent", required=True, help="agent name")
-    ap.add_argument("--seed", type=int, default=0, help="run seed")
-    ap.add_argument("--steps", type=int, default=40000, help="budget in env steps")
-    ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
+    add_run_arguments(ap, steps=40000)
     ap.add_argument("--every", type=int, default=50, help="keep every n-th decision")
-    ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE", help="agent override")
     args = ap.parse_args(argv)
     log = ActionLog(args.every)
-    res = run(RunConfig(task=args.task, agent=args.agent, seed=args.seed, steps=args.steps,
-                        eval_every=args.eval_every, eval_episodes=3,
-                        agent_options=dict(o.split("=", 1) for o in args.option)), recorder=log)
+    res = run(run_config(ap, args, eval_episodes=3), recorder=log)
     print("greedy evaluations (env steps: mean return):",
           ", ".join(f"{c.env_steps}: {np.mean(c.eval_returns):.1f}" for c in res.curve))
     print("| from env step | mean abs(θ) | saturated | mean θ | last stats |\n|---|---|---|---|---|")

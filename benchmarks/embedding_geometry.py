@@ -13,13 +13,17 @@ last InfoNCE loss and the normalised score.
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.stats
 
-from grl_bench.harness.results import RunConfig
-from grl_bench.harness.runner import run
+from grl_bench.harness.runner import NullRecorder, run
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from probe import add_run_arguments, run_config  # noqa: E402  (a sibling module, not a package)
 
 
 def geometry_correlation(embedding: np.ndarray, vectors: np.ndarray) -> float:
@@ -30,7 +34,7 @@ def geometry_correlation(embedding: np.ndarray, vectors: np.ndarray) -> float:
     return float(scipy.stats.spearmanr(sim, close).statistic)
 
 
-class GeometryProbe:
+class GeometryProbe(NullRecorder):
     """A runner recorder that scores the agent's embedding against the primitives at each evaluation."""
 
     def __init__(self) -> None:
@@ -42,27 +46,13 @@ class GeometryProbe:
         self.rows.append({"env_steps": env_steps, "score": normalised, "loss": agent.last_loss,
                           "rho": geometry_correlation(agent.embedding, vectors)})
 
-    def on_decision(self, *args: Any) -> None: ...
-    def on_control_step(self, *args: Any) -> None: ...
-    def on_episode_end(self, *args: Any) -> None: ...
-    def close(self) -> None: ...
-
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--task", required=True, help="task id")
-    ap.add_argument("--seed", type=int, default=0, help="run seed")
-    ap.add_argument("--steps", type=int, default=30000, help="budget in env steps")
-    ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
-    ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE", help="agent override")
+    add_run_arguments(ap, steps=30000, agent=False)
     args = ap.parse_args(argv)
-    bad = [o for o in args.option if "=" not in o]
-    if bad:
-        ap.error(f"options {bad} are not KEY=VALUE")
     probe = GeometryProbe()
-    run(RunConfig(task=args.task, agent="learned_embedding", seed=args.seed, steps=args.steps,
-                  eval_every=args.eval_every, agent_options=dict(o.split("=", 1) for o in args.option)),
-        recorder=probe)
+    run(run_config(ap, args, agent="learned_embedding"), recorder=probe)
     print("| env steps | score | InfoNCE loss | Spearman ρ(⟨f_i, f_j⟩, −‖a_i − a_j‖) |")
     print("|---|---|---|---|")
     for r in probe.rows:

@@ -15,15 +15,19 @@ in units of λ: how sharp the Boltzmann law exp(Q⁺/λ) itself is.
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from grl_bench.harness.results import RunConfig
-from grl_bench.harness.runner import run
+from grl_bench.harness.runner import NullRecorder, run
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from probe import add_run_arguments, run_config  # noqa: E402  (a sibling module, not a package)
 
 
-class DriftProbe:
+class DriftProbe(NullRecorder):
     """A runner recorder that measures drift and noise of the agent's Langevin step at each evaluation."""
 
     def __init__(self, states: int = 50, actions: int = 8, seed: int = 0) -> None:
@@ -47,29 +51,16 @@ class DriftProbe:
         eps, lam = cfg.step_size, cfg.temperature
         self.rows.append({"env_steps": env_steps, "score": normalised, "particles": f.size,
                           "drift_q": eps * float(np.mean(g_q)), "drift_std": eps * float(np.mean(g_s)),
-                          "noise": float(np.sqrt(2 * eps * lam * d_a)), "spread_over_lambda": float(np.mean(spread)) / lam})
-
-    def on_decision(self, *args: Any) -> None: ...
-    def on_control_step(self, *args: Any) -> None: ...
-    def on_episode_end(self, *args: Any) -> None: ...
-    def close(self) -> None: ...
+                          "noise": float(np.sqrt(2 * eps * lam * d_a)),
+                          "spread_over_lambda": float(np.mean(spread)) / lam})
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--task", required=True, help="task id")
-    ap.add_argument("--agent", required=True, help="a Langevin-based agent")
-    ap.add_argument("--seed", type=int, default=0, help="run seed")
-    ap.add_argument("--steps", type=int, default=20000, help="budget in env steps")
-    ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
-    ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE", help="agent override")
+    add_run_arguments(ap, steps=20000)
     args = ap.parse_args(argv)
-    bad = [o for o in args.option if "=" not in o]
-    if bad:
-        ap.error(f"options {bad} are not KEY=VALUE")
     probe = DriftProbe()
-    run(RunConfig(task=args.task, agent=args.agent, seed=args.seed, steps=args.steps, eval_every=args.eval_every,
-                  agent_options=dict(o.split("=", 1) for o in args.option)), recorder=probe)
+    run(run_config(ap, args), recorder=probe)
     if not probe.rows:
         raise SystemExit(f"agent {args.agent!r} has no Langevin step on a particle critic to probe")
     print("| env steps | score | particles | ε‖∇Q⁺‖ per step | ε‖∇σ‖ per step (β = 1) | noise √(2ελd_a) per step "

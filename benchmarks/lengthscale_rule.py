@@ -27,22 +27,10 @@ RULES = LENGTHSCALE_RULES
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--tasks", nargs="+", required=True, help="task ids")
-    ap.add_argument("--agents", nargs="+", required=True, help="field agents")
-    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="run seeds")
+    ablate.add_sweep_arguments(ap, agents_help="field agents", out_help="output directory (one subdirectory per rule)")
     ap.add_argument("--rules", nargs="+", default=["fixed", "sqrt_dim"], choices=RULES, help="rules to run")
-    ap.add_argument("--steps", type=int, required=True, help="budget in env steps")
-    ap.add_argument("--eval-every", type=int, default=10000, help="env steps between evaluations")
-    ap.add_argument("--out", type=Path, required=True, help="output directory (one subdirectory per rule)")
-    ap.add_argument("--workers", type=int, default=2, help="parallel runs")
-    ap.add_argument("--report", action="store_true", help="only print the table of the finished runs")
     args = ap.parse_args(argv)
-    forwarded = ["--tasks", *args.tasks, "--agents", *args.agents, "--seeds", *map(str, args.seeds),
-                 "--steps", str(args.steps), "--eval-every", str(args.eval_every), "--out", str(args.out),
-                 "--workers", str(args.workers)]
-    for rule in args.rules:
-        forwarded += ["--variant", f"{rule}:lengthscale_rule={rule}"]
-    ablate.main(forwarded + (["--report"] if args.report else []))
+    ablate.run_ablation(args, [ablate.Variant(rule, (f"lengthscale_rule={rule}",)) for rule in args.rules])
 
 
 if __name__ == "__main__":

@@ -26,13 +26,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ablate  # noqa: E402  (a sibling script, not a package)
 
+from grl_bench.agent import option_pairs  # noqa: E402
 from grl_bench.harness.provenance import git_commit  # noqa: E402
-from grl_bench.io import atomic_write_bytes  # noqa: E402
 from grl_bench.harness.results import RunConfig  # noqa: E402
-from grl_bench.harness.runner import run  # noqa: E402
+from grl_bench.harness.runner import NullRecorder, run  # noqa: E402
+from grl_bench.io import atomic_write_bytes  # noqa: E402
 
 
-class CriticProbe:
+class CriticProbe(NullRecorder):
     """A runner recorder that keeps the critic's memory statistics at every evaluation."""
 
     def __init__(self) -> None:
@@ -45,11 +46,6 @@ class CriticProbe:
         self.rows.append({"env_steps": env_steps, "particles": critic.field.size,
                           "horizon": critic.memory_horizon,
                           "inserts_per_decision": critic.inserts / max(critic.updates, 1)})
-
-    def on_decision(self, *args: Any) -> None: ...
-    def on_control_step(self, *args: Any) -> None: ...
-    def on_episode_end(self, *args: Any) -> None: ...
-    def close(self) -> None: ...
 
 
 def probe(cfg: RunConfig) -> dict[str, Any]:
@@ -88,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     for task in args.tasks:
         for agent in args.agents:
             for v in variants:
-                options = dict(o.split("=", 1) for o in v.overrides)
+                options = option_pairs(v.overrides)
                 for seed in args.seeds:
                     keys.append((task, agent, v.name, seed))
                     cfgs.append(RunConfig(task=task, agent=agent, seed=seed, steps=args.steps,

@@ -11,7 +11,7 @@ import abc
 import dataclasses
 import functools
 import pickle
-from collections.abc import Collection, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, ClassVar, Generic, TypeVar, cast
@@ -158,6 +158,18 @@ def agent_class(name: str) -> type[Agent[Any]]:
     return eps[name].load()  # type: ignore[no-any-return]
 
 
+def option_pairs(items: Iterable[str]) -> dict[str, str]:
+    """``key=value`` strings (``-o`` options) → {key: value}, split at the first ``=``, later keys
+    winning; ValueError naming the first item without ``=``."""
+    pairs: dict[str, str] = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"agent option {item!r} is not key=value")
+        k, v = item.split("=", 1)
+        pairs[k] = v
+    return pairs
+
+
 def parse_overrides(config_cls: type[AgentConfig], items: dict[str, Any] | list[str] | None) -> AgentConfig:
     """Build a config from ``key=value`` strings or a dict, checking keys and types."""
     fields = {f.name: f for f in dataclasses.fields(config_cls)}
@@ -165,10 +177,7 @@ def parse_overrides(config_cls: type[AgentConfig], items: dict[str, Any] | list[
     if isinstance(items, dict):
         pairs = dict(items)
     else:
-        for item in items or []:
-            if "=" not in item:
-                raise ValueError(f"agent option {item!r} is not key=value")
-            k, v = item.split("=", 1)
+        for k, v in option_pairs(items or []).items():
             pairs[k.strip()] = v.strip()
     out: dict[str, Any] = {}
     for k, v in pairs.items():

@@ -104,14 +104,14 @@ def _check_out_dir(out: Path, result_name: str | None = None) -> str | None:
 
 def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[str], action_repeat: int | None,
          eval_every: int, eval_episodes: int, record: str | None, progress: bool) -> int:
-    from grl_bench.agent import agent_class, parse_overrides
+    from grl_bench.agent import agent_class, option_pairs, parse_overrides
     from grl_bench.envs import task_spec
     from grl_bench.harness.runner import RunConfig, run
 
     try:
         task_spec(task)
         parse_overrides(agent_class(agent).Config, options)
-        overrides = dict(o.split("=", 1) for o in options)
+        overrides = option_pairs(options)
         cfg = RunConfig(task=task, agent=agent, seed=seed, steps=steps, action_repeat=action_repeat,
                         eval_every=eval_every, eval_episodes=eval_episodes, agent_options=overrides)
     except (KeyError, ValueError, TypeError) as exc:

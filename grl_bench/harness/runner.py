@@ -64,6 +64,27 @@ class Recorder(Protocol):
     def close(self) -> None: ...
 
 
+class NullRecorder:
+    """A :class:`Recorder` whose hooks do nothing: a probe subclasses it and overrides the hooks it
+    reads (benchmarks/diagnose_actions.py, memory_horizon.py, …)."""
+
+    def on_decision(self, env_steps: int, decision: int, env: Any, agent: Agent, obs: np.ndarray,
+                    action: np.ndarray, stats: dict[str, float]) -> None:
+        """Nothing."""
+
+    def on_control_step(self, env_steps: int, env: Any) -> None:
+        """Nothing."""
+
+    def on_episode_end(self, env_steps: int, episode_return: float) -> None:
+        """Nothing."""
+
+    def on_evaluation(self, env_steps: int, env: Any, agent: Agent, mean_score: float, normalised: float) -> None:
+        """Nothing."""
+
+    def close(self) -> None:
+        """Nothing."""
+
+
 def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | None = None,
         progress: bool = False) -> RunResult:
     """Train and evaluate one agent; returns the result (and writes ``<out_dir>/<run_name>.json``
