@@ -131,6 +131,10 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
             "score_keep": (1 <= self.score_keep <= self.langevin_steps + 1, "1 <= score_keep <= langevin_steps + 1"),
             "max_energy_step": (self.max_energy_step > 0, "max_energy_step > 0"),
             "update_threshold": (0.0 <= self.update_threshold < 1.0, "0.0 <= update_threshold < 1.0"),
+            # the score function assumes the actions were drawn from π_Ω ∝ exp(Q⁺/λ) itself
+            "ucb_bonus": (self.ucb_bonus == 0, "ucb_bonus == 0 (actions must be samples of pi_Omega)"),
+            "temperature_spread": (self.temperature_spread == 0,
+                                   "temperature_spread == 0 (actions must be samples of pi_Omega at the fixed lambda)"),
         })
         self._one_of("baseline", BASELINES)
 

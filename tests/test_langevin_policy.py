@@ -98,3 +98,69 @@ def test_bad_options_raise_naming_the_value() -> None:
 
     with pytest.raises(ValueError, match="ucb_bonus=2.0.*NoStdCritic"):
         LangevinPolicy(NoStdCritic(), LangevinPolicyConfig(ucb_bonus=2.0), D_A, -1.0, 1.0)  # type: ignore[arg-type]
+
+
+class QuadraticCritic:
+    """A stand-in critic with energy Q⁺(θ) = −scale·‖θ − θ*‖² at every state."""
+
+    def __init__(self, scale: float, target: np.ndarray) -> None:
+        self.scale, self.target = scale, target
+
+    def value_and_grad_fn(self, phi_s: np.ndarray):  # noqa: ANN201
+        def f(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            diff = theta - self.target
+            return -self.scale * (diff ** 2).sum(-1), -2.0 * self.scale * diff
+        return f
+
+
+def chain_ends(config: LangevinPolicyConfig, scale: float, greedy: bool = False, d: int = 8) -> np.ndarray:
+    policy = LangevinPolicy(QuadraticCritic(scale, np.full(d, 0.5)), config, d, -1.0, 1.0)  # type: ignore[arg-type]
+    rng = np.random.default_rng(4)
+    return np.concatenate([policy.sample(np.zeros(2), rng, greedy)[1].final for _ in range(10)])
+
+
+def test_spread_scaled_keeps_the_noise_and_sets_lambda_to_kappa_times_the_spread() -> None:
+    from grl_bench.field.langevin import LangevinSampler
+    from grl_bench.parts.langevin_policy import spread_scaled
+
+    base = LangevinSampler(step_size=0.01, temperature=0.1)
+    values = np.array([0.0, 0.02, 0.05, 0.1])
+    scaled = spread_scaled(base, 0.5, values, reference_temperature=0.1)
+    assert scaled.temperature == pytest.approx(0.5 * np.std(values))
+    assert scaled.step_size * scaled.temperature == pytest.approx(base.step_size * base.temperature)
+    greedy = spread_scaled(LangevinSampler(step_size=0.01, temperature=0.01), 0.5, values, reference_temperature=0.1)
+    assert greedy.temperature == pytest.approx(0.1 * scaled.temperature)  # the greedy fraction is kept
+    assert spread_scaled(base, 0.5, np.zeros(4), 0.1) is base  # a flat energy keeps λ and ε
+
+
+def test_temperature_spread_makes_the_chains_blind_to_the_fields_scale() -> None:
+    cfg = LangevinPolicyConfig(temperature_spread=0.3, langevin_steps=5)
+    np.testing.assert_allclose(chain_ends(cfg, 0.01), chain_ends(cfg, 3.0), rtol=1e-9, atol=1e-12)
+    fixed = LangevinPolicyConfig(langevin_steps=5)
+    assert not np.allclose(chain_ends(fixed, 0.01), chain_ends(fixed, 3.0))
+
+
+def test_temperature_spread_concentrates_the_chains_on_a_flat_field_at_d8() -> None:
+    """The d_a = 8 regime of the drift diagnosis: Q⁺ varies by about λ over the box, so with the
+    fixed λ π is nearly uniform and the chains stay as far from the optimum as their starts; with
+    κ = 0.2, π has sd ≈ 0.33 a dim around θ*, and chains of a few mixing times (≈ 1/(ελ·2·4.7)
+    ≈ 100 steps) approach it."""
+    d, scale = 8, 0.1 / (8 * 1.5 ** 2)  # spread of Q⁺ over the box ≈ λ = 0.1
+    fixed = LangevinPolicyConfig(langevin_steps=300)
+    spread = LangevinPolicyConfig(langevin_steps=300, temperature_spread=0.2)
+    dist_fixed = np.linalg.norm(chain_ends(fixed, scale, d=d) - 0.5, axis=1).mean()
+    dist_spread = np.linalg.norm(chain_ends(spread, scale, d=d) - 0.5, axis=1).mean()
+    start = np.linalg.norm(np.random.default_rng(0).uniform(-1, 1, (1000, d)) - 0.5, axis=1).mean()
+    assert dist_fixed > 0.9 * start, (dist_fixed, start)
+    assert dist_spread < 0.6 * dist_fixed, (dist_spread, dist_fixed)
+
+
+def test_temperature_spread_is_refused_where_it_would_bias_the_score() -> None:
+    from agents.field_policy_gradient import FieldPolicyGradientConfig
+
+    with pytest.raises(ValueError, match="temperature_spread=-0.1"):
+        LangevinPolicyConfig(temperature_spread=-0.1)
+    with pytest.raises(ValueError, match="temperature_spread=0.5 in FieldPolicyGradientConfig"):
+        FieldPolicyGradientConfig(temperature_spread=0.5)
+    with pytest.raises(ValueError, match="ucb_bonus=1.0 in FieldPolicyGradientConfig"):
+        FieldPolicyGradientConfig(ucb_bonus=1.0)

@@ -84,12 +84,17 @@ class LangevinSampler:
         if not self.low < self.high:
             raise ValueError(f"need low < high, got [{self.low}, {self.high}]")
 
-    def sample(self, value_and_grad: ValueAndGrad, theta0: Array, rng: np.random.Generator) -> LangevinChain:
-        """Run K steps from ``theta0`` (C, d); returns the whole chain."""
+    def sample(self, value_and_grad: ValueAndGrad, theta0: Array, rng: np.random.Generator,
+               start: tuple[Array, Array] | None = None) -> LangevinChain:
+        """Run K steps from ``theta0`` (C, d); returns the whole chain.
+
+        ``start``: (Q⁺, ∇Q⁺) at ``theta0`` if the caller has evaluated them already (``theta0``
+        must then lie in the box), which saves one evaluation.
+        """
         eps, lam = self.step_size, self.temperature
         std = float(np.sqrt(2 * eps * lam))
         theta = reflect(np.asarray(theta0, dtype=np.float64), self.low, self.high)
-        q, g = value_and_grad(theta)
+        q, g = value_and_grad(theta) if start is None else start
         pts = [theta]
         vals = [q]
         accepted = 0

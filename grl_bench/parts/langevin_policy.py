@@ -6,7 +6,7 @@ run K steps of grl_bench.field.langevin, and the action is the end of one chain 
 uniformly (a sample of π ∝ exp(Q⁺/λ)). Greedy mode samples at λ·greedy_temperature_factor
 without the warm start and returns the chain point of highest Q⁺.
 
-Two options of issue 12, both off by default (docs/design.md §3):
+Three options of issue 12, all off by default (docs/design.md §3):
 
 * **Directed exploration** (``ucb_bonus`` β > 0): the training chains sample
   π ∝ exp((Q⁺ + β σ)/λ), σ(s, θ) the field's posterior standard deviation
@@ -16,6 +16,13 @@ Two options of issue 12, both off by default (docs/design.md §3):
 * **Amortised starts** (``elite_starts`` E > 0): E further chains start at the E points of
   highest energy of the previous training decision's chains (the planner's elites of
   TD-MPC2 / AQL), instead of uniform starts; forgotten at the end of an episode.
+* **Spread-relative temperature** (``temperature_spread`` κ > 0): each decision's λ is κ times
+  the standard deviation of the energy over the chains' starts, so π ∝ exp(Q⁺/λ) has the same
+  contrast whatever the field's scale (the chapter's open question 2: at d_a = 8 Q⁺ varies by
+  about one λ over the box and π is nearly uniform). ε is divided by the same ratio, so the
+  noise √(2ελ) keeps its configured size and the drift becomes ε λ ∇Q⁺ / (κ sd(Q⁺)), the
+  gradient in units of the field's own spread. A flat energy (sd ≤ ``MIN_SPREAD``) keeps the
+  configured λ and ε.
 
 :class:`LangevinAgent` is the agent skeleton they share: a critic, this policy on it, held
 random exploration while training, and the save/load of those three.
@@ -23,7 +30,7 @@ random exploration while training, and the save/load of those three.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, TypeVar
 
 import gymnasium
@@ -60,6 +67,9 @@ class LangevinPolicyConfig(FieldConfig):
     """β of the training chains' energy Q⁺ + β σ (σ the field's posterior std; 0 = Q⁺ alone)."""
     elite_starts: int = 0
     """Chains started at the previous training decision's best chain points (0 = none; < n_chains)."""
+    temperature_spread: float = 0.0
+    """κ: λ of each decision = κ · sd of the energy over the chains' starts, ε scaled by the same
+    ratio so the noise stays √(2ελ) (0 = the fixed λ = ``temperature``)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -73,7 +83,27 @@ class LangevinPolicyConfig(FieldConfig):
             "explore_hold_decisions": (self.explore_hold_decisions >= 1, "explore_hold_decisions >= 1"),
             "ucb_bonus": (self.ucb_bonus >= 0, "ucb_bonus >= 0"),
             "elite_starts": (0 <= self.elite_starts < self.n_chains, "0 <= elite_starts < n_chains"),
+            "temperature_spread": (self.temperature_spread >= 0, "temperature_spread >= 0"),
         })
+
+
+MIN_SPREAD = 1e-8
+"""Below this sd of the energy at the starts, ``temperature_spread`` keeps the configured λ."""
+
+
+def spread_scaled(sampler: LangevinSampler, kappa: float, start_values: Array,
+                  reference_temperature: float) -> LangevinSampler:
+    """``sampler`` with λ → λ·r and ε → ε/r, r = κ·sd(start_values)/reference_temperature.
+
+    The noise √(2ελ) is unchanged and the training sampler's λ becomes κ·sd exactly (the greedy
+    sampler's, a fixed fraction of the training λ, keeps that fraction). r = 1 when the energy
+    is flat at the starts (sd ≤ MIN_SPREAD).
+    """
+    sd = float(np.std(start_values))
+    if sd <= MIN_SPREAD:
+        return sampler
+    r = kappa * sd / reference_temperature
+    return replace(sampler, step_size=sampler.step_size / r, temperature=sampler.temperature * r)
 
 
 class LangevinPolicy:
@@ -116,7 +146,12 @@ class LangevinPolicy:
             energy = self.critic.value_and_grad_fn(phi_s)
         else:
             energy = self.critic.optimistic_value_and_grad_fn(phi_s, cfg.ucb_bonus)
-        chain = sampler.sample(energy, theta0, rng)
+        start = None
+        if cfg.temperature_spread > 0:
+            theta0 = np.clip(theta0, self.low, self.high)
+            start = energy(theta0)
+            sampler = spread_scaled(sampler, cfg.temperature_spread, start[0], cfg.temperature)
+        chain = sampler.sample(energy, theta0, rng, start)
         if E and not greedy:
             best = np.argsort(chain.values.reshape(-1))[::-1][:E]
             self.elites = chain.points.reshape(-1, self.action_dim)[best].copy()
