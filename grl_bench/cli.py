@@ -27,7 +27,7 @@ DEMO: dict[str, Any] = {
         "ard_subset": 200, "ard_min_lengthscale": 0.05, "ard_max_signal_variance": 1000.0, "ard_prior_width": 0.0,
         "step_size": 0.05, "temperature": 0.1, "langevin_steps": 20, "n_chains": 8, "metropolis": True,
         "greedy_temperature_factor": 0.1, "explore_hold_prob": 0.0, "explore_hold_decisions": 10,
-        "ucb_bonus": 0.0, "elite_starts": 0, "temperature_spread": 0.0,
+        "ucb_bonus": 0.0, "elite_starts": 0, "temperature_spread": 0.0, "action_kernel": "product",
         "pg_lr": 30.0, "return_horizon": 20, "update_every": 25, "baseline": "value", "baseline_rate": 0.01,
         "value_capacity": 300, "score_chains": 8, "score_keep": 5, "max_energy_step": 4.0,
         "update_threshold": 0.001,

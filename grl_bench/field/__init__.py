@@ -1,4 +1,4 @@
-"""The field mathematics (docs/design.md §3): the ARD RBF kernel (:mod:`.kernel`), the
+"""The field mathematics (docs/design.md §3): the ARD RBF kernel and the additive-action kernel (:mod:`.kernel`), the
 reinforcement field over its particle memory (:mod:`.core`), the ARD fit (:mod:`.ard`), the
 Langevin / MALA sampler (:mod:`.langevin`) and the field maximiser (:mod:`.maximise`).
 
@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import AdditiveActionKernel, ARDRBFKernel, Array
 
 if TYPE_CHECKING:
     from grl_bench.field.core import (
         EVICTION_RULES,
+        AdditiveActionField,
         AssociateOrInsert,
         MemoryUpdate,
         ParticleMemory,
@@ -23,10 +24,10 @@ if TYPE_CHECKING:
         UpdateReport,
     )
 
-__all__ = ["ARDRBFKernel", "Array", "EVICTION_RULES", "AssociateOrInsert", "MemoryUpdate", "ParticleMemory",
-           "ReinforcementField", "UpdateReport"]
+__all__ = ["ARDRBFKernel", "AdditiveActionField", "AdditiveActionKernel", "Array", "EVICTION_RULES",
+           "AssociateOrInsert", "MemoryUpdate", "ParticleMemory", "ReinforcementField", "UpdateReport"]
 
-_CORE = frozenset(__all__) - {"ARDRBFKernel", "Array"}
+_CORE = frozenset(__all__) - {"ARDRBFKernel", "AdditiveActionKernel", "Array"}
 
 
 def __getattr__(name: str) -> object:

@@ -35,7 +35,7 @@ from typing import Literal, Protocol
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import AdditiveActionKernel, ARDRBFKernel, Array
 
 EvictionName = Literal["lru", "loo"]
 EVICTION_RULES: tuple[str, ...] = ("lru", "loo")
@@ -119,7 +119,7 @@ class ReinforcementField:
         self._P = np.asfortranarray(np.eye(capacity))  # empty slots are identity (class docstring)
         self._alpha = np.zeros(capacity)
         self._scaled = np.zeros((capacity, kernel.dim))  # z_i / ℓ, cached for the queries
-        self._sqnorm = np.zeros(capacity)  # ‖z_i / ℓ‖²
+        self._sqnorm = np.zeros(capacity)  # ‖z_i / ℓ‖² over the dims of _rbf_dims
         self._changes_since_refresh = 0
         self._set_kernel_cache(kernel)
 
@@ -194,25 +194,29 @@ class ReinforcementField:
         return self.value_and_action_gradient(Z)[1]
 
     def value_and_action_gradient(self, Z: Array) -> tuple[Array, Array]:
-        """(Q⁺(Z), ∇_θ Q⁺(Z)) sharing one Gram block.
-
-        ∂k(z, z_i)/∂θ_d = −k(z, z_i)(θ_d − θ_{i,d})/ℓ_d², so Σ_i α_i ∂k/∂θ is
-        −[(Kα)·θ − (K∘α) Θ]/ℓ²: two matrix products, no (n, N, d_a) tensor.
-        """
+        """(Q⁺(Z), ∇_θ Q⁺(Z)) sharing one Gram block: ∇_θ Q⁺ = Σ_i α_i ∇_θ k(z, z_i) (:meth:`_contract`)."""
         Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
         d_a = self.kernel.dim - self.state_dim
         if self.size == 0:
             return np.full(Z.shape[0], self.prior_mean), np.zeros((Z.shape[0], d_a))
-        s, moment = self._weighted_action_moment(self.cross_kernel(Z) * self.alpha[None, :], Z)
-        return self.prior_mean + s, -moment
+        ((s, grad),) = self._contract(Z, self.cross_kernel(Z), [self.alpha[None, :]])
+        return self.prior_mean + s, grad
 
-    def _weighted_action_moment(self, W: Array, Z: Array) -> tuple[Array, Array]:
-        """(Σ_i W_ni, Σ_i W_ni (θ_n − θ_i)/ℓ²) for weights W (n, N) on the particles, θ_n the action
-        part of Z's rows: with ∂k_i/∂θ = −k_i (θ − θ_i)/ℓ², the mean's action gradient is minus this
-        moment at W = K∘α and the posterior variance's is twice it at W = K∘(P k)."""
+    def _contract(self, Z: Array, K: Array, weights: list[Array]) -> list[tuple[Array, Array]]:
+        """For each weight array V (broadcastable to (n, N)): (Σ_i K_ni V_ni, Σ_i V_ni ∇_θ k(z_n, z_i)),
+        K = :meth:`cross_kernel` (Z) and θ_n the action part of Z's rows.
+
+        For the product RBF, ∂k_i/∂θ_d = −k_i (θ_d − θ_{i,d})/ℓ_d², so with W = K∘V the sum is
+        −[(W 1)·θ − W Θ]/ℓ²: two matrix products, no (n, N, d_a) tensor. The mean's gradient is
+        this at V = α, the posterior variance's is −2 times it at V = P k.
+        """
         a = self.action_dims
-        w = W.sum(1)
-        return w, (w[:, None] * Z[:, a] - W @ self.memory.Z[:, a]) * self._inv_l2_action
+        out = []
+        for V in weights:
+            W = K * V
+            w = W.sum(1)
+            out.append((w, -(w[:, None] * Z[:, a] - W @ self.memory.Z[:, a]) * self._inv_l2_action))
+        return out
 
     def posterior_variance(self, Z: Array) -> Array:
         """GP posterior variance k(z,z) − k(z,Z) P k(Z,z) (an exploration bonus)."""
@@ -227,8 +231,8 @@ class ReinforcementField:
         """(Q⁺, ∇_θ Q⁺, σ, ∇_θ σ) at every row of Z, σ² the posterior variance, from one Gram block.
 
         With k = k(z, Z) and v = P k, σ² = k(z, z) − kᵀ v and, P being symmetric,
-        ∂σ²/∂θ_d = −2 Σ_i v_i ∂k_i/∂θ_d = 2 Σ_i k_i v_i (θ_d − θ_{i,d})/ℓ_d² — the same two
-        products as the mean's gradient with weights k∘v; ∇σ = ∇σ²/(2σ) (σ floored at 1e-12).
+        ∂σ²/∂θ = −2 Σ_i v_i ∇_θ k_i — :meth:`_contract` at weights v, as the mean's gradient is
+        at weights α; ∇σ = ∇σ²/(2σ) (σ floored at 1e-12).
         Cost O(n N²) for the P k product, against O(n N) for the mean alone.
         """
         Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
@@ -238,11 +242,9 @@ class ReinforcementField:
             zero = np.zeros((n_q, d_a))
             return np.full(n_q, self.prior_mean), zero, np.sqrt(prior), zero.copy()
         K = self.cross_kernel(Z)
-        s, q_moment = self._weighted_action_moment(K * self.alpha[None, :], Z)
-        w, var_moment = self._weighted_action_moment(K * self.precision_matvec(K.T).T, Z)
+        (s, grad_q), (w, grad_kv) = self._contract(Z, K, [self.alpha[None, :], self.precision_matvec(K.T).T])
         std = np.sqrt(np.maximum(prior - w, 0.0))
-        grad_var = 2.0 * var_moment
-        return self.prior_mean + s, -q_moment, std, grad_var / (2.0 * np.maximum(std, 1e-12))[:, None]
+        return self.prior_mean + s, grad_q, std, -grad_kv / np.maximum(std, 1e-12)[:, None]
 
     def association(self, z: Array) -> Array:
         """a_i = k(z, z_i)/σ_f² ∈ (0, 1] for every particle, shape (N,)."""
@@ -342,6 +344,11 @@ class ReinforcementField:
         self._alpha[:n] = P @ (self.memory.q - self.prior_mean)
 
     # ------------------------------------------------------------------ slot algebra
+    @property
+    def _rbf_dims(self) -> slice:
+        """The dims of z inside the kernel's squared-exponential factor (all of them here)."""
+        return slice(None)
+
     def _set_kernel_cache(self, kernel: ARDRBFKernel) -> None:
         self.kernel = kernel
         self._inv_ls = np.exp(-kernel.log_lengthscales)
@@ -349,7 +356,7 @@ class ReinforcementField:
         self._sf2 = kernel.signal_variance
         n = self.memory.size
         self._scaled[:n] = self.memory.points[:n] * self._inv_ls
-        self._sqnorm[:n] = (self._scaled[:n] ** 2).sum(1)
+        self._sqnorm[:n] = (self._scaled[:n, self._rbf_dims] ** 2).sum(1)
 
     def _set_column(self, j: int, col: Array) -> None:
         """Write the symmetric column and row j of P."""
@@ -402,7 +409,7 @@ class ReinforcementField:
         mem.points[j] = z
         mem.values[j] = q
         self._scaled[j] = z * self._inv_ls
-        self._sqnorm[j: j + 1] = (self._scaled[j: j + 1] ** 2).sum(1)  # as _set_kernel_cache, bit for bit
+        self._sqnorm[j: j + 1] = (self._scaled[j: j + 1, self._rbf_dims] ** 2).sum(1)  # as _set_kernel_cache
         s = self._sf2 + self.noise_variance - b @ v
         if s <= 1e-9 * self.noise_variance:  # z (numerically) duplicates particles: refactor
             self.refactor()
@@ -462,6 +469,10 @@ class ReinforcementField:
             "changes_since_refresh": self._changes_since_refresh,
         }
 
+    def _kernel_from_state(self, log_lengthscales: Array, log_signal_variance: float) -> ARDRBFKernel:
+        """The kernel of a checkpoint (its class is the field's)."""
+        return ARDRBFKernel(log_lengthscales, log_signal_variance)
+
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Inverse of :meth:`state_dict`."""
         self.noise_variance = float(state["noise_variance"])  # type: ignore[arg-type]
@@ -474,13 +485,113 @@ class ReinforcementField:
         m.values[:n] = np.asarray(state["values"])
         m.last_used[:n] = np.asarray(state["last_used"])
         m.clock = int(state["clock"])  # type: ignore[call-overload]
-        self._set_kernel_cache(ARDRBFKernel(np.asarray(state["log_lengthscales"]),  # type: ignore[arg-type]
-                                            float(state["log_signal_variance"])))  # type: ignore[arg-type]
+        self._set_kernel_cache(self._kernel_from_state(np.asarray(state["log_lengthscales"]),
+                                                       float(state["log_signal_variance"])))  # type: ignore[arg-type]
         self._P[:] = np.eye(m.capacity)
         self._P[:n, :n] = np.asarray(state["P"])
         self._alpha[:] = 0.0
         self._alpha[:n] = np.asarray(state["alpha"])
         self._changes_since_refresh = int(state["changes_since_refresh"])  # type: ignore[call-overload]
+
+
+_BLOCK = 1 << 20
+"""Numbers in one (rows, particles, action dims) block of the additive field's queries."""
+
+
+class AdditiveActionField(ReinforcementField):
+    """The reinforcement field on :class:`grl_bench.field.kernel.AdditiveActionKernel` (issue 12).
+
+    Everything but the kernel's two evaluations is the base class's: P, α, inserts, evictions,
+    MemoryUpdate and the posterior variance. :meth:`cross_kernel` is the additive kernel, and
+    :meth:`_contract` its action gradient, per action dim j:
+
+        ∂k(z, z_i)/∂θ_j = −(σ_f²/d_a) k_s(s, s_i) E_j(θ_j, θ_{i,j}) (θ_j − θ_{i,j})/ℓ_j²,
+
+    from one (n, N, d_a) block (queries are cut into row blocks to bound it). ARD is not offered
+    for this kernel (the critic refuses ``ard_every`` with it).
+    """
+
+    kernel: AdditiveActionKernel  # type: ignore[assignment]
+
+    @property
+    def _rbf_dims(self) -> slice:
+        """Only the state dims sit in one squared exponential (the cached ‖φ_i/ℓ‖²)."""
+        return slice(0, self.state_dim)
+
+    def __init__(self, kernel: AdditiveActionKernel, capacity: int = 1000, noise_variance: float = 0.5,
+                 prior_mean: float = 0.0, eviction: EvictionName = "lru", refresh_every: int = 1000) -> None:
+        super().__init__(kernel, kernel.state_dim, capacity, noise_variance, prior_mean, eviction,  # type: ignore[arg-type]
+                         refresh_every)
+
+    def cross_kernel(self, Z: Array) -> Array:
+        """k(Z, z_i) against every particle, shape (n, N)."""
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        K = np.empty((Z.shape[0], self.size))
+        for rows in self._row_blocks(Z.shape[0]):
+            k_s, E, _ = self._factors(Z[rows])
+            K[rows] = k_s * E.sum(0)
+        return K
+
+    def value_and_action_gradient(self, Z: Array) -> tuple[Array, Array]:
+        """(Q⁺(Z), ∇_θ Q⁺(Z)) in one pass over the factors (the Langevin chains' hot path)."""
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        if self.size == 0:
+            return np.full(Z.shape[0], self.prior_mean), np.zeros((Z.shape[0], self.kernel.dim - self.state_dim))
+        q, grad = np.empty(Z.shape[0]), np.empty((Z.shape[0], self.kernel.dim - self.state_dim))
+        for rows in self._row_blocks(Z.shape[0]):
+            k_s, E, Theta_t = self._factors(Z[rows])
+            q[rows], grad[rows] = self._block_moments(Z[rows], k_s, E, Theta_t, self.alpha[None, :])
+        return self.prior_mean + q, grad
+
+    def _contract(self, Z: Array, K: Array, weights: list[Array]) -> list[tuple[Array, Array]]:
+        """As :meth:`ReinforcementField._contract`, with the additive kernel's gradient (:meth:`_block_moments`)."""
+        n, d_a = Z.shape[0], self.kernel.dim - self.state_dim
+        out = [(np.empty(n), np.empty((n, d_a))) for _ in weights]
+        for rows in self._row_blocks(n):
+            factors = self._factors(Z[rows])
+            for (s, grad), V in zip(out, weights, strict=True):
+                s[rows], grad[rows] = self._block_moments(Z[rows], *factors, V if V.shape[0] == 1 else V[rows])
+        return out
+
+    def _block_moments(self, Z: Array, k_s: Array, E: Array, Theta_t: Array, V: Array) -> tuple[Array, Array]:
+        """(Σ_i K_i V_i, Σ_i V_i ∇_θ k_i) on one row block. With W = V∘k_s (σ_f²/d_a folded in),
+        K_i = Σ_j W_i E_ji / V_i and Σ_i V_i ∂k_i/∂θ_j = −[θ_j Σ_i W_i E_ji − Σ_i W_i E_ji Θ_ij]/ℓ_j²."""
+        EW = E * (k_s * V)[None]
+        m0 = EW.sum(-1)  # Σ_i W_i E_ji, (d_a, b)
+        m1 = np.matmul(EW, Theta_t[:, :, None])[..., 0]  # Σ_i W_i E_ji Θ_ij
+        return m0.sum(0), -(Z[:, self.action_dims] * m0.T - m1.T) * self._inv_l2_action
+
+    def _factors(self, Z: Array) -> tuple[Array, Array, Array]:
+        """(σ_f²/d_a · k_s (b, N), E (d_a, b, N), Θᵀ (d_a, N)) against the particles, with
+        E_ji = exp(−½ (θ_j − Θ_ij)²/ℓ_j²); action dims lead, so every inner loop runs over N."""
+        kern = self.kernel
+        sd, Zm, n = self.state_dim, self.memory.Z, self.size
+        if sd:  # from the cached scaled particles, as the base class's cross_kernel
+            A = Z[:, :sd] * self._inv_ls[:sd]
+            k_s = A @ self._scaled[:n, :sd].T
+            k_s *= -2.0
+            k_s += (A * A).sum(1)[:, None]
+            k_s += self._sqnorm[:n]
+            np.maximum(k_s, 0.0, out=k_s)
+            k_s *= -0.5
+            np.exp(k_s, out=k_s)
+        else:
+            k_s = np.ones((Z.shape[0], n))
+        k_s *= kern.signal_variance / (kern.dim - sd)
+        Theta_t = np.ascontiguousarray(Zm[:, sd:].T)
+        E = Z[:, sd:].T[:, :, None] - Theta_t[:, None, :]  # one block, then in place
+        E *= E
+        E *= (-0.5 * self._inv_l2_action)[:, None, None]
+        np.exp(E, out=E)
+        return k_s, E, Theta_t
+
+    def _row_blocks(self, n: int) -> list[slice]:
+        """Row blocks of a query batch, so that one (b, N, d_a) block stays ≤ ``_BLOCK`` numbers."""
+        b = max(1, _BLOCK // max(1, self.size * (self.kernel.dim - self.state_dim)))
+        return [slice(i, i + b) for i in range(0, n, b)]
+
+    def _kernel_from_state(self, log_lengthscales: Array, log_signal_variance: float) -> AdditiveActionKernel:  # type: ignore[override]
+        return AdditiveActionKernel(log_lengthscales, log_signal_variance, self.state_dim)
 
 
 @dataclass

@@ -126,3 +126,87 @@ class ARDRBFKernel:
         diff2 = (scaled[:, None, :] - scaled[None, :, :]) ** 2
         grads = np.concatenate([K[:, :, None] * diff2, K[:, :, None]], axis=2)
         return K, grads
+
+
+@dataclass
+class AdditiveActionKernel:
+    """An RBF kernel in the state, additive over the action coordinates (issue 12):
+
+        k(z, z') = σ_f² k_s(s, s') · (1/d_a) Σ_j exp(−½ (θ_j − θ'_j)²/ℓ_j²),
+        k_s(s, s') = exp(−½ Σ_{d < state_dim} (s_d − s'_d)²/ℓ_d²)
+
+    — the first-order additive kernel of Kandasamy et al. (ICML 2015, additive GP-UCB) on the
+    action block, times the state RBF. A function in its RKHS is, at each state, a sum of
+    one-dimensional functions of the action coordinates, so a particle informs every action
+    that shares one coordinate with it: two random actions in [−1, 1]^d_a keep a kernel value
+    of order 1/2 at any d_a, where the product RBF's decays as e^(−c·d_a). k(z, z) = σ_f², as
+    for :class:`ARDRBFKernel`, so associations a = k/σ_f² stay in (0, 1].
+
+    Attributes:
+        log_lengthscales: log ℓ_d of every input dim, shape (state_dim + d_a,).
+        log_signal_variance: log σ_f².
+        state_dim: how many leading dims of z are the state.
+    """
+
+    log_lengthscales: Array
+    log_signal_variance: float = 0.0
+    state_dim: int = 0
+
+    def __post_init__(self) -> None:
+        self.log_lengthscales = np.array(self.log_lengthscales, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(self.log_lengthscales)) or not np.isfinite(self.log_signal_variance):
+            raise ValueError(f"kernel hyperparameters must be finite, got log ℓ={self.log_lengthscales}, "
+                             f"log σ_f²={self.log_signal_variance}")
+        if not 0 <= self.state_dim < self.log_lengthscales.shape[0]:
+            raise ValueError(f"state_dim={self.state_dim} must be in [0, {self.log_lengthscales.shape[0]}) "
+                             f"(the kernel needs at least one action dim)")
+
+    @classmethod
+    def from_lengthscales(cls, lengthscales: Array, signal_variance: float, state_dim: int) -> AdditiveActionKernel:
+        """Build from positive lengthscales ℓ and σ_f² (not logs)."""
+        ls = np.asarray(lengthscales, dtype=np.float64)
+        if np.any(ls <= 0) or signal_variance <= 0:
+            raise ValueError(f"lengthscales and signal variance must be > 0, got {ls}, {signal_variance}")
+        return cls(np.log(ls), float(np.log(signal_variance)), int(state_dim))
+
+    @property
+    def dim(self) -> int:
+        """Input dimension d = state_dim + d_a."""
+        return int(self.log_lengthscales.shape[0])
+
+    @property
+    def lengthscales(self) -> Array:
+        """ℓ, shape (d,)."""
+        return np.exp(self.log_lengthscales)
+
+    @property
+    def signal_variance(self) -> float:
+        """σ_f² = k(z, z)."""
+        return float(np.exp(self.log_signal_variance))
+
+    def factors(self, X: Array, Y: Array) -> tuple[Array, list[Array]]:
+        """(k_s(X, Y), [E_j(X, Y) for each action dim j]) with E_j = exp(−½ (x_j − y_j)²/ℓ_j²),
+        each of shape (n, m); one (n, m) pass per action dim, no (n, m, d_a) tensor."""
+        X, Y = _as_2d(X), _as_2d(Y)
+        if X.shape[1] != self.dim or Y.shape[1] != self.dim:
+            raise ValueError(f"points must have dim {self.dim}, got shapes {X.shape} and {Y.shape}")
+        sd = self.state_dim
+        inv = np.exp(-self.log_lengthscales)
+        if sd:
+            A, B = X[:, :sd] * inv[:sd], Y[:, :sd] * inv[:sd]
+            d2 = np.maximum((A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T), 0.0)
+            k_s = np.exp(-0.5 * d2)
+        else:
+            k_s = np.ones((X.shape[0], Y.shape[0]))
+        E = [np.exp(-0.5 * ((X[:, j, None] - Y[None, :, j]) * inv[j]) ** 2) for j in range(sd, self.dim)]
+        return k_s, E
+
+    def __call__(self, X: Array, Y: Array | None = None) -> Array:
+        """Gram block k(X, Y), shape (n, m)."""
+        Y = X if Y is None else Y
+        k_s, E = self.factors(X, Y)
+        return (self.signal_variance / len(E)) * k_s * sum(E)
+
+    def diag(self, X: Array) -> Array:
+        """k(x, x) = σ_f² for every row of X."""
+        return np.full(_as_2d(X).shape[0], self.signal_variance)

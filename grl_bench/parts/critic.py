@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from grl_bench.agent import AgentConfig
-from grl_bench.field import EVICTION_RULES, AssociateOrInsert, ReinforcementField
+from grl_bench.field import EVICTION_RULES, AdditiveActionField, AssociateOrInsert, ReinforcementField
 from grl_bench.field.ard import ARDBounds, LengthscalePrior, fit_ard
-from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
+from grl_bench.field.kernel import AdditiveActionKernel, ARDRBFKernel, Array, state_action_points
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,10 @@ class FieldConfig(AgentConfig):
     else project the update onto the particles (grl_bench.field.AssociateOrInsert; 0 = off)."""
     eviction: str = "lru"
     """Eviction rule at capacity: 'lru' or 'loo' (grl_bench.field)."""
+    action_kernel: str = "product"
+    """'product': one RBF over z = (φ(s), θ); 'additive': the state RBF times the mean of
+    one-dimensional RBFs over the action coordinates (grl_bench.field.kernel.AdditiveActionKernel;
+    no ARD)."""
     clip_targets: bool = True
     """Clip TD targets to the value range implied by the rewards seen."""
     replay_per_step: int = 4
@@ -116,9 +120,14 @@ class FieldConfig(AgentConfig):
         })
         self._one_of("eviction", EVICTION_RULES)
         self._one_of("lengthscale_rule", LENGTHSCALE_RULES)
+        self._one_of("action_kernel", ACTION_KERNELS)
+        if self.action_kernel == "additive" and self.ard_every:
+            raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
+                             f"action_kernel='additive': ARD fits the product kernel only (need ard_every=0)")
 
 
 LENGTHSCALE_RULES: tuple[str, ...] = ("fixed", "sqrt_dim", "sqrt_rest")
+ACTION_KERNELS: tuple[str, ...] = ("product", "additive")
 
 
 def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
@@ -207,10 +216,14 @@ class FieldCritic:
         self.action_dim = action_dim
         ls = kernel_lengthscales(config, state_dim, action_dim, reward_dims)
         self.initial_lengthscales = ls
-        kernel = ARDRBFKernel.from_lengthscales(ls, config.signal_variance)
-        self.field = ReinforcementField(
-            kernel, state_dim, config.capacity, config.noise_variance, config.prior_mean, config.eviction  # type: ignore[arg-type]
-        )
+        if config.action_kernel == "additive":
+            self.field = AdditiveActionField(
+                AdditiveActionKernel.from_lengthscales(ls, config.signal_variance, state_dim), config.capacity,
+                config.noise_variance, config.prior_mean, config.eviction)  # type: ignore[arg-type]
+        else:
+            self.field = ReinforcementField(
+                ARDRBFKernel.from_lengthscales(ls, config.signal_variance), state_dim, config.capacity,
+                config.noise_variance, config.prior_mean, config.eviction)  # type: ignore[arg-type]
         self.memory_update = AssociateOrInsert(config.tau, config.eta, config.novelty)
         self.replay = (TransitionReplay(config.replay_capacity, state_dim + action_dim)
                        if config.replay_per_step else None)
