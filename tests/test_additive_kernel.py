@@ -155,3 +155,13 @@ def test_an_agent_runs_and_checkpoints_on_the_additive_field() -> None:
     other = ContinuousRFSarsa(env, cfg, seed=1)
     other.load_state_dict(agent.state_dict())
     np.testing.assert_array_equal(other.act(obs, greedy=True), agent.act(obs, greedy=True))
+
+
+def test_the_lengthscale_rules_leave_the_additive_kernels_one_dimensional_action_blocks_alone() -> None:
+    from grl_bench.parts.critic import kernel_lengthscales
+
+    add = kernel_lengthscales(FieldConfig(action_kernel="additive", lengthscale_rule="sqrt_dim"), 16, 8)
+    prod = kernel_lengthscales(FieldConfig(lengthscale_rule="sqrt_dim"), 16, 8)
+    np.testing.assert_allclose(add[:16], prod[:16])  # the state block widens as under the product kernel
+    np.testing.assert_allclose(add[16:], 0.5)
+    np.testing.assert_allclose(prod[16:], 0.5 * np.sqrt(8))

@@ -148,6 +148,9 @@ def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
     under ``sqrt_dim``. The hypothesis it tests: widening the reward-deciding dims by √state_dim
     blurs the reward zone, while the redundant dims (joint angles, velocities) are what make two
     states look far apart. With no ``reward_dims`` it equals ``sqrt_dim``.
+
+    Under ``action_kernel='additive'`` every action coordinate is a block of its own (the kernel
+    is a mean of one-dimensional RBFs), so the rules leave ℓ_a as given.
     """
     bad = [j for j in reward_dims if not 0 <= j < state_dim]
     if bad:
@@ -160,7 +163,8 @@ def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
         if rule == "sqrt_rest":
             widened[list(reward_dims)] = False
         state[widened] *= np.sqrt(max(int(widened.sum()), 1))
-        ls_a *= np.sqrt(max(action_dim, 1))
+        if config.action_kernel != "additive":
+            ls_a *= np.sqrt(max(action_dim, 1))
     return np.concatenate([state, np.full(action_dim, ls_a)])
 
 
