@@ -1,4 +1,4 @@
-"""The ARD RBF kernel of the reinforcement field (docs/design.md §3).
+"""The kernels of the reinforcement field (docs/design.md §3): the ARD RBF kernel and the additive-action kernel.
 
 k(z, z') = σ_f² exp(-½ Σ_d (z_d − z'_d)² / ℓ_d²)
 

@@ -76,7 +76,7 @@ class FieldConfig(AgentConfig):
     action_kernel: str = "product"
     """'product': one RBF over z = (φ(s), θ); 'additive': the state RBF times the mean of
     one-dimensional RBFs over the action coordinates (grl_bench.field.kernel.AdditiveActionKernel;
-    no ARD)."""
+    no ARD; the lengthscale rules then widen only the state block; docs/design.md §3)."""
     clip_targets: bool = True
     """Clip TD targets to the value range implied by the rewards seen."""
     replay_per_step: int = 4
