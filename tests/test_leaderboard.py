@@ -338,20 +338,28 @@ def test_published_scores_file_is_well_formed() -> None:
                                                                   (1000000, 981, 3)]
 
 
-def test_committed_leaderboards_are_what_their_committed_results_render(tmp_path: Path) -> None:
-    """Every table row of leaderboards/*.md is reproduced from leaderboards/results/ (no hand edits)."""
+PAGE_SETS = {"standard": ".", "external": "external"}
+"""Each committed sweep (leaderboards/results/<sweep>/) and the directory its pages are rendered to."""
+
+
+@pytest.mark.parametrize("sweep", sorted(PAGE_SETS))
+def test_committed_leaderboards_are_what_their_committed_results_render(tmp_path: Path, sweep: str) -> None:
+    """Every table row of a sweep's committed pages is reproduced from its results (no hand edits)."""
     root = Path(__file__).parents[1] / "leaderboards"
-    pages = sorted(root.glob("*.md"))
-    assert pages and any((root / "results").rglob("*.json")), "committed leaderboards need their results"
-    leaderboard.render_leaderboards(root / "results", tmp_path, {"commit": "test", "suite": "standard"},
-                        published_scores=root / "published_scores.json")
+    results, page_dir = root / "results" / sweep, root / PAGE_SETS[sweep]
+    pages = sorted(page_dir.glob("*.md"))
+    if not pages and sweep != "standard":
+        pytest.skip(f"no committed pages of the {sweep} sweep yet")
+    assert pages and any(results.rglob("*.json")), f"committed {sweep} pages need their results in {results}"
+    leaderboard.render_leaderboards(results, tmp_path, {"commit": "test", "suite": "standard"},
+                                    published_scores=root / "published_scores.json")
     for page in pages:
         def rows(p: Path) -> list[str]:
             return [ln for ln in p.read_text().splitlines() if ln.startswith("|")]
 
         committed, rendered = rows(page), rows(tmp_path / page.name)
         assert committed, f"{page.name} has no table"
-        assert committed == rendered, f"{page.name} differs from a fresh render of leaderboards/results/"
+        assert committed == rendered, f"{page} differs from a fresh render of {results}"
 
 
 # ----------------------------------------------------------------------------- reference agents

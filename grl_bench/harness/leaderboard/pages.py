@@ -226,6 +226,13 @@ def _mixed_notes(rows: Sequence[Row]) -> list[str]:
     return out
 
 
+def _reference_name(family: str) -> str:
+    """What score 1 means on a family's page (tasks/external.py: the published maximum)."""
+    if family == "external":
+        return "published maximum return (dm_control 1000; Gymnasium reward_threshold)"
+    return "reference policy's return (the task's oracle)"
+
+
 def _family_page(family: str, rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Path,
                  plots: Mapping[str, Path], published: tuple[dict[str, Any] | None, str | None] | None,
                  published_path: str | Path | None) -> str:
@@ -237,11 +244,12 @@ def _family_page(family: str, rows: Sequence[Row], prov: Mapping[str, Any], resu
     lines += [f"![normalised score vs action dimension — {family}]({PLOTS}/{plots['action_dim'].name})", "",
               f"*Final normalised score against action dimension ({family}): at each d_a the IQM over seeds × "
               "tasks with a 95 % stratified-bootstrap interval, one line per agent; 0 = random policy, "
-              "1 = reference (oracle). Runs without a normalised score are not plotted.*", "",
+              f"1 = {_reference_name(family)}. Runs without a normalised score are not plotted.*", "",
               "## Results", "",
-              "One row per (task, agent). Normalised score (R − R_random) / (R_oracle − R_random)"
+              "One row per (task, agent). Normalised score of the final greedy evaluation, "
+              f"(R − R_random) / (R_ref − R_random) with R_ref the {_reference_name(family)}"
               + (" (SPL for navigation)" if family == "navigation" else "")
-              + " of the final greedy evaluation: IQM over seeds [95 % stratified-bootstrap interval]; "
+              + ": IQM over seeds [95 % stratified-bootstrap interval]; "
               "median return = median over seeds of the final mean evaluation return; "
               "µs / env step = median over seeds of the wall time per env step (training, without evaluation); "
               "wall s / run and particles = medians over seeds.", ""]
