@@ -77,7 +77,7 @@ def report(tasks: list[str], agents: list[str], seeds: list[int], variants: list
     names = [v.name for v in variants]
     lines = ["| task | agent | " + " | ".join(f"{n} (per seed)" for n in names) + " | "
              + " | ".join(f"{n} mean" for n in names) + " | particles " + " / ".join(names) + " |",
-             "|---|---|" + "---|" * (3 * len(names))]
+             "|---|---|" + "---|" * (2 * len(names) + 1)]  # per-seed and mean columns, one particles column
     for task in tasks:
         for agent in agents:
             per, means, parts = [], [], []

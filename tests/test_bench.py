@@ -290,6 +290,8 @@ def test_ablate_runs_each_variant_into_its_own_directory_resumes_and_rejects_bad
     assert (plain["agent_config"]["elite_starts"], plain["agent_config"]["ucb_bonus"]) == (0, 0.0)
     assert (elite["agent_config"]["elite_starts"], elite["agent_config"]["ucb_bonus"]) == (2, 1.5)
     assert "| PointMass-d2-v0 | continuous_rf_sarsa |" in first.stdout
+    table = [ln for ln in first.stdout.splitlines() if ln.startswith("|")]
+    assert len({ln.count("|") for ln in table}) == 1, table  # header, rule and rows have equal columns
     again = subprocess.run([sys.executable, str(script), *common], capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and again.stdout.startswith("0 runs to do")
     bad = subprocess.run([sys.executable, str(script), *common[:-4], "--variant", "no colon"],
