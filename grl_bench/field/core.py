@@ -169,17 +169,21 @@ class ReinforcementField:
         Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
         if Z.shape[1] != self.kernel.dim:
             raise ValueError(f"points must have dim {self.kernel.dim}, got shape {Z.shape}")
+        K = self._particle_rbf(Z * self._inv_ls)
+        K *= self._sf2
+        return K
+
+    def _particle_rbf(self, A: Array) -> Array:
+        """exp(−½ ‖a − z_i/ℓ‖²) over :attr:`_rbf_dims` for scaled query rows A, against every
+        particle, shape (n, N): from the cached z_i/ℓ and ‖z_i/ℓ‖², in place in one buffer."""
         n = self.size
-        A = Z * self._inv_ls
-        # k = σ_f² exp(−½ max(‖a‖² + ‖b‖² − 2 a·b, 0)), computed in place in one (n, N) buffer
-        K = A @ self._scaled[:n].T
+        K = A @ self._scaled[:n, self._rbf_dims].T
         K *= -2.0
         K += (A * A).sum(1)[:, None]
         K += self._sqnorm[:n]
         np.maximum(K, 0.0, out=K)
         K *= -0.5
         np.exp(K, out=K)
-        K *= self._sf2
         return K
 
     def value(self, Z: Array) -> Array:
@@ -566,17 +570,7 @@ class AdditiveActionField(ReinforcementField):
         E_ji = exp(−½ (θ_j − Θ_ij)²/ℓ_j²); action dims lead, so every inner loop runs over N."""
         kern = self.kernel
         sd, Zm, n = self.state_dim, self.memory.Z, self.size
-        if sd:  # from the cached scaled particles, as the base class's cross_kernel
-            A = Z[:, :sd] * self._inv_ls[:sd]
-            k_s = A @ self._scaled[:n, :sd].T
-            k_s *= -2.0
-            k_s += (A * A).sum(1)[:, None]
-            k_s += self._sqnorm[:n]
-            np.maximum(k_s, 0.0, out=k_s)
-            k_s *= -0.5
-            np.exp(k_s, out=k_s)
-        else:
-            k_s = np.ones((Z.shape[0], n))
+        k_s = self._particle_rbf(Z[:, :sd] * self._inv_ls[:sd]) if sd else np.ones((Z.shape[0], n))
         k_s *= kern.signal_variance / (kern.dim - sd)
         Theta_t = np.ascontiguousarray(Zm[:, sd:].T)
         E = Z[:, sd:].T[:, :, None] - Theta_t[:, None, :]  # one block, then in place

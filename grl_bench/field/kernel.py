@@ -29,14 +29,23 @@ def _as_2d(x: Array) -> Array:
     return x[None, :] if x.ndim == 1 else x
 
 
-@dataclass
-class ARDRBFKernel:
-    """Squared-exponential kernel with one lengthscale per input dimension.
+def sq_dist_rows(A: Array, B: Array) -> Array:
+    """‖a − b‖² between every row a of A and b of B, shape (n, m): one matrix product, clipped at 0."""
+    return np.maximum((A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T), 0.0)
 
-    Attributes:
-        log_lengthscales: log ℓ_d, shape (d,).
-        log_signal_variance: log σ_f².
-    """
+
+def _log_hyperparameters(lengthscales: Array, signal_variance: float) -> tuple[Array, float]:
+    """(log ℓ, log σ_f²) of positive lengthscales and signal variance; a clear error otherwise."""
+    ls = np.asarray(lengthscales, dtype=np.float64)
+    if np.any(ls <= 0) or signal_variance <= 0:
+        raise ValueError(f"lengthscales and signal variance must be > 0, got {ls}, {signal_variance}")
+    return np.log(ls), float(np.log(signal_variance))
+
+
+@dataclass
+class _LogHyperparameters:
+    """The hyperparameters every field kernel has, in log space: one lengthscale per input dim
+    and σ_f² = k(z, z)."""
 
     log_lengthscales: Array
     log_signal_variance: float = 0.0
@@ -48,14 +57,6 @@ class ARDRBFKernel:
                 f"kernel hyperparameters must be finite, got log ℓ={self.log_lengthscales}, "
                 f"log σ_f²={self.log_signal_variance}"
             )
-
-    @classmethod
-    def from_lengthscales(cls, lengthscales: Array, signal_variance: float = 1.0) -> ARDRBFKernel:
-        """Build from positive lengthscales ℓ and σ_f² (not logs)."""
-        ls = np.asarray(lengthscales, dtype=np.float64)
-        if np.any(ls <= 0) or signal_variance <= 0:
-            raise ValueError(f"lengthscales and signal variance must be > 0, got {ls}, {signal_variance}")
-        return cls(np.log(ls), float(np.log(signal_variance)))
 
     @property
     def dim(self) -> int:
@@ -71,6 +72,25 @@ class ARDRBFKernel:
     def signal_variance(self) -> float:
         """σ_f² = k(z, z)."""
         return float(np.exp(self.log_signal_variance))
+
+    def diag(self, X: Array) -> Array:
+        """k(x, x) = σ_f² for every row of X."""
+        return np.full(_as_2d(X).shape[0], self.signal_variance)
+
+
+@dataclass
+class ARDRBFKernel(_LogHyperparameters):
+    """Squared-exponential kernel with one lengthscale per input dimension.
+
+    Attributes:
+        log_lengthscales: log ℓ_d, shape (d,).
+        log_signal_variance: log σ_f².
+    """
+
+    @classmethod
+    def from_lengthscales(cls, lengthscales: Array, signal_variance: float = 1.0) -> ARDRBFKernel:
+        """Build from positive lengthscales ℓ and σ_f² (not logs)."""
+        return cls(*_log_hyperparameters(lengthscales, signal_variance))
 
     @property
     def theta(self) -> Array:
@@ -88,19 +108,12 @@ class ARDRBFKernel:
         if X.shape[1] != self.dim or Y.shape[1] != self.dim:
             raise ValueError(f"points must have dim {self.dim}, got shapes {X.shape} and {Y.shape}")
         inv = np.exp(-self.log_lengthscales)
-        A = X * inv
-        B = Y * inv
-        d2 = (A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T)
-        return np.maximum(d2, 0.0)
+        return sq_dist_rows(X * inv, Y * inv)
 
     def __call__(self, X: Array, Y: Array | None = None) -> Array:
         """Gram block k(X, Y), shape (n, m)."""
         Y = X if Y is None else Y
         return self.signal_variance * np.exp(-0.5 * self.sq_dist(X, Y))
-
-    def diag(self, X: Array) -> Array:
-        """k(x, x) for every row of X."""
-        return np.full(_as_2d(X).shape[0], self.signal_variance)
 
     def weighted_input_gradient(self, X: Array, Y: Array, weights: Array, dims: slice) -> Array:
         """Σ_j w_j ∂k(x, y_j)/∂x[dims] for every row x of X, shape (n, len(dims)).
@@ -129,7 +142,7 @@ class ARDRBFKernel:
 
 
 @dataclass
-class AdditiveActionKernel:
+class AdditiveActionKernel(_LogHyperparameters):
     """An RBF kernel in the state, additive over the action coordinates (issue 12):
 
         k(z, z') = σ_f² k_s(s, s') · (1/d_a) Σ_j exp(−½ (θ_j − θ'_j)²/ℓ_j²),
@@ -148,15 +161,10 @@ class AdditiveActionKernel:
         state_dim: how many leading dims of z are the state.
     """
 
-    log_lengthscales: Array
-    log_signal_variance: float = 0.0
     state_dim: int = 0
 
     def __post_init__(self) -> None:
-        self.log_lengthscales = np.array(self.log_lengthscales, dtype=np.float64).reshape(-1)
-        if not np.all(np.isfinite(self.log_lengthscales)) or not np.isfinite(self.log_signal_variance):
-            raise ValueError(f"kernel hyperparameters must be finite, got log ℓ={self.log_lengthscales}, "
-                             f"log σ_f²={self.log_signal_variance}")
+        super().__post_init__()
         if not 0 <= self.state_dim < self.log_lengthscales.shape[0]:
             raise ValueError(f"state_dim={self.state_dim} must be in [0, {self.log_lengthscales.shape[0]}) "
                              f"(the kernel needs at least one action dim)")
@@ -164,25 +172,7 @@ class AdditiveActionKernel:
     @classmethod
     def from_lengthscales(cls, lengthscales: Array, signal_variance: float, state_dim: int) -> AdditiveActionKernel:
         """Build from positive lengthscales ℓ and σ_f² (not logs)."""
-        ls = np.asarray(lengthscales, dtype=np.float64)
-        if np.any(ls <= 0) or signal_variance <= 0:
-            raise ValueError(f"lengthscales and signal variance must be > 0, got {ls}, {signal_variance}")
-        return cls(np.log(ls), float(np.log(signal_variance)), int(state_dim))
-
-    @property
-    def dim(self) -> int:
-        """Input dimension d = state_dim + d_a."""
-        return int(self.log_lengthscales.shape[0])
-
-    @property
-    def lengthscales(self) -> Array:
-        """ℓ, shape (d,)."""
-        return np.exp(self.log_lengthscales)
-
-    @property
-    def signal_variance(self) -> float:
-        """σ_f² = k(z, z)."""
-        return float(np.exp(self.log_signal_variance))
+        return cls(*_log_hyperparameters(lengthscales, signal_variance), int(state_dim))
 
     def factors(self, X: Array, Y: Array) -> tuple[Array, list[Array]]:
         """(k_s(X, Y), [E_j(X, Y) for each action dim j]) with E_j = exp(−½ (x_j − y_j)²/ℓ_j²),
@@ -193,9 +183,7 @@ class AdditiveActionKernel:
         sd = self.state_dim
         inv = np.exp(-self.log_lengthscales)
         if sd:
-            A, B = X[:, :sd] * inv[:sd], Y[:, :sd] * inv[:sd]
-            d2 = np.maximum((A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T), 0.0)
-            k_s = np.exp(-0.5 * d2)
+            k_s = np.exp(-0.5 * sq_dist_rows(X[:, :sd] * inv[:sd], Y[:, :sd] * inv[:sd]))
         else:
             k_s = np.ones((X.shape[0], Y.shape[0]))
         E = [np.exp(-0.5 * ((X[:, j, None] - Y[None, :, j]) * inv[j]) ** 2) for j in range(sd, self.dim)]
@@ -206,7 +194,3 @@ class AdditiveActionKernel:
         Y = X if Y is None else Y
         k_s, E = self.factors(X, Y)
         return (self.signal_variance / len(E)) * k_s * sum(E)
-
-    def diag(self, X: Array) -> Array:
-        """k(x, x) = σ_f² for every row of X."""
-        return np.full(_as_2d(X).shape[0], self.signal_variance)

@@ -131,7 +131,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from grl_bench.envs import ArenaLayout, TaskInfo
-from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
+from grl_bench.field.kernel import ARDRBFKernel, Array, sq_dist_rows, state_action_points
 
 ENTITY_PATHS: tuple[str, ...] = (
     "action/heatmap", "action/particles", "action/chains", "action/chains/start", "action/chains/end",
@@ -251,18 +251,13 @@ def arena_slice_values(field: Any, features: Callable[[Array], Array], obs: Arra
     if isinstance(field.kernel, ARDRBFKernel) and field.size:
         inv = np.exp(-field.kernel.log_lengthscales)
         Zm = field.memory.Z
-        k_s = np.exp(-0.5 * _sq_dist(phi * inv[:sd], Zm[:, :sd] * inv[:sd]))
-        k_a = np.exp(-0.5 * _sq_dist(actions * inv[sd:], Zm[:, sd:] * inv[sd:]))
+        k_s = np.exp(-0.5 * sq_dist_rows(phi * inv[:sd], Zm[:, :sd] * inv[:sd]))
+        k_a = np.exp(-0.5 * sq_dist_rows(actions * inv[sd:], Zm[:, sd:] * inv[sd:]))
         q = field.prior_mean + field.kernel.signal_variance * ((k_s * field.alpha) @ k_a.T)
     else:
         q = np.stack([field.value(np.hstack([phi, np.broadcast_to(a, (phi.shape[0], a.shape[0]))]))
                       for a in actions], axis=1)
     return q.max(axis=1).reshape(grid, grid).astype(np.float32)
-
-
-def _sq_dist(A: Array, B: Array) -> Array:
-    """Squared Euclidean distances between the rows of A and B, via one matrix product."""
-    return np.maximum((A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T), 0.0)
 
 
 def value_colors(values: Array) -> Array:
