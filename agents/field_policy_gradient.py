@@ -65,6 +65,7 @@ Rules the chapter leaves open, chosen here:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -88,6 +89,9 @@ class FieldPolicyGradientConfig(LangevinPolicyConfig):
     """Unused here (no TD); kept 0 so no replay buffer is allocated."""
     ard_every: int = 0
     """ARD period; 0 because the particle values are logits, not returns."""
+    prior_mean_rule: str = "fixed"
+    """m₀ stays 0: the particle values are logits of π_Ω, not returns, so their mean is no value
+    level (the state lengthscales still follow the visited spread under ``lengthscale_rule='data'``)."""
     explore_hold_prob: float = 0.0
     """Held random actions off: they would make the data off-policy for the score function."""
     step_size: float = 0.05
@@ -168,7 +172,12 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         """Record the decision; every ``update_every`` decisions (and at episode ends) a REINFORCE step."""
         if not np.isfinite(reward):
             raise ValueError(f"reward must be finite, got {reward}")
-        self.traj_z.append(np.concatenate([self.features(obs), np.asarray(action, dtype=np.float64)]))
+        phi = self.features(obs)
+        if self.critic.observe_state(phi) and self.config.lengthscale_rule == "data":
+            # the baseline's GP is over the states alone: it takes the critic's state lengthscales
+            ls = self.critic.field.kernel.lengthscales[: self.obs_dim]
+            self.value_field.set_kernel(dataclasses.replace(self.value_field.kernel, log_lengthscales=np.log(ls)))
+        self.traj_z.append(np.concatenate([phi, np.asarray(action, dtype=np.float64)]))
         self.traj_r.append(float(reward))
         self.since_update += 1
         stats: dict[str, float] = {"particles": float(self.field.size)}

@@ -55,6 +55,7 @@ Rules the chapter leaves open, chosen here:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,7 @@ import scipy.linalg
 from grl_bench.field.ard import ARDBounds, fit_ard
 from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 from grl_bench.field.langevin import ValueAndGrad
+from grl_bench.field.scale import StateScale
 from grl_bench.parts.critic import kernel_lengthscales
 from grl_bench.parts.dynamics_model import MultiOutputField
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
@@ -150,6 +152,8 @@ class SuccessorFeatureCritic:
         c = config
         self.features = RBFStateFeatures(state_dim, c.n_features, c.feature_lengthscale, c.feature_threshold)
         ls = kernel_lengthscales(c, state_dim, action_dim, reward_dims)
+        self.initial_lengthscales = ls
+        self.scale = StateScale(state_dim, c.rescale_every)
         self.psi = MultiOutputField(ARDRBFKernel.from_lengthscales(ls, c.signal_variance), state_dim, c.capacity,
                                     self.features.dim, c.noise_variance, 0.0, c.eviction)  # type: ignore[arg-type]
         self.w = np.zeros(self.features.dim)
@@ -245,6 +249,8 @@ class SuccessorFeatureCritic:
         if not np.isfinite(r):
             raise ValueError(f"reward must be finite, got {r}")
         cfg = self.config
+        if cfg.lengthscale_rule == "data" and self.scale.observe(phi_s):
+            self.rescale()
         fs = self.feature_state(phi_s, phi_s2)
         self.features.grow(fs)
         self.observe_reward(fs, r)
@@ -303,6 +309,23 @@ class SuccessorFeatureCritic:
         for j, target in zip(idx, self.clip(G), strict=True):
             self.reinforce(rep["z"][j], target)
 
+    def rescale(self) -> None:
+        """The 'data' rule's state lengthscales for ψ from the visited spread (one rebuild; as
+        FieldCritic.rescale, without the prior-mean rule: ψ is a vector of feature sums, m₀ = 0)."""
+        ls = self.initial_lengthscales.copy()
+        ls[: self.state_dim] = self.scale.lengthscales(self.config.state_lengthscale)
+        self.psi.set_kernel(dataclasses.replace(self.psi.kernel, log_lengthscales=np.log(ls)))
+        self.scale.rescales += 1
+
+    def kernel_summary(self) -> dict[str, object]:
+        """The scale of ψ's kernel now, per block (as FieldCritic.kernel_summary)."""
+        ls = self.psi.kernel.lengthscales
+        return {"state_lengthscales": [float(x) for x in ls[: self.state_dim]],
+                "action_lengthscales": [float(x) for x in ls[self.state_dim:]],
+                "signal_variance": float(self.psi.kernel.signal_variance),
+                "noise_variance": float(self.psi.noise_variance), "prior_mean": 0.0,
+                "rescales": int(self.scale.rescales)}
+
     def fit_hyperparameters(self) -> float | None:
         """ARD on the Q⁺ values Ψ w of a random particle subset; returns the LML or None."""
         n = self.psi.size
@@ -326,7 +349,8 @@ class SuccessorFeatureCritic:
                 "reward_states": self.reward_states.copy(), "rewards": self.rewards.copy(),
                 "reward_size": self.reward_size, "reward_head": self.reward_head,
                 "replay": {k: v.copy() for k, v in self.replay.items()}, "replay_size": self.replay_size,
-                "replay_head": self.replay_head, "updates": self.updates, "inserts": self.inserts}
+                "replay_head": self.replay_head, "updates": self.updates, "inserts": self.inserts,
+                "scale": self.scale.state_dict()}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Inverse of :meth:`state_dict`."""
@@ -341,6 +365,8 @@ class SuccessorFeatureCritic:
         self.replay = {k: v.copy() for k, v in state["replay"].items()}  # type: ignore[attr-defined]
         self.replay_size, self.replay_head = int(state["replay_size"]), int(state["replay_head"])  # type: ignore[call-overload]
         self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]
+        if "scale" in state:  # states saved before issue 22 lack the scale's statistics
+            self.scale.load_state_dict(state["scale"])  # type: ignore[arg-type]
 
 
 class SuccessorField(LangevinAgent[SuccessorFieldConfig]):

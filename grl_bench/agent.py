@@ -111,6 +111,12 @@ class Agent(abc.ABC, Generic[C]):
         """Particles in the agent's memory (0 for agents without a field)."""
         return 0
 
+    def kernel_summary(self) -> dict[str, Any] | None:
+        """The scale of the agent's field now (its critic's ``kernel_summary``), or None without one."""
+        critic = getattr(self, "critic", None)
+        summary = getattr(critic, "kernel_summary", None)
+        return summary() if callable(summary) else None
+
     # ------------------------------------------------------------ persistence
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue exactly (subclasses extend)."""

@@ -16,8 +16,10 @@ File layout, schema ``grl-bench/run/v1`` (:data:`RESULT_SCHEMA`)::
     git_commit, source_digest, versions, machine {platform, processor, python}, date
                                                                       (Provenance)
     curve                [{env_steps, decisions, eval_returns, eval_scores, eval_successes,
-                           mean_score, normalised_score, particles}]   (Evaluation, one per
-                                                                        greedy evaluation)
+                           mean_score, normalised_score, particles, kernel?}]
+                                                                      (Evaluation, one per greedy
+                                                                       evaluation; kernel: the
+                                                                       field's scale, or null)
     train_returns        returns of the completed training episodes
     td_error_abs_mean    mean |δ| over the updates that reported one, or null
     env_steps, decisions, episodes, particles
@@ -27,7 +29,8 @@ File layout, schema ``grl-bench/run/v1`` (:data:`RESULT_SCHEMA`)::
 
 Reading rules:
 
-* Every key above is required, except ``source_digest``: v1 files written before runs
+* Every key above is required, except ``source_digest`` and a curve point's ``kernel``
+  (absent before issue 22, read as None): v1 files written before runs
   recorded a digest load with ``source_digest = None`` (and are written back without it).
   Unknown keys are ignored.
 * A file of another schema fails with a ValueError that names its schema (and the one this
@@ -121,6 +124,9 @@ class Evaluation:
     normalised_score: float | None
     """None when the task had no reference scores."""
     particles: int
+    kernel: dict[str, Any] | None = None
+    """The field's scale at this evaluation (FieldCritic.kernel_summary: lengthscales per block,
+    σ_f², σ_n², m₀, rescales so far), or None for an agent without a particle critic."""
 
 
 @dataclass(frozen=True)
@@ -248,6 +254,8 @@ def _evaluation_json(e: Evaluation) -> dict[str, Any]:
     d = dataclasses.asdict(e)
     for key in ("eval_returns", "eval_scores", "eval_successes"):
         d[key] = list(d[key])
+    if d["kernel"] is None:  # absent rather than null: older files write back byte-identically
+        del d["kernel"]
     return d
 
 
@@ -333,7 +341,17 @@ def _read_evaluation(p: Any, where: str) -> Evaluation:
         normalised_score=_opt_num(_get(p, "normalised_score", f"{where}.normalised_score"),
                                   f"{where}.normalised_score"),
         particles=_int(_get(p, "particles", f"{where}.particles"), f"{where}.particles"),
+        kernel=_opt_kernel(p.get("kernel"), f"{where}.kernel"),
     )
+
+
+def _opt_kernel(value: Any, where: str) -> dict[str, Any] | None:
+    """The optional kernel summary of an evaluation (absent in files written before issue 22)."""
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be an object or null, got {value!r}")
+    return dict(value)
 
 
 def _read_provenance(data: Mapping[str, Any]) -> Provenance:

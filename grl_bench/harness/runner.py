@@ -121,7 +121,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
         norm = normalise(cfg.task, mean_score)
         curve.append(Evaluation(env_steps=env_steps, decisions=decisions, eval_returns=tuple(ev["returns"]),
                                 eval_scores=tuple(ev["scores"]), eval_successes=tuple(ev["successes"]),
-                                mean_score=mean_score, normalised_score=norm, particles=agent.particle_count))
+                                mean_score=mean_score, normalised_score=norm, particles=agent.particle_count,
+                                kernel=agent.kernel_summary()))
         if recorder is not None:
             recorder.on_evaluation(env_steps, eval_env, agent, mean_score, norm)
         t_eval += time.perf_counter() - te

@@ -28,6 +28,7 @@ chapter-literal preset turns the optional ones off):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +37,7 @@ from grl_bench.agent import AgentConfig
 from grl_bench.field import EVICTION_RULES, AdditiveActionField, AssociateOrInsert, ReinforcementField
 from grl_bench.field.ard import ARDBounds, LengthscalePrior, fit_ard
 from grl_bench.field.kernel import AdditiveActionKernel, ARDRBFKernel, Array, state_action_points
+from grl_bench.field.scale import StateScale
 
 
 @dataclass(frozen=True)
@@ -51,19 +53,34 @@ class FieldConfig(AgentConfig):
     signal_variance: float = 4.0
     """Initial σ_f² of the kernel (ARD refits it)."""
     prior_mean: float = 0.0
-    """m₀; 0 because an optimistic prior mean stops exploitation (docs/design.md §9)."""
+    """m₀ under ``prior_mean_rule='fixed'`` (and before the first rescale under 'data')."""
+    prior_mean_rule: str = "data"
+    """'data': at every rescale m₀ becomes the mean of the particle values, so that away from the
+    particles Q⁺ is the average value and ∇_θQ⁺ points to better-than-average actions, not to where
+    particles are dense (issue 22; docs/design.md §3.6); 'fixed': m₀ = ``prior_mean``."""
     state_lengthscale: float = 1.0
-    """Initial lengthscale of every state dim, in units of the task's observation scale
-    (multiplied by √(dim φ(s)) under ``lengthscale_rule='sqrt_dim'``)."""
+    """Base lengthscale of every state dim: in units of the task's observation scale under 'fixed'
+    (times √(dim φ(s)) under 'sqrt_dim'), in units of the visited spread times √(dim φ(s)) under
+    'data'."""
     action_lengthscale: float = 0.5
     """Initial lengthscale of every action dim, the box being [-1, 1] (multiplied by √d_a under
     ``lengthscale_rule='sqrt_dim'``)."""
-    lengthscale_rule: str = "fixed"
-    """'fixed': the two lengthscales as given; 'sqrt_dim': each block's lengthscale grows with the
-    square root of its dimension, so that two random points of a block stay at a comparable
-    kernel distance as the dimension grows; 'sqrt_rest': as 'sqrt_dim', except that the state dims
-    the task marks as deciding the reward (TaskInfo.reward_dims) keep ``state_lengthscale`` and
-    only the rest of φ(s) is widened, by √(their number) (kernel_lengthscales)."""
+    lengthscale_rule: str = "data"
+    """'data' (the default, issue 22): as 'sqrt_dim', with every state dim also scaled by the spread
+    of the states visited so far (running moments, refreshed every ``rescale_every`` decisions;
+    grl_bench.field.scale); 'fixed': the two lengthscales as given; 'sqrt_dim': each block's
+    lengthscale grows with the square root of its dimension, so that two random points of a block
+    stay at a comparable kernel distance as the dimension grows; 'sqrt_rest': as 'sqrt_dim',
+    except that the state dims the task marks as deciding the reward (TaskInfo.reward_dims) keep
+    ``state_lengthscale`` and only the rest of φ(s) is widened, by √(their number)
+    (kernel_lengthscales)."""
+    rescale_every: int = 1000
+    """Decisions between two rescales under the 'data' rules (the first ones come at decisions
+    100, 250 and 500); each costs one O(N³) rebuild of the precision matrix."""
+    scale_fit_width: float = 0.0
+    """s > 0: at every rescale, a MAP fit of the lengthscales and σ_f² on standardised states and
+    standardised particle values, with a log-normal prior of width s centred at the 'data' rule's
+    lengthscales (field.ard; needs the product kernel); 0 = no fit."""
     tau: float = 0.6
     """Association threshold τ of MemoryUpdate."""
     eta: float = 0.5
@@ -117,16 +134,29 @@ class FieldConfig(AgentConfig):
             "ard_min_lengthscale": (0 < self.ard_min_lengthscale < 20.0, "0 < ard_min_lengthscale < 20.0"),
             "ard_max_signal_variance": (self.ard_max_signal_variance > 1e-2, "ard_max_signal_variance > 1e-2"),
             "ard_prior_width": (self.ard_prior_width >= 0, "ard_prior_width >= 0"),
+            "rescale_every": (self.rescale_every >= 1, "rescale_every >= 1"),
+            "scale_fit_width": (self.scale_fit_width >= 0, "scale_fit_width >= 0"),
         })
+        self._one_of("prior_mean_rule", PRIOR_MEAN_RULES)
         self._one_of("eviction", EVICTION_RULES)
         self._one_of("lengthscale_rule", LENGTHSCALE_RULES)
         self._one_of("action_kernel", ACTION_KERNELS)
         if self.action_kernel == "additive" and self.ard_every:
             raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
                              f"action_kernel='additive': ARD fits the product kernel only (need ard_every=0)")
+        if self.action_kernel == "additive" and self.scale_fit_width:
+            raise ValueError(f"invalid scale_fit_width={self.scale_fit_width!r} in {type(self).__name__} with "
+                             f"action_kernel='additive': the fit is of the product kernel only (need scale_fit_width=0)")
+
+    @property
+    def rescales(self) -> bool:
+        """Whether the critic rescales from the data (a 'data' lengthscale or prior-mean rule)."""
+        return self.lengthscale_rule == "data" or self.prior_mean_rule == "data"
 
 
-LENGTHSCALE_RULES: tuple[str, ...] = ("fixed", "sqrt_dim", "sqrt_rest")
+LENGTHSCALE_RULES: tuple[str, ...] = ("data", "fixed", "sqrt_dim", "sqrt_rest")
+PRIOR_MEAN_RULES: tuple[str, ...] = ("data", "fixed")
+
 ACTION_KERNELS: tuple[str, ...] = ("product", "additive")
 
 
@@ -142,6 +172,9 @@ def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
     at its prior away from a particle and ∇_θQ⁺ ≈ 0. Scaling ℓ² with d keeps that distance constant
     (the dimension-scaled lengthscale prior of high-dimensional Bayesian optimisation, Hvarfner et
     al. 2024). Either block may be empty (0 dims).
+
+    ``data``: ``sqrt_dim`` before any state was seen; :meth:`FieldCritic.rescale` then multiplies
+    every state dim by its visited spread (grl_bench.field.scale.data_lengthscales).
 
     ``sqrt_rest``: the state dims in ``reward_dims`` (those that decide the reward on their own,
     e.g. the reacher's target − fingertip) keep ℓ_s, the other R state dims get ℓ_s·√R, actions as
@@ -236,6 +269,7 @@ class FieldCritic:
         self.updates = 0
         self.inserts = 0
         self.born = np.zeros(config.capacity, dtype=np.int64)  # decision at which each slot was filled
+        self.scale = StateScale(state_dim, config.rescale_every)
 
     def value(self, phi_s: Array, theta: Array) -> Array:
         """Q⁺(φ(s), θ) for a batch of actions at one state (θ: (C, d_a))."""
@@ -304,6 +338,7 @@ class FieldCritic:
         if not np.isfinite(r):
             raise ValueError(f"reward must be finite, got {r}")
         self.r_min, self.r_max = min(self.r_min, r), max(self.r_max, r)
+        self.observe_state(phi_s)
         z = np.concatenate([phi_s, theta])
         y = self.td_target(r, phi_s2, theta2, terminated)
         delta, _ = self.reinforce(z, y)
@@ -320,6 +355,71 @@ class FieldCritic:
         if cfg.ard_every and self.updates % cfg.ard_every == 0:
             self.fit_hyperparameters()
         return {"td_error": delta, "particles": float(self.field.size), "memory_horizon": float(self.memory_horizon)}
+
+    # ------------------------------------------------------------ the scale from the data
+    def observe_state(self, phi_s: Array) -> bool:
+        """Add φ(s) to the visited-state moments; rescale when one is due. Returns whether it rescaled."""
+        if not self.config.rescales or not self.scale.observe(phi_s):
+            return False
+        self.rescale()
+        return True
+
+    def rule_lengthscales(self) -> Array:
+        """The 'data' rule's lengthscales now: the state block from the visited spread, the action
+        block as :func:`kernel_lengthscales` gives it."""
+        ls = self.initial_lengthscales.copy()
+        ls[: self.state_dim] = self.scale.lengthscales(self.config.state_lengthscale)
+        return ls
+
+    def rescale(self) -> None:
+        """Set the kernel's scale from the data (issue 22; docs/design.md §3.6), then rebuild P once.
+
+        Under ``lengthscale_rule='data'`` the state lengthscales follow the visited spread; under
+        ``prior_mean_rule='data'`` m₀ becomes the mean particle value; with ``scale_fit_width`` a MAP
+        fit around the rule's lengthscales follows. The particles themselves do not move.
+        """
+        cfg, f = self.config, self.field
+        kernel = f.kernel
+        if cfg.lengthscale_rule == "data":
+            kernel = dataclasses.replace(kernel, log_lengthscales=np.log(self.rule_lengthscales()))
+        if cfg.prior_mean_rule == "data" and f.size >= 2:
+            f.prior_mean = float(f.memory.q.mean())
+        if cfg.scale_fit_width > 0 and f.size >= 10:
+            kernel = self._standardised_fit(kernel)
+        f.set_kernel(kernel)
+        self.scale.rescales += 1
+
+    def _standardised_fit(self, kernel: ARDRBFKernel) -> ARDRBFKernel:
+        """MAP fit of ℓ and σ_f² on a subset of the memory in standardised units: states divided by
+        their visited spread, values centred at m₀ and divided by their spread; σ_n² held at the
+        field's value in those units. The prior's centre is ``kernel``'s lengthscales (the rule's)."""
+        f, cfg = self.field, self.config
+        n = f.size
+        sub = self.rng.choice(n, size=min(n, cfg.ard_subset), replace=False)
+        q = f.memory.q
+        sd_q = float(q.std())
+        if not sd_q > 1e-8:
+            return kernel
+        unit = np.ones(kernel.dim)
+        unit[: self.state_dim] = self.scale.units()
+        Z = f.memory.Z[sub] / unit
+        y = (q[sub] - f.prior_mean) / sd_q
+        centre = kernel.lengthscales / unit
+        start = ARDRBFKernel(np.log(centre), np.log(kernel.signal_variance / sd_q**2).clip(-4.6, 6.9))
+        bounds = ARDBounds(lengthscale=(cfg.ard_min_lengthscale, 20.0 * max(1.0, centre.max())),
+                           signal_variance=(1e-2, cfg.ard_max_signal_variance))
+        fitted, _, _ = fit_ard(start, f.noise_variance / sd_q**2, Z, y, bounds,
+                               prior=LengthscalePrior(centre, cfg.scale_fit_width))
+        return ARDRBFKernel(fitted.log_lengthscales + np.log(unit), fitted.log_signal_variance + 2 * np.log(sd_q))
+
+    def kernel_summary(self) -> dict[str, object]:
+        """The scale the field uses now, per block (for the result file and the recording)."""
+        f = self.field
+        ls = f.kernel.lengthscales
+        return {"state_lengthscales": [float(x) for x in ls[: self.state_dim]],
+                "action_lengthscales": [float(x) for x in ls[self.state_dim:]],
+                "signal_variance": float(f.kernel.signal_variance), "noise_variance": float(f.noise_variance),
+                "prior_mean": float(f.prior_mean), "rescales": int(self.scale.rescales)}
 
     def fit_hyperparameters(self) -> float | None:
         """ARD on a random subset of the memory (docs/design.md §3); returns the LML or None."""
@@ -346,7 +446,8 @@ class FieldCritic:
             rep = {k: getattr(r, k).copy() for k in ("z", "z_next", "r", "terminal", "boundary")}
             rep.update(size=r.size, head=r.head)
         return {"field": self.field.state_dict(), "replay": rep, "r_min": self.r_min, "r_max": self.r_max,
-                "updates": self.updates, "inserts": self.inserts, "born": self.born.copy()}
+                "updates": self.updates, "inserts": self.inserts, "born": self.born.copy(),
+                "scale": self.scale.state_dict()}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Inverse of :meth:`state_dict`."""
@@ -359,3 +460,5 @@ class FieldCritic:
         self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]
         if "born" in state:  # states saved before the memory horizon was tracked lack it
             self.born[:] = state["born"]
+        if "scale" in state:  # states saved before issue 22 lack the scale's statistics
+            self.scale.load_state_dict(state["scale"])  # type: ignore[arg-type]

@@ -70,6 +70,10 @@ class LangevinPolicyConfig(FieldConfig):
     temperature_spread: float = 0.0
     """κ: λ of each decision = κ · sd of the energy over the chains' starts, ε scaled by the same
     ratio so the noise stays √(2ελ) (0 = the fixed λ = ``temperature``)."""
+    gradient_scale: float = 1.0
+    """Factor on ∇_θ of the energy in every Langevin step: 1 is the sampler of the chapter; 0 is
+    the ablation of issue 22 (the chains become random walks and only the selection by Q⁺ is left;
+    MALA then targets the same law with a random-walk proposal); −1 reverses the drift."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -146,6 +150,8 @@ class LangevinPolicy:
             energy = self.critic.value_and_grad_fn(phi_s)
         else:
             energy = self.critic.optimistic_value_and_grad_fn(phi_s, cfg.ucb_bonus)
+        if cfg.gradient_scale != 1.0:
+            energy = _scaled_gradient(energy, cfg.gradient_scale)
         start = None
         if cfg.temperature_spread > 0:
             theta0 = np.clip(theta0, self.low, self.high)
@@ -161,6 +167,16 @@ class LangevinPolicy:
         else:
             action = chain.final[rng.integers(C)].copy()
         return action, chain
+
+
+def _scaled_gradient(energy: Any, scale: float) -> Any:
+    """The energy θ → (E, scale·∇E): the drift of every Langevin step times ``scale``."""
+
+    def f(theta: Array) -> tuple[Array, Array]:
+        e, g = energy(theta)
+        return e, scale * g
+
+    return f
 
 
 LC = TypeVar("LC", bound=LangevinPolicyConfig)

@@ -1,0 +1,131 @@
+"""The field sets its own scale from the data it sees (issue 22; docs/design.md §3.6).
+
+Two pieces, both pure NumPy:
+
+* :class:`RunningMoments` — per-dimension mean and variance of the states the agent has
+  visited, by Chan et al.'s parallel update of Welford's algorithm (exact for any batching,
+  stable in one pass), as deep-RL agents normalise their observations (SB3's ``VecNormalize``,
+  SimBa's running normaliser). The particles stay in raw units; only the kernel's lengthscales
+  move, so a rescale is one rebuild of the precision matrix.
+* :func:`data_lengthscales` — the state block's lengthscales as the base lengthscale times
+  √(state dim) times each dimension's visited spread: on standardised inputs, the √d rule of
+  high-dimensional GP regression (Hvarfner et al. 2024, BoTorch's default prior centre),
+  written back in raw units.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grl_bench.field.kernel import Array
+
+MIN_STD = 1e-3
+"""Floor of a visited spread, in the units of φ(s): a dimension that has not moved yet (a constant
+target, a velocity at rest) gets this spread instead of 0."""
+
+
+class RunningMoments:
+    """Per-dimension count, mean and M2 (sum of squared deviations) of a stream of vectors."""
+
+    def __init__(self, dim: int) -> None:
+        if dim < 0:
+            raise ValueError(f"dim must be >= 0, got {dim}")
+        self.dim = int(dim)
+        self.count = 0
+        self.mean = np.zeros(dim)
+        self.m2 = np.zeros(dim)
+
+    def add(self, x: Array) -> None:
+        """Add one vector (d,) or a batch (n, d): Chan et al.'s merge of two sets of moments."""
+        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        if x.shape[1] != self.dim:
+            raise ValueError(f"vectors must have dim {self.dim}, got shape {x.shape}")
+        n = x.shape[0]
+        if n == 0:
+            return
+        mean_b = x.mean(0)
+        m2_b = ((x - mean_b) ** 2).sum(0)
+        total = self.count + n
+        delta = mean_b - self.mean
+        self.mean = self.mean + delta * (n / total)
+        self.m2 = self.m2 + m2_b + delta**2 * (self.count * n / total)
+        self.count = total
+
+    @property
+    def var(self) -> Array:
+        """Population variance per dimension (0 before two vectors were seen)."""
+        return self.m2 / self.count if self.count > 1 else np.zeros(self.dim)
+
+    @property
+    def std(self) -> Array:
+        """√var per dimension."""
+        return np.sqrt(self.var)
+
+    def state_dict(self) -> dict[str, object]:
+        """Count, mean and M2."""
+        return {"count": self.count, "mean": self.mean.copy(), "m2": self.m2.copy()}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.count = int(state["count"])  # type: ignore[call-overload]
+        self.mean = np.asarray(state["mean"], dtype=np.float64).copy()
+        self.m2 = np.asarray(state["m2"], dtype=np.float64).copy()
+
+
+def data_lengthscales(std: Array, base: float, min_std: float = MIN_STD) -> Array:
+    """ℓ_d = base · √d · max(std_d, min_std) for the d state dims with visited spreads ``std``.
+
+    In standardised coordinates u_d = (x_d − mean_d)/std_d this is the lengthscale base·√d on every
+    dim: two visited states then sit at an expected scaled squared distance 2d/(base²·d) = 2/base²,
+    whatever d is, so the kernel neither collapses to a spike nor flattens out as the state grows.
+    """
+    std = np.asarray(std, dtype=np.float64).reshape(-1)
+    if base <= 0:
+        raise ValueError(f"base lengthscale must be > 0, got {base}")
+    return base * np.sqrt(max(std.shape[0], 1)) * np.maximum(std, min_std)
+
+
+EARLY_RESCALES: tuple[int, ...] = (100, 250, 500)
+"""States seen at the first rescales, before the regular period takes over."""
+
+
+class StateScale:
+    """The visited-state moments of one field and its rescale schedule.
+
+    :meth:`observe` adds a state and says whether a rescale is due: after 100, 250 and 500 states,
+    then every ``every`` states. :meth:`lengthscales` is the 'data' rule's state block.
+    """
+
+    def __init__(self, state_dim: int, every: int) -> None:
+        if every < 1:
+            raise ValueError(f"rescale period must be >= 1, got {every}")
+        self.moments = RunningMoments(state_dim)
+        self.every = int(every)
+        self.observed = 0
+        self.rescales = 0
+
+    def observe(self, phi_s: Array) -> bool:
+        """Add φ(s); True when a rescale is due now."""
+        self.moments.add(phi_s)
+        self.observed += 1
+        return self.observed in EARLY_RESCALES or self.observed % self.every == 0
+
+    def units(self, min_std: float = MIN_STD) -> Array:
+        """The visited spread per state dim, floored (1 before two states were seen)."""
+        if self.moments.count < 2:
+            return np.ones(self.moments.dim)
+        return np.maximum(self.moments.std, min_std)
+
+    def lengthscales(self, base: float) -> Array:
+        """The 'data' rule's state lengthscales: base · √d · spread (:func:`data_lengthscales`)."""
+        return data_lengthscales(self.units(), base)
+
+    def state_dict(self) -> dict[str, object]:
+        """Moments and counters."""
+        return {"moments": self.moments.state_dict(), "observed": self.observed, "rescales": self.rescales}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.moments.load_state_dict(state["moments"])  # type: ignore[arg-type]
+        self.observed = int(state["observed"])  # type: ignore[call-overload]
+        self.rescales = int(state["rescales"])  # type: ignore[call-overload]
