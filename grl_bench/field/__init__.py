@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from grl_bench.field.kernel import AdditiveActionKernel, ARDRBFKernel, Array
+from grl_bench.field.kernel import AdditiveActionKernel, ARDRBFKernel, Array, StateBaselineKernel
 
 if TYPE_CHECKING:
     from grl_bench.field.core import (
@@ -21,13 +21,15 @@ if TYPE_CHECKING:
         MemoryUpdate,
         ParticleMemory,
         ReinforcementField,
+        StateBaselineField,
         UpdateReport,
     )
 
 __all__ = ["ARDRBFKernel", "AdditiveActionField", "AdditiveActionKernel", "Array", "EVICTION_RULES",
-           "AssociateOrInsert", "MemoryUpdate", "ParticleMemory", "ReinforcementField", "UpdateReport"]
+           "AssociateOrInsert", "MemoryUpdate", "ParticleMemory", "ReinforcementField", "StateBaselineField",
+           "StateBaselineKernel", "UpdateReport"]
 
-_CORE = frozenset(__all__) - {"ARDRBFKernel", "AdditiveActionKernel", "Array"}
+_CORE = frozenset(__all__) - {"ARDRBFKernel", "AdditiveActionKernel", "Array", "StateBaselineKernel"}
 
 
 def __getattr__(name: str) -> object:

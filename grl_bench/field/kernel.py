@@ -194,3 +194,60 @@ class AdditiveActionKernel(_LogHyperparameters):
         Y = X if Y is None else Y
         k_s, E = self.factors(X, Y)
         return (self.signal_variance / len(E)) * k_s * sum(E)
+
+
+@dataclass
+class StateBaselineKernel(_LogHyperparameters):
+    """The product RBF plus a state-only term (issue 22):
+
+        k(z, z') = σ_f² k_s(s, s') (c + k_a(θ, θ')) / (1 + c),
+
+    k_s and k_a the RBFs of the state and the action block. It is the covariance of
+    Q(s, θ) = V(s) + A(s, θ) with independent V ~ GP(0, σ_f² c/(1+c) k_s) and
+    A ~ GP(0, σ_f²/(1+c) k_s k_a): a state's value level is carried by the state term, which is
+    flat in θ, so ∇_θQ⁺ comes from the advantage part alone. Under the plain product kernel
+    (c = 0) the level too must be built from bumps around the stored actions, and ∇_θQ⁺ then
+    points to where particles are dense (the diagnosis of issue 22). k(z, z) = σ_f², so
+    associations a = k/σ_f² stay in (0, 1].
+
+    Attributes:
+        log_lengthscales: log ℓ_d of every input dim, shape (state_dim + d_a,).
+        log_signal_variance: log σ_f².
+        state_dim: how many leading dims of z are the state.
+        baseline: c ≥ 0, the weight of the state-only term.
+    """
+
+    state_dim: int = 0
+    baseline: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 0 <= self.state_dim < self.log_lengthscales.shape[0]:
+            raise ValueError(f"state_dim={self.state_dim} must be in [0, {self.log_lengthscales.shape[0]}) "
+                             f"(the kernel needs at least one action dim)")
+        if not (np.isfinite(self.baseline) and self.baseline >= 0):
+            raise ValueError(f"baseline weight must be finite and >= 0, got {self.baseline}")
+
+    @classmethod
+    def from_lengthscales(cls, lengthscales: Array, signal_variance: float, state_dim: int,
+                          baseline: float) -> StateBaselineKernel:
+        """Build from positive lengthscales ℓ and σ_f² (not logs)."""
+        return cls(*_log_hyperparameters(lengthscales, signal_variance), int(state_dim), float(baseline))
+
+    def factors(self, X: Array, Y: Array) -> tuple[Array, Array]:
+        """(k_s(X, Y), k_a(X, Y)), each of shape (n, m)."""
+        X, Y = _as_2d(X), _as_2d(Y)
+        if X.shape[1] != self.dim or Y.shape[1] != self.dim:
+            raise ValueError(f"points must have dim {self.dim}, got shapes {X.shape} and {Y.shape}")
+        sd = self.state_dim
+        inv = np.exp(-self.log_lengthscales)
+        Xs, Ys = X * inv, Y * inv
+        k_s = np.exp(-0.5 * sq_dist_rows(Xs[:, :sd], Ys[:, :sd]))
+        k_a = np.exp(-0.5 * sq_dist_rows(Xs[:, sd:], Ys[:, sd:]))
+        return k_s, k_a
+
+    def __call__(self, X: Array, Y: Array | None = None) -> Array:
+        """Gram block k(X, Y), shape (n, m)."""
+        Y = X if Y is None else Y
+        k_s, k_a = self.factors(X, Y)
+        return (self.signal_variance / (1.0 + self.baseline)) * k_s * (self.baseline + k_a)

@@ -34,9 +34,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from grl_bench.agent import AgentConfig
-from grl_bench.field import EVICTION_RULES, AdditiveActionField, AssociateOrInsert, ReinforcementField
+from grl_bench.field import (
+    EVICTION_RULES,
+    AdditiveActionField,
+    AssociateOrInsert,
+    ReinforcementField,
+    StateBaselineField,
+)
 from grl_bench.field.ard import ARDBounds, LengthscalePrior, fit_ard
-from grl_bench.field.kernel import AdditiveActionKernel, ARDRBFKernel, Array, state_action_points
+from grl_bench.field.kernel import (
+    AdditiveActionKernel,
+    ARDRBFKernel,
+    Array,
+    StateBaselineKernel,
+    state_action_points,
+)
 from grl_bench.field.scale import StateScale
 
 
@@ -91,9 +103,14 @@ class FieldConfig(AgentConfig):
     eviction: str = "lru"
     """Eviction rule at capacity: 'lru' or 'loo' (grl_bench.field)."""
     action_kernel: str = "product"
-    """'product': one RBF over z = (φ(s), θ); 'additive': the state RBF times the mean of
+    """'product': one RBF over z = (φ(s), θ); 'baseline': the product RBF plus a state-only term,
+    k = σ_f² k_s (c + k_a)/(1 + c), so that a state's value level does not pull the action gradient
+    toward stored actions (grl_bench.field.kernel.StateBaselineKernel; issue 22); 'additive': the state RBF times the mean of
     one-dimensional RBFs over the action coordinates (grl_bench.field.kernel.AdditiveActionKernel;
     no ARD; the lengthscale rules then widen only the state block; docs/design.md §3)."""
+    baseline_weight: float = 1.0
+    """c of ``action_kernel='baseline'``: the prior weight of the state-only term against the
+    state-action term (grl_bench.field.kernel.StateBaselineKernel)."""
     clip_targets: bool = True
     """Clip TD targets to the value range implied by the rewards seen."""
     replay_per_step: int = 4
@@ -135,18 +152,20 @@ class FieldConfig(AgentConfig):
             "ard_max_signal_variance": (self.ard_max_signal_variance > 1e-2, "ard_max_signal_variance > 1e-2"),
             "ard_prior_width": (self.ard_prior_width >= 0, "ard_prior_width >= 0"),
             "rescale_every": (self.rescale_every >= 1, "rescale_every >= 1"),
+            "baseline_weight": (0 <= self.baseline_weight < 1e6, "0 <= baseline_weight < 1e6"),
             "scale_fit_width": (self.scale_fit_width >= 0, "scale_fit_width >= 0"),
         })
         self._one_of("prior_mean_rule", PRIOR_MEAN_RULES)
         self._one_of("eviction", EVICTION_RULES)
         self._one_of("lengthscale_rule", LENGTHSCALE_RULES)
         self._one_of("action_kernel", ACTION_KERNELS)
-        if self.action_kernel == "additive" and self.ard_every:
+        if self.action_kernel != "product" and self.ard_every:
             raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
-                             f"action_kernel='additive': ARD fits the product kernel only (need ard_every=0)")
-        if self.action_kernel == "additive" and self.scale_fit_width:
+                             f"action_kernel={self.action_kernel!r}: ARD fits the product kernel only (need ard_every=0)")
+        if self.action_kernel != "product" and self.scale_fit_width:
             raise ValueError(f"invalid scale_fit_width={self.scale_fit_width!r} in {type(self).__name__} with "
-                             f"action_kernel='additive': the fit is of the product kernel only (need scale_fit_width=0)")
+                             f"action_kernel={self.action_kernel!r}: the fit is of the product kernel only "
+                             f"(need scale_fit_width=0)")
 
     @property
     def rescales(self) -> bool:
@@ -157,7 +176,7 @@ class FieldConfig(AgentConfig):
 LENGTHSCALE_RULES: tuple[str, ...] = ("data", "fixed", "sqrt_dim", "sqrt_rest")
 PRIOR_MEAN_RULES: tuple[str, ...] = ("data", "fixed")
 
-ACTION_KERNELS: tuple[str, ...] = ("product", "additive")
+ACTION_KERNELS: tuple[str, ...] = ("product", "baseline", "additive")
 
 
 def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
@@ -253,7 +272,11 @@ class FieldCritic:
         self.action_dim = action_dim
         ls = kernel_lengthscales(config, state_dim, action_dim, reward_dims)
         self.initial_lengthscales = ls
-        if config.action_kernel == "additive":
+        if config.action_kernel == "baseline":
+            self.field = StateBaselineField(
+                StateBaselineKernel.from_lengthscales(ls, config.signal_variance, state_dim, config.baseline_weight),
+                config.capacity, config.noise_variance, config.prior_mean, config.eviction)  # type: ignore[arg-type]
+        elif config.action_kernel == "additive":
             self.field = AdditiveActionField(
                 AdditiveActionKernel.from_lengthscales(ls, config.signal_variance, state_dim), config.capacity,
                 config.noise_variance, config.prior_mean, config.eviction)  # type: ignore[arg-type]
