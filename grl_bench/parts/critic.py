@@ -105,8 +105,8 @@ class FieldConfig(AgentConfig):
     action_kernel: str = "product"
     """'product': one RBF over z = (φ(s), θ); 'baseline': the product RBF plus a state-only term,
     k = σ_f² k_s (c + k_a)/(1 + c), so that a state's value level does not pull the action gradient
-    toward stored actions (grl_bench.field.kernel.StateBaselineKernel; issue 22); 'additive': the state RBF times the mean of
-    one-dimensional RBFs over the action coordinates (grl_bench.field.kernel.AdditiveActionKernel;
+    toward stored actions (grl_bench.field.kernel.StateBaselineKernel; issue 22); 'additive': the
+    state RBF times the mean of one-dimensional RBFs over the action coordinates (grl_bench.field.kernel.AdditiveActionKernel;
     no ARD; the lengthscale rules then widen only the state block; docs/design.md §3)."""
     baseline_weight: float = 1.0
     """c of ``action_kernel='baseline'``: the prior weight of the state-only term against the
@@ -161,7 +161,8 @@ class FieldConfig(AgentConfig):
         self._one_of("action_kernel", ACTION_KERNELS)
         if self.action_kernel != "product" and self.ard_every:
             raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
-                             f"action_kernel={self.action_kernel!r}: ARD fits the product kernel only (need ard_every=0)")
+                             f"action_kernel={self.action_kernel!r}: ARD fits the product kernel only "
+                             f"(need ard_every=0)")
         if self.action_kernel != "product" and self.scale_fit_width:
             raise ValueError(f"invalid scale_fit_width={self.scale_fit_width!r} in {type(self).__name__} with "
                              f"action_kernel={self.action_kernel!r}: the fit is of the product kernel only "
