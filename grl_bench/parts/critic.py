@@ -106,8 +106,9 @@ class FieldConfig(AgentConfig):
     """'product': one RBF over z = (φ(s), θ); 'baseline': the product RBF plus a state-only term,
     k = σ_f² k_s (c + k_a)/(1 + c), so that a state's value level does not pull the action gradient
     toward stored actions (grl_bench.field.kernel.StateBaselineKernel; issue 22); 'additive': the
-    state RBF times the mean of one-dimensional RBFs over the action coordinates (grl_bench.field.kernel.AdditiveActionKernel;
-    no ARD; the lengthscale rules then widen only the state block; docs/design.md §3)."""
+    state RBF times the mean of one-dimensional RBFs over the action coordinates
+    (grl_bench.field.kernel.AdditiveActionKernel; no ARD; the lengthscale rules then widen only the
+    state block; docs/design.md §3)."""
     baseline_weight: float = 1.0
     """c of ``action_kernel='baseline'``: the prior weight of the state-only term against the
     state-action term (grl_bench.field.kernel.StateBaselineKernel)."""
