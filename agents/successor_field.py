@@ -313,7 +313,8 @@ class SuccessorFeatureCritic:
         """The 'data' rule's state lengthscales for ψ from the visited spread (one rebuild; as
         FieldCritic.rescale, without the prior-mean rule: ψ is a vector of feature sums, m₀ = 0)."""
         ls = self.initial_lengthscales.copy()
-        ls[: self.state_dim] = self.scale.lengthscales(self.config.state_lengthscale)
+        ls[: self.state_dim] = self.scale.lengthscales(self.config.state_lengthscale, self.config.capacity,
+                                                       self.state_dim + self.action_dim)
         self.psi.set_kernel(dataclasses.replace(self.psi.kernel, log_lengthscales=np.log(ls)))
         self.scale.rescales += 1
 

@@ -155,6 +155,11 @@ def test_row_counts_match_the_run(recorded: SimpleNamespace) -> None:
     assert len(rows["world/trajectory"]) == len(rows["world/target"]) == started
     assert len(rows["scalars/train/episode_return"]) == episodes
     assert len(rows["scalars/eval/mean_score"]) == len(rows["scalars/eval/normalised_score"]) == evals
+    kernel = res.curve[-1].kernel  # the field's scale, in the result file and in the recording
+    assert len(rows["scalars/field/lengthscale_state"]) == len(rows["scalars/field/prior_mean"]) == evals
+    geo = float(np.exp(np.log(kernel["state_lengthscales"]).mean()))
+    assert rows["scalars/field/lengthscale_state"][-1]["Scalars:scalars"][0] == pytest.approx(geo)
+    assert rows["scalars/field/prior_mean"][-1]["Scalars:scalars"][0] == pytest.approx(kernel["prior_mean"])
     if rec.counts["frames"]:
         assert len(rows["camera/frame"]) == decisions // RENDER_EVERY
     else:

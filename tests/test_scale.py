@@ -27,11 +27,14 @@ def test_running_moments_equal_numpy_for_any_batching(splits: list[int]) -> None
         m.add(np.zeros(2))
 
 
-def test_data_lengthscales_are_base_sqrt_d_times_the_floored_spread() -> None:
-    ls = data_lengthscales(np.array([0.5, 0.0, 2.0, 1.0]), 0.8)
-    np.testing.assert_allclose(ls, 0.8 * 2.0 * np.array([0.5, MIN_STD, 2.0, 1.0]))
+def test_data_lengthscales_are_scotts_bandwidth_of_the_floored_spread() -> None:
+    ls = data_lengthscales(np.array([0.5, 0.0, 2.0, 1.0]), 0.8, n_points=1000, dim=6)
+    np.testing.assert_allclose(ls, 0.8 * 1000 ** -0.1 * np.array([0.5, MIN_STD, 2.0, 1.0]), rtol=1e-12)
+    # wider as the dimension grows, finer as the memory grows
+    assert data_lengthscales(np.ones(1), 1.0, 1000, 24)[0] > data_lengthscales(np.ones(1), 1.0, 1000, 6)[0]
+    assert data_lengthscales(np.ones(1), 1.0, 4000, 6)[0] < data_lengthscales(np.ones(1), 1.0, 1000, 6)[0]
     with pytest.raises(ValueError, match="base lengthscale"):
-        data_lengthscales(np.ones(2), 0.0)
+        data_lengthscales(np.ones(2), 0.0, 10, 2)
 
 
 def test_state_scale_schedule_is_early_then_periodic() -> None:
@@ -68,7 +71,7 @@ def test_rescaled_field_equals_the_dense_gpr_solve_on_standardised_inputs() -> N
     std = critic.scale.moments.std
     np.testing.assert_allclose(std, [0.1, 1.0, 5.0], rtol=0.15)
     unit = np.concatenate([std, np.ones(2)])
-    ls_u = np.concatenate([np.full(3, 1.0 * np.sqrt(3)), np.full(2, 0.5 * np.sqrt(2))])
+    ls_u = np.concatenate([np.full(3, 1000 ** (-1 / 9)), np.full(2, 0.5 * np.sqrt(2))])  # N = 1000, D = 5
     np.testing.assert_allclose(f.kernel.lengthscales / unit, ls_u, rtol=1e-12)
     assert f.prior_mean == pytest.approx(float(f.memory.q.mean()), rel=1e-12)
     _feed(critic, 30, seed=2)  # incremental updates after the rebuild (no rescale is due at 550)

@@ -7,10 +7,9 @@ Two pieces, both pure NumPy:
   stable in one pass), as deep-RL agents normalise their observations (SB3's ``VecNormalize``,
   SimBa's running normaliser). The particles stay in raw units; only the kernel's lengthscales
   move, so a rescale is one rebuild of the precision matrix.
-* :func:`data_lengthscales` — the state block's lengthscales as the base lengthscale times
-  √(state dim) times each dimension's visited spread: on standardised inputs, the √d rule of
-  high-dimensional GP regression (Hvarfner et al. 2024, BoTorch's default prior centre),
-  written back in raw units.
+* :func:`data_lengthscales` — the state block's lengthscales from each dimension's visited
+  spread by Scott's bandwidth rule for a kernel smoother over the memory's particles, written
+  back in raw units.
 """
 
 from __future__ import annotations
@@ -72,17 +71,21 @@ class RunningMoments:
         self.m2 = np.asarray(state["m2"], dtype=np.float64).copy()
 
 
-def data_lengthscales(std: Array, base: float, min_std: float = MIN_STD) -> Array:
-    """ℓ_d = base · √d · max(std_d, min_std) for the d state dims with visited spreads ``std``.
+def data_lengthscales(std: Array, base: float, n_points: int, dim: int, min_std: float = MIN_STD) -> Array:
+    """ℓ_d = base · max(std_d, min_std) · n^(−1/(D+4)): Scott's rule for the bandwidth of a
+    D-dimensional Gaussian kernel smoother over n points (Scott, *Multivariate Density
+    Estimation*, 1992, eq. 6.42), with std_d the visited spread of each dim.
 
-    In standardised coordinates u_d = (x_d − mean_d)/std_d this is the lengthscale base·√d on every
-    dim: two visited states then sit at an expected scaled squared distance 2d/(base²·d) = 2/base²,
-    whatever d is, so the kernel neither collapses to a spike nor flattens out as the state grows.
+    The field is a kernel smoother over its n particles in the D = d_s + d_a dims of z, so the rule
+    resolves finer where the memory covers the visited set densely (small D) and widens as D grows,
+    where n particles cannot cover it (n^(−1/(D+4)) is 0.50 at n = 1000, D = 6 and 0.78 at D = 24).
     """
     std = np.asarray(std, dtype=np.float64).reshape(-1)
     if base <= 0:
         raise ValueError(f"base lengthscale must be > 0, got {base}")
-    return base * np.sqrt(max(std.shape[0], 1)) * np.maximum(std, min_std)
+    if n_points < 1 or dim < 1:
+        raise ValueError(f"need n_points >= 1 and dim >= 1, got {n_points}, {dim}")
+    return base * np.maximum(std, min_std) * float(n_points) ** (-1.0 / (dim + 4))
 
 
 EARLY_RESCALES: tuple[int, ...] = (100, 250, 500)
@@ -116,9 +119,10 @@ class StateScale:
             return np.ones(self.moments.dim)
         return np.maximum(self.moments.std, min_std)
 
-    def lengthscales(self, base: float) -> Array:
-        """The 'data' rule's state lengthscales: base · √d · spread (:func:`data_lengthscales`)."""
-        return data_lengthscales(self.units(), base)
+    def lengthscales(self, base: float, n_points: int, dim: int) -> Array:
+        """The 'data' rule's state lengthscales: Scott's rule on the visited spread for a smoother
+        over ``n_points`` particles in ``dim`` dims (:func:`data_lengthscales`)."""
+        return data_lengthscales(self.units(), base, n_points, dim)
 
     def state_dict(self) -> dict[str, object]:
         """Moments and counters."""

@@ -420,6 +420,17 @@ class RerunRecorder:
         self._candidates = []
         self._flush()
 
+    def _log_kernel(self, agent: Any) -> None:
+        """The field's scale (issue 22): the geometric-mean lengthscale of each block and m₀."""
+        summary = agent.kernel_summary() if hasattr(agent, "kernel_summary") else None
+        if not summary:
+            return
+        for block in ("state", "action"):
+            ls = np.asarray(summary[f"{block}_lengthscales"], dtype=np.float64)
+            if ls.size:
+                self.rec.log(f"scalars/field/lengthscale_{block}", rr.Scalars(float(np.exp(np.log(ls).mean()))))
+        self.rec.log("scalars/field/prior_mean", rr.Scalars(float(summary["prior_mean"])))
+
     def on_evaluation(self, env_steps: int, env: Any, agent: Any, mean_score: float,
                       normalised: float | None) -> None:
         """Log the evaluation's scores and the heatmaps at the latest training state."""
@@ -429,6 +440,7 @@ class RerunRecorder:
         self.rec.log("scalars/eval/mean_score", rr.Scalars(float(mean_score)))
         if normalised is not None and np.isfinite(normalised):
             self.rec.log("scalars/eval/normalised_score", rr.Scalars(float(normalised)))
+        self._log_kernel(agent)
         self.counts["evaluations"] += 1
         obs = self._last_obs
         if obs is None:
@@ -503,6 +515,7 @@ class RerunRecorder:
         series = [rrb.TimeSeriesView(origin=f"scalars/{p}", name=p.replace("/", ": ").replace("_", " "))
                   for p in ("train/episode_return", "eval/normalised_score", "eval/mean_score", "train/td_error",
                             "train/particles", "train/langevin_acceptance")]
+        series.append(rrb.TimeSeriesView(origin="scalars/field", name="field: scale (lengthscales, m₀)"))
         return rrb.Blueprint(
             rrb.Horizontal(rrb.Vertical(*left), rrb.Spatial3DView(origin="world", name="rollout"),
                            rrb.Vertical(*series), column_shares=[2, 2, 1]),

@@ -72,15 +72,16 @@ class FieldConfig(AgentConfig):
     particles are dense (issue 22; docs/design.md §3.6); 'fixed': m₀ = ``prior_mean``."""
     state_lengthscale: float = 1.0
     """Base lengthscale of every state dim: in units of the task's observation scale under 'fixed'
-    (times √(dim φ(s)) under 'sqrt_dim'), in units of the visited spread times √(dim φ(s)) under
-    'data'."""
+    (times √(dim φ(s)) under 'sqrt_dim'); under 'data' the factor on Scott's bandwidth
+    std_d·N^(−1/(D+4)) of the visited spread (kernel_lengthscales)."""
     action_lengthscale: float = 0.5
     """Initial lengthscale of every action dim, the box being [-1, 1] (multiplied by √d_a under
     ``lengthscale_rule='sqrt_dim'``)."""
     lengthscale_rule: str = "data"
-    """'data' (the default, issue 22): as 'sqrt_dim', with every state dim also scaled by the spread
-    of the states visited so far (running moments, refreshed every ``rescale_every`` decisions;
-    grl_bench.field.scale); 'fixed': the two lengthscales as given; 'sqrt_dim': each block's
+    """'data' (the default, issue 22): every state dim's lengthscale by Scott's bandwidth rule on
+    the spread of the states visited so far (running moments, refreshed every ``rescale_every``
+    decisions; grl_bench.field.scale), the action block as under 'sqrt_dim'; 'fixed': the two
+    lengthscales as given; 'sqrt_dim': each block's
     lengthscale grows with the square root of its dimension, so that two random points of a block
     stay at a comparable kernel distance as the dimension grows; 'sqrt_rest': as 'sqrt_dim',
     except that the state dims the task marks as deciding the reward (TaskInfo.reward_dims) keep
@@ -194,8 +195,10 @@ def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
     (the dimension-scaled lengthscale prior of high-dimensional Bayesian optimisation, Hvarfner et
     al. 2024). Either block may be empty (0 dims).
 
-    ``data``: ``sqrt_dim`` before any state was seen; :meth:`FieldCritic.rescale` then multiplies
-    every state dim by its visited spread (grl_bench.field.scale.data_lengthscales).
+    ``data``: ``sqrt_dim`` until the first rescale; from then on (:meth:`FieldCritic.rescale`) every
+    state dim gets Scott's bandwidth on its visited spread, ``state_lengthscale``·std_d·N^(−1/(D+4))
+    for N = ``capacity`` particles in D = state_dim + action_dim dims
+    (grl_bench.field.scale.data_lengthscales); the action block keeps ``sqrt_dim``'s (the box is known).
 
     ``sqrt_rest``: the state dims in ``reward_dims`` (those that decide the reward on their own,
     e.g. the reacher's target − fingertip) keep ℓ_s, the other R state dims get ℓ_s·√R, actions as
@@ -393,7 +396,8 @@ class FieldCritic:
         """The 'data' rule's lengthscales now: the state block from the visited spread, the action
         block as :func:`kernel_lengthscales` gives it."""
         ls = self.initial_lengthscales.copy()
-        ls[: self.state_dim] = self.scale.lengthscales(self.config.state_lengthscale)
+        ls[: self.state_dim] = self.scale.lengthscales(self.config.state_lengthscale, self.config.capacity,
+                                                       self.state_dim + self.action_dim)
         return ls
 
     def rescale(self) -> None:
