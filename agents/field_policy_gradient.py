@@ -74,7 +74,7 @@ import numpy as np
 
 from grl_bench.field import AssociateOrInsert, ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel, Array
-from grl_bench.parts.critic import kernel_lengthscales
+from grl_bench.parts.critic import DATA_RULES, kernel_lengthscales
 from grl_bench.parts.energy_policy import augment, sample_energy_policy, weighted_score_gradient
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
@@ -173,7 +173,7 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         if not np.isfinite(reward):
             raise ValueError(f"reward must be finite, got {reward}")
         phi = self.features(obs)
-        if self.critic.observe_state(phi) and self.config.lengthscale_rule == "data":
+        if self.critic.observe_state(phi) and self.config.lengthscale_rule in DATA_RULES:
             # the baseline's GP is over the states alone: it takes the critic's state lengthscales
             ls = self.critic.field.kernel.lengthscales[: self.obs_dim]
             self.value_field.set_kernel(dataclasses.replace(self.value_field.kernel, log_lengthscales=np.log(ls)))

@@ -65,7 +65,7 @@ from grl_bench.field.ard import ARDBounds, fit_ard
 from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.scale import StateScale
-from grl_bench.parts.critic import kernel_lengthscales
+from grl_bench.parts.critic import DATA_RULES, kernel_lengthscales
 from grl_bench.parts.dynamics_model import MultiOutputField
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
@@ -249,7 +249,7 @@ class SuccessorFeatureCritic:
         if not np.isfinite(r):
             raise ValueError(f"reward must be finite, got {r}")
         cfg = self.config
-        if cfg.lengthscale_rule == "data" and self.scale.observe(phi_s):
+        if cfg.lengthscale_rule in DATA_RULES and self.scale.observe(phi_s):
             self.rescale()
         fs = self.feature_state(phi_s, phi_s2)
         self.features.grow(fs)
@@ -313,8 +313,12 @@ class SuccessorFeatureCritic:
         """The 'data' rule's state lengthscales for ψ from the visited spread (one rebuild; as
         FieldCritic.rescale, without the prior-mean rule: ψ is a vector of feature sums, m₀ = 0)."""
         ls = self.initial_lengthscales.copy()
-        ls[: self.state_dim] = self.scale.lengthscales(self.config.state_lengthscale, self.config.capacity,
-                                                       self.state_dim + self.action_dim)
+        cfg = self.config
+        if cfg.lengthscale_rule == "data_per_dim":
+            ls[: self.state_dim] = self.scale.lengthscales(cfg.state_lengthscale, True, cfg.capacity,
+                                                           self.state_dim + self.action_dim)
+        else:
+            ls[: self.state_dim] = self.scale.lengthscales(cfg.data_lengthscale)
         self.psi.set_kernel(dataclasses.replace(self.psi.kernel, log_lengthscales=np.log(ls)))
         self.scale.rescales += 1
 

@@ -251,3 +251,33 @@ class StateBaselineKernel(_LogHyperparameters):
         Y = X if Y is None else Y
         k_s, k_a = self.factors(X, Y)
         return (self.signal_variance / (1.0 + self.baseline)) * k_s * (self.baseline + k_a)
+
+    @property
+    def theta(self) -> Array:
+        """The fitted hyperparameters in log space: [log ℓ_1..log ℓ_d, log σ_f²] (c is held)."""
+        return np.concatenate([self.log_lengthscales, [self.log_signal_variance]])
+
+    def with_theta(self, theta: Array) -> StateBaselineKernel:
+        """A copy with hyperparameters ``theta`` (log space, layout of :attr:`theta`)."""
+        theta = np.asarray(theta, dtype=np.float64)
+        return StateBaselineKernel(theta[:-1].copy(), float(theta[-1]), self.state_dim, self.baseline)
+
+    def gradient_theta(self, X: Array) -> tuple[Array, Array]:
+        """K = k(X, X) and ∂K/∂θ in log space, shape (n, n, d+1), for the ARD fit.
+
+        ∂K/∂log ℓ_d = K ∘ Δ_d² on a state dim (k_s multiplies both terms) and
+        σ_f² k_s k_a/(1+c) ∘ Δ_d² on an action dim (only the product term depends on it), with
+        Δ_d² = (x_d − x'_d)²/ℓ_d²; ∂K/∂log σ_f² = K.
+        """
+        X = _as_2d(X)
+        k_s, k_a = self.factors(X, X)
+        scale = self.signal_variance / (1.0 + self.baseline)
+        K = scale * k_s * (self.baseline + k_a)
+        scaled = X * np.exp(-self.log_lengthscales)
+        diff2 = (scaled[:, None, :] - scaled[None, :, :]) ** 2
+        sd = self.state_dim
+        grads = np.empty(X.shape[:1] * 2 + (self.dim + 1,))
+        grads[:, :, :sd] = K[:, :, None] * diff2[:, :, :sd]
+        grads[:, :, sd:-1] = (scale * k_s * k_a)[:, :, None] * diff2[:, :, sd:]
+        grads[:, :, -1] = K
+        return K, grads

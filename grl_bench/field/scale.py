@@ -1,4 +1,4 @@
-"""The field sets its own scale from the data it sees (issue 22; docs/design.md §3.6).
+"""The field sets its own scale from the data it sees (issue 22; docs/design.md §3.1).
 
 Two pieces, both pure NumPy:
 
@@ -7,9 +7,9 @@ Two pieces, both pure NumPy:
   stable in one pass), as deep-RL agents normalise their observations (SB3's ``VecNormalize``,
   SimBa's running normaliser). The particles stay in raw units; only the kernel's lengthscales
   move, so a rescale is one rebuild of the precision matrix.
-* :func:`data_lengthscales` — the state block's lengthscales from each dimension's visited
-  spread by Scott's bandwidth rule for a kernel smoother over the memory's particles, written
-  back in raw units.
+* :func:`block_lengthscales` — the state block's lengthscales by the √d rule on the block's
+  overall visited spread (the default 'data' rule), and :func:`data_lengthscales` — each
+  dimension's own by Scott's bandwidth rule on its visited spread ('data_per_dim').
 """
 
 from __future__ import annotations
@@ -88,6 +88,22 @@ def data_lengthscales(std: Array, base: float, n_points: int, dim: int, min_std:
     return base * np.maximum(std, min_std) * float(n_points) ** (-1.0 / (dim + 4))
 
 
+def block_lengthscales(std: Array, base: float, min_std: float = MIN_STD) -> Array:
+    """ℓ_d = base · √d · s̄ on every one of the d state dims, s̄ = √(mean_d std_d²) the RMS visited
+    spread of the block: the √d rule of high-dimensional GP regression (Hvarfner et al. 2024),
+    on the state block divided by its one overall visited spread.
+
+    One scale for the whole block keeps the dims' relative scales as φ(s) gives them, so a dim that
+    barely moves (a velocity near rest) is not stretched to the size of one that spans the arena,
+    which per-dim standardisation (:func:`data_lengthscales`) does.
+    """
+    std = np.asarray(std, dtype=np.float64).reshape(-1)
+    if base <= 0:
+        raise ValueError(f"base lengthscale must be > 0, got {base}")
+    rms = max(float(np.sqrt(np.mean(std**2))) if std.size else 1.0, min_std)
+    return np.full(std.shape[0], base * np.sqrt(max(std.shape[0], 1)) * rms)
+
+
 EARLY_RESCALES: tuple[int, ...] = (100, 250, 500)
 """States seen at the first rescales, before the regular period takes over."""
 
@@ -119,10 +135,13 @@ class StateScale:
             return np.ones(self.moments.dim)
         return np.maximum(self.moments.std, min_std)
 
-    def lengthscales(self, base: float, n_points: int, dim: int) -> Array:
-        """The 'data' rule's state lengthscales: Scott's rule on the visited spread for a smoother
-        over ``n_points`` particles in ``dim`` dims (:func:`data_lengthscales`)."""
-        return data_lengthscales(self.units(), base, n_points, dim)
+    def lengthscales(self, base: float, per_dim: bool = False, n_points: int = 1, dim: int = 1) -> Array:
+        """The state lengthscales from the visited spread: the block rule (:func:`block_lengthscales`),
+        or with ``per_dim`` Scott's rule on every dim's own spread for a smoother over
+        ``n_points`` particles in ``dim`` dims (:func:`data_lengthscales`)."""
+        if per_dim:
+            return data_lengthscales(self.units(), base, n_points, dim)
+        return block_lengthscales(self.units(), base)
 
     def state_dict(self) -> dict[str, object]:
         """Moments and counters."""

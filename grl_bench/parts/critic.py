@@ -69,21 +69,25 @@ class FieldConfig(AgentConfig):
     prior_mean_rule: str = "data"
     """'data': at every rescale m₀ becomes the mean of the particle values, so that away from the
     particles Q⁺ is the average value and ∇_θQ⁺ points to better-than-average actions, not to where
-    particles are dense (issue 22; docs/design.md §3.6); 'fixed': m₀ = ``prior_mean``."""
+    particles are dense (issue 22; docs/design.md §3.1); 'fixed': m₀ = ``prior_mean``."""
     state_lengthscale: float = 1.0
     """Base lengthscale of every state dim: in units of the task's observation scale under 'fixed'
-    (times √(dim φ(s)) under 'sqrt_dim'); under 'data' the factor on Scott's bandwidth
+    (times √(dim φ(s)) under 'sqrt_dim'); under 'data_per_dim' the factor on Scott's bandwidth
     std_d·N^(−1/(D+4)) of the visited spread (kernel_lengthscales)."""
     action_lengthscale: float = 0.5
     """Initial lengthscale of every action dim, the box being [-1, 1] (multiplied by √d_a under
     ``lengthscale_rule='sqrt_dim'``)."""
+    data_lengthscale: float = 0.5
+    """c of the 'data' rule: every state dim's lengthscale is c·√(dim φ(s))·(RMS visited spread of
+    φ(s)) (grl_bench.field.scale.block_lengthscales)."""
     lengthscale_rule: str = "data"
-    """'data' (the default, issue 22): every state dim's lengthscale by Scott's bandwidth rule on
-    the spread of the states visited so far (running moments, refreshed every ``rescale_every``
-    decisions; grl_bench.field.scale), the action block as under 'sqrt_dim'; 'fixed': the two
-    lengthscales as given; 'sqrt_dim': each block's
-    lengthscale grows with the square root of its dimension, so that two random points of a block
-    stay at a comparable kernel distance as the dimension grows; 'sqrt_rest': as 'sqrt_dim',
+    """'data' (the default, issue 22): the √d rule on the state block divided by the RMS spread of
+    the states visited so far (running moments, refreshed every ``rescale_every`` decisions;
+    grl_bench.field.scale), the action block as under 'sqrt_dim'; 'data_per_dim': every state
+    dim by Scott's bandwidth rule on its own visited spread; 'fixed': the two lengthscales as
+    given; 'sqrt_dim': each block's lengthscale grows with the square root of its dimension, so
+    that two random points of a block stay at a comparable kernel distance as the dimension grows;
+    'sqrt_rest': as 'sqrt_dim',
     except that the state dims the task marks as deciding the reward (TaskInfo.reward_dims) keep
     ``state_lengthscale`` and only the rest of φ(s) is widened, by √(their number)
     (kernel_lengthscales)."""
@@ -93,7 +97,7 @@ class FieldConfig(AgentConfig):
     scale_fit_width: float = 0.0
     """s > 0: at every rescale, a MAP fit of the lengthscales and σ_f² on standardised states and
     standardised particle values, with a log-normal prior of width s centred at the 'data' rule's
-    lengthscales (field.ard; needs the product kernel); 0 = no fit."""
+    lengthscales (field.ard; the product or the baseline kernel); 0 = no fit."""
     tau: float = 0.6
     """Association threshold τ of MemoryUpdate."""
     eta: float = 0.5
@@ -155,6 +159,7 @@ class FieldConfig(AgentConfig):
             "ard_prior_width": (self.ard_prior_width >= 0, "ard_prior_width >= 0"),
             "rescale_every": (self.rescale_every >= 1, "rescale_every >= 1"),
             "baseline_weight": (0 <= self.baseline_weight < 1e6, "0 <= baseline_weight < 1e6"),
+            "data_lengthscale": (self.data_lengthscale > 0, "data_lengthscale > 0"),
             "scale_fit_width": (self.scale_fit_width >= 0, "scale_fit_width >= 0"),
         })
         self._one_of("prior_mean_rule", PRIOR_MEAN_RULES)
@@ -165,18 +170,20 @@ class FieldConfig(AgentConfig):
             raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
                              f"action_kernel={self.action_kernel!r}: ARD fits the product kernel only "
                              f"(need ard_every=0)")
-        if self.action_kernel != "product" and self.scale_fit_width:
+        if self.action_kernel == "additive" and self.scale_fit_width:
             raise ValueError(f"invalid scale_fit_width={self.scale_fit_width!r} in {type(self).__name__} with "
-                             f"action_kernel={self.action_kernel!r}: the fit is of the product kernel only "
+                             f"action_kernel='additive': the fit is of the product and baseline kernels only "
                              f"(need scale_fit_width=0)")
 
     @property
     def rescales(self) -> bool:
         """Whether the critic rescales from the data (a 'data' lengthscale or prior-mean rule)."""
-        return self.lengthscale_rule == "data" or self.prior_mean_rule == "data"
+        return self.lengthscale_rule in DATA_RULES or self.prior_mean_rule == "data"
 
 
-LENGTHSCALE_RULES: tuple[str, ...] = ("data", "fixed", "sqrt_dim", "sqrt_rest")
+LENGTHSCALE_RULES: tuple[str, ...] = ("data", "data_per_dim", "fixed", "sqrt_dim", "sqrt_rest")
+DATA_RULES: tuple[str, ...] = ("data", "data_per_dim")
+"""The lengthscale rules that follow the visited states (FieldCritic.rescale)."""
 PRIOR_MEAN_RULES: tuple[str, ...] = ("data", "fixed")
 
 ACTION_KERNELS: tuple[str, ...] = ("product", "baseline", "additive")
@@ -195,10 +202,12 @@ def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
     (the dimension-scaled lengthscale prior of high-dimensional Bayesian optimisation, Hvarfner et
     al. 2024). Either block may be empty (0 dims).
 
-    ``data``: ``sqrt_dim`` until the first rescale; from then on (:meth:`FieldCritic.rescale`) every
-    state dim gets Scott's bandwidth on its visited spread, ``state_lengthscale``·std_d·N^(−1/(D+4))
-    for N = ``capacity`` particles in D = state_dim + action_dim dims
-    (grl_bench.field.scale.data_lengthscales); the action block keeps ``sqrt_dim``'s (the box is known).
+    ``data`` and ``data_per_dim``: ``sqrt_dim`` until the first rescale; from then on
+    (:meth:`FieldCritic.rescale`) every state dim gets ``data_lengthscale``·√state_dim·s̄, s̄ the
+    RMS visited spread of φ(s) (``data``; grl_bench.field.scale.block_lengthscales), or Scott's
+    bandwidth on its own visited spread, ``state_lengthscale``·std_d·N^(−1/(D+4)) for N =
+    ``capacity`` particles in D = state_dim + action_dim dims (``data_per_dim``;
+    grl_bench.field.scale.data_lengthscales). The action block keeps ``sqrt_dim``'s (the box is known).
 
     ``sqrt_rest``: the state dims in ``reward_dims`` (those that decide the reward on their own,
     e.g. the reacher's target − fingertip) keep ℓ_s, the other R state dims get ℓ_s·√R, actions as
@@ -396,12 +405,16 @@ class FieldCritic:
         """The 'data' rule's lengthscales now: the state block from the visited spread, the action
         block as :func:`kernel_lengthscales` gives it."""
         ls = self.initial_lengthscales.copy()
-        ls[: self.state_dim] = self.scale.lengthscales(self.config.state_lengthscale, self.config.capacity,
-                                                       self.state_dim + self.action_dim)
+        cfg = self.config
+        if cfg.lengthscale_rule == "data_per_dim":
+            ls[: self.state_dim] = self.scale.lengthscales(cfg.state_lengthscale, True, cfg.capacity,
+                                                           self.state_dim + self.action_dim)
+        else:
+            ls[: self.state_dim] = self.scale.lengthscales(cfg.data_lengthscale)
         return ls
 
     def rescale(self) -> None:
-        """Set the kernel's scale from the data (issue 22; docs/design.md §3.6), then rebuild P once.
+        """Set the kernel's scale from the data (issue 22; docs/design.md §3.1), then rebuild P once.
 
         Under ``lengthscale_rule='data'`` the state lengthscales follow the visited spread; under
         ``prior_mean_rule='data'`` m₀ becomes the mean particle value; with ``scale_fit_width`` a MAP
@@ -409,7 +422,7 @@ class FieldCritic:
         """
         cfg, f = self.config, self.field
         kernel = f.kernel
-        if cfg.lengthscale_rule == "data":
+        if cfg.lengthscale_rule in DATA_RULES:
             kernel = dataclasses.replace(kernel, log_lengthscales=np.log(self.rule_lengthscales()))
         if cfg.prior_mean_rule == "data" and f.size >= 2:
             f.prior_mean = float(f.memory.q.mean())
@@ -418,7 +431,7 @@ class FieldCritic:
         f.set_kernel(kernel)
         self.scale.rescales += 1
 
-    def _standardised_fit(self, kernel: ARDRBFKernel) -> ARDRBFKernel:
+    def _standardised_fit(self, kernel: ARDRBFKernel | StateBaselineKernel) -> ARDRBFKernel | StateBaselineKernel:
         """MAP fit of ℓ and σ_f² on a subset of the memory in standardised units: states divided by
         their visited spread, values centred at m₀ and divided by their spread; σ_n² held at the
         field's value in those units. The prior's centre is ``kernel``'s lengthscales (the rule's)."""
@@ -434,12 +447,14 @@ class FieldCritic:
         Z = f.memory.Z[sub] / unit
         y = (q[sub] - f.prior_mean) / sd_q
         centre = kernel.lengthscales / unit
-        start = ARDRBFKernel(np.log(centre), np.log(kernel.signal_variance / sd_q**2).clip(-4.6, 6.9))
+        start = dataclasses.replace(kernel, log_lengthscales=np.log(centre),
+                                    log_signal_variance=float(np.log(kernel.signal_variance / sd_q**2).clip(-4.6, 6.9)))
         bounds = ARDBounds(lengthscale=(cfg.ard_min_lengthscale, 20.0 * max(1.0, centre.max())),
                            signal_variance=(1e-2, cfg.ard_max_signal_variance))
         fitted, _, _ = fit_ard(start, f.noise_variance / sd_q**2, Z, y, bounds,
                                prior=LengthscalePrior(centre, cfg.scale_fit_width))
-        return ARDRBFKernel(fitted.log_lengthscales + np.log(unit), fitted.log_signal_variance + 2 * np.log(sd_q))
+        return dataclasses.replace(fitted, log_lengthscales=fitted.log_lengthscales + np.log(unit),
+                                   log_signal_variance=fitted.log_signal_variance + 2 * np.log(sd_q))
 
     def kernel_summary(self) -> dict[str, object]:
         """The scale the field uses now, per block (for the result file and the recording)."""
