@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 from grl_bench.field.kernel import ARDRBFKernel
-from grl_bench.field.scale import EARLY_RESCALES, MIN_STD, RunningMoments, StateScale, data_lengthscales
+from grl_bench.field.scale import (
+    EARLY_RESCALES,
+    MIN_STD,
+    RunningMoments,
+    StateScale,
+    block_lengthscales,
+    data_lengthscales,
+)
 from grl_bench.parts.critic import FieldConfig, FieldCritic
 from grl_bench.parts.langevin_policy import LangevinPolicy, LangevinPolicyConfig
 
@@ -37,6 +44,11 @@ def test_data_lengthscales_are_scotts_bandwidth_of_the_floored_spread() -> None:
         data_lengthscales(np.ones(2), 0.0, 10, 2)
 
 
+def test_block_lengthscales_are_c_sqrt_d_times_the_rms_spread() -> None:
+    std = np.array([3.0, 4.0, 0.0, 0.0])
+    np.testing.assert_allclose(block_lengthscales(std, 0.5), np.full(4, 0.5 * 2.0 * 2.5))
+
+
 def test_state_scale_schedule_is_early_then_periodic() -> None:
     s = StateScale(2, every=1000)
     due = [n for n in range(1, 3001) if s.observe(np.zeros(2) + n)]
@@ -61,8 +73,8 @@ def _feed(critic: FieldCritic, n: int, seed: int = 1) -> np.random.Generator:
 
 def test_rescaled_field_equals_the_dense_gpr_solve_on_standardised_inputs() -> None:
     """After rescales, Q⁺ is the GPR mean m₀ + k(u, U)(K_u + σ_n² I)⁻¹(q − m₀) in standardised
-    coordinates u (states divided by their visited spread), the kernel there being base·√d on
-    every state dim, with m₀ the mean particle value (the 'data' rules)."""
+    coordinates u (the state block divided by its RMS visited spread), the kernel there being
+    c·√d_s on every state dim, with m₀ the mean particle value (the default 'data' rules)."""
     critic = _critic()
     rng = _feed(critic, 520)  # past the rescales at 100, 250 and 500
     f = critic.field
@@ -70,8 +82,9 @@ def test_rescaled_field_equals_the_dense_gpr_solve_on_standardised_inputs() -> N
     critic.rescale()  # the scale of the 520 states seen, m₀ = mean particle value, one rebuild
     std = critic.scale.moments.std
     np.testing.assert_allclose(std, [0.1, 1.0, 5.0], rtol=0.15)
-    unit = np.concatenate([std, np.ones(2)])
-    ls_u = np.concatenate([np.full(3, 1000 ** (-1 / 9)), np.full(2, 0.5 * np.sqrt(2))])  # N = 1000, D = 5
+    rms = np.sqrt(np.mean(std**2))  # the block rule: one visited scale for the state block
+    unit = np.concatenate([np.full(3, rms), np.ones(2)])
+    ls_u = np.concatenate([np.full(3, 0.5 * np.sqrt(3)), np.full(2, 0.5 * np.sqrt(2))])
     np.testing.assert_allclose(f.kernel.lengthscales / unit, ls_u, rtol=1e-12)
     assert f.prior_mean == pytest.approx(float(f.memory.q.mean()), rel=1e-12)
     _feed(critic, 30, seed=2)  # incremental updates after the rebuild (no rescale is due at 550)
@@ -82,6 +95,13 @@ def test_rescaled_field_equals_the_dense_gpr_solve_on_standardised_inputs() -> N
     X = np.hstack([rng.normal(0.0, [0.1, 1.0, 5.0], (40, 3)), rng.uniform(-1, 1, (40, 2))])
     dense = f.prior_mean + k_u(X / unit, U) @ alpha
     np.testing.assert_allclose(f.value(X), dense, rtol=1e-8)
+
+
+def test_per_dim_rule_is_scotts_bandwidth_of_each_spread() -> None:
+    critic = _critic(lengthscale_rule="data_per_dim")
+    _feed(critic, 500)
+    std = critic.scale.moments.std
+    np.testing.assert_allclose(critic.field.kernel.lengthscales[:3], std * 1000 ** (-1 / 9), rtol=1e-12)
 
 
 def test_fixed_rules_never_rescale() -> None:
@@ -171,3 +191,49 @@ def test_gradient_scale_scales_the_drift(scale: float, sign: int) -> None:
         assert abs(drift) < 0.05
     else:
         assert sign * drift > 0.3
+
+
+def _baseline_field(c: float = 0.8):  # noqa: ANN202
+    from grl_bench.field import StateBaselineField, StateBaselineKernel
+
+    rng = np.random.default_rng(0)
+    kernel = StateBaselineKernel.from_lengthscales([0.7, 1.3, 0.4, 0.6], 2.0, 2, c)
+    field = StateBaselineField(kernel, capacity=40, noise_variance=0.3)
+    for _ in range(30):
+        field.insert(rng.normal(size=4), float(rng.normal()))
+    return field, kernel, rng.normal(size=(5, 4))
+
+
+def test_state_baseline_field_is_the_dense_gpr_mean_and_its_gradients_are_exact() -> None:
+    field, kernel, X = _baseline_field()
+    K = kernel(field.memory.Z) + 0.3 * np.eye(field.size)
+    np.testing.assert_allclose(field.value(X), kernel(X, field.memory.Z) @ np.linalg.solve(K, field.memory.q),
+                               rtol=1e-10)
+    _, g = field.value_and_action_gradient(X)
+    _, gq, _, gs = field.value_gradient_and_std(X)
+    np.testing.assert_allclose(gq, g, rtol=1e-12)
+    h = 1e-6
+    for d in range(2):
+        e = np.zeros(4)
+        e[2 + d] = h
+        fd = (field.value(X + e) - field.value(X - e)) / (2 * h)
+        np.testing.assert_allclose(g[:, d], fd, rtol=1e-6, atol=1e-8)
+        fd_std = (np.sqrt(field.posterior_variance(X + e)) - np.sqrt(field.posterior_variance(X - e))) / (2 * h)
+        np.testing.assert_allclose(gs[:, d], fd_std, rtol=1e-5, atol=1e-8)
+
+
+def test_state_baseline_kernel_at_c0_is_the_product_kernel_and_its_lml_gradient_is_exact() -> None:
+    from grl_bench.field import StateBaselineKernel
+    from grl_bench.field.ard import log_marginal_likelihood
+
+    field, kernel, X = _baseline_field()
+    product = ARDRBFKernel(kernel.log_lengthscales, kernel.log_signal_variance)
+    c0 = StateBaselineKernel(kernel.log_lengthscales, kernel.log_signal_variance, 2, 0.0)
+    np.testing.assert_allclose(c0(X, field.memory.Z), product(X, field.memory.Z), rtol=1e-12)
+    Z, y = field.memory.Z[:12], field.memory.q[:12]
+    _, grad = log_marginal_likelihood(kernel, 0.3, Z, y)
+    h = 1e-6
+    for j, e in enumerate(np.eye(kernel.dim + 1)):
+        up = log_marginal_likelihood(kernel.with_theta(kernel.theta + h * e), 0.3, Z, y)[0]
+        down = log_marginal_likelihood(kernel.with_theta(kernel.theta - h * e), 0.3, Z, y)[0]
+        assert grad[j] == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=1e-7)
