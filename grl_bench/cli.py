@@ -31,6 +31,9 @@ DEMO: dict[str, Any] = {
         "pg_lr": 30.0, "return_horizon": 20, "update_every": 25, "baseline": "value", "baseline_rate": 0.01,
         "value_capacity": 300, "score_chains": 8, "score_keep": 5, "max_energy_step": 4.0,
         "update_threshold": 0.001,
+        # issue 22's options, at the values that leave the demo as it was measured
+        "prior_mean_rule": "fixed", "data_lengthscale": 0.5, "rescale_every": 1000, "scale_fit_width": 0.0,
+        "baseline_weight": 1.0, "gradient_scale": 1.0, "train_gradient": True,
     },
 }
 """The default main job (``grl-bench demo``, ``make demo``): the direct field policy gradient

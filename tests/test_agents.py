@@ -99,11 +99,14 @@ def test_save_load_continue_gives_the_same_actions(name: str, tmp_path: Path) ->
 BEATS_RANDOM_BUDGET = {"grl_bench/PointMass-d2-v0": 15000, "grl_bench/Navigation-Polar-v0": 3000}
 EXPENSIVE = {"continuous_rf_sarsa", "field_policy_gradient", "rf_dyna", "rf_q_learning", "successor_field"}
 SHORT_BUDGET = {("grl_bench/PointMass-d2-v0", a): 5000 for a in EXPENSIVE} | {
-    ("grl_bench/Navigation-Polar-v0", a): 1500 for a in EXPENSIVE | {"learned_embedding", "staged_hybrid"}}
+    ("grl_bench/Navigation-Polar-v0", a): 1500
+    for a in EXPENSIVE - {"rf_dyna"} | {"learned_embedding", "staged_hybrid"}}
 """Agents that spend 3–10× more per decision (a max over θ′, a second GP, a vector field,
 MALA steps) get a shorter budget where a scan of their learning curves at seed 0 showed a
 clear pass at a third of it (evaluations every 1/6 of the standard budget); the assertion
-is the same."""
+is the same. rf_dyna on navigation takes the full budget since the field sets its own scale
+(issue 22): at seed 0 its best return by 1500 steps was 22.5 against a bar of 23.6, and 38.7 at
+3000."""
 
 
 @pytest.mark.parametrize("task_id", [t for t in BEATS_RANDOM_BUDGET if t in task_registry()])

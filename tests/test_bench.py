@@ -18,9 +18,11 @@ from grl_bench.harness.bench import (
     check_regression,
     execute,
     final_scores,
+    options_tag,
     plan,
     regress,
     result_path,
+    suite_orderings,
     write_baseline,
 )
 from grl_bench.harness.runner import RunConfig, load_result
@@ -29,7 +31,8 @@ TINY = dict(suite="smoke", families=["point_mass"], agents=["random", "continuou
 
 
 def _tiny() -> list:
-    return plan(**TINY)  # type: ignore[arg-type]
+    """Two agents × two seeds of the smoke suite, without its variants (the zero-gradient one)."""
+    return [c for c in plan(**TINY) if not c.agent_options]  # type: ignore[arg-type]
 
 
 def test_plan_expands_the_grid_and_rejects_bad_names() -> None:
@@ -138,7 +141,8 @@ def test_sigkilled_sweep_resumes_with_exactly_one_valid_result_per_run(tmp_path:
     proc.wait(timeout=60)
     done_before = len(list(tmp_path.glob("*__s*.json")))
     assert done_before < 4, "the kill interrupted the sweep"
-    cfgs = plan("smoke", families=["point_mass"], agents=["continuous_rf_sarsa"], seeds=[0, 1, 2, 3], steps=3000)
+    cfgs = [c for c in plan("smoke", families=["point_mass"], agents=["continuous_rf_sarsa"], seeds=[0, 1, 2, 3],
+                            steps=3000) if not c.agent_options]  # the variant runs after these (workers=1)
     counts = execute(cfgs, tmp_path, workers=1, progress=False)
     assert counts["skipped"] == done_before and counts["done"] == 4 - done_before
     files = sorted(tmp_path.glob("*__s*.json"))
@@ -150,8 +154,8 @@ def test_sigkilled_sweep_resumes_with_exactly_one_valid_result_per_run(tmp_path:
 
 def test_ray_executor_equals_local_executor(tmp_path: Path) -> None:
     pytest.importorskip("ray")
-    cfgs = plan(suite="smoke", families=["point_mass"], agents=["random", "continuous_rf_sarsa"], seeds=[0],
-                steps=300)
+    cfgs = [c for c in plan(suite="smoke", families=["point_mass"], agents=["random", "continuous_rf_sarsa"],
+                            seeds=[0], steps=300) if not c.agent_options]
     execute(cfgs, tmp_path / "local", workers=1, progress=False)
     counts = execute(cfgs, tmp_path / "ray", workers=2, executor="ray", progress=False)
     assert counts["done"] == 2
@@ -172,6 +176,27 @@ def test_regression_gate_passes_unchanged_and_fails_when_raised(tmp_path: Path) 
         e["mean"] += 10.0  # above anything the code can reach
     base.write_text(json.dumps(data))
     assert regress("smoke", base, tmp_path / "b", 1, False, "test", configs=cfgs) == 1
+
+
+def test_an_ordering_fails_the_gate_when_reversed(tmp_path: Path) -> None:
+    """A Langevin agent must not score below its own zero-gradient variant (issue 22): the gate
+    fails when the order of the two flips, whatever the tolerance of each entry."""
+    base = tmp_path / "b.json"
+    scores = {"t|a": [0.6, 0.6], "t|a[gradient_scale=0]": [0.5, 0.5]}
+    write_baseline(base, "smoke", scores, "cmd", [["t|a", "t|a[gradient_scale=0]"]])
+    assert check_regression(base, scores)[0]
+    ok, lines = check_regression(base, {"t|a": [0.58], "t|a[gradient_scale=0]": [0.59]})
+    assert not ok and "REVERSED" in lines[-1]
+    assert not check_regression(base, {"t|a": [0.6]})[0]  # the variant is missing
+
+
+def test_the_smoke_suites_orderings_name_entries_of_the_suite() -> None:
+    keys = {f"{c.task}|{c.agent}" + (f"[{options_tag(c.agent_options)}]" if c.agent_options else "")
+            for c in plan("smoke")}
+    pairs = suite_orderings("smoke")
+    assert pairs, "the smoke suite checks its Langevin agent against its zero-gradient variant"
+    for better, than in pairs:
+        assert better in keys and than in keys
 
 
 def test_check_regression_tolerance_from_seed_spread(tmp_path: Path) -> None:

@@ -237,3 +237,13 @@ def test_state_baseline_kernel_at_c0_is_the_product_kernel_and_its_lml_gradient_
         up = log_marginal_likelihood(kernel.with_theta(kernel.theta + h * e), 0.3, Z, y)[0]
         down = log_marginal_likelihood(kernel.with_theta(kernel.theta - h * e), 0.3, Z, y)[0]
         assert grad[j] == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=1e-7)
+
+
+def test_train_gradient_off_drops_the_drift_in_training_only() -> None:
+    cfg = LangevinPolicyConfig(train_gradient=False, step_size=0.02, temperature=0.01, langevin_steps=10,
+                               n_chains=256)
+    policy = LangevinPolicy(_Slope(), cfg, 2, -1.0, 1.0)  # type: ignore[arg-type]
+    _, train = policy.sample(np.zeros(1), np.random.default_rng(0))
+    _, greedy = policy.sample(np.zeros(1), np.random.default_rng(0), greedy=True)
+    assert abs(float((train.final[:, 0] - train.points[0, :, 0]).mean())) < 0.05
+    assert float((greedy.final[:, 0] - greedy.points[0, :, 0]).mean()) > 0.3

@@ -328,13 +328,29 @@ def final_scores(out_dir: Path, configs: list[RunConfig]) -> dict[str, list[floa
     return scores
 
 
-def write_baseline(path: Path, suite: str, scores: dict[str, list[float]], command: str) -> None:
+def suite_orderings(suite: str) -> list[list[str]]:
+    """The suite's orderings over every family: pairs [better, than] of score keys (as
+    :func:`final_scores` names them) where the first entry's mean must not fall below the second's
+    — e.g. a Langevin agent against its own zero-gradient variant (issue 22)."""
+    pairs: list[list[str]] = []
+    for fam in sweep_families():
+        spec = load_sweep(fam)["suites"].get(suite) or {}
+        for pair in spec.get("orderings", []):
+            if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(k, str) for k in pair)):
+                raise ValueError(f"ordering {pair!r} of suite {suite!r} ({fam}) is not [better_key, than_key]")
+            pairs.append(pair)
+    return pairs
+
+
+def write_baseline(path: Path, suite: str, scores: dict[str, list[float]], command: str,
+                   orderings: list[list[str]] | None = None) -> None:
     """Write the regression baseline (explicit command; commit its output)."""
     entries = {k: {"mean": float(np.mean(v)), "std": float(np.std(v)), "scores": v} for k, v in sorted(scores.items())}
     atomic_write_json(path, {"schema": REGRESSION_SCHEMA, "suite": suite, "git_commit": git_commit(),
                              "date": utc_now(), "command": command,
                              "versions": package_versions(),
-                             "tolerance": {"k_std": 2.0, "floor": 0.05}, "entries": entries})
+                             "tolerance": {"k_std": 2.0, "floor": 0.05}, "entries": entries,
+                             "orderings": orderings or []})
 
 
 def check_regression(baseline_path: Path, scores: dict[str, list[float]]) -> tuple[bool, list[str]]:
@@ -355,6 +371,14 @@ def check_regression(baseline_path: Path, scores: dict[str, list[float]]) -> tup
         fell = now < entry["mean"] - tol
         ok &= not fell
         lines.append(f"{key:58s} {entry['mean']:9.3f} {tol:6.3f} {now:9.3f}  {'FELL' if fell else 'ok'}")
+    for better, than in base.get("orderings", []):  # absent in baselines written before issue 22
+        if better not in scores or than not in scores:
+            lines.append(f"ordering {better} >= {than}: MISSING")
+            ok = False
+            continue
+        b, t = float(np.mean(scores[better])), float(np.mean(scores[than]))
+        ok &= b >= t
+        lines.append(f"ordering {better} ({b:.3f}) >= {than} ({t:.3f}): {'ok' if b >= t else 'REVERSED'}")
     return ok, lines
 
 
@@ -369,7 +393,9 @@ def regress(suite: str, baseline: Path, out_dir: Path, workers: int, update: boo
         return 1
     scores = final_scores(out_dir, configs)
     if update:
-        write_baseline(baseline, suite, scores, command)
+        # the orderings among the runs done (a subset of the suite cannot check the others)
+        pairs = [p for p in suite_orderings(suite) if p[0] in scores and p[1] in scores]
+        write_baseline(baseline, suite, scores, command, pairs)
         print(f"regress: baseline written to {baseline} ({len(scores)} entries, {time.perf_counter() - t0:.0f} s)")
         return 0
     if not Path(baseline).exists():

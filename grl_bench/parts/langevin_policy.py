@@ -70,6 +70,10 @@ class LangevinPolicyConfig(FieldConfig):
     temperature_spread: float = 0.0
     """κ: λ of each decision = κ · sd of the energy over the chains' starts, ε scaled by the same
     ratio so the noise stays √(2ελ) (0 = the fixed λ = ``temperature``)."""
+    train_gradient: bool = True
+    """False: the training chains drop ∇_θ (random walks from their starts, so the behaviour policy
+    explores as under ``gradient_scale=0``) while greedy evaluation keeps ``gradient_scale``'s
+    drift (the issue-22 ablation that separates exploration from exploitation)."""
     gradient_scale: float = 1.0
     """Factor on ∇_θ of the energy in every Langevin step: 1 is the sampler of the chapter; 0 is
     the ablation of issue 22 (the chains become random walks and only the selection by Q⁺ is left;
@@ -150,8 +154,9 @@ class LangevinPolicy:
             energy = self.critic.value_and_grad_fn(phi_s)
         else:
             energy = self.critic.optimistic_value_and_grad_fn(phi_s, cfg.ucb_bonus)
-        if cfg.gradient_scale != 1.0:
-            energy = _scaled_gradient(energy, cfg.gradient_scale)
+        scale = cfg.gradient_scale if greedy or cfg.train_gradient else 0.0
+        if scale != 1.0:
+            energy = _scaled_gradient(energy, scale)
         start = None
         if cfg.temperature_spread > 0:
             theta0 = np.clip(theta0, self.low, self.high)
