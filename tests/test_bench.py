@@ -194,7 +194,7 @@ def test_the_smoke_suites_orderings_name_entries_of_the_suite() -> None:
     keys = {f"{c.task}|{c.agent}" + (f"[{options_tag(c.agent_options)}]" if c.agent_options else "")
             for c in plan("smoke")}
     pairs = suite_orderings("smoke")
-    assert pairs, "the smoke suite checks its Langevin agent against its zero-gradient variant"
+    assert pairs, "the smoke suite checks its Langevin agent against its reversed-gradient variant"
     for better, than in pairs:
         assert better in keys and than in keys
 
