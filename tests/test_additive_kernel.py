@@ -131,7 +131,7 @@ def test_critic_option_builds_the_additive_field_and_refuses_ard_and_bad_names()
     assert isinstance(FieldCritic(D_S, D_A, FieldConfig(), np.random.default_rng(0)).field.kernel, ARDRBFKernel)
     with pytest.raises(ValueError, match="ard_every=500.*additive"):
         FieldConfig(action_kernel="additive", ard_every=500)
-    with pytest.raises(ValueError, match="action_kernel='sum'.*'product', 'additive'"):
+    with pytest.raises(ValueError, match="action_kernel='sum'.*'product', 'baseline', 'additive'"):
         FieldConfig(action_kernel="sum")
     with pytest.raises(ValueError, match="state_dim=3"):
         AdditiveActionKernel(np.zeros(3), 0.0, 3)

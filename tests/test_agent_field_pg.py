@@ -116,7 +116,9 @@ def test_support_insertion_of_the_field_value_leaves_the_field_unchanged() -> No
 
 def test_policy_gradient_learns_a_contextual_bandit() -> None:
     env = make_env("grl_bench/PointMass-d2-v0")
-    agent = FieldPolicyGradient(env, FieldPolicyGradientConfig(update_every=10), seed=0)
+    # the scale as the test was written for: its states have no velocity and 200 one-decision
+    # episodes, not what the visited-state rule of issue 22 is measured on
+    agent = FieldPolicyGradient(env, FieldPolicyGradientConfig(update_every=10, lengthscale_rule="fixed"), seed=0)
     rng = np.random.default_rng(1)
 
     def reward(obs: np.ndarray, a: np.ndarray) -> float:

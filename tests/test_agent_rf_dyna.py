@@ -179,11 +179,12 @@ def test_agent_plans_with_the_model(plan_actions: str) -> None:
 @pytest.mark.parametrize("plan_inserts", [False, True])
 def test_simulated_transitions_insert_only_when_allowed(plan_inserts: bool) -> None:
     env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
+    # at the fixed scale, where simulated points fall outside the particles' association radius
     agent = RFDyna(env, RFDynaConfig(plan_inserts=plan_inserts, plan_min_particles=20, plan_steps=0,
-                                     replay_per_step=0, plan_max_variance=1.0), seed=2)
+                                     replay_per_step=0, plan_max_variance=1.0, lengthscale_rule="fixed"), seed=2)
     _drive(agent, 60)
     agent.config = RFDynaConfig(plan_inserts=plan_inserts, plan_min_particles=20, plan_steps=64,
-                                replay_per_step=0, plan_max_variance=1.0)
+                                replay_per_step=0, plan_max_variance=1.0, lengthscale_rule="fixed")
     before = agent.particle_count
     agent.plan()
     assert (agent.particle_count > before) == plan_inserts

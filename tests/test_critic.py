@@ -52,7 +52,7 @@ def test_vectorised_nstep_targets_equal_the_loop(filled: int, n: int) -> None:
 def test_lengthscale_rules() -> None:
     from grl_bench.parts.critic import FieldConfig, FieldCritic, kernel_lengthscales
 
-    fixed = kernel_lengthscales(FieldConfig(), 16, 8)
+    fixed = kernel_lengthscales(FieldConfig(lengthscale_rule="fixed"), 16, 8)
     np.testing.assert_array_equal(fixed, np.r_[np.full(16, 1.0), np.full(8, 0.5)])
     rule = kernel_lengthscales(FieldConfig(lengthscale_rule="sqrt_dim"), 16, 8)
     np.testing.assert_allclose(rule, np.r_[np.full(16, 4.0), np.full(8, 0.5 * np.sqrt(8))])
@@ -65,7 +65,9 @@ def test_lengthscale_rules() -> None:
     critic = FieldCritic(3, 2, FieldConfig(lengthscale_rule="sqrt_dim", state_lengthscale=2.0),
                          np.random.default_rng(0))
     np.testing.assert_allclose(critic.field.kernel.lengthscales, [2 * np.sqrt(3)] * 3 + [0.5 * np.sqrt(2)] * 2)
-    with pytest.raises(ValueError, match="lengthscale_rule='sqrt'.*'fixed', 'sqrt_dim', 'sqrt_rest'"):
+    # the default 'data' rule starts as sqrt_dim, before the first rescale from the visited states
+    np.testing.assert_array_equal(kernel_lengthscales(FieldConfig(), 16, 8), rule)
+    with pytest.raises(ValueError, match="lengthscale_rule='sqrt'.*'data', 'data_per_dim', 'fixed', 'sqrt_dim'"):
         FieldConfig(lengthscale_rule="sqrt")
 
 
