@@ -12,6 +12,7 @@ grl_bench.harness.scoring), and every cell where the variant's mean falls below 
 from __future__ import annotations
 
 import argparse
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -19,6 +20,22 @@ import numpy as np
 
 from grl_bench.harness.results import load_result
 from grl_bench.harness.scoring import interquartile_mean, probability_of_improvement
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import ablate  # noqa: E402  (a sibling script, not a package)
+
+
+def cell_tables(d: Path) -> str:
+    """Per-seed table of one ablation directory (ablate's report), with the runs' commits and budget."""
+    results = [load_result(p) for p in sorted(Path(d).glob("*/*.json"))]
+    tasks = sorted({r.config.task for r in results})
+    agents = sorted({r.config.agent for r in results})
+    seeds = sorted({r.config.seed for r in results})
+    variants = [ablate.Variant(n, ()) for n in sorted({Path(r.path).parent.name for r in results if r.path})]
+    commits = sorted({f"{r.provenance.git_commit}" for r in results})
+    steps = sorted({r.config.steps for r in results})
+    head = f"`{d}`: {len(results)} runs, env steps {', '.join(map(str, steps))}, commit {', '.join(commits)}"
+    return head + "\n\n" + ablate.report(tasks, agents, seeds, variants, Path(d))
 
 
 def collect(dirs: list[Path]) -> dict[str, dict[tuple[str, str], dict[int, float]]]:
@@ -39,6 +56,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("dirs", nargs="+", type=Path, help="ablation output directories (one subdirectory per variant)")
     ap.add_argument("--reference", default="fixed", help="the variant the others are compared with")
     args = ap.parse_args(argv)
+    for d in args.dirs:
+        print(cell_tables(d) + "\n")
     data = collect(args.dirs)
     if args.reference not in data:
         raise SystemExit(f"no variant {args.reference!r} under {args.dirs}; found {sorted(data)}")
