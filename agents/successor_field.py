@@ -65,7 +65,7 @@ from grl_bench.field.ard import ARDBounds, fit_ard
 from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.scale import StateScale
-from grl_bench.parts.critic import DATA_RULES, kernel_lengthscales
+from grl_bench.parts.critic import DATA_RULES, kernel_lengthscales, kernel_summary, rule_lengthscales
 from grl_bench.parts.dynamics_model import MultiOutputField
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
 
@@ -312,24 +312,13 @@ class SuccessorFeatureCritic:
     def rescale(self) -> None:
         """The 'data' rule's state lengthscales for ψ from the visited spread (one rebuild; as
         FieldCritic.rescale, without the prior-mean rule: ψ is a vector of feature sums, m₀ = 0)."""
-        ls = self.initial_lengthscales.copy()
-        cfg = self.config
-        if cfg.lengthscale_rule == "data_per_dim":
-            ls[: self.state_dim] = self.scale.lengthscales(cfg.state_lengthscale, True, cfg.capacity,
-                                                           self.state_dim + self.action_dim)
-        else:
-            ls[: self.state_dim] = self.scale.lengthscales(cfg.data_lengthscale)
+        ls = rule_lengthscales(self.config, self.scale, self.initial_lengthscales, self.action_dim)
         self.psi.set_kernel(dataclasses.replace(self.psi.kernel, log_lengthscales=np.log(ls)))
         self.scale.rescales += 1
 
     def kernel_summary(self) -> dict[str, object]:
         """The scale of ψ's kernel now, per block (as FieldCritic.kernel_summary)."""
-        ls = self.psi.kernel.lengthscales
-        return {"state_lengthscales": [float(x) for x in ls[: self.state_dim]],
-                "action_lengthscales": [float(x) for x in ls[self.state_dim:]],
-                "signal_variance": float(self.psi.kernel.signal_variance),
-                "noise_variance": float(self.psi.noise_variance), "prior_mean": 0.0,
-                "rescales": int(self.scale.rescales)}
+        return kernel_summary(self.psi.kernel, self.state_dim, self.psi.noise_variance, 0.0, self.scale.rescales)
 
     def fit_hyperparameters(self) -> float | None:
         """ARD on the Q⁺ values Ψ w of a random particle subset; returns the LML or None."""

@@ -173,14 +173,16 @@ class ReinforcementField:
         K *= self._sf2
         return K
 
-    def _particle_rbf(self, A: Array) -> Array:
+    def _particle_rbf(self, A: Array, dims: slice | None = None) -> Array:
         """exp(−½ ‖a − z_i/ℓ‖²) over :attr:`_rbf_dims` for scaled query rows A, against every
-        particle, shape (n, N): from the cached z_i/ℓ and ‖z_i/ℓ‖², in place in one buffer."""
+        particle, shape (n, N): from the cached z_i/ℓ and ‖z_i/ℓ‖², in place in one buffer. With
+        ``dims``, over those dims of z instead (their ‖z_i/ℓ‖² formed here, not cached)."""
         n = self.size
-        K = A @ self._scaled[:n, self._rbf_dims].T
+        P = self._scaled[:n, self._rbf_dims if dims is None else dims]
+        K = A @ P.T
         K *= -2.0
         K += (A * A).sum(1)[:, None]
-        K += self._sqnorm[:n]
+        K += self._sqnorm[:n] if dims is None else (P * P).sum(1)
         np.maximum(K, 0.0, out=K)
         K *= -0.5
         np.exp(K, out=K)
@@ -616,15 +618,7 @@ class StateBaselineField(ReinforcementField):
         sd, n = self.state_dim, self.size
         A = Z * self._inv_ls
         E_s = self._particle_rbf(A[:, :sd]) if sd else np.ones((Z.shape[0], n))
-        Pa = self._scaled[:n, sd:]
-        E_a = A[:, sd:] @ Pa.T
-        E_a *= -2.0
-        E_a += (A[:, sd:] ** 2).sum(1)[:, None]
-        E_a += (Pa * Pa).sum(1)
-        np.maximum(E_a, 0.0, out=E_a)
-        E_a *= -0.5
-        np.exp(E_a, out=E_a)
-        return E_s, E_a
+        return E_s, self._particle_rbf(A[:, sd:], self.action_dims)
 
     def cross_kernel(self, Z: Array) -> Array:
         """k(Z, z_i) against every particle, shape (n, N)."""

@@ -142,7 +142,21 @@ class ARDRBFKernel(_LogHyperparameters):
 
 
 @dataclass
-class AdditiveActionKernel(_LogHyperparameters):
+class _StateActionHyperparameters(_LogHyperparameters):
+    """The hyperparameters of a kernel that treats the state block (the first ``state_dim`` dims
+    of z) and the action block differently; it needs at least one action dim."""
+
+    state_dim: int = 0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 0 <= self.state_dim < self.log_lengthscales.shape[0]:
+            raise ValueError(f"state_dim={self.state_dim} must be in [0, {self.log_lengthscales.shape[0]}) "
+                             f"(the kernel needs at least one action dim)")
+
+
+@dataclass
+class AdditiveActionKernel(_StateActionHyperparameters):
     """An RBF kernel in the state, additive over the action coordinates (issue 12):
 
         k(z, z') = σ_f² k_s(s, s') · (1/d_a) Σ_j exp(−½ (θ_j − θ'_j)²/ℓ_j²),
@@ -160,14 +174,6 @@ class AdditiveActionKernel(_LogHyperparameters):
         log_signal_variance: log σ_f².
         state_dim: how many leading dims of z are the state.
     """
-
-    state_dim: int = 0
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not 0 <= self.state_dim < self.log_lengthscales.shape[0]:
-            raise ValueError(f"state_dim={self.state_dim} must be in [0, {self.log_lengthscales.shape[0]}) "
-                             f"(the kernel needs at least one action dim)")
 
     @classmethod
     def from_lengthscales(cls, lengthscales: Array, signal_variance: float, state_dim: int) -> AdditiveActionKernel:
@@ -197,7 +203,7 @@ class AdditiveActionKernel(_LogHyperparameters):
 
 
 @dataclass
-class StateBaselineKernel(_LogHyperparameters):
+class StateBaselineKernel(_StateActionHyperparameters):
     """The product RBF plus a state-only term (issue 22):
 
         k(z, z') = σ_f² k_s(s, s') (c + k_a(θ, θ')) / (1 + c),
@@ -217,14 +223,10 @@ class StateBaselineKernel(_LogHyperparameters):
         baseline: c ≥ 0, the weight of the state-only term.
     """
 
-    state_dim: int = 0
     baseline: float = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not 0 <= self.state_dim < self.log_lengthscales.shape[0]:
-            raise ValueError(f"state_dim={self.state_dim} must be in [0, {self.log_lengthscales.shape[0]}) "
-                             f"(the kernel needs at least one action dim)")
         if not (np.isfinite(self.baseline) and self.baseline >= 0):
             raise ValueError(f"baseline weight must be finite and >= 0, got {self.baseline}")
 

@@ -234,6 +234,29 @@ def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
     return np.concatenate([state, np.full(action_dim, ls_a)])
 
 
+def rule_lengthscales(config: FieldConfig, scale: StateScale, initial: Array, action_dim: int) -> Array:
+    """A 'data' rule's lengthscales now: ``initial`` (kernel_lengthscales) with the state block from
+    the visited spread in ``scale`` — the block rule, or Scott's per dim under 'data_per_dim' for a
+    smoother over ``capacity`` particles in state_dim + action_dim dims."""
+    ls = np.array(initial, dtype=np.float64)
+    d_s = scale.moments.dim
+    if config.lengthscale_rule == "data_per_dim":
+        ls[:d_s] = scale.lengthscales(config.state_lengthscale, True, config.capacity, d_s + action_dim)
+    else:
+        ls[:d_s] = scale.lengthscales(config.data_lengthscale)
+    return ls
+
+
+def kernel_summary(kernel: ARDRBFKernel | StateBaselineKernel | AdditiveActionKernel, state_dim: int,
+                   noise_variance: float, prior_mean: float, rescales: int) -> dict[str, object]:
+    """A field's scale, per block, as result files and recordings carry it (Evaluation.kernel)."""
+    ls = kernel.lengthscales
+    return {"state_lengthscales": [float(x) for x in ls[:state_dim]],
+            "action_lengthscales": [float(x) for x in ls[state_dim:]],
+            "signal_variance": float(kernel.signal_variance), "noise_variance": float(noise_variance),
+            "prior_mean": float(prior_mean), "rescales": int(rescales)}
+
+
 SEED_PRESET = {"replay_per_step": 0, "n_step": 1, "ard_every": 500}
 """Overrides that make a field agent follow the chapter's pseudocode literally (online, 1-step)."""
 
@@ -401,18 +424,6 @@ class FieldCritic:
         self.rescale()
         return True
 
-    def rule_lengthscales(self) -> Array:
-        """The 'data' rule's lengthscales now: the state block from the visited spread, the action
-        block as :func:`kernel_lengthscales` gives it."""
-        ls = self.initial_lengthscales.copy()
-        cfg = self.config
-        if cfg.lengthscale_rule == "data_per_dim":
-            ls[: self.state_dim] = self.scale.lengthscales(cfg.state_lengthscale, True, cfg.capacity,
-                                                           self.state_dim + self.action_dim)
-        else:
-            ls[: self.state_dim] = self.scale.lengthscales(cfg.data_lengthscale)
-        return ls
-
     def rescale(self) -> None:
         """Set the kernel's scale from the data (issue 22; docs/design.md §3.1), then rebuild P once.
 
@@ -423,7 +434,8 @@ class FieldCritic:
         cfg, f = self.config, self.field
         kernel = f.kernel
         if cfg.lengthscale_rule in DATA_RULES:
-            kernel = dataclasses.replace(kernel, log_lengthscales=np.log(self.rule_lengthscales()))
+            ls = rule_lengthscales(cfg, self.scale, self.initial_lengthscales, self.action_dim)
+            kernel = dataclasses.replace(kernel, log_lengthscales=np.log(ls))
         if cfg.prior_mean_rule == "data" and f.size >= 2:
             f.prior_mean = float(f.memory.q.mean())
         if cfg.scale_fit_width > 0 and f.size >= 10:
@@ -459,11 +471,7 @@ class FieldCritic:
     def kernel_summary(self) -> dict[str, object]:
         """The scale the field uses now, per block (for the result file and the recording)."""
         f = self.field
-        ls = f.kernel.lengthscales
-        return {"state_lengthscales": [float(x) for x in ls[: self.state_dim]],
-                "action_lengthscales": [float(x) for x in ls[self.state_dim:]],
-                "signal_variance": float(f.kernel.signal_variance), "noise_variance": float(f.noise_variance),
-                "prior_mean": float(f.prior_mean), "rescales": int(self.scale.rescales)}
+        return kernel_summary(f.kernel, self.state_dim, f.noise_variance, f.prior_mean, self.scale.rescales)
 
     def fit_hyperparameters(self) -> float | None:
         """ARD on a random subset of the memory (docs/design.md §3); returns the LML or None."""
