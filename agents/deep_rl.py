@@ -15,10 +15,22 @@ This module drives them from the suite's :class:`~grl_bench.agent.Agent` protoco
 * The one difference from skrl's loop is the suite's SARSA order: a′ is sampled before the
   update of decision t (skrl samples it after), i.e. with a policy one gradient step older.
 
-Hyperparameters are skrl's published defaults (``SAC_CFG`` / ``TD3_CFG``); what skrl leaves
-to the user (the networks, the replay size, TD3's noises) is taken from skrl's Gymnasium
-Pendulum examples (``examples/gymnasium/jax_gymnasium_pendulum_{sac,td3}.py``). The README
-("Reference baselines") has the table and the reasons for each deviation.
+One configuration for every task, each from a named published baseline (docs/baselines.md
+has the table, the sources and the measurements against the published scores):
+
+* ``sac``: SimBa's SAC baseline (Lee et al. 2025, SonyResearch/simba ``configs/agent/sac.yaml``,
+  ``configs/base.yaml``): 256-256 ReLU MLPs, orthogonal initialisation, Adam 3·10⁻⁴, batch 256,
+  replay 10⁶, α₀ = 1 with target entropy −d_a, τ = 0.005, γ = 0.99, a state-dependent log σ
+  in [−10, 2], 5000 random decisions before the first update, then 2 gradient steps per
+  decision (SimBa's ``updates_per_interaction_step``; one per env step at its action repeat 2).
+* ``td3``: Fujimoto et al. 2018 (Table 3): 400-300 ReLU MLPs, Adam 10⁻³, batch 100, replay 10⁶,
+  exploration N(0, 0.1), target smoothing N(0, 0.2) clipped at 0.5, policy delay 2, and the
+  same schedule as ``sac`` (the paper's 10,000 random env steps are 5000 decisions at repeat
+  2; one gradient step per env step).
+* The warm-up and the first gradient step are capped at 10 % of the run's decisions
+  (``warmup_fraction``; SimBa's 5000 are 10 % of its 50,000 decisions at 100k env steps), so a
+  run with few decisions (navigation's 5000) is not all warm-up; the first gradient step waits
+  for one full batch.
 
 Rules chosen here (each measured or checked in the skrl 2.1.1 source):
 
@@ -44,7 +56,7 @@ Rules chosen here (each measured or checked in the skrl 2.1.1 source):
   sampling without replacement as skrl's ``RandomMemory``, which keeps JAX arrays (every
   write copies the buffer, every batch is five eager gathers: half a decision's time here).
   Target networks are soft-updated by one compiled call (:class:`JitPolyak`), same formula.
-* **Observations** are fed as the env gives them (skrl's default: no preprocessor); the
+* **Observations** are fed as the env gives them (SimBa's SAC: ``normalize_observation: false``); the
   reward is the runner's decision reward (the mean control-step reward of the decision).
 * **Threads**: importing this module before jax sets ``JAX_PLATFORMS=cpu`` and a one-thread
   XLA CPU client (``PJRT_NPROC=1``, plus ``--xla_cpu_multi_thread_eigen=false``), unless
@@ -123,20 +135,29 @@ class JitPolyak:
                 params=_polyak(self.state_dict.params, model.state_dict.params, jnp.float32(polyak)))
 
 
-def _mlp(x: Any, hidden: tuple[int, ...]) -> Any:
+def _mlp(x: Any, hidden: tuple[int, ...], init: Any) -> Any:
     for h in hidden:
-        x = nn.relu(nn.Dense(h)(x))
+        x = nn.relu(nn.Dense(h, kernel_init=init)(x))
     return x
+
+
+def _initialisers(orthogonal: bool) -> tuple[Any, Any]:
+    """(hidden, output) kernel initialisers: SimBa's orthogonal ones (gain √2 before a ReLU, 1 for
+    a head), or Flax's default (LeCun normal) for both."""
+    if orthogonal:
+        return nn.initializers.orthogonal(float(np.sqrt(2.0))), nn.initializers.orthogonal(1.0)
+    default = nn.initializers.lecun_normal()
+    return default, default
 
 
 LOG_SQRT_2PI = 0.5 * float(np.log(2.0 * np.pi))
 
 
 @jax.jit
-def _squashed_gaussian(loc: Any, log_std: Any, min_log_std: float, max_log_std: float, centre: float, half: float,
+def _squashed_gaussian(loc: Any, log_std: Any, centre: float, half: float,
                        key: Any) -> tuple[Any, Any, Any, Any]:
     """a = c + h·tanh(u), u ~ N(loc, σ²); log π(a) with the tanh change of variables (Haarnoja et al. 2018, App. C)."""
-    log_std = jnp.broadcast_to(jnp.clip(log_std, min_log_std, max_log_std), loc.shape)
+    log_std = jnp.broadcast_to(log_std, loc.shape)
     std = jnp.exp(log_std)
     eps = jax.random.normal(key, loc.shape)
     u = loc + std * eps
@@ -157,8 +178,8 @@ class SquashedGaussianMixin:
     read their key from Python state, which a ``jax.jit`` trace freezes into a constant.
     """
 
-    def __init__(self, *, low: float, high: float, min_log_std: float, max_log_std: float) -> None:
-        self._sq = ((high + low) / 2.0, (high - low) / 2.0, min_log_std, max_log_std)
+    def __init__(self, *, low: float, high: float) -> None:
+        self._sq = ((high + low) / 2.0, (high - low) / 2.0)
         flax.linen.Module.__post_init__(self)  # as skrl's mixins: the Model's own __init__ bypasses Flax's
 
     def act(self, inputs: dict[str, Any], *, role: str = "",
@@ -168,8 +189,8 @@ class SquashedGaussianMixin:
         if key is None:
             raise ValueError("SquashedGaussianMixin needs a PRNG key in inputs['states'] (KeyStream)")
         loc, outputs = self.apply(self.state_dict.params if params is None else params, inputs, role)
-        centre, half, lo, hi = self._sq
-        actions, log_prob, mean, log_std = _squashed_gaussian(loc, outputs["log_std"], lo, hi, centre, half, key)
+        centre, half = self._sq
+        actions, log_prob, mean, log_std = _squashed_gaussian(loc, outputs["log_std"], centre, half, key)
         outputs.update(log_prob=log_prob, mean_actions=mean, log_std=log_std, stddev=jnp.exp(log_std))
         return actions, outputs
 
@@ -192,28 +213,30 @@ class KeyStream:
 
 
 def _model_classes(hidden: tuple[int, ...], low: float, high: float, min_log_std: float,
-                   max_log_std: float) -> tuple[type, type, type]:
-    """skrl's Pendulum-example networks (ReLU MLP of widths ``hidden``; the deterministic actor's
-    output tanh-scaled to the box) and SAC's squashed Gaussian policy on the same trunk with the
-    example's state-independent log σ.
+                   max_log_std: float, orthogonal: bool) -> tuple[type, type, type]:
+    """ReLU MLPs of widths ``hidden``: SAC's squashed Gaussian policy with a state-dependent log σ,
+    mapped into [min_log_std, max_log_std] by lo + (hi − lo)·½(1 + tanh(x)) (SimBa's
+    NormalTanhPolicy); TD3's deterministic actor, its output tanh-scaled to the box; the Q critic
+    on [s, a].
 
     The constructors keep skrl's signature: Flax clones a module by calling it with its fields.
     """
     centre, half = (high + low) / 2.0, (high - low) / 2.0
+    hidden_init, head_init = _initialisers(orthogonal)
 
     class GaussianActor(JitPolyak, SquashedGaussianMixin, Model):  # type: ignore[misc]
         def __init__(self, observation_space: Any, state_space: Any, action_space: Any, device: Any,
                      **kwargs: Any) -> None:
             Model.__init__(self, observation_space=observation_space, state_space=state_space,
                            action_space=action_space, device=device, **kwargs)
-            SquashedGaussianMixin.__init__(self, low=low, high=high, min_log_std=min_log_std,
-                                           max_log_std=max_log_std)
+            SquashedGaussianMixin.__init__(self, low=low, high=high)
 
         @nn.compact
         def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
-            x = nn.Dense(self.num_actions)(_mlp(inputs["observations"], hidden))
-            log_std = self.param("log_std", lambda _: jnp.zeros(self.num_actions))
-            return x, {"log_std": log_std}
+            z = _mlp(inputs["observations"], hidden, hidden_init)
+            raw = nn.Dense(self.num_actions, kernel_init=head_init)(z)
+            log_std = min_log_std + (max_log_std - min_log_std) * 0.5 * (1.0 + nn.tanh(raw))
+            return nn.Dense(self.num_actions, kernel_init=head_init)(z), {"log_std": log_std}
 
     class DeterministicActor(JitPolyak, DeterministicMixin, Model):  # type: ignore[misc]
         def __init__(self, observation_space: Any, state_space: Any, action_space: Any, device: Any,
@@ -224,7 +247,7 @@ def _model_classes(hidden: tuple[int, ...], low: float, high: float, min_log_std
 
         @nn.compact
         def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
-            x = nn.Dense(self.num_actions)(_mlp(inputs["observations"], hidden))
+            x = nn.Dense(self.num_actions, kernel_init=head_init)(_mlp(inputs["observations"], hidden, hidden_init))
             return centre + half * nn.tanh(x), {}
 
     class Critic(JitPolyak, DeterministicMixin, Model):  # type: ignore[misc]
@@ -237,7 +260,7 @@ def _model_classes(hidden: tuple[int, ...], low: float, high: float, min_log_std
         @nn.compact
         def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
             x = jnp.concatenate([inputs["observations"], inputs["taken_actions"]], axis=-1)
-            return nn.Dense(1)(_mlp(x, hidden)), {}
+            return nn.Dense(1, kernel_init=head_init)(_mlp(x, hidden, hidden_init)), {}
 
     return GaussianActor, DeterministicActor, Critic
 
@@ -256,6 +279,8 @@ class SeededMemory(RandomMemory):  # type: ignore[misc]
         if self.num_envs != 1:
             raise ValueError("SeededMemory holds one environment's transitions")
         self._rng = rng
+        self.batches_drawn = 0
+        """Batches sampled so far: one per gradient step of skrl's update loop."""
 
     def create_tensor(self, name: str, *, size: Any, dtype: Any = None, keep_dimensions: bool = False) -> bool:
         """A (memory_size, size) NumPy buffer (NaN-filled for floats, as skrl's)."""
@@ -298,6 +323,7 @@ class SeededMemory(RandomMemory):  # type: ignore[misc]
         else:
             indexes = self._rng.choice(size, min(batch_size, size), replace=False)
         self.sampling_indexes = indexes
+        self.batches_drawn += 1
         return self.sample_by_index(names=names, indexes=indexes, mini_batches=mini_batches)
 
     def sample_by_index(self, names: list[str], *, indexes: Any, mini_batches: int = 1) -> list[list[Any]]:
@@ -306,18 +332,22 @@ class SeededMemory(RandomMemory):  # type: ignore[misc]
         return [[self.tensors[n][b] if n in self.tensors else None for n in names] for b in batches]
 
     def state_dict(self) -> dict[str, Any]:
-        """Tensors and the circular-buffer indices."""
-        return {"tensors": {k: v.copy() for k, v in self.tensors.items()}, "filled": self.filled,
-                "memory_index": self.memory_index}
+        """The stored rows (all of them once the buffer has wrapped), the indices and the batch count."""
+        rows = self.memory_size if self.filled else self.memory_index
+        return {"tensors": {k: v[:rows].copy() for k, v in self.tensors.items()}, "filled": self.filled,
+                "memory_index": self.memory_index, "batches_drawn": self.batches_drawn}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Inverse of :meth:`state_dict`."""
+        """Inverse of :meth:`state_dict` (rows not stored stay NaN, as in a fresh buffer)."""
         for k, v in state["tensors"].items():
-            if self.tensors[k].shape != v.shape:
-                raise ValueError(f"replay tensor {k!r} has shape {v.shape}, this agent's {self.tensors[k].shape}")
-            self.tensors[k] = np.array(v, dtype=self.tensors[k].dtype)
+            buf = self.tensors[k]
+            if v.ndim != 2 or v.shape[1] != buf.shape[1] or v.shape[0] > buf.shape[0]:
+                raise ValueError(f"replay tensor {k!r} has shape {v.shape}, this agent's {buf.shape}")
+            buf[:] = np.nan if np.issubdtype(buf.dtype, np.floating) else 0
+            buf[:v.shape[0]] = v
         self.filled = bool(state["filled"])
         self.memory_index = int(state["memory_index"])
+        self.batches_drawn = int(state["batches_drawn"])
 
 
 def _to_numpy(tree: Any) -> list[np.ndarray]:
@@ -335,58 +365,73 @@ def _from_numpy(like: Any, leaves: list[np.ndarray]) -> Any:
 # ---------------------------------------------------------------------- configs
 @dataclass(frozen=True)
 class DeepRLConfig(AgentConfig):
-    """What SAC and TD3 share; defaults are skrl's (``*_CFG``) or its Pendulum example's (README)."""
+    """What SAC and TD3 share: the schedule of SimBa's SAC baseline (Lee et al. 2025,
+    ``configs/base.yaml`` and ``buffer/numpy_uniform.yaml`` of SonyResearch/simba), which is
+    also TD3's (Fujimoto et al. 2018: one gradient step per env step, a random warm-up).
+    The networks, batch and learning rate are each agent's (:class:`SACConfig`, :class:`TD3Config`)."""
 
     gamma: float = 0.99
-    """Discount factor (skrl ``discount_factor``, default 0.99)."""
-    batch_size: int = 64
-    """Transitions per gradient step (skrl default 64)."""
+    """Discount factor (SimBa's rule gives 0.99 on dm_control at action repeat 2; SAC and TD3 papers: 0.99)."""
     polyak: float = 0.005
-    """Target-network averaging rate (skrl default 0.005)."""
-    learning_rate: float = 1e-3
-    """Adam step of every network (skrl default 1e-3)."""
-    gradient_steps: int = 1
-    """Gradient steps per decision (skrl default 1)."""
-    learning_starts: int = 64
-    """Decisions before the first gradient step (skrl's default is 0; 64 = one full batch, see README)."""
-    random_timesteps: int = 0
-    """Decisions with uniform random actions first (skrl default 0; drawn from the agent's generator)."""
+    """Target-network averaging rate τ (SimBa, SAC and TD3 papers: 0.005)."""
+    gradient_steps: int = 2
+    """Gradient steps per decision: SimBa's ``updates_per_interaction_step`` = 2, i.e. one per env
+    step at its action repeat of 2, as in the SAC and TD3 papers (one per env step at repeat 1)."""
+    random_timesteps: int = 5000
+    """Decisions of uniform random actions first (SimBa: 5000, its buffer's ``min_length``; TD3
+    paper: 10,000 env steps, the same at repeat 2), at most ``warmup_fraction`` of the run."""
+    learning_starts: int = 5000
+    """Decisions before the first gradient step (SimBa: when the 5000 random transitions are in),
+    at most ``warmup_fraction`` of the run but at least one batch (a smaller batch would recompile
+    skrl's update for every size)."""
+    warmup_fraction: float = 0.1
+    """Cap of the warm-up as a fraction of the run's decisions (SimBa: 5000 of 50,000 decisions at
+    100k env steps), so a run with fewer decisions (navigation: 5000) still learns."""
     grad_norm_clip: float = 0.0
-    """Global gradient-norm clip, 0 = off (skrl default)."""
-    memory_size: int = 15000
-    """Replay capacity in decisions (skrl has no default; its Pendulum examples use 15000)."""
-    hidden_sizes: str = "400,300"
-    """Hidden ReLU layers of every network, comma-separated (skrl's Pendulum examples: 400, 300)."""
+    """Global gradient-norm clip, 0 = off (SimBa, SAC and TD3 papers: none)."""
+    memory_size: int = 1_000_000
+    """Replay capacity in decisions (SimBa, SAC and TD3 papers: 10⁶)."""
 
     def _check_common(self) -> None:
+        hidden = getattr(self, "hidden_sizes", "")
         self._validate({
             "gamma": (0.0 <= self.gamma < 1.0, "0.0 <= gamma < 1.0"),
-            "batch_size": (self.batch_size >= 1, "batch_size >= 1"),
+            "batch_size": (getattr(self, "batch_size", 1) >= 1, "batch_size >= 1"),
             "polyak": (0.0 < self.polyak <= 1.0, "0.0 < polyak <= 1.0"),
-            "learning_rate": (self.learning_rate > 0.0, "learning_rate > 0.0"),
+            "learning_rate": (getattr(self, "learning_rate", 1.0) > 0.0, "learning_rate > 0.0"),
             "gradient_steps": (self.gradient_steps >= 1, "gradient_steps >= 1"),
-            "learning_starts": (self.learning_starts >= 1, "learning_starts >= 1 (the memory must hold a transition)"),
+            "learning_starts": (self.learning_starts >= getattr(self, "batch_size", 1),
+                                "learning_starts >= batch_size (every batch full: one compiled shape)"),
             "random_timesteps": (self.random_timesteps >= 0, "random_timesteps >= 0"),
+            "warmup_fraction": (0.0 <= self.warmup_fraction <= 1.0, "0.0 <= warmup_fraction <= 1.0"),
             "grad_norm_clip": (self.grad_norm_clip >= 0.0, "grad_norm_clip >= 0.0"),
             "memory_size": (self.memory_size >= 1, "memory_size >= 1"),
-            "hidden_sizes": (_valid_hidden(self.hidden_sizes), "comma-separated positive layer widths, e.g. 400,300"),
+            "hidden_sizes": (_valid_hidden(hidden), "comma-separated positive layer widths, e.g. 256,256"),
         })
 
 
 @dataclass(frozen=True)
 class SACConfig(DeepRLConfig):
-    """skrl ``SAC_CFG`` defaults; the Gaussian policy's log-σ bounds are the example's."""
+    """SimBa's SAC baseline (``configs/agent/sac.yaml``): 256-256 ReLU MLPs with orthogonal
+    initialisation, Adam 3·10⁻⁴ for actor, critics and temperature, batch 256, α₀ = 1,
+    target entropy −d_a, a state-dependent log σ bounded in [−10, 2] by a tanh."""
 
+    batch_size: int = 256
+    """Transitions per gradient step (SimBa ``sample_batch_size``; SAC paper: 256)."""
+    learning_rate: float = 3e-4
+    """Adam step of the actor, the critics and the temperature (SimBa; SAC paper: 3·10⁻⁴)."""
+    hidden_sizes: str = "256,256"
+    """Hidden ReLU layers of every network (SimBa's MLP block; SAC paper: 256, 256)."""
     learn_entropy: bool = True
-    """Tune the entropy coefficient α (skrl default True)."""
-    initial_entropy_value: float = 0.2
-    """Initial α (skrl default 0.2)."""
+    """Tune the entropy coefficient α (SimBa, SAC paper v2)."""
+    initial_entropy_value: float = 1.0
+    """Initial α (SimBa ``temp_initial_value``)."""
     target_entropy: float = 0.0
-    """Target entropy; 0 means skrl's default −d_a."""
-    min_log_std: float = -20.0
-    """Lower clamp of the policy's log σ (skrl's GaussianMixin default and example)."""
+    """Target entropy; 0 means −d_a (SimBa ``temp_target_entropy_coef`` −1 × d_a; skrl's default)."""
+    min_log_std: float = -10.0
+    """Lower bound of the policy's log σ (SimBa's NormalTanhPolicy)."""
     max_log_std: float = 2.0
-    """Upper clamp of the policy's log σ (skrl's GaussianMixin default and example)."""
+    """Upper bound of the policy's log σ (SimBa's NormalTanhPolicy)."""
 
     def __post_init__(self) -> None:
         self._check_common()
@@ -398,16 +443,23 @@ class SACConfig(DeepRLConfig):
 
 @dataclass(frozen=True)
 class TD3Config(DeepRLConfig):
-    """skrl ``TD3_CFG`` defaults; the two noises (which skrl leaves unset) are the example's."""
+    """Fujimoto et al. 2018 (TD3), Table 3 and §6.1: 400-300 ReLU networks, Adam 10⁻³, batch 100,
+    exploration noise N(0, 0.1), target smoothing N(0, 0.2) clipped at 0.5, policy delay 2."""
 
+    batch_size: int = 100
+    """Transitions per gradient step (TD3 paper: 100)."""
+    learning_rate: float = 1e-3
+    """Adam step of the actor and the critics (TD3 paper: 10⁻³)."""
+    hidden_sizes: str = "400,300"
+    """Hidden ReLU layers of every network (TD3 paper: 400, 300)."""
     policy_delay: int = 2
-    """Critic steps per actor and target step (skrl default 2)."""
+    """Critic steps per actor and target step (TD3 paper: d = 2)."""
     exploration_std: float = 0.1
-    """σ of the Gaussian exploration noise (skrl's example: GaussianNoise(0, 0.1)); 0 = none."""
+    """σ of the Gaussian exploration noise (TD3 paper: N(0, 0.1)); 0 = none."""
     smooth_std: float = 0.2
-    """σ of the target-policy smoothing noise (skrl's example: GaussianNoise(0, 0.2)); 0 = none."""
+    """σ of the target-policy smoothing noise (TD3 paper: N(0, 0.2)); 0 = none."""
     smooth_clip: float = 0.5
-    """Clip of the smoothing noise (skrl default 0.5)."""
+    """Clip of the smoothing noise (TD3 paper: 0.5)."""
 
     def __post_init__(self) -> None:
         self._check_common()
@@ -430,6 +482,8 @@ class SkrlAgent(Agent[DC]):
     Config: ClassVar[type[AgentConfig]] = DeepRLConfig
     ROLES: ClassVar[tuple[str, ...]] = ()
     OPTIMIZERS: ClassVar[tuple[str, ...]] = ()
+    ORTHOGONAL: ClassVar[bool] = False
+    """Orthogonal initialisation (SimBa's SAC) instead of Flax's default (TD3's PyTorch-era layers)."""
 
     def __init__(self, env: gymnasium.Env, config: DC | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
@@ -437,8 +491,8 @@ class SkrlAgent(Agent[DC]):
         self.obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
         low, high = float(self.info.action_low), float(self.info.action_high)
         self.act_space = gymnasium.spaces.Box(low, high, (self.action_dim,), np.float32)
-        log_std = (getattr(cfg, "min_log_std", -20.0), getattr(cfg, "max_log_std", 2.0))
-        self.classes = _model_classes(_hidden(cfg.hidden_sizes), low, high, *log_std)
+        log_std = (getattr(cfg, "min_log_std", -10.0), getattr(cfg, "max_log_std", 2.0))
+        self.classes = _model_classes(_hidden(cfg.hidden_sizes), low, high, *log_std, orthogonal=self.ORTHOGONAL)
         seeds = self.rng.integers(0, 2**31 - 1, size=len(self.ROLES) + 4)
         self._keys = [jax.random.PRNGKey(int(s)) for s in seeds]
         self.models: dict[str, Any] = {}
@@ -452,6 +506,8 @@ class SkrlAgent(Agent[DC]):
         self.skrl.init()
         self.skrl.enable_training_mode(True)
         self.decisions = 0
+        self.warmup = cfg.random_timesteps
+        """Decisions of uniform random actions (``random_timesteps``, capped by :meth:`set_budget`)."""
 
     # subclasses
     def _make_model(self, role: str) -> Any:
@@ -460,9 +516,10 @@ class SkrlAgent(Agent[DC]):
     def _make_skrl_agent(self, cfg: Any) -> Any:
         raise NotImplementedError
 
-    def _common_cfg(self, cfg: DeepRLConfig) -> dict[str, Any]:
+    def _common_cfg(self, cfg: Any) -> dict[str, Any]:
+        # random_timesteps=0: the warm-up is drawn here (act), from the agent's generator
         return {"gradient_steps": cfg.gradient_steps, "batch_size": cfg.batch_size, "discount_factor": cfg.gamma,
-                "polyak": cfg.polyak, "learning_rate": cfg.learning_rate, "random_timesteps": cfg.random_timesteps,
+                "polyak": cfg.polyak, "learning_rate": cfg.learning_rate, "random_timesteps": 0,
                 "learning_starts": cfg.learning_starts, "grad_norm_clip": cfg.grad_norm_clip}
 
     def _experiment(self, cfg_obj: Any) -> Any:
@@ -471,6 +528,23 @@ class SkrlAgent(Agent[DC]):
         return cfg_obj
 
     # protocol
+    def set_budget(self, decisions: int) -> None:
+        """Cap the warm-up and the first gradient step at ``warmup_fraction`` of the run's decisions."""
+        cfg = self.config
+        cap = int(cfg.warmup_fraction * decisions)
+        self.warmup = min(cfg.random_timesteps, cap)
+        self.skrl.cfg.learning_starts = max(cfg.batch_size, min(cfg.learning_starts, cap))
+
+    @property
+    def learning_starts(self) -> int:
+        """The decision of the first gradient step (skrl's ``learning_starts``)."""
+        return int(self.skrl.cfg.learning_starts)
+
+    @property
+    def gradient_steps_taken(self) -> int:
+        """Gradient steps so far: batches skrl's update loop drew from the replay memory."""
+        return self.memory.batches_drawn
+
     def _obs(self, obs: Array, as_jax: bool = True) -> Any:
         o = np.asarray(obs, dtype=np.float32).reshape(1, -1)
         if not np.all(np.isfinite(o)):
@@ -482,7 +556,7 @@ class SkrlAgent(Agent[DC]):
         lo, hi = self.info.action_low, self.info.action_high
         if greedy:
             return np.clip(np.asarray(self._mean_action(self._obs(obs)), dtype=np.float64)[0], lo, hi)
-        if self.decisions < self.config.random_timesteps:  # skrl's random_act, from the agent's generator
+        if self.decisions < self.warmup:  # skrl's random_act, from the agent's generator
             return self.rng.uniform(lo, hi, self.action_dim)
         actions, _ = self.skrl.act(self._obs(obs), None, timestep=self.decisions, timesteps=self.decisions + 1)
         return np.clip(np.asarray(actions, dtype=np.float64)[0], lo, hi)  # in the box already (tanh / TD3's clip)
@@ -516,7 +590,8 @@ class SkrlAgent(Agent[DC]):
 
     def state_dict(self) -> dict[str, Any]:
         """Generator, networks, optimizers, replay memory, sampling keys and counters (NumPy only)."""
-        return {**super().state_dict(), "decisions": self.decisions,
+        return {**super().state_dict(), "decisions": self.decisions, "warmup": self.warmup,
+                "learning_starts": self.learning_starts,
                 "params": {r: _to_numpy(m.state_dict.params) for r, m in self.models.items()},
                 "optimizers": {n: _to_numpy(getattr(self.skrl, n)) for n in self.OPTIMIZERS},
                 "memory": self.memory.state_dict(), **self._extra_state()}
@@ -525,6 +600,8 @@ class SkrlAgent(Agent[DC]):
         """Inverse of :meth:`state_dict`."""
         super().load_state_dict(state)
         self.decisions = int(state["decisions"])
+        self.warmup = int(state["warmup"])
+        self.skrl.cfg.learning_starts = int(state["learning_starts"])
         for role, leaves in state["params"].items():
             m = self.models[role]
             m.state_dict = m.state_dict.replace(params=_from_numpy(m.state_dict.params, leaves))
@@ -539,8 +616,9 @@ class SACAgent(SkrlAgent[SACConfig]):
 
     name = "sac"
     Config = SACConfig
-    description = "reference: skrl's JAX SAC (library defaults, README 'Reference baselines')"
+    description = "reference: skrl's JAX SAC at SimBa's SAC-baseline configuration (docs/baselines.md)"
     ROLES = ("policy", "critic_1", "critic_2", "target_critic_1", "target_critic_2")
+    ORTHOGONAL = True
 
     @property
     def OPTIMIZERS(self) -> tuple[str, ...]:  # type: ignore[override]
@@ -566,7 +644,7 @@ class SACAgent(SkrlAgent[SACConfig]):
         """The squashed mean c + h·tanh(μ(s)) (SquashedGaussianMixin's ``mean_actions``)."""
         policy = self.skrl.policy
         loc, _ = policy.apply(policy.state_dict.params, {"observations": obs}, "policy")
-        centre, half, _, _ = policy._sq
+        centre, half = policy._sq
         return centre + half * jnp.tanh(loc)
 
     def _extra_state(self) -> dict[str, Any]:
@@ -590,7 +668,7 @@ class TD3Agent(SkrlAgent[TD3Config]):
 
     name = "td3"
     Config = TD3Config
-    description = "reference: skrl's JAX TD3 (library defaults, README 'Reference baselines')"
+    description = "reference: skrl's JAX TD3 at the TD3 paper's configuration (docs/baselines.md)"
     ROLES = ("policy", "target_policy", "critic_1", "critic_2", "target_critic_1", "target_critic_2")
     OPTIMIZERS = ("policy_optimizer", "critic_1_optimizer", "critic_2_optimizer")
 

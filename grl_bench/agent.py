@@ -106,6 +106,10 @@ class Agent(abc.ABC, Generic[C]):
     def end_episode(self) -> None:
         """Called by the runner when a training episode ends."""
 
+    def set_budget(self, decisions: int) -> None:
+        """Called by the runner before training with the run's budget in decisions (⌈env steps /
+        action repeat⌉). Agents whose schedule is a fraction of the run (the deep-RL warm-up) use it."""
+
     @property
     def particle_count(self) -> int:
         """Particles in the agent's memory (0 for agents without a field)."""

@@ -49,12 +49,12 @@ default control timestep (the task's own time limit, which ``TimeLimit`` repeats
 ``max_episode_steps`` (1000 if none is registered).
 
 Default action repeat (control steps one decision is held for):
-    - dm_control point_mass and reacher: 8 — the setting the prototype of docs/design.md §9
-      was measured at (so those numbers are the regression reference), 125 decisions of
-      0.16 s per 20 s episode. The suite's own reacher family uses 4 (PlaNet's value);
-      8 is kept here for comparability with §9.
-    - other dm_control domains: PlaNet's (Hafner et al., 2019) values — cartpole 8,
-      cheetah 4, ball_in_cup 4, finger 2, walker 2 — and 4 for any domain not listed.
+    - every dm_control domain: 2, the repeat of the published state-based baselines the
+      external page is checked against (SimBa, TD-MPC2 and MR.Q all use 2 on every
+      dm_control task), so a run here and a published score see the same decisions per
+      episode (500). Until issue 23 the suite used PlaNet's per-domain values (reacher and
+      cheetah 4, point_mass 8), which are image-based conventions; no source of the
+      external page's SAC numbers used them.
     - Gymnasium ids: 1 — their designers already chose a frame skip (Reacher-v5: 2
       MuJoCo steps, 0.02 s per control step, 50 steps per episode).
 
@@ -88,6 +88,7 @@ Version history:
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 from typing import Any
@@ -104,6 +105,8 @@ EXTERNAL_IDS: list[str] = [
     "dm_control/point_mass-easy-v0",
     "dm_control/reacher-easy-v0",
     "dm_control/reacher-hard-v0",
+    "dm_control/cheetah-run-v0",
+    "dm_control/walker-walk-v0",
     "Reacher-v5",
 ]
 """External ids the suite lists by default (tagged ``benchmarking``)."""
@@ -112,21 +115,9 @@ PUBLISHED_MAX_SCORE: dict[str, float] = {"dm_control": 1000.0}
 """Top of the normalised score by source, for ``reference_policy="published_max"``."""
 
 DM_CONTROL_EPISODE_STEPS = 1000
-DM_CONTROL_ACTION_REPEAT: dict[str, int] = {
-    "point_mass": 8,
-    "reacher": 4,
-    "cartpole": 8,
-    "cheetah": 4,
-    "ball_in_cup": 4,
-    "finger": 2,
-    "walker": 2,
-}
-"""Decisions hold an action this many control steps, per domain: the convention of PlaNet
-(Hafner et al., 2019), CURL (Laskin et al., 2020) and DrQ (Kostrikov et al., 2020) — 8 for
-cartpole, 4 for reacher, cheetah and ball_in_cup, 2 for finger and walker. point_mass is in
-none of them; 8 is the repeat at which SAC learned it here at 100k env steps (with repeat 8
-reacher-easy fell far below the published SAC, hence 4)."""
-DM_CONTROL_DEFAULT_ACTION_REPEAT = 4
+DM_CONTROL_ACTION_REPEAT = 2
+"""Control steps a decision holds its action on every dm_control task: the repeat of SimBa,
+TD-MPC2 and MR.Q, whose published scores the external page shows (module docstring)."""
 GYMNASIUM_ACTION_REPEAT = 1
 GYMNASIUM_DEFAULT_EPISODE_STEPS = 1000
 
@@ -211,8 +202,29 @@ def _dm_control_task(task_id: str) -> tuple[str, str] | None:
     return key if key in suite.ALL_TASKS else None
 
 
+class _DropAbslMessage(logging.Filter):
+    """Drops absl log records that contain ``text``: dm_control's cheetah and walker models set
+    ``settotalmass``, and MuJoCo ≥ 3.4 makes every compile of them log a deprecation warning
+    through absl, once per env (the models are dm_control's; nothing here can change them)."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self.text = text
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        """False (drop) for the one message, True for every other record."""
+        return self.text not in record.getMessage()
+
+
+SETTOTALMASS_WARNING = "compiler attribute 'settotalmass' is deprecated"
+_ABSL_FILTER = _DropAbslMessage(SETTOTALMASS_WARNING)
+
+
 def _make_dm_control_source(domain: str, task: str, **kwargs: Any) -> gymnasium.Env:
     """shimmy's Gymnasium env of a dm_control suite task (default task and env settings)."""
+    absl_logger = logging.getLogger("absl")
+    if _ABSL_FILTER not in absl_logger.filters:
+        absl_logger.addFilter(_ABSL_FILTER)
     from dm_control import suite
     from shimmy.dm_control_compatibility import DmControlCompatibilityV0
 
@@ -250,7 +262,7 @@ def _dm_control_spec(task_id: str, domain: str, task: str) -> TaskSpec:
             action_dim=int(env.action_space.shape[0]),
             kwargs={"source_id": task_id},
             max_episode_steps=int(round(steps)),
-            default_action_repeat=DM_CONTROL_ACTION_REPEAT.get(domain, DM_CONTROL_DEFAULT_ACTION_REPEAT),
+            default_action_repeat=DM_CONTROL_ACTION_REPEAT,
             tags=_tags(task_id),
             reference_policy="published_max",
         )

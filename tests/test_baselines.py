@@ -38,10 +38,13 @@ def test_bad_hyperparameters_name_the_value_and_the_rule(name: str) -> None:
         cls.Config(hidden_sizes="400,x")
 
 
-BEATS_RANDOM_STEPS = {"sac": 8000, "td3": 22500}
-"""Env steps (evaluated at half and at the end). Measured at seed 0: SAC 382 at 6k and 513 at
-8k; TD3 with skrl's defaults is slower: 146 at 15k, 223 at 20k, 307 at 22.5k (random 222,
-threshold 293, oracle 936)."""
+BEATS_RANDOM_STEPS = {"sac": 16000, "td3": 32000}
+"""Env steps (evaluated at half and at the end; the runner caps the warm-up at 10 % of the
+decisions; greedy evaluations draw nothing from the agent's generator, so they do not change
+training). Measured at seed 0 with the default configurations, evaluated every 4000 env steps:
+SAC (24k run) 446 at 12k, 758 at 16k, 902 at 20k; TD3 (32k run) 366 at 12k, 134 at 16k,
+833 at 20k, 895 at 32k — its deterministic policy sits in a corner of the box (51–157) before
+it learns (random 222, threshold 293, oracle 936)."""
 
 
 @pytest.mark.parametrize("name", BASELINES)
@@ -70,26 +73,70 @@ def _numpy_only(x: Any, path: str = "state") -> None:
         assert type(x).__module__.split(".")[0] not in ("jax", "jaxlib", "flax"), f"{path} is a {type(x)}"
 
 
+def _budgeted(name: str, decisions: int, seed: int = 3) -> tuple[Any, Any]:
+    """An agent at its default configuration, told a run of ``decisions`` decisions (as the runner does)."""
+    env = grl_bench.make_env(TASK)
+    agent = make_agent(name, env, seed=seed)
+    agent.set_budget(decisions)
+    return agent, env
+
+
 @pytest.mark.parametrize("name", BASELINES)
 def test_save_load_continue_is_exact(name: str, tmp_path: Path) -> None:
-    """Past learning_starts (64 decisions): save to a file, drive on recording every call, load
-    into a copy built with another seed, replay the calls: every action (greedy ones too) repeats."""
-    env = grl_bench.make_env(TASK)
-    agent = make_agent(name, env, seed=3)
-    drive(agent, env, 72, seed=11)
+    """The default configuration, past its first gradient step (one batch, 256 or 100 decisions):
+    save to a file, drive on recording every call, load into a copy built with another seed,
+    replay the calls: every action (greedy ones too) repeats."""
+    agent, env = _budgeted(name, 3000)
+    drive(agent, env, agent.learning_starts + 20, seed=11)
+    assert agent.gradient_steps_taken == 40
     _numpy_only(agent.state_dict())
     agent.save(tmp_path / "agent.pkl")
-    assert pickle.loads((tmp_path / "agent.pkl").read_bytes())["state"]["decisions"] == 72
+    assert pickle.loads((tmp_path / "agent.pkl").read_bytes())["state"]["decisions"] == agent.learning_starts + 20
     log: list[tuple[str, Any, Any]] = []
     drive(agent, env, 24, log, seed=12)
     restored = make_agent(name, grl_bench.make_env(TASK), seed=99)
     restored.load(tmp_path / "agent.pkl")
     replay(restored, log)
+    assert restored.gradient_steps_taken == agent.gradient_steps_taken
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_the_warm_up_draws_uniform_actions_for_exactly_the_configured_decisions(name: str) -> None:
+    """Each warm-up action is the next uniform draw of the agent's generator on the box; the
+    first action after it is the policy's. The warm-up is ``random_timesteps`` (5000) decisions,
+    capped at ``warmup_fraction`` (10 %) of the run: 120 of a 1200-decision run."""
+    assert make_agent(name, grl_bench.make_env(TASK), seed=0).warmup == 5000
+    agent, env = _budgeted(name, 1200)
+    assert agent.warmup == 120
+    lo, hi = agent.info.action_low, agent.info.action_high
+    obs, _ = env.reset(seed=0)
+    for t in range(agent.warmup + 1):
+        twin = np.random.default_rng()
+        twin.bit_generator.state = agent.rng.bit_generator.state
+        expected = twin.uniform(lo, hi, agent.action_dim)
+        a = agent.act(obs)
+        assert np.array_equal(a, expected) == (t < agent.warmup), t
+        obs, r, term, _, _ = env.step(a)
+        agent.update(obs, a, float(r), obs, a, bool(term))
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_gradient_steps_are_the_ratio_times_the_decisions_after_the_warm_up(name: str) -> None:
+    """skrl's loop draws one batch per gradient step, and the critic's Adam counts its steps: both
+    equal ``gradient_steps`` (2) × (decisions − learning_starts), and none before."""
+    agent, env = _budgeted(name, 3000)
+    cfg = agent.config
+    assert cfg.gradient_steps == 2 and agent.learning_starts == cfg.batch_size
+    for extra in (0, 7):
+        drive(agent, env, agent.learning_starts + extra - agent.decisions, seed=1)
+        expected = cfg.gradient_steps * extra
+        assert agent.gradient_steps_taken == expected
+        assert int(agent.skrl.critic_1_optimizer.state[0].count) == expected
 
 
 @pytest.mark.parametrize("name", BASELINES)
 def test_the_seed_determines_the_initial_policy(name: str) -> None:
-    """Initial weights and sampling keys come from the seed (no gradient step yet: 30 < 64 decisions)."""
+    """Initial weights and warm-up draws come from the seed (no gradient step yet: 30 < 100 decisions)."""
     def actions(seed: int) -> list[np.ndarray]:
         env = grl_bench.make_env(TASK)
         log: list[tuple[str, Any, Any]] = []
