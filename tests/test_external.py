@@ -57,15 +57,16 @@ def test_make_env_runs(task_id: str, obs_dim: int) -> None:
 
 
 def test_specs() -> None:
+    six = {"dm_control/cheetah-run-v0", "dm_control/walker-walk-v0"}
     for task_id in external.EXTERNAL_IDS:
         spec = task_spec(task_id)
         assert spec.family == "external" and spec.entry_point == "tasks.external:make_external_env"
-        assert spec.kwargs == {"source_id": task_id} and spec.action_dim == 2
+        assert spec.kwargs == {"source_id": task_id} and spec.action_dim == (6 if task_id in six else 2)
         assert spec.tags == ("external", "benchmarking")
-    for task_id, repeat in (("dm_control/point_mass-easy-v0", 8), ("dm_control/reacher-hard-v0", 4)):
+    for task_id in ("dm_control/point_mass-easy-v0", "dm_control/reacher-hard-v0", "dm_control/cheetah-run-v0"):
         spec = task_spec(task_id)
         assert (spec.max_episode_steps, spec.default_action_repeat, spec.reference_policy) == (
-            1000, repeat, "published_max")
+            1000, 2, "published_max"), task_id
         assert external.reference_return(task_id) == external.PUBLISHED_MAX_SCORE["dm_control"] == 1000
     spec = task_spec(GYM)
     assert (spec.max_episode_steps, spec.default_action_repeat, spec.reference_policy) == (
@@ -166,3 +167,17 @@ def test_rescale_and_flatten_order() -> None:
     for a, expected in (([-1.0, -1.0], [0.0, -2.0]), ([1.0, 1.0], [4.0, 1.0]), ([0.0, 0.0], [2.0, -0.5])):
         env.step(np.array(a))
         np.testing.assert_allclose(env.unwrapped.sent, expected, atol=1e-6)
+
+
+def test_only_the_settotalmass_warning_is_filtered(caplog: pytest.LogCaptureFixture) -> None:
+    """Making cheetah logs dm_control's absl deprecation of ``settotalmass`` once per env; the
+    adapter drops that message and no other absl record."""
+    import logging
+
+    with caplog.at_level(logging.WARNING, logger="absl"):
+        env = grl_bench.make_env("dm_control/cheetah-run-v0")
+        env.close()
+        logging.getLogger("absl").warning("another absl warning")
+    messages = [r.getMessage() for r in caplog.records if r.name == "absl"]
+    assert messages == ["another absl warning"]
+    assert external.SETTOTALMASS_WARNING.startswith("compiler attribute 'settotalmass'")
