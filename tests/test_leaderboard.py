@@ -322,17 +322,22 @@ def test_empty_results_dir(tmp_path: Path) -> None:
 
 
 def test_published_scores_file_is_well_formed() -> None:
+    from tasks.external import EXTERNAL_IDS
+
+    PUBLISHED_TABLE = " ".join((Path(__file__).parents[1] / "docs" / "published_scores.md").read_text().split())
     doc, why = leaderboard.load_published_scores(leaderboard.PUBLISHED_SCORES_PATH)
     assert why is None and doc is not None
     assert doc["task_ids"]["reacher-easy"] == "dm_control/reacher-easy-v0"
     for row in doc["rows"]:
         assert {"task", "agent", "steps", "mean", "std", "seeds", "source", "action_repeat",
                 "transcribed_from"} <= set(row)
-        assert row["task"] in (None, "dm_control/reacher-easy-v0", "dm_control/reacher-hard-v0",
-                               "dm_control/point_mass-easy-v0")
+        assert row["task"] is None or row["task"] in EXTERNAL_IDS, row["task"]
+        assert " ".join(row["transcribed_from"].split()) in PUBLISHED_TABLE, "each row quotes a line of docs/published_scores.md"
     first = doc["rows"][0]
     assert (first["agent"], first["steps"], first["mean"], first["std"], first["seeds"]) == ("SAC (state)", 100000,
                                                                                             746, 25, 10)
+    simba = {r["task_name"]: r["mean"] for r in doc["rows"] if r["agent"] == "SAC" and r["source"].startswith("Sony")}
+    assert simba == {"reacher-easy": 882, "reacher-hard": 605, "cheetah-run": 329, "walker-walk": 783}
     tdmpc2 = [r for r in doc["rows"] if r["agent"] == "TD-MPC2" and r["task_name"] == "reacher-hard"]
     assert [(r["steps"], r["mean"], r["std"]) for r in tdmpc2] == [(100000, 414, 137), (500000, 914, 53),
                                                                   (1000000, 981, 3)]
