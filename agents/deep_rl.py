@@ -578,6 +578,8 @@ class SkrlAgent(Agent[DC]):
             truncated=np.full((1, 1), bool(episode_end and not terminated), dtype=np.int8), infos={},
             timestep=t, timesteps=t + 1)
         self.skrl.post_interaction(timestep=t, timesteps=t + 1)
+        # JAX dispatches asynchronously: wait here, so the runner's timings charge the update, not the next act
+        jax.block_until_ready([m.state_dict.params for m in self.models.values()])
         self.decisions += 1
         return {}
 

@@ -124,9 +124,10 @@ def test_the_warm_up_draws_uniform_actions_for_exactly_the_configured_decisions(
 def test_gradient_steps_are_the_ratio_times_the_decisions_after_the_warm_up(name: str) -> None:
     """skrl's loop draws one batch per gradient step, and the critic's Adam counts its steps: both
     equal ``gradient_steps`` (2) × (decisions − learning_starts), and none before."""
-    agent, env = _budgeted(name, 3000)
+    agent, env = _budgeted(name, 2000)
     cfg = agent.config
-    assert cfg.gradient_steps == 2 and agent.learning_starts == cfg.batch_size
+    # 10 % of 2000 decisions, but at least one batch (sac 256, td3 100)
+    assert cfg.gradient_steps == 2 and agent.learning_starts == {"sac": 256, "td3": 200}[name]
     for extra in (0, 7):
         drive(agent, env, agent.learning_starts + extra - agent.decisions, seed=1)
         expected = cfg.gradient_steps * extra
