@@ -100,6 +100,9 @@ def time_agent(name: str, task: str, warmup: int, decisions: int, seed: int = 0)
     env = grl_bench.make_env(task)
     repeat = task_spec(task).default_action_repeat
     agent = make_agent(name, env, seed=seed)
+    # a run of `warmup` decisions, as the runner tells it: the deep agents' warm-up is then 10 % of
+    # it and their first gradient step comes after one batch (≤ 256 decisions), inside the warm-up
+    agent.set_budget(warmup)
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
     action = agent.act(obs)
@@ -141,7 +144,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--agents", nargs="+", default=None, help="agent names (default: every learning agent)")
     ap.add_argument("--tasks", nargs="+", default=TASKS, help="task ids")
-    ap.add_argument("--warmup", type=int, default=200, help="decisions before the memories are topped up")
+    ap.add_argument("--warmup", type=int, default=300,
+                    help="decisions before the memories are topped up (≥ 256: past the deep agents' first batch)")
     ap.add_argument("--decisions", type=int, default=200, help="timed decisions")
     args = ap.parse_args(argv)
     agents = args.agents or [a for a in agent_names() if a not in SKIP]
