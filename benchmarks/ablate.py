@@ -21,6 +21,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from grl_bench.agent import option_pairs
 from grl_bench.harness.results import RunConfig, load_result
 
 _NAME = re.compile(r"^[A-Za-z0-9_.=+-]+$")
@@ -48,9 +49,12 @@ def parse_variant(text: str) -> Variant:
     return Variant(name, overrides)
 
 
-def run_name(task: str, agent: str, seed: int) -> str:
-    """The runner's own result-file stem for (task, agent, seed)."""
-    return RunConfig(task=task, agent=agent, seed=seed).run_name
+def result_file(out: Path, task: str, agent: str, seed: int, overrides: tuple[str, ...]) -> Path:
+    """The runner's own result file for (task, agent, seed, overrides) in ``out``: named by its
+    file stem (run name and options digest), or the run name alone for a result written before."""
+    cfg = RunConfig(task=task, agent=agent, seed=seed, agent_options=option_pairs(overrides))
+    new, legacy = out / f"{cfg.file_stem}.json", out / f"{cfg.run_name}.json"
+    return legacy if legacy.exists() and not new.exists() and cfg.agent_options else new
 
 
 def commands(tasks: list[str], agents: list[str], seeds: list[int], variants: list[Variant], steps: int,
@@ -61,7 +65,7 @@ def commands(tasks: list[str], agents: list[str], seeds: list[int], variants: li
         for task in tasks:
             for agent in agents:
                 for seed in seeds:
-                    if (out / v.name / f"{run_name(task, agent, seed)}.json").exists():
+                    if result_file(out / v.name, task, agent, seed, v.overrides).exists():
                         continue
                     cmd = [sys.executable, "-m", "grl_bench.cli", "run", "--task", task, "--agent", agent,
                            "--seed", str(seed), "--steps", str(steps), "--eval-every", str(eval_every),
@@ -75,6 +79,7 @@ def commands(tasks: list[str], agents: list[str], seeds: list[int], variants: li
 def report(tasks: list[str], agents: list[str], seeds: list[int], variants: list[Variant], out: Path) -> str:
     """The markdown table of the finished runs."""
     names = [v.name for v in variants]
+    overrides = {v.name: v.overrides for v in variants}
     lines = ["| task | agent | " + " | ".join(f"{n} (per seed)" for n in names) + " | "
              + " | ".join(f"{n} mean" for n in names) + " | particles " + " / ".join(names) + " |",
              "|---|---|" + "---|" * (2 * len(names) + 1)]  # per-seed and mean columns, one particles column
@@ -82,7 +87,7 @@ def report(tasks: list[str], agents: list[str], seeds: list[int], variants: list
         for agent in agents:
             per, means, parts = [], [], []
             for n in names:
-                paths = [out / n / f"{run_name(task, agent, s)}.json" for s in seeds]
+                paths = [result_file(out / n, task, agent, s, overrides[n]) for s in seeds]
                 res = [load_result(p) for p in paths if p.exists()]
                 scores = [r.final.normalised_score for r in res]
                 per.append(" / ".join(f"{x:.2f}" for x in scores) or "—")

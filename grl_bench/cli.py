@@ -106,7 +106,7 @@ def _check_out_dir(out: Path, result_name: str | None = None) -> str | None:
 
 
 def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[str], action_repeat: int | None,
-         eval_every: int, eval_episodes: int, record: str | None, progress: bool) -> int:
+         eval_every: int, eval_episodes: int, record: str | None, progress: bool, overwrite: bool = False) -> int:
     from grl_bench.agent import agent_class, option_pairs, parse_overrides
     from grl_bench.envs import task_spec
     from grl_bench.harness.runner import RunConfig, run
@@ -120,9 +120,16 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
     except (KeyError, ValueError, TypeError) as exc:
         print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
         return 2
-    problem = _check_out_dir(out, cfg.run_name)
+    problem = _check_out_dir(out, cfg.file_stem)
     if problem:
         print(problem, file=sys.stderr)
+        return 2
+    from grl_bench.harness.results import RunExistsError, check_can_write
+
+    try:
+        check_can_write(out / f"{cfg.file_stem}.json", cfg, overwrite)
+    except RunExistsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     recorder = None
     if record:
@@ -130,7 +137,7 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
 
         check_record_path(record)
         recorder = RerunRecorder(record, task)
-    result = run(cfg, out_dir=out, recorder=recorder, progress=progress)
+    result = run(cfg, out_dir=out, recorder=recorder, progress=progress, overwrite=overwrite)
     fin = result.final
     norm = fin.normalised_score
     start = result.curve[0]
@@ -152,7 +159,7 @@ def _score(mean_score: float, normalised: float | None) -> str:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     return _run(args.task, args.agent, args.seed, args.steps, Path(args.out), args.option or [], args.action_repeat,
-                args.eval_every, args.eval_episodes, args.record, not args.no_progress)
+                args.eval_every, args.eval_episodes, args.record, not args.no_progress, args.overwrite)
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -162,7 +169,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
           " every hyperparameter pinned in grl_bench.cli.DEMO")
     return _run(str(DEMO["task"]), str(DEMO["agent"]), int(DEMO["seed"]), args.steps, out, demo_options(),
                 int(DEMO["action_repeat"]), int(DEMO["eval_every"]), args.eval_episodes, record,
-                not args.no_progress)
+                not args.no_progress, overwrite=True)  # the demo's folder is its own: a rerun replaces it
 
 
 def _cmd_references(args: argparse.Namespace) -> int:
@@ -210,8 +217,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if not configs:
         print(f"error: suite {args.suite!r} has no runs for these filters", file=sys.stderr)
         return 2
-    counts = execute(configs, args.out, workers=args.workers, executor=args.executor, ray_address=args.ray_address,
-                     progress=not args.no_progress)
+    from grl_bench.harness.results import RunExistsError
+
+    try:
+        counts = execute(configs, args.out, workers=args.workers, executor=args.executor,
+                         ray_address=args.ray_address, progress=not args.no_progress, overwrite=args.overwrite)
+    except RunExistsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(f"bench: {counts['done']} run, {counts['skipped']} skipped (already done), {counts['failed']} failed")
     return 1 if counts["failed"] else 0
 
@@ -279,6 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="agent hyperparameter, validated against the agent's config (repeatable)")
     s.add_argument("--record", default=None, metavar="PATH.rrd", help="write a rerun recording (.rrd) of the run")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace a result file of another run (other budget or options) at the same path")
     s.set_defaults(fn=_cmd_run)
 
     s = sub.add_parser("demo", help="the default main job: a short recorded run that learns",
@@ -311,6 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--executor", default="local", help="local or ray")
     s.add_argument("--ray-address", default=None, help="address of an existing Ray cluster (default: local Ray)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace result files of other runs (another budget or options) at the same paths")
     s.set_defaults(fn=_cmd_bench)
 
     s = sub.add_parser("leaderboard", help="render Markdown leaderboards and plots from result files")

@@ -253,6 +253,7 @@ def test_a_variant_is_its_own_entry_with_its_own_result_directory(tmp_path: Path
     """An agent listed plainly and as a variant gives two configs per seed, two result paths,
     two regression keys; a filter by agent name keeps both; a malformed entry is rejected."""
     from grl_bench.harness.bench import _agent_entries, options_tag, result_path
+    from grl_bench.harness.results import options_digest
 
     variant = {"agent": "staged_hybrid", "options": {"lengthscale_rule": "sqrt_dim"}}
     spec = {"agents": ["random", "staged_hybrid", variant], "agent_options": {"random": {}}}
@@ -263,7 +264,8 @@ def test_a_variant_is_its_own_entry_with_its_own_result_directory(tmp_path: Path
     tuned = dataclasses.replace(plain, agent_options={"lengthscale_rule": "sqrt_dim", "tau": 0.3})
     assert options_tag(tuned.agent_options) == "lengthscale_rule=sqrt_dim+tau=0.3"
     assert result_path(tmp_path, plain) == tmp_path / f"{plain.run_name}.json"
-    assert result_path(tmp_path, tuned) == tmp_path / "lengthscale_rule=sqrt_dim+tau=0.3" / f"{plain.run_name}.json"
+    assert result_path(tmp_path, tuned) == tmp_path / "lengthscale_rule=sqrt_dim+tau=0.3" / f"{tuned.file_stem}.json"
+    assert tuned.file_stem == f"{plain.run_name}__o{options_digest(tuned.agent_options)}" != plain.file_stem
     with pytest.raises(ValueError, match="neither an agent name"):
         _agent_entries({"agents": [{"name": "staged_hybrid"}]}, None)
 

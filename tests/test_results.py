@@ -134,12 +134,14 @@ def test_leaderboard_reads_each_file_once(tmp_path: Path, monkeypatch: pytest.Mo
 
 
 def test_bench_and_leaderboard_read_the_record(tmp_path: Path, fresh: RunResult) -> None:
-    from grl_bench.harness.bench import _config_matches, final_scores, result_path
+    from grl_bench.harness.bench import final_scores, is_done, result_path
 
     cfg = dataclasses.replace(fresh.config, action_repeat=None)
     fresh.write(result_path(tmp_path, cfg))
-    assert _config_matches(load_result(result_path(tmp_path, cfg)), cfg)
-    assert not _config_matches(fresh, dataclasses.replace(cfg, steps=97))
+    assert not cfg.differences(load_result(result_path(tmp_path, cfg)).config) and is_done(tmp_path, cfg)
+    assert cfg.differences(dataclasses.replace(cfg, steps=97)) == {
+        "steps": (cfg.steps, 97)}
+    assert not is_done(tmp_path, dataclasses.replace(cfg, steps=97))
     value = fresh.final.normalised_score if fresh.final.normalised_score is not None else fresh.final.mean_score
     assert final_scores(tmp_path, [cfg]) == {f"{TASK}|continuous_rf_sarsa": [value]}
     run = leaderboard.parse_run(fresh)

@@ -10,7 +10,7 @@ leaderboards show it as its own entry, ``name [k=v]``).
 
 Execution rules:
 
-* **One result file per run**, ``<out>/<run_name>.json``, written atomically by the
+* **One result file per run**, ``<out>/<file_stem>.json``, written atomically by the
   *driver* (workers return the result), so a killed worker never leaves a partial file and
   a cluster needs no shared filesystem.
 * **Resume**: a run whose result file exists, validates and has the same config is never
@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from grl_bench.harness.provenance import git_commit, package_versions, source_digest, utc_now
-from grl_bench.harness.results import RunConfig, RunResult, load_result
+from grl_bench.harness.results import RunConfig, RunExistsError, RunResult, check_can_write, existing_result, load_result
 from grl_bench.io import atomic_write_json
 
 SWEEPS_DIR = Path(__file__).parents[1] / "sweeps"
@@ -139,30 +139,30 @@ def options_tag(options: dict[str, Any]) -> str:
 
 
 def result_path(out_dir: Path, cfg: RunConfig) -> Path:
-    """Where the result of ``cfg`` lives: ``<out>/<run_name>.json``, or for a run with
-    hyperparameter overrides ``<out>/<options_tag>/<run_name>.json`` (the run name does not
-    carry the overrides, so each variant gets its own directory)."""
+    """Where the result of ``cfg`` is written: ``<out>/<file_stem>.json``, or for a variant
+    (hyperparameter overrides) ``<out>/<options_tag>/<file_stem>.json``, a directory per variant."""
     if cfg.agent_options:
-        return Path(out_dir) / options_tag(cfg.agent_options) / f"{cfg.run_name}.json"
-    return Path(out_dir) / f"{cfg.run_name}.json"
+        return Path(out_dir) / options_tag(cfg.agent_options) / f"{cfg.file_stem}.json"
+    return Path(out_dir) / f"{cfg.file_stem}.json"
 
 
-def _config_matches(result: RunResult, cfg: RunConfig) -> bool:
-    c = result.config
-    return all(getattr(c, k) == getattr(cfg, k) for k in ("task", "agent", "seed", "steps", "eval_every",
-                                                          "eval_episodes", "agent_options")) and (
-        cfg.action_repeat is None or c.action_repeat == cfg.action_repeat)
+def legacy_result_path(out_dir: Path, cfg: RunConfig) -> Path:
+    """Where a variant's result was written before file names carried the options digest
+    (``<out>/<options_tag>/<run_name>.json``); read as an alias, never written."""
+    return result_path(out_dir, cfg).with_name(f"{cfg.run_name}.json")
+
+
+def done_path(out_dir: Path, cfg: RunConfig) -> Path | None:
+    """The file of a valid result of the same run (at its path, or at its legacy path), or None."""
+    for p in (result_path(out_dir, cfg), legacy_result_path(out_dir, cfg)):
+        if existing_result(p, cfg) is not None:
+            return p
+    return None
 
 
 def is_done(out_dir: Path, cfg: RunConfig) -> bool:
-    """True when a valid result with the same config exists."""
-    path = result_path(out_dir, cfg)
-    if not path.exists():
-        return False
-    try:
-        return _config_matches(load_result(path), cfg)
-    except ValueError:
-        return False
+    """True when a valid result of the same run exists (:func:`done_path`)."""
+    return done_path(out_dir, cfg) is not None
 
 
 def run_one(cfg_dict: dict[str, Any]) -> RunResult:
@@ -180,8 +180,11 @@ def _clean_stale_tmp(out_dir: Path) -> None:
 
 
 def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, executor: str = "local",
-            ray_address: str | None = None, progress: bool = True) -> dict[str, int]:
-    """Run every config not already done; returns counts of done/skipped/failed runs."""
+            ray_address: str | None = None, progress: bool = True, overwrite: bool = False) -> dict[str, int]:
+    """Run every config not already done; returns counts of done/skipped/failed runs.
+
+    Raises :class:`RunExistsError` before running anything if a run would replace a result of
+    another run (e.g. the same suite at another ``--steps``), unless ``overwrite``."""
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
     if workers < 1:
@@ -190,6 +193,16 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
     out.mkdir(parents=True, exist_ok=True)
     _clean_stale_tmp(out)
     todo = [c for c in configs if not is_done(out, c)]
+    clashes = []
+    for c in todo:
+        try:
+            check_can_write(result_path(out, c), c, overwrite)
+        except RunExistsError as exc:
+            clashes.append(str(exc))
+    if clashes:
+        more = f" (and {len(clashes) - 3} more)" if len(clashes) > 3 else ""
+        raise RunExistsError(f"{len(clashes)} run(s) would replace results of other runs{more}: "
+                             + "; ".join(clashes[:3]))
     skipped = len(configs) - len(todo)
     print(f"bench: {len(configs)} runs, {skipped} already done, {len(todo)} to run with {workers} "
           f"{executor} worker(s) → {out}", flush=True)
@@ -213,7 +226,7 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
                                f"undo the edit and rerun to resume")
             result = None
         if result is not None:
-            result.write(result_path(out, cfg))
+            result.write(result_path(out, cfg), overwrite)
             counts["done"] += 1
             norm = result.final.normalised_score
             line = (f"  {label}: score {result.final.mean_score:.3f}"
@@ -321,7 +334,7 @@ def final_scores(out_dir: Path, configs: list[RunConfig]) -> dict[str, list[floa
     (a variant's key is ``task|agent[options_tag]``)."""
     scores: dict[str, list[float]] = {}
     for cfg in configs:
-        fin = load_result(result_path(out_dir, cfg)).final
+        fin = load_result(done_path(out_dir, cfg) or result_path(out_dir, cfg)).final
         value = fin.normalised_score if fin.normalised_score is not None else fin.mean_score
         key = f"{cfg.task}|{cfg.agent}" + (f"[{options_tag(cfg.agent_options)}]" if cfg.agent_options else "")
         scores.setdefault(key, []).append(float(value))

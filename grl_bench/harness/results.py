@@ -8,7 +8,9 @@ result by key.
 File layout, schema ``grl-bench/run/v1`` (:data:`RESULT_SCHEMA`)::
 
     schema               "grl-bench/run/v1"
-    run_name             <task with / as _>__<agent>__s<seed>         (= config.run_name)
+    run_name             <task with / as _>__<agent>__s<seed>         (= config.run_name; the file
+                         is <run_name>.json, or <run_name>__o<options digest>.json for a run
+                         with agent options: config.file_stem)
     config               the RunConfig fields, action_repeat resolved  (RunConfig)
     agent_config         the agent's Config fields                     (dict)
     task                 {id, family, action_dim, score}               (TaskRef)
@@ -92,8 +94,68 @@ class RunConfig:
 
     @property
     def run_name(self) -> str:
-        """File stem: task, agent, seed (CleanRL-style)."""
+        """The run's label: task, agent, seed (CleanRL-style); the file stem without options."""
         return f"{self.task.replace('/', '_')}__{self.agent}__s{self.seed}"
+
+    @property
+    def file_stem(self) -> str:
+        """The result file's stem: :attr:`run_name`, plus ``__o<digest>`` of the agent options
+        when there are any, so two runs that differ only in ``-o`` options get two files."""
+        return self.run_name + (f"__o{options_digest(self.agent_options)}" if self.agent_options else "")
+
+    IDENTITY: ClassVar[tuple[str, ...]] = ("task", "agent", "seed", "steps", "eval_every", "eval_episodes",
+                                           "max_eval_steps", "agent_options")
+    """The fields that make two configs the same run (with ``action_repeat`` when it is given)."""
+
+    def differences(self, other: RunConfig) -> dict[str, tuple[Any, Any]]:
+        """{field: (self's, other's)} over :attr:`IDENTITY`, and ``action_repeat`` when both give one
+        (a result's config records the repeat it resolved; a request may leave it to the task)."""
+        keys = list(self.IDENTITY)
+        if self.action_repeat is not None and other.action_repeat is not None:
+            keys.append("action_repeat")
+        return {k: (getattr(self, k), getattr(other, k)) for k in keys if getattr(self, k) != getattr(other, k)}
+
+
+def options_digest(options: Mapping[str, Any]) -> str:
+    """Eight hex digits of SHA-256 over the options as ``k=v`` lines, sorted by key."""
+    import hashlib
+
+    text = "\n".join(f"{k}={options[k]}" for k in sorted(options))
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
+
+
+class RunExistsError(ValueError):
+    """A result file of another run is where this run would write its own."""
+
+
+def existing_result(path: Path, cfg: RunConfig) -> RunResult | None:
+    """The result at ``path`` when it is a valid result of the same run as ``cfg``, else None."""
+    if not path.is_file():
+        return None
+    try:
+        result = load_result(path)
+    except ValueError:
+        return None
+    return result if not cfg.differences(result.config) else None
+
+
+def check_can_write(path: Path, cfg: RunConfig, overwrite: bool = False) -> None:
+    """Raise :class:`RunExistsError` when ``path`` holds a result of another run (unless ``overwrite``).
+
+    A file of the same run may be replaced (a rerun reproduces it); an unreadable file is left
+    to the caller's write, which replaces it atomically.
+    """
+    if overwrite or not path.is_file():
+        return
+    try:
+        other = load_result(path).config
+    except ValueError:
+        return
+    diff = cfg.differences(other)
+    if diff:
+        shown = ", ".join(f"{k}: {b!r} there, {a!r} here" for k, (a, b) in diff.items())
+        raise RunExistsError(f"{path} holds another run ({shown}); not overwritten — give another --out, "
+                             "or --overwrite to replace it")
 
 
 @dataclass(frozen=True)
@@ -217,8 +279,11 @@ class RunResult:
         })
         return out
 
-    def write(self, path: str | Path) -> RunResult:
-        """Write :meth:`to_json` to ``path`` atomically; returns the result with ``path`` set."""
+    def write(self, path: str | Path, overwrite: bool = False) -> RunResult:
+        """Write :meth:`to_json` to ``path`` atomically; returns the result with ``path`` set.
+
+        Raises :class:`RunExistsError` if ``path`` holds a result of another run, unless ``overwrite``."""
+        check_can_write(Path(path), self.config, overwrite)
         atomic_write_json(Path(path), self.to_json())
         return dataclasses.replace(self, path=str(path))
 

@@ -43,6 +43,7 @@ from grl_bench.harness.provenance import Provenance, source_digest
 from grl_bench.harness.references import normalise, reference_pair  # noqa: F401  (re-exported for tests)
 from grl_bench.harness.results import (  # noqa: F401  (RESULT_SCHEMA, load_result re-exported)
     RESULT_SCHEMA,
+    check_can_write,
     Evaluation,
     FinalScore,
     RunConfig,
@@ -86,9 +87,15 @@ class NullRecorder:
 
 
 def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | None = None,
-        progress: bool = False) -> RunResult:
-    """Train and evaluate one agent; returns the result (and writes ``<out_dir>/<run_name>.json``
-    if ``out_dir``, with the result's ``path`` set)."""
+        progress: bool = False, overwrite: bool = False) -> RunResult:
+    """Train and evaluate one agent; returns the result (and writes ``<out_dir>/<file_stem>.json``
+    if ``out_dir``, with the result's ``path`` set).
+
+    A file of another run at that path is an error (:class:`RunExistsError`), checked before
+    training and again at the write, unless ``overwrite``."""
+    target = Path(out_dir) / f"{cfg.file_stem}.json" if out_dir is not None else None
+    if target is not None:
+        check_can_write(target, cfg, overwrite)
     digest = source_digest()  # of the code as this run imports it
     spec = task_spec(cfg.task)
     repeat = cfg.action_repeat or spec.default_action_repeat
@@ -212,6 +219,6 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
             per_decision_ms=1e3 * (t_act + t_update) / max(decisions, 1),
         ),
     )
-    if out_dir is not None:
-        result = result.write(Path(out_dir) / f"{cfg.run_name}.json")
+    if target is not None:
+        result = result.write(target, overwrite)
     return result
