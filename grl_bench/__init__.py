@@ -13,8 +13,19 @@ Public entry points: :func:`make_env`, :func:`make_agent`, the ``grl-bench`` CLI
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+# The task and agent packages live in the repository's top-level tasks/ and agents/ folders and
+# are installed as grl_bench.tasks and grl_bench.agents (pyproject's package-dir mapping), so the
+# installation claims no global name. Run from a source tree (an editable install, a worktree on
+# PYTHONPATH), this package has no tasks/ or agents/ of its own: its search path then also holds
+# the repository root, where Python finds them — the same tree's folders, never another's.
+_ROOT = Path(__file__).resolve().parent.parent
+if not (Path(__file__).parent / "tasks").is_dir() and (_ROOT / "tasks" / "__init__.py").is_file() and (
+        _ROOT / "pyproject.toml").is_file():
+    __path__.append(str(_ROOT))
 
 from grl_bench.envs import TaskInfo, TaskSpec, make_env, register_gymnasium_envs, task_info, task_registry  # noqa: E402
 

@@ -20,7 +20,8 @@ NAVIGATION_MAX_DECISIONS = 150
 def point_mass_specs() -> list[TaskSpec]:
     """``grl_bench/PointMass-d{2,4,8,16}-v0`` (tasks/point_mass.py)."""
     return [
-        TaskSpec(id=f"grl_bench/PointMass-d{d}-v0", family="point_mass", entry_point="tasks.point_mass:PointMassEnv",
+        TaskSpec(id=f"grl_bench/PointMass-d{d}-v0", family="point_mass",
+                 entry_point="grl_bench.tasks.point_mass:PointMassEnv",
                  action_dim=d, kwargs={"d": d}, max_episode_steps=1000, default_action_repeat=8,
                  tags=("benchmarking", "testing") if d == 2 else ("benchmarking",))
         for d in POINT_MASS_DIMS
@@ -30,7 +31,7 @@ def point_mass_specs() -> list[TaskSpec]:
 def reacher_specs() -> list[TaskSpec]:
     """``grl_bench/Reacher-{2,3,5,8}link-v0`` (tasks/reacher.py)."""
     return [
-        TaskSpec(id=f"grl_bench/Reacher-{n}link-v0", family="reacher", entry_point="tasks.reacher:ReacherEnv",
+        TaskSpec(id=f"grl_bench/Reacher-{n}link-v0", family="reacher", entry_point="grl_bench.tasks.reacher:ReacherEnv",
                  action_dim=n, kwargs={"n": n}, max_episode_steps=1000, default_action_repeat=REACHER_ACTION_REPEAT,
                  tags=("benchmarking", "testing") if n == 2 else ("benchmarking",))
         for n in REACHER_LINKS
@@ -40,12 +41,12 @@ def reacher_specs() -> list[TaskSpec]:
 def navigation_specs() -> list[TaskSpec]:
     """``grl_bench/Navigation-Polar-v0`` and ``-Waypoints{2,4,8}-v0`` (tasks/navigation.py)."""
     polar = TaskSpec(id="grl_bench/Navigation-Polar-v0", family="navigation",
-                     entry_point="tasks.navigation:NavigationEnv", action_dim=2, kwargs={"operator": "polar"},
+                     entry_point="grl_bench.tasks.navigation:NavigationEnv", action_dim=2, kwargs={"operator": "polar"},
                      max_episode_steps=NAVIGATION_MAX_DECISIONS, default_action_repeat=1,
                      tags=("benchmarking", "testing"))
     waypoints = [
         TaskSpec(id=f"grl_bench/Navigation-Waypoints{k}-v0", family="navigation",
-                 entry_point="tasks.navigation:NavigationEnv", action_dim=2 * k,
+                 entry_point="grl_bench.tasks.navigation:NavigationEnv", action_dim=2 * k,
                  kwargs={"operator": "waypoints", "k": k}, max_episode_steps=NAVIGATION_MAX_DECISIONS,
                  default_action_repeat=1, tags=("benchmarking",))
         for k in NAVIGATION_WAYPOINTS

@@ -258,7 +258,7 @@ def _dm_control_spec(task_id: str, domain: str, task: str) -> TaskSpec:
         return TaskSpec(
             id=task_id,
             family="external",
-            entry_point="tasks.external:make_external_env",
+            entry_point="grl_bench.tasks.external:make_external_env",
             action_dim=int(env.action_space.shape[0]),
             kwargs={"source_id": task_id},
             max_episode_steps=int(round(steps)),
@@ -289,7 +289,7 @@ def _gymnasium_spec(task_id: str) -> TaskSpec:
     return TaskSpec(
         id=task_id,
         family="external",
-        entry_point="tasks.external:make_external_env",
+        entry_point="grl_bench.tasks.external:make_external_env",
         action_dim=action_dim,
         kwargs={"source_id": task_id},
         max_episode_steps=int(gspec.max_episode_steps or GYMNASIUM_DEFAULT_EPISODE_STEPS),

@@ -156,13 +156,9 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
-from grl_bench.envs import ArenaLayout, PrimitiveActions, Rect, TaskInfo  # noqa: F401  (Rect: re-exported)
-from grl_bench.field.kernel import Array
-from grl_bench.rewards import tolerance_gaussian
-
 # The arena's geometry, the planner and the geodesic field live in tasks/navigation_geometry.py;
 # every public name of it is importable from here too.
-from tasks.navigation_geometry import (  # noqa: F401  (re-exported)
+from grl_bench.tasks.navigation_geometry import (  # noqa: F401  (re-exported)
     ARENA,
     BODY_RADIUS,
     GEODESIC_CELL,
@@ -176,6 +172,10 @@ from tasks.navigation_geometry import (  # noqa: F401  (re-exported)
     shortest_path,
     shortest_path_to_flag,
 )
+
+from grl_bench.envs import ArenaLayout, PrimitiveActions, Rect, TaskInfo  # noqa: F401  (Rect: re-exported)
+from grl_bench.field.kernel import Array
+from grl_bench.rewards import tolerance_gaussian
 
 WAYPOINT_COUNTS = (2, 4, 8)
 R_MAX = 0.25

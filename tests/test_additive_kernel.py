@@ -138,7 +138,8 @@ def test_critic_option_builds_the_additive_field_and_refuses_ard_and_bad_names()
 
 
 def test_an_agent_runs_and_checkpoints_on_the_additive_field() -> None:
-    from agents.continuous_rf_sarsa import ContinuousRFSarsa
+    from grl_bench.agents.continuous_rf_sarsa import ContinuousRFSarsa
+
     from grl_bench.envs import make_env
 
     env = make_env("grl_bench/PointMass-d2-v0")

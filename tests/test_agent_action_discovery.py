@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from grl_bench.agents.action_discovery import ActionDiscovery, ActionDiscoveryConfig
+from grl_bench.agents.rf_sarsa import RFSarsa
 
 import grl_bench
-from agents.action_discovery import ActionDiscovery, ActionDiscoveryConfig
-from agents.rf_sarsa import RFSarsa
 from grl_bench.harness.runner import RunConfig, run
 from grl_bench.parts.discovery import choose_k, discover_actions, kmeans, pham_alphas
 from grl_bench.parts.policies import boltzmann_choice, boltzmann_probabilities

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from agent_loop import check_save_load_continues_exactly
+from grl_bench.agents.rkhs_actor_critic import RKHSActorCritic, RKHSActorCriticConfig
 
-from agents.rkhs_actor_critic import RKHSActorCritic, RKHSActorCriticConfig
 from grl_bench.envs import make_env
 from grl_bench.harness.runner import RunConfig, run
 from grl_bench.parts.actor import GaussianActor, SampleLedger, actor_gradient

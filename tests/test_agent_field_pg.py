@@ -13,8 +13,8 @@ import copy
 import numpy as np
 import pytest
 from agent_loop import check_save_load_continues_exactly
+from grl_bench.agents.field_policy_gradient import FieldPolicyGradient, FieldPolicyGradientConfig
 
-from agents.field_policy_gradient import FieldPolicyGradient, FieldPolicyGradientConfig
 from grl_bench.envs import make_env
 from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel

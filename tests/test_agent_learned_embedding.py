@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from grl_bench.agents.learned_embedding import LearnedEmbedding, LearnedEmbeddingConfig
 
 import grl_bench
-from agents.learned_embedding import LearnedEmbedding, LearnedEmbeddingConfig
 from grl_bench.harness.runner import RunConfig, run
 from grl_bench.parts.infonce import (
     Adam,

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from grl_bench.agents.rf_dyna import RFDyna, RFDynaConfig
 
 import grl_bench
-from agents.rf_dyna import RFDyna, RFDynaConfig
 from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel
 from grl_bench.harness.runner import RunConfig, run

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from grl_bench.agents.rf_q_learning import RFQLearning, RFQLearningConfig, _GreedyBootstrap
 
 import grl_bench
-from agents.rf_q_learning import RFQLearning, RFQLearningConfig, _GreedyBootstrap
 from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel
 from grl_bench.field.langevin import ValueAndGrad

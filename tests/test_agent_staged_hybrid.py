@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 from agent_loop import drive, replay
+from grl_bench.agents.staged_hybrid import StagedHybrid, StagedHybridConfig
 
-from agents.staged_hybrid import StagedHybrid, StagedHybridConfig
 from grl_bench.agent import make_agent
 from grl_bench.envs import make_env
 from grl_bench.harness.runner import RunConfig, run

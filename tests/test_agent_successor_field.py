@@ -16,9 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from grl_bench.agents.successor_field import (
+    RBFStateFeatures,
+    SuccessorFeatureCritic,
+    SuccessorField,
+    SuccessorFieldConfig,
+)
 
 import grl_bench
-from agents.successor_field import RBFStateFeatures, SuccessorFeatureCritic, SuccessorField, SuccessorFieldConfig
 from grl_bench.harness.runner import RunConfig, run
 
 N_STATES = 5

@@ -26,7 +26,7 @@ TASK = "grl_bench/PointMass-d2-v0"
 def test_the_baselines_are_registered() -> None:
     assert set(BASELINES) <= set(agent_names())
     for name in BASELINES:
-        assert agent_class(name).__module__ == "agents.deep_rl"
+        assert agent_class(name).__module__ == "grl_bench.agents.deep_rl"
 
 
 @pytest.mark.parametrize("name", BASELINES)

@@ -89,7 +89,8 @@ def test_sqrt_rest_keeps_the_reward_dims_and_widens_the_rest() -> None:
 
 
 def test_the_reacher_marks_target_minus_fingertip_and_the_agents_use_it() -> None:
-    from agents.rkhs_actor_critic import RKHSActorCritic
+    from grl_bench.agents.rkhs_actor_critic import RKHSActorCritic
+
     from grl_bench.envs import make_env, task_info
 
     env = make_env("grl_bench/Reacher-2link-v0")

@@ -124,3 +124,18 @@ def test_agents_page_maps_every_registered_agent_and_explains_the_citation_form(
     listed = set(re.findall(r"§(\d+(?:\.\d+)?)", text))
     assert cited, "no 'Ch. 7a §X' citation found: the scan is broken"
     assert cited <= listed, f"sections cited as Ch. 7a §X but not listed on docs/agents.md: {sorted(cited - listed)}"
+
+
+def test_the_readme_is_short_and_every_relative_link_resolves() -> None:
+    """README ≤ 200 lines (issue 25: results live in docs/), and no link of the README or of a
+    docs/ page points at a file that is not there (the pages moved; their links were rewritten)."""
+    readme = ROOT / "README.md"
+    assert len(readme.read_text(encoding="utf-8").splitlines()) <= 200
+    broken = []
+    for page in [readme, *sorted((ROOT / "docs").glob("*.md"))]:
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text(encoding="utf-8")):
+            if re.match(r"(https?:|mailto:|#)", target):
+                continue
+            if not (page.parent / target.split("#")[0]).exists():
+                broken.append(f"{page.relative_to(ROOT)} → {target}")
+    assert not broken, broken

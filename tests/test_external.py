@@ -7,11 +7,11 @@ import warnings
 import gymnasium
 import numpy as np
 import pytest
+from grl_bench.tasks import external
 from gymnasium.utils.env_checker import check_env
 
 import grl_bench
 from grl_bench.envs import TaskInfo, task_info, task_spec
-from tasks import external
 
 PM = "dm_control/point_mass-easy-v0"
 GYM = "Reacher-v5"
@@ -60,7 +60,7 @@ def test_specs() -> None:
     six = {"dm_control/cheetah-run-v0", "dm_control/walker-walk-v0"}
     for task_id in external.EXTERNAL_IDS:
         spec = task_spec(task_id)
-        assert spec.family == "external" and spec.entry_point == "tasks.external:make_external_env"
+        assert spec.family == "external" and spec.entry_point == "grl_bench.tasks.external:make_external_env"
         assert spec.kwargs == {"source_id": task_id} and spec.action_dim == (6 if task_id in six else 2)
         assert spec.tags == ("external", "benchmarking")
     for task_id in ("dm_control/point_mass-easy-v0", "dm_control/reacher-hard-v0", "dm_control/cheetah-run-v0"):
@@ -93,7 +93,7 @@ def test_non_box_action_space_is_refused() -> None:
 def test_external_ids_not_registered_by_us() -> None:
     grl_bench.make_env(PM).close()
     registered = gymnasium.registry.get(PM)
-    assert registered is None or registered.entry_point != "tasks.external:make_external_env"
+    assert registered is None or registered.entry_point != "grl_bench.tasks.external:make_external_env"
 
 
 @pytest.mark.parametrize("task_id", [PM, GYM])

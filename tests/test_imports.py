@@ -18,7 +18,9 @@ from pathlib import Path
 import pytest
 
 ENGINE = Path(__file__).resolve().parents[1] / "grl_bench"
-FORBIDDEN = ("tasks", "agents")
+FORBIDDEN = ("tasks", "agents", "grl_bench.tasks", "grl_bench.agents")
+"""Packages the engine never imports: the task and agent folders, under their installed names
+(grl_bench.tasks, grl_bench.agents) or their folder names."""
 FLOORS: dict[str, int] = {
     "grl_bench.field": 1,  # the field maths: numpy and scipy only
     "grl_bench": 2,  # the package's face: hands on envs

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from grl_bench.agents.continuous_rf_sarsa import ContinuousRFSarsa
 
-from agents.continuous_rf_sarsa import ContinuousRFSarsa
 from grl_bench.parts.critic import FieldCritic
 from grl_bench.parts.langevin_policy import LangevinPolicy, LangevinPolicyConfig
 
@@ -156,7 +156,7 @@ def test_temperature_spread_concentrates_the_chains_on_a_flat_field_at_d8() -> N
 
 
 def test_temperature_spread_is_refused_where_it_would_bias_the_score() -> None:
-    from agents.field_policy_gradient import FieldPolicyGradientConfig
+    from grl_bench.agents.field_policy_gradient import FieldPolicyGradientConfig
 
     with pytest.raises(ValueError, match="temperature_spread=-0.1"):
         LangevinPolicyConfig(temperature_spread=-0.1)

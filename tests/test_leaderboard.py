@@ -322,7 +322,7 @@ def test_empty_results_dir(tmp_path: Path) -> None:
 
 
 def test_published_scores_file_is_well_formed() -> None:
-    from tasks.external import EXTERNAL_IDS
+    from grl_bench.tasks.external import EXTERNAL_IDS
 
     PUBLISHED_TABLE = " ".join((Path(__file__).parents[1] / "docs" / "published_scores.md").read_text().split())
     doc, why = leaderboard.load_published_scores(leaderboard.PUBLISHED_SCORES_PATH)
@@ -332,7 +332,8 @@ def test_published_scores_file_is_well_formed() -> None:
         assert {"task", "agent", "steps", "mean", "std", "seeds", "source", "action_repeat",
                 "transcribed_from"} <= set(row)
         assert row["task"] is None or row["task"] in EXTERNAL_IDS, row["task"]
-        assert " ".join(row["transcribed_from"].split()) in PUBLISHED_TABLE, "each row quotes a line of docs/published_scores.md"
+        quoted = " ".join(row["transcribed_from"].split())
+        assert quoted in PUBLISHED_TABLE, "each row quotes a line of docs/published_scores.md"
     first = doc["rows"][0]
     assert (first["agent"], first["steps"], first["mean"], first["std"], first["seeds"]) == ("SAC (state)", 100000,
                                                                                             746, 25, 10)

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import scipy.sparse
 import scipy.sparse.csgraph
+from grl_bench.tasks import navigation as nav
 
 from grl_bench.envs import task_registry
-from tasks import navigation as nav
 
 IDS = {
     "grl_bench/Navigation-Polar-v0": ("polar", None),
@@ -114,8 +114,9 @@ def test_model_geoms_match_the_obstacle_map() -> None:
 
 
 def test_one_arena_layout_from_the_geometry_module() -> None:
+    from grl_bench.tasks import navigation_geometry as geometry
+
     from grl_bench import envs
-    from tasks import navigation_geometry as geometry
 
     assert nav.ArenaLayout is envs.ArenaLayout and nav.Rect is envs.Rect, "the engine's one layout class"
     assert nav.ARENA is geometry.ARENA and nav.obstacle_map() is nav.ARENA

@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from tasks import point_mass
+from grl_bench.tasks import point_mass
 
 
 @pytest.mark.parametrize("d", point_mass.DIMS)

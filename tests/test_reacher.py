@@ -5,10 +5,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from grl_bench.tasks import catalog, reacher
+from grl_bench.tasks.reacher import ARM_LENGTH, LINKS, TARGET_RADIUS, TARGET_SIZE, ReacherEnv, ReacherTask
 
 import grl_bench
-from tasks import catalog, reacher
-from tasks.reacher import ARM_LENGTH, LINKS, TARGET_RADIUS, TARGET_SIZE, ReacherEnv, ReacherTask
 
 
 def _forward_kinematics(qpos: np.ndarray) -> np.ndarray:

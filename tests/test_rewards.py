@@ -23,7 +23,7 @@ def test_tolerance_zero_margin_is_indicator() -> None:
 def test_the_tasks_reward_functions_are_dm_control_tolerance() -> None:
     """Each family's one reward function (called by its dm_control Task and its lean env) is
     dm_control's ``rewards.tolerance`` of the family's distance."""
-    from tasks import navigation, point_mass, reacher
+    from grl_bench.tasks import navigation, point_mass, reacher
 
     rng = np.random.default_rng(1)
     for d in point_mass.DIMS:

@@ -105,7 +105,7 @@ def test_unknown_id_names_valid_choices() -> None:
 
 
 def test_catalog_agrees_with_the_env_modules() -> None:
-    from tasks import catalog, navigation, point_mass, reacher
+    from grl_bench.tasks import catalog, navigation, point_mass, reacher
 
     assert catalog.POINT_MASS_DIMS == point_mass.DIMS
     assert catalog.REACHER_LINKS == reacher.LINKS and catalog.REACHER_ACTION_REPEAT == reacher.ACTION_REPEAT

@@ -42,7 +42,14 @@ from typing import Any
 import numpy as np
 
 from grl_bench.harness.provenance import git_commit, package_versions, source_digest, utc_now
-from grl_bench.harness.results import RunConfig, RunExistsError, RunResult, check_can_write, existing_result, load_result
+from grl_bench.harness.results import (
+    RunConfig,
+    RunExistsError,
+    RunResult,
+    check_can_write,
+    existing_result,
+    load_result,
+)
 from grl_bench.io import atomic_write_json
 
 SWEEPS_DIR = Path(__file__).parents[1] / "sweeps"

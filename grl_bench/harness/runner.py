@@ -43,13 +43,13 @@ from grl_bench.harness.provenance import Provenance, source_digest
 from grl_bench.harness.references import normalise, reference_pair  # noqa: F401  (re-exported for tests)
 from grl_bench.harness.results import (  # noqa: F401  (RESULT_SCHEMA, load_result re-exported)
     RESULT_SCHEMA,
-    check_can_write,
     Evaluation,
     FinalScore,
     RunConfig,
     RunResult,
     TaskRef,
     Timings,
+    check_can_write,
     load_result,
 )
 
