@@ -32,6 +32,7 @@ from typing import Any
 
 from grl_bench.envs import task_registry, task_spec
 from grl_bench.harness.bench import EXECUTORS, execute, result_path
+from grl_bench.harness.leaderboard.fmt import format_duration
 from grl_bench.harness.runner import RunConfig, load_result
 
 BUDGETS = (10_000, 30_000, 100_000, 300_000)
@@ -164,15 +165,6 @@ def measured_ms_per_decision(out: Path, configs: list[RunConfig]) -> float | Non
     return total_ms / total_dec if total_dec else None
 
 
-def duration(seconds: float) -> str:
-    """``42 s``, ``3.5 min`` or ``13.4 h``."""
-    if seconds < 120:
-        return f"{seconds:.0f} s"
-    if seconds < 7200:
-        return f"{seconds / 60:.1f} min"
-    return f"{seconds / 3600:.1f} h"
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The script's options."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="See the module docstring.")
@@ -213,8 +205,8 @@ def main(argv: list[str] | None = None) -> int:
     ms = measured_ms_per_decision(out, configs) if out.exists() else None
     est = (ms or DEFAULT_MS_PER_DECISION) * decisions / 1e3
     print(f"calibrate: {len(configs)} runs, {sum(c.steps for c in configs)} env steps, {decisions} decisions; "
-          f"≈ {duration(est)} of compute at {ms or DEFAULT_MS_PER_DECISION:.1f} ms/decision "
-          f"({'measured' if ms else 'assumed'}), ≈ {duration(est / max(args.workers, 1))} on {args.workers} "
+          f"≈ {format_duration(est)} of compute at {ms or DEFAULT_MS_PER_DECISION:.1f} ms/decision "
+          f"({'measured' if ms else 'assumed'}), ≈ {format_duration(est / max(args.workers, 1))} on {args.workers} "
           f"worker(s), evaluations excluded", flush=True)
     failed = 0
     if not args.table_only:

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import functools
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -26,6 +26,57 @@ from grl_bench.field.kernel import Array
 
 ENTRY_POINT_GROUP = "grl_bench.tasks"
 EXTERNAL_ENTRY_POINT_GROUP = "grl_bench.external"
+
+
+class LeanMujocoEnv(gymnasium.Env[Array, Array]):
+    """Base of the own families' lean Gymnasium envs: each steps a dm_control ``Physics`` with
+    ``mujoco.mj_step`` directly. It holds what they share: the render mode check, the raw
+    MjModel/MjData pointers, RGB frames from the family's camera and the body poses that
+    recordings draw. A family sets ``CAMERA``, ``FRAME`` and ``metadata`` and calls :meth:`_attach`."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
+    CAMERA: ClassVar[str] = "fixed"
+    """The MJCF camera of :meth:`render`."""
+    FRAME: ClassVar[tuple[int, int]] = (240, 320)
+    """(height, width) of a rendered frame."""
+
+    def _attach(self, physics: Any, render_mode: str | None, pose_bodies: Sequence[str]) -> None:
+        """Check ``render_mode``, keep ``physics`` and its raw pointers, and name the bodies of
+        :meth:`body_poses`."""
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is not one of (None, 'rgb_array')")
+        self.render_mode = render_mode
+        self.physics = physics
+        self._model = physics.model.ptr
+        self._data = physics.data.ptr
+        self._pose_names = list(pose_bodies)
+        self._pose_ids = [physics.model.name2id(n, "body") for n in pose_bodies]
+
+    def render(self) -> Array | None:  # type: ignore[override]
+        """An RGB frame from ``CAMERA`` (needs MUJOCO_GL=egl or similar); None unless ``rgb_array``."""
+        if self.render_mode != "rgb_array":
+            return None
+        height, width = self.FRAME
+        return self.physics.render(height=height, width=width, camera_id=self.CAMERA)
+
+    def body_poses(self) -> tuple[list[str], Array, Array]:
+        """(names, xpos (n, 3), xquat (n, 4) wxyz) of the moving bodies, for recordings."""
+        ids = self._pose_ids
+        return list(self._pose_names), self._data.xpos[ids].copy(), self._data.xquat[ids].copy()
+
+
+def primitive_vectors(d: int, seed: int) -> Array:
+    """The vectors of an opaque primitive set on [−1, 1]^d: ±e_i and ±e_i/2 for each axis i, then
+    random directions scaled to the box, max(16, 4d) in all, shuffled (generator ``seed``; each
+    task family passes its own, so the sets of two families of the same d differ)."""
+    rng = np.random.default_rng(seed)
+    n = max(16, 4 * d)
+    eye = np.eye(d)
+    vecs = [s * eye[i] for i in range(d) for s in (1.0, -1.0, 0.5, -0.5)][:n]
+    while len(vecs) < n:
+        v = rng.standard_normal(d)
+        vecs.append(v / np.abs(v).max())
+    return np.array(vecs)[rng.permutation(n)]
 
 
 class PrimitiveActions:

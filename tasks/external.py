@@ -98,7 +98,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import FlattenObservation, RescaleAction, TimeLimit
 
-from grl_bench.envs import PrimitiveActions, TaskInfo, TaskSpec
+from grl_bench.envs import PrimitiveActions, TaskInfo, TaskSpec, primitive_vectors
 from grl_bench.field.kernel import Array
 
 EXTERNAL_IDS: list[str] = [
@@ -356,18 +356,6 @@ def discrete_actions(d: int) -> Array:
     return np.array([np.zeros(d)] + [s * eye[i] for i in range(d) for s in (1.0, -1.0)])
 
 
-def primitive_vectors(d: int) -> Array:
-    """The opaque primitive set's vectors (fixed seed ``PRIMITIVE_SEED + d``)."""
-    rng = np.random.default_rng(PRIMITIVE_SEED + d)
-    n = max(16, 4 * d)
-    eye = np.eye(d)
-    vecs = [s * eye[i] for i in range(d) for s in (1.0, -1.0, 0.5, -0.5)][:n]
-    while len(vecs) < n:
-        v = rng.standard_normal(d)
-        vecs.append(v / np.abs(v).max())
-    return np.array(vecs)[rng.permutation(n)]
-
-
 def _make_adapted(spec: TaskSpec, **kwargs: Any) -> gymnasium.Env:
     source_id = spec.kwargs["source_id"]
     dm = _dm_control_task(source_id)
@@ -428,7 +416,7 @@ def make_external_env(source_id: str, **kwargs: Any) -> gymnasium.Env:
     env.unwrapped.task_info = TaskInfo(  # type: ignore[attr-defined]
         obs_scale=obs_scale(spec),
         discrete_actions=discrete_actions(d),
-        primitives=PrimitiveActions(primitive_vectors(d)),
+        primitives=PrimitiveActions(primitive_vectors(d, PRIMITIVE_SEED + d)),
         oracle=None,
         score="return",
     )

@@ -145,7 +145,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium
 import mujoco
@@ -173,7 +173,7 @@ from grl_bench.tasks.navigation_geometry import (  # noqa: F401  (re-exported)
     shortest_path_to_flag,
 )
 
-from grl_bench.envs import ArenaLayout, PrimitiveActions, Rect, TaskInfo  # noqa: F401  (Rect: re-exported)
+from grl_bench.envs import ArenaLayout, LeanMujocoEnv, PrimitiveActions, Rect, TaskInfo  # noqa: F401  (Rect: re-exported)
 from grl_bench.field.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
@@ -617,20 +617,19 @@ class PlannerOracle:
 # --------------------------------------------------------------------------- gymnasium env
 
 
-class NavigationEnv(gymnasium.Env[Array, Array]):
+class NavigationEnv(LeanMujocoEnv):
     """Gymnasium env of the family: a lean loop over the dm_control Physics (spec: module docstring)."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 2}
+    CAMERA = "top"
+    FRAME = (320, 320)
 
     def __init__(self, operator: str = "polar", k: int | None = None, render_mode: str | None = None) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r} is not one of (None, 'rgb_array')")
         self.operator = make_operator(operator, k)
-        self.render_mode = render_mode
-        self.physics = make_physics()
-        self._model = self.physics.model.ptr
-        self._data = self.physics.data.ptr
-        self._agent_id = self.physics.model.name2id("agent", "body")
+        self._attach(make_physics(), render_mode, ["agent"])
+        self._agent_id = self._pose_ids[0]
         self._field = geodesic_field()
         self._path_length = 0.0
         self._shortest = 0.0
@@ -691,17 +690,6 @@ class NavigationEnv(gymnasium.Env[Array, Array]):
                 self._success = True
         r, distance = reward(float(qpos[0]), float(qpos[1]), self._field)
         return self._obs(), r, False, False, self._info(distance)
-
-    def render(self) -> Array | None:  # type: ignore[override]
-        """An RGB frame from the top-down camera (needs MUJOCO_GL=egl or similar)."""
-        if self.render_mode != "rgb_array":
-            return None
-        return self.physics.render(height=320, width=320, camera_id="top")
-
-    def body_poses(self) -> tuple[list[str], Array, Array]:
-        """(names, xpos (1, 3), xquat (1, 4) wxyz) of the agent, for recordings."""
-        i = [self._agent_id]
-        return ["agent"], self._data.xpos[i].copy(), self._data.xquat[i].copy()
 
     def obstacle_map(self) -> ArenaLayout:
         """The arena's geometry (walls, obstacles, flag, start region, bounds)."""

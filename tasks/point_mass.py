@@ -54,7 +54,7 @@ from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 
-from grl_bench.envs import PrimitiveActions, TaskInfo
+from grl_bench.envs import LeanMujocoEnv, PrimitiveActions, TaskInfo, primitive_vectors
 from grl_bench.field.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
@@ -180,17 +180,8 @@ def discrete_actions(d: int) -> Array:
     return np.array(acts)
 
 
-def primitive_vectors(d: int) -> Array:
-    """The opaque primitive set's vectors (fixed seed)."""
-    rng = np.random.default_rng(1000 + d)
-    n = max(16, 4 * d)
-    eye = np.eye(d)
-    vecs = [s * eye[i] for i in range(d) for s in (1.0, -1.0, 0.5, -0.5)][:n]
-    while len(vecs) < n:
-        v = rng.standard_normal(d)
-        vecs.append(v / np.abs(v).max())
-    vecs_a = np.array(vecs)
-    return vecs_a[rng.permutation(n)]
+PRIMITIVE_SEED = 1000
+"""The primitive set of PointMass-d is ``primitive_vectors(d, PRIMITIVE_SEED + d)``."""
 
 
 def oracle_policy(obs: Array) -> Array:
@@ -199,21 +190,14 @@ def oracle_policy(obs: Array) -> Array:
     return np.clip(KP * obs[:d] - KD * obs[d:], -1.0, 1.0)
 
 
-class PointMassEnv(gymnasium.Env[Array, Array]):
+class PointMassEnv(LeanMujocoEnv):
     """Gymnasium env of the family: a lean loop over the dm_control Physics (spec: module docstring)."""
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, d: int = 2, render_mode: str | None = None) -> None:
         if d not in DIMS:
             raise ValueError(f"d={d} is not one of {DIMS}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode={render_mode!r} is not one of (None, 'rgb_array')")
         self.d = d
-        self.render_mode = render_mode
-        self.physics = make_physics(d)
-        self._model = self.physics.model.ptr
-        self._data = self.physics.data.ptr
+        self._attach(make_physics(d), render_mode, [f"mass{k}" for k in range(d // 2)])
         # views into MjData, cached: each attribute access builds a new array object
         self._ctrl, self._qpos, self._qvel = self._data.ctrl, self._data.qpos, self._data.qvel
         self._target = np.zeros(d)
@@ -222,7 +206,7 @@ class PointMassEnv(gymnasium.Env[Array, Array]):
         self.task_info = TaskInfo(
             obs_scale=np.concatenate([np.full(d, 0.05), np.full(d, 0.05)]),
             discrete_actions=discrete_actions(d),
-            primitives=PrimitiveActions(primitive_vectors(d)),
+            primitives=PrimitiveActions(primitive_vectors(d, PRIMITIVE_SEED + d)),
             oracle=oracle_policy,
         )
 
@@ -248,15 +232,4 @@ class PointMassEnv(gymnasium.Env[Array, Array]):
         r, dist = reward(obs[:d])
         return obs, r, False, False, {"distance": dist}
 
-    def render(self) -> Array | None:  # type: ignore[override]
-        """An RGB frame from the fixed camera (needs MUJOCO_GL=egl or similar)."""
-        if self.render_mode != "rgb_array":
-            return None
-        return self.physics.render(height=240, width=320, camera_id="fixed")
-
-    def body_poses(self) -> tuple[list[str], Array, Array]:
-        """(names, xpos (n, 3), xquat (n, 4) wxyz) of the moving bodies, for recordings."""
-        names = [f"mass{k}" for k in range(self.d // 2)]
-        ids = [self.physics.model.name2id(n, "body") for n in names]
-        return names, self._data.xpos[ids].copy(), self._data.xquat[ids].copy()
 

@@ -76,7 +76,7 @@ from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 
-from grl_bench.envs import PrimitiveActions, TaskInfo
+from grl_bench.envs import LeanMujocoEnv, PrimitiveActions, TaskInfo, primitive_vectors
 from grl_bench.field.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
@@ -241,17 +241,8 @@ def discrete_actions(n: int) -> Array:
     return np.array([np.zeros(n)] + [s * eye[i] for i in range(n) for s in (1.0, -1.0)])
 
 
-def primitive_vectors(n: int) -> Array:
-    """The opaque primitive set's vectors (fixed seed)."""
-    rng = np.random.default_rng(2000 + n)
-    count = max(16, 4 * n)
-    eye = np.eye(n)
-    vecs = [s * eye[i] for i in range(n) for s in (1.0, -1.0, 0.5, -0.5)][:count]
-    while len(vecs) < count:
-        v = rng.standard_normal(n)
-        vecs.append(v / np.abs(v).max())
-    vecs_a = np.array(vecs)
-    return vecs_a[rng.permutation(count)]
+PRIMITIVE_SEED = 2000
+"""The primitive set of the n-link reacher is ``primitive_vectors(n, PRIMITIVE_SEED + n)``."""
 
 
 def lever_arms(n: int) -> Array:
@@ -285,31 +276,23 @@ def oracle_policy(obs: Array) -> Array:
     return np.clip(KP * dq - KD * obs[2 * n:3 * n], -1.0, 1.0)
 
 
-class ReacherEnv(gymnasium.Env[Array, Array]):
+class ReacherEnv(LeanMujocoEnv):
     """Gymnasium env of the family: a lean loop over the dm_control Physics (spec: module docstring)."""
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, n: int = 2, render_mode: str | None = None) -> None:
         _check_links(n)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode={render_mode!r} is not one of (None, 'rgb_array')")
         self.n = n
-        self.render_mode = render_mode
-        self.physics = make_physics(n)
-        self._model = self.physics.model.ptr
-        self._data = self.physics.data.ptr
+        self._attach(make_physics(n), render_mode, [f"link{i}" for i in range(n)])
         self._ctrl = self._data.ctrl
         self._sensordata = self._data.sensordata
         self._obs_index = observation_index(n)
-        self._link_ids = [self.physics.model.name2id(f"link{i}", "body") for i in range(n)]
         mujoco.mj_forward(self._model, self._data)
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (3 * n + 2,), np.float64)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (n,), np.float64)
         self.task_info = TaskInfo(
             obs_scale=observation_scale(n),
             discrete_actions=discrete_actions(n),
-            primitives=PrimitiveActions(primitive_vectors(n)),
+            primitives=PrimitiveActions(primitive_vectors(n, PRIMITIVE_SEED + n)),
             oracle=oracle_policy,
             reward_dims=(3 * n, 3 * n + 1),  # target − fingertip: the reward is a function of it alone
         )
@@ -333,14 +316,4 @@ class ReacherEnv(gymnasium.Env[Array, Array]):
         r, dist = reward(obs[-2], obs[-1])
         return obs, r, False, False, {"distance": dist}
 
-    def render(self) -> Array | None:  # type: ignore[override]
-        """An RGB frame from the fixed camera (needs MUJOCO_GL=egl or similar)."""
-        if self.render_mode != "rgb_array":
-            return None
-        return self.physics.render(height=240, width=320, camera_id="fixed")
-
-    def body_poses(self) -> tuple[list[str], Array, Array]:
-        """(names, xpos (n, 3), xquat (n, 4) wxyz) of the link bodies, for recordings."""
-        names = [f"link{i}" for i in range(self.n)]
-        return names, self._data.xpos[self._link_ids].copy(), self._data.xquat[self._link_ids].copy()
 

@@ -60,14 +60,23 @@ def replay(agent: Agent, log: list[tuple[str, Any]]) -> None:
             agent.end_episode()
 
 
-def check_save_load_continues_exactly(name: str, overrides: dict[str, Any], before: int, after: int) -> None:
-    """Drive an agent, save it, drive on recording every call, then replay the calls on a restored copy."""
+def check_save_load_continues_exactly(name: str, overrides: dict[str, Any], before: int, after: int,
+                                      path: Any = None) -> None:
+    """Drive an agent, save it (to the file ``path`` with ``Agent.save`` when given, else a pickled
+    ``state_dict``), drive on recording every call, then replay the calls on a copy restored
+    from it and built with another seed."""
     env = make_env("grl_bench/PointMass-d2-v0")
     a = make_agent(name, env, seed=3, overrides=overrides)
     drive(a, env, before, seed=11)
-    blob = pickle.dumps(a.state_dict())
+    if path is not None:
+        a.save(path)
+    else:
+        blob = pickle.dumps(a.state_dict())
     log: list[tuple[str, Any]] = []
     drive(a, env, after, log, seed=12)
     b = make_agent(name, make_env("grl_bench/PointMass-d2-v0"), seed=99, overrides=overrides)
-    b.load_state_dict(pickle.loads(blob))
+    if path is not None:
+        b.load(path)
+    else:
+        b.load_state_dict(pickle.loads(blob))
     replay(b, log)

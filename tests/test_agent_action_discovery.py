@@ -8,7 +8,6 @@ from grl_bench.agents.action_discovery import ActionDiscovery, ActionDiscoveryCo
 from grl_bench.agents.rf_sarsa import RFSarsa
 
 import grl_bench
-from grl_bench.harness.runner import RunConfig, run
 from grl_bench.parts.discovery import choose_k, discover_actions, kmeans, pham_alphas
 from grl_bench.parts.policies import boltzmann_choice, boltzmann_probabilities
 
@@ -157,13 +156,6 @@ def test_config_validation_names_the_bad_value() -> None:
         ActionDiscoveryConfig(explore_episodes=0)
     with pytest.raises(ValueError, match="set_epsilon"):
         ActionDiscoveryConfig(set_epsilon=1.5)
-
-
-def test_runs_a_tiny_budget_on_point_mass() -> None:
-    res = run(RunConfig(task=TASK, agent="action_discovery", seed=0, steps=2400, eval_every=2400, eval_episodes=1,
-                        max_eval_steps=200, agent_options={"explore_episodes": 1, "recluster_every": 1}))
-    assert res.env_steps == 2400
-    assert np.isfinite(res.final.mean_score)
 
 
 def test_save_load_continue_in_the_discrete_phase(tmp_path) -> None:  # noqa: ANN001

@@ -7,7 +7,6 @@ import pytest
 from grl_bench.agents.learned_embedding import LearnedEmbedding, LearnedEmbeddingConfig
 
 import grl_bench
-from grl_bench.harness.runner import RunConfig, run
 from grl_bench.parts.infonce import (
     Adam,
     infonce_loss_and_grad,
@@ -167,13 +166,6 @@ def test_config_validation_names_the_bad_value() -> None:
         LearnedEmbeddingConfig(embedding_dim=0)
     with pytest.raises(ValueError, match="infonce_temperature"):
         LearnedEmbeddingConfig(infonce_temperature=0.0)
-
-
-def test_runs_a_tiny_budget_on_point_mass() -> None:
-    res = run(RunConfig(task=TASK, agent="learned_embedding", seed=0, steps=1600, eval_every=1600, eval_episodes=1,
-                        max_eval_steps=200, agent_options={"embed_every": 50}))
-    assert res.env_steps == 1600
-    assert np.isfinite(res.final.mean_score)
 
 
 def test_save_load_continue_across_embedding_updates(tmp_path) -> None:  # noqa: ANN001

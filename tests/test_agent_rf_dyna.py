@@ -16,7 +16,6 @@ from grl_bench.agents.rf_dyna import RFDyna, RFDynaConfig
 import grl_bench
 from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel
-from grl_bench.harness.runner import RunConfig, run
 from grl_bench.parts.dynamics_model import DynamicsModel, MultiOutputField
 
 D_S, D_A, M = 1, 2, 3
@@ -204,8 +203,3 @@ def test_bad_config_is_named() -> None:
         RFDynaConfig(model_tau=0.0)
 
 
-def test_runs_a_tiny_budget_on_point_mass() -> None:
-    res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="rf_dyna", seed=0, steps=800,
-                        eval_every=800, eval_episodes=1, max_eval_steps=100))
-    assert res.env_steps == 800 and res.particles > 0
-    assert np.isfinite(res.final.mean_score)

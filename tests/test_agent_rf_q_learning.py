@@ -17,7 +17,6 @@ from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.maximise import batched_value_and_grad, best_per_problem, maximise_field, maximise_field_batch
-from grl_bench.harness.runner import RunConfig, run
 
 STATE = 0.2
 DOMINANT = np.array([0.4, -0.3])
@@ -143,8 +142,3 @@ def test_agent_max_is_at_least_the_behaviour_value(method: str) -> None:
     assert float(agent.critic.value(phi, greedy)[0]) >= q_behaviour.max() - 0.05
 
 
-def test_runs_a_tiny_budget_on_point_mass() -> None:
-    res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="rf_q_learning", seed=0, steps=800,
-                        eval_every=800, eval_episodes=1, max_eval_steps=100))
-    assert res.env_steps == 800 and res.particles > 0
-    assert np.isfinite(res.final.mean_score)

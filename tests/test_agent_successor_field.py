@@ -24,7 +24,6 @@ from grl_bench.agents.successor_field import (
 )
 
 import grl_bench
-from grl_bench.harness.runner import RunConfig, run
 
 N_STATES = 5
 GAMMA = 0.8
@@ -153,13 +152,6 @@ def test_agent_reset_reward_keeps_psi_and_acts() -> None:
     agent.reset_reward()
     np.testing.assert_array_equal(agent.critic.psi.values, Y)
     assert np.all(np.abs(agent.act(obs, greedy=True)) <= 1.0)
-
-
-def test_runs_a_tiny_budget_on_point_mass() -> None:
-    res = run(RunConfig(task="grl_bench/PointMass-d2-v0", agent="successor_field", seed=0, steps=800,
-                        eval_every=800, eval_episodes=1, max_eval_steps=100))
-    assert res.env_steps == 800 and res.particles > 0
-    assert np.isfinite(res.final.mean_score)
 
 
 def test_ard_on_q_values_refits_the_shared_kernel_consistently() -> None:

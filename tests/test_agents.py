@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from agent_loop import check_save_load_continues_exactly
 
-import grl_bench
-from grl_bench.agent import agent_class, agent_names, make_agent, parse_overrides
+from grl_bench.agent import agent_class, agent_names, parse_overrides
 from grl_bench.envs import task_registry
 from grl_bench.harness.runner import RunConfig, run
 
@@ -30,7 +30,7 @@ def test_config_is_frozen_validated_and_documented(name: str) -> None:
     assert dataclasses.is_dataclass(cfg)
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.__setattr__("gamma", 0.5)
-    assert cls.__module__.startswith("agents.") and (__import__(cls.__module__, fromlist=["_"]).__doc__ or "")
+    assert cls.__module__.startswith("grl_bench.agents.") and (__import__(cls.__module__, fromlist=["_"]).__doc__ or "")
     fields = dataclasses.fields(cfg)
     if fields:
         with pytest.raises(ValueError, match="unknown option"):
@@ -54,46 +54,13 @@ def test_runs_a_tiny_budget_on_every_family(name: str, task_id: str) -> None:
                         max_eval_steps=60))
     assert res.env_steps == 600
     assert np.isfinite(res.final.mean_score)
-
-
-def _drive(agent, env, decisions: int, obs, action):  # noqa: ANN001, ANN202
-    """The runner's SARSA loop, recording the actions."""
-    actions = []
-    for _ in range(decisions):
-        next_obs, r, term, trunc, _ = env.step(action)
-        next_action = agent.act(next_obs)
-        agent.update(obs, action, float(r), next_obs, next_action, bool(term), bool(term or trunc))
-        actions.append(np.array(next_action))
-        if term or trunc:
-            agent.end_episode()
-            next_obs, _ = env.reset()
-            next_action = agent.act(next_obs)
-        obs, action = next_obs, next_action
-    return actions, obs, action
+    assert (res.particles > 0) == (name not in ("random", "oracle", *BASELINES)), "field agents store particles"
 
 
 @pytest.mark.parametrize("name", LEARNERS)
 def test_save_load_continue_gives_the_same_actions(name: str, tmp_path: Path) -> None:
-    task = "grl_bench/PointMass-d2-v0"
-    env_a, env_b = grl_bench.make_env(task), grl_bench.make_env(task)
-    agent = make_agent(name, env_a, seed=7)
-    obs, _ = env_a.reset(seed=5)
-    env_b.reset(seed=5)
-    action = agent.act(obs)
-    _, obs, action = _drive(agent, env_a, 150, obs, action)
-    agent.save(tmp_path / "agent.pkl")
-    env_b.unwrapped.physics.data.qpos[:] = env_a.unwrapped.physics.data.qpos
-    env_b.unwrapped.physics.data.qvel[:] = env_a.unwrapped.physics.data.qvel
-    env_b.unwrapped._target = env_a.unwrapped._target.copy()
-    env_b.unwrapped.np_random.bit_generator.state = env_a.unwrapped.np_random.bit_generator.state
-    env_b.unwrapped._elapsed_steps = getattr(env_a.unwrapped, "_elapsed_steps", 0)
-    env_b._elapsed_steps = env_a._elapsed_steps  # TimeLimit
-    restored = make_agent(name, env_b, seed=999)
-    restored.load(tmp_path / "agent.pkl")
-    cont_a, *_ = _drive(agent, env_a, 60, obs.copy(), action.copy())
-    cont_b, *_ = _drive(restored, env_b, 60, obs.copy(), action.copy())
-    for x, y in zip(cont_a, cont_b, strict=True):
-        np.testing.assert_array_equal(x, y)
+    """Through the agent's file (``save`` → ``load``), after 150 decisions: every later action repeats."""
+    check_save_load_continues_exactly(name, {}, 150, 60, tmp_path / "agent.pkl")
 
 
 BEATS_RANDOM_BUDGET = {"grl_bench/PointMass-d2-v0": 15000, "grl_bench/Navigation-Polar-v0": 3000}

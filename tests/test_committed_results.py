@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from grl_bench.harness.bench import SESSIONS_FILE, plan, result_path
+from grl_bench.harness.bench import SESSIONS_FILE, legacy_result_path, plan, result_path
 from grl_bench.harness.results import load_result
 
 RESULTS = Path(__file__).parents[1] / "leaderboards" / "results"
@@ -48,7 +48,9 @@ def test_every_result_is_a_run_of_its_sweeps_standard_specs_where_it_belongs(swe
     of the sweep's families (so the pages hold only what ``grl-bench bench --suite standard``
     would run)."""
     out = RESULTS / sweep
-    expected = {result_path(out, c): c for c in plan("standard", families=SWEEPS[sweep])}
+    configs = plan("standard", families=SWEEPS[sweep])
+    # a variant written before file names carried the options digest sits at its legacy path (an alias)
+    expected = {result_path(out, c): c for c in configs} | {legacy_result_path(out, c): c for c in configs}
     for path in _files(sweep):
         assert path in expected, f"{path} is not a run of the current standard suite of {SWEEPS[sweep]}"
         got, want = load_result(path).config, expected[path]

@@ -37,9 +37,12 @@ def test_dm_control_environment_runs() -> None:
 def test_discrete_set_and_primitives() -> None:
     assert point_mass.discrete_actions(2).shape == (9, 2)
     assert point_mass.discrete_actions(8).shape == (17, 8)
-    p = point_mass.primitive_vectors(4)
+    from grl_bench.envs import primitive_vectors
+
+    p = primitive_vectors(4, point_mass.PRIMITIVE_SEED + 4)
     assert p.shape == (16, 4) and np.all(np.abs(p) <= 1)
-    np.testing.assert_array_equal(p, point_mass.primitive_vectors(4)), "fixed seed"
+    np.testing.assert_array_equal(p, primitive_vectors(4, point_mass.PRIMITIVE_SEED + 4)), "fixed seed"
+    assert not np.array_equal(p, primitive_vectors(4, 2000 + 4)), "another family's seed, another set"
 
 
 def test_bad_dimension_is_a_clear_error() -> None:

@@ -58,7 +58,7 @@ def test_spec_and_task_info(task_id: str) -> None:
     assert env.spec is not None and env.spec.max_episode_steps == spec.max_episode_steps
     assert spec.id.endswith("-v0") and spec.id.startswith("grl_bench/")
     assert task_id in gymnasium.registry
-    assert (spec.__class__.__module__ == "grl_bench.envs") and spec.entry_point.startswith("tasks.")
+    assert (spec.__class__.__module__ == "grl_bench.envs") and spec.entry_point.startswith("grl_bench.tasks.")
     assert spec.tags, "every id carries tags"
     assert env.unwrapped.__doc__ or type(env.unwrapped).__module__
     doc = __import__(type(env.unwrapped).__module__, fromlist=["_"]).__doc__
@@ -119,7 +119,7 @@ def test_task_and_lean_env_share_one_reward_and_one_start(family: str, monkeypat
     ``initialize_episode`` and one ``reward``: the task is written once."""
     import importlib
 
-    module = importlib.import_module(f"tasks.{family}")
+    module = importlib.import_module(f"grl_bench.tasks.{family}")
     calls: dict[str, list[str]] = {"initialize_episode": [], "reward": []}
     caller = {"who": ""}
     for name in calls:

@@ -43,8 +43,8 @@ def _fmt_count(x: float | None) -> str:
     return str(int(x)) if float(x).is_integer() else f"{x:.1f}"
 
 
-def _fmt_duration(seconds: float) -> str:
-    """Seconds as "12.3 s", "4.5 min" or "5.46 h"."""
+def format_duration(seconds: float) -> str:
+    """Seconds as "12.3 s", "4.5 min" or "5.46 h" (the one duration format of pages and scripts)."""
     if seconds < 60:
         return f"{seconds:.1f} s"
     if seconds < 3600:

@@ -15,11 +15,11 @@ from grl_bench.harness.leaderboard.fmt import (
     _fmt,
     _fmt_ci,
     _fmt_count,
-    _fmt_duration,
     _fmt_range,
     _fmt_value,
     _slug,
     _table,
+    format_duration,
 )
 from grl_bench.harness.leaderboard.plots import (
     PLOTS,
@@ -118,10 +118,10 @@ def _compute_lines(prov: Mapping[str, Any], runs: Sequence[Run], page: str) -> l
     elif not timed:
         compute = f"- compute: unknown (none of {where} records `timings.total_s`)"
     elif missing:
-        compute = (f"- compute: {_fmt_duration(total)} summed over {timed} of {where} (`timings.total_s`, one "
+        compute = (f"- compute: {format_duration(total)} summed over {timed} of {where} (`timings.total_s`, one "
                    f"process per run); {missing} run{'s lack' if missing != 1 else ' lacks'} it: unknown, not counted")
     else:
-        compute = f"- compute: {_fmt_duration(total)} summed over {where} (`timings.total_s`, one process per run)"
+        compute = f"- compute: {format_duration(total)} summed over {where} (`timings.total_s`, one process per run)"
     scope = "the whole sweep (all pages)" if page != "summary" else "the sweep"
     wall, workers = prov.get(WALL_TIME_KEY), prov.get(WORKERS_KEY)
     on = f" on {workers} worker{'s' if str(workers) != '1' else ''}" if workers not in (None, "") else ""
@@ -132,7 +132,7 @@ def _compute_lines(prov: Mapping[str, Any], runs: Sequence[Run], page: str) -> l
             seconds = float(wall)
         except (TypeError, ValueError):
             seconds = math.nan
-        shown = _fmt_duration(seconds) if math.isfinite(seconds) and seconds >= 0 else f"`{wall}` (not seconds)"
+        shown = format_duration(seconds) if math.isfinite(seconds) and seconds >= 0 else f"`{wall}` (not seconds)"
         line = f"- wall time: {shown} for {scope}{on or ' (workers: not recorded)'}"
     return [compute, line]
 
