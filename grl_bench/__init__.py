@@ -16,6 +16,12 @@ import os
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# One BLAS/OpenMP thread unless the user sets another count (before numpy loads its BLAS). The
+# field's matrices are small: on 2 cores the demo took 77 s of CPU with 2 OpenBLAS threads and 39 s
+# with one, and the thread count changes the order of the sums, so the same seed ended at 0.763
+# with 2 threads and 0.823 with 1. Sweep workers set the same (harness/bench.py).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 # The task and agent packages live in the repository's top-level tasks/ and agents/ folders and
 # are installed as grl_bench.tasks and grl_bench.agents (pyproject's package-dir mapping), so the

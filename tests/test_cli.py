@@ -180,3 +180,14 @@ def test_shortened_demo_records_the_field_the_chains_and_the_rollout(tmp_path: P
     for p in ("arena/value", "action/heatmap", "action/chains", "action/taken", "world/bodies/agent",
               "world/trajectory", "scalars/eval/normalised_score"):
         assert p in paths, f"{p} not in the demo's recording ({sorted(paths)})"
+
+
+def test_the_demo_prints_the_score_the_readme_quotes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The demo's whole run (3000 decisions, about 80 s on one core, without the recording, which
+    changes no result): its printed final normalised score is the one the README quotes."""
+    para = _readme_demo_paragraph()
+    quoted = re.search(r"normalised score from \d\.\d+ at the start to (\d\.\d+) at the end", para)
+    assert quoted, para
+    assert cli.main(["demo", "--out", str(tmp_path), "--no-record", "--no-progress"]) == 0
+    printed = re.search(r"at the end \S+ \(normalised (\d\.\d+)\)", capsys.readouterr().out)
+    assert printed and printed.group(1) == quoted.group(1), (printed and printed.group(0), quoted.group(1))
