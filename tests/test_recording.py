@@ -441,3 +441,19 @@ def test_navigation_task_info_carries_the_arena_and_the_recorder_draws_it(tmp_pa
     flag = rows["arena/flag"][0]
     np.testing.assert_allclose(flag["Points2D:positions"], [[0.7, 0.7]], atol=1e-6)
     np.testing.assert_allclose(flag["Points2D:radii"], [0.08], atol=1e-6)
+
+
+def test_a_panel_appears_only_for_a_quantity_the_agent_reports(recorded: SimpleNamespace, tmp_path: Path) -> None:
+    """The TD-learning agent of the module's run gets every panel; the field policy gradient (no TD
+    error) gets no "td error" panel, and ``random`` (no field) none of the field's panels."""
+    from grl_bench.harness.recording import SERIES
+
+    assert set(SERIES) | {"field"} == recorded.recorder.series
+    seen = {}
+    for agent in ("field_policy_gradient", "random"):
+        recorder = RerunRecorder(tmp_path / f"{agent}.rrd", TASK, heatmap_every=0, grid=4, render_every=0)
+        run(RunConfig(task=TASK, agent=agent, steps=160, eval_every=160, eval_episodes=1, max_eval_steps=16),
+            recorder=recorder)
+        seen[agent] = recorder.series
+    assert "train/td_error" not in seen["field_policy_gradient"] and "field" in seen["field_policy_gradient"]
+    assert seen["random"] == {"train/episode_return", "eval/normalised_score", "eval/mean_score"}

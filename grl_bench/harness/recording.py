@@ -146,6 +146,11 @@ ARENA_ENTITY_PATHS: tuple[str, ...] = (
 )
 """The additional entity paths of a navigation recording."""
 
+SERIES: tuple[str, ...] = ("train/episode_return", "eval/normalised_score", "eval/mean_score", "train/td_error",
+                           "train/particles", "train/langevin_acceptance")
+"""The time-series panels under ``scalars/``, in the blueprint's order (each shown only once its
+agent reports the quantity; ``RerunRecorder.series``)."""
+
 _VIRIDIS = np.array([[68, 1, 84], [71, 44, 122], [59, 81, 139], [44, 113, 142], [33, 145, 140],
                      [39, 173, 129], [92, 200, 99], [170, 220, 50], [253, 231, 37]], dtype=np.float64)
 
@@ -340,6 +345,9 @@ class RerunRecorder:
         self._last_static: dict[str, bytes] = {}
         self._render_ok = True
         self._notices: set[str] = set()
+        self.series: set[str] = {"train/episode_return", "eval/normalised_score", "eval/mean_score"}
+        """The time-series panels of the blueprint: a panel appears once its agent reports the quantity
+        (no "td error" panel for the field policy gradient, no particles or chains for sac)."""
         # buffers sent with send_columns
         self._st_t: list[int] = []
         self._st_d: list[int] = []
@@ -425,6 +433,7 @@ class RerunRecorder:
         summary = agent.kernel_summary() if hasattr(agent, "kernel_summary") else None
         if not summary:
             return
+        self._has("field")
         for block in ("state", "action"):
             ls = np.asarray(summary[f"{block}_lengthscales"], dtype=np.float64)
             if ls.size:
@@ -459,6 +468,8 @@ class RerunRecorder:
             self._set_time(self._env_steps, self._decision)
             self._log_trajectory()
         self._flush()
+        if self._ready:  # one blueprint, with a panel for each quantity the agent reported
+            self.rec.send_blueprint(self._blueprint())
         self.rec.flush()
         self.rec.disconnect()
 
@@ -501,7 +512,10 @@ class RerunRecorder:
             rec.log("arena/particles", rr.Points2D.from_fields(radii=0.01 * (x1 - x0), draw_order=10.0), static=True)
             rec.log("arena/trajectory", rr.LineStrips2D.from_fields(radii=0.004 * (x1 - x0), draw_order=20.0,
                                                                     colors=[[230, 160, 60]]), static=True)
-        rec.send_blueprint(self._blueprint())
+
+    def _has(self, series: str) -> None:
+        """The agent has this quantity: its panel goes into the blueprint, sent when the file closes."""
+        self.series.add(series)
 
     def _blueprint(self) -> rrb.Blueprint:
         lo, hi = self._low, self._high
@@ -513,9 +527,9 @@ class RerunRecorder:
                                           visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1])))
         left.append(rrb.Spatial2DView(origin="camera", name="camera"))
         series = [rrb.TimeSeriesView(origin=f"scalars/{p}", name=p.replace("/", ": ").replace("_", " "))
-                  for p in ("train/episode_return", "eval/normalised_score", "eval/mean_score", "train/td_error",
-                            "train/particles", "train/langevin_acceptance")]
-        series.append(rrb.TimeSeriesView(origin="scalars/field", name="field: scale (lengthscales, m₀)"))
+                  for p in SERIES if p in self.series]
+        if "field" in self.series:
+            series.append(rrb.TimeSeriesView(origin="scalars/field", name="field: scale (lengthscales, m₀)"))
         return rrb.Blueprint(
             rrb.Horizontal(rrb.Vertical(*left), rrb.Spatial3DView(origin="world", name="rollout"),
                            rrb.Vertical(*series), column_shares=[2, 2, 1]),
@@ -670,11 +684,14 @@ class RerunRecorder:
             idx = [rr.TimeColumn("env_steps", sequence=self._dec_t), rr.TimeColumn("decision", sequence=self._dec_d)]
             td = np.asarray(self._dec_td)
             if np.any(np.isfinite(td)):
+                self._has("train/td_error")
                 keep = np.isfinite(td)
                 rec.send_columns("scalars/train/td_error",
                                  indexes=[rr.TimeColumn("env_steps", sequence=np.asarray(self._dec_t)[keep]),
                                           rr.TimeColumn("decision", sequence=np.asarray(self._dec_d)[keep])],
                                  columns=rr.Scalars.columns(scalars=td[keep]))
+            if any(self._dec_n):
+                self._has("train/particles")
             rec.send_columns("scalars/train/particles", indexes=idx,
                              columns=rr.Scalars.columns(scalars=np.asarray(self._dec_n)))
             rec.send_columns("action/taken", indexes=idx,
@@ -694,6 +711,7 @@ class RerunRecorder:
                 positions=np.concatenate([p[0] for p in self._ch_pts])).partition(n_chains))
             rec.send_columns("action/chains/end", indexes=idx, columns=rr.Points2D.columns(
                 positions=np.concatenate([p[-1] for p in self._ch_pts])).partition(n_chains))
+            self._has("train/langevin_acceptance")
             rec.send_columns("scalars/train/langevin_acceptance", indexes=idx,
                              columns=rr.Scalars.columns(scalars=np.asarray(self._ch_acc)))
             self._ch_t, self._ch_d, self._ch_pts, self._ch_acc = [], [], [], []
