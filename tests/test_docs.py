@@ -139,3 +139,26 @@ def test_the_readme_is_short_and_every_relative_link_resolves() -> None:
             if not (page.parent / target.split("#")[0]).exists():
                 broken.append(f"{page.relative_to(ROOT)} → {target}")
     assert not broken, broken
+
+
+def test_every_benchmark_command_in_the_docs_names_a_script_and_its_options() -> None:
+    """Each ``python benchmarks/X.py --opt …`` quoted in the README or a docs/ page (the commands
+    that reproduce a figure) names a script that exists, and each ``--opt`` is one of its options."""
+    quoted = []
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        quoted += re.findall(r"python benchmarks/([a-z_]+)\.py([^`\n]*)", page.read_text(encoding="utf-8"))
+    assert len(quoted) > 10
+    missing = []
+    for script, rest in quoted:
+        path = ROOT / "benchmarks" / f"{script}.py"
+        if not path.is_file():
+            missing.append(f"benchmarks/{script}.py")
+            continue
+        source = path.read_text(encoding="utf-8")
+        for sibling in re.findall(r"^(?:import|from) (\w+)", source, flags=re.M):  # shared option helpers
+            if (ROOT / "benchmarks" / f"{sibling}.py").is_file():
+                source += (ROOT / "benchmarks" / f"{sibling}.py").read_text(encoding="utf-8")
+        for opt in re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", rest.split("#")[0]):
+            if f'"{opt}"' not in source and "bench_family" not in source:
+                missing.append(f"benchmarks/{script}.py {opt}")
+    assert not missing, missing
