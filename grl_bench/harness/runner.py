@@ -97,6 +97,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     if target is not None:
         check_can_write(target, cfg, overwrite)
     digest = source_digest()  # of the code as this run imports it
+    # the commit, versions and date as the run starts: a commit made while it runs is not its code
+    provenance = Provenance.capture(digest)
     spec = task_spec(cfg.task)
     repeat = cfg.action_repeat or spec.default_action_repeat
     env_ss, eval_ss, agent_ss = np.random.SeedSequence(cfg.seed).spawn(3)
@@ -203,7 +205,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
         # as JSON values, so the returned result equals the one read back from its file
         agent_config=json.loads(json.dumps(dataclasses.asdict(agent.config))),
         task=TaskRef(id=spec.id, family=spec.family, action_dim=spec.action_dim, score=task_info(env).score),
-        provenance=Provenance.capture(digest),
+        provenance=provenance,
         curve=tuple(curve),
         train_returns=tuple(train_returns),
         td_error_abs_mean=float(np.mean(np.abs(td_errors))) if td_errors else None,
