@@ -128,15 +128,20 @@ class RunExistsError(ValueError):
     """A result file of another run is where this run would write its own."""
 
 
-def existing_result(path: Path, cfg: RunConfig) -> RunResult | None:
-    """The result at ``path`` when it is a valid result of the same run as ``cfg``, else None."""
+def _readable_result(path: Path) -> RunResult | None:
+    """The result stored at ``path``, or None when there is no file or it is not a valid result."""
     if not path.is_file():
         return None
     try:
-        result = load_result(path)
+        return load_result(path)
     except ValueError:
         return None
-    return result if not cfg.differences(result.config) else None
+
+
+def existing_result(path: Path, cfg: RunConfig) -> RunResult | None:
+    """The result at ``path`` when it is a valid result of the same run as ``cfg``, else None."""
+    result = _readable_result(path)
+    return result if result is not None and not cfg.differences(result.config) else None
 
 
 def check_can_write(path: Path, cfg: RunConfig, overwrite: bool = False) -> None:
@@ -145,13 +150,8 @@ def check_can_write(path: Path, cfg: RunConfig, overwrite: bool = False) -> None
     A file of the same run may be replaced (a rerun reproduces it); an unreadable file is left
     to the caller's write, which replaces it atomically.
     """
-    if overwrite or not path.is_file():
-        return
-    try:
-        other = load_result(path).config
-    except ValueError:
-        return
-    diff = cfg.differences(other)
+    other = None if overwrite else _readable_result(path)
+    diff = cfg.differences(other.config) if other is not None else {}
     if diff:
         shown = ", ".join(f"{k}: {b!r} there, {a!r} here" for k, (a, b) in diff.items())
         raise RunExistsError(f"{path} holds another run ({shown}); not overwritten — give another --out, "
