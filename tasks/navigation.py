@@ -33,11 +33,10 @@ servos (kp = 900 N/m, kv = 60 N·s/m, critically damped for 1 kg, force limit ±
 track a reference that runs along the polyline with a smoothstep time law (40 steps) and then
 holds its end (10 steps), so the agent is back near rest when the next decision is taken.
 The reference ignores obstacles — walls stop the body (frictionless contacts, so it slides
-along them; about 1 mm of contact penetration under the full servo force; Euler integrator,
-gravity off). Hence
-``default_action_repeat = 1``: the operator is itself the temporal abstraction.
+along them; Euler integrator, gravity off). Hence ``default_action_repeat = 1``: the operator
+is itself the temporal abstraction.
 
-Operators (action box [−1, 1]^d_a, r_max = 0.25 m)
+Operators (action box [−1, 1]^d_a, r_max = 0.25 m; :class:`PolarOperator`, :class:`WaypointsOperator`)
 
     | id         | d_a | θ                              | motion                                        |
     |------------|-----|--------------------------------|-----------------------------------------------|
@@ -71,26 +70,23 @@ Reward per decision, in [0, 1], of the state at the end of the decision: dense a
 
 with g the *geodesic* distance (m) from the agent's centre to the flag disk: the length of the
 shortest collision-free path of the body, 0 inside the disk. So r = 1 inside the flag. The wide
-term (margin 2 m, the arena's side) guides from everywhere: 0.56 at 1 m, 0.12 at the trap's inner
-corner (g ≈ 1.9 m), 0.04–0.08 in the start square, never 0; the narrow term (margin 0.25 m) makes
-*entering* the flag worth half the reward — with the wide term alone a greedy policy that parked
-0.3 m short lost only 2 % and never arrived (SPL 0). The
-Euclidean distance would reward walking into the trap (its inner corner is 0.55 m from the
-flag); the geodesic one falls along the corridor and rises into the trap. ``g`` comes from a
-distance field precomputed once per process (:class:`GeodesicField`: Dijkstra on a 1 cm grid of
-the free space — the obstacles inflated by the body's radius — from the flag disk; at most 2 %
-longer than the planner's tight lower bound, 0.6 % on average) looked up by bilinear
-interpolation, a few float operations per decision (the physics steps dominate a decision's
-cost). ``info`` carries ``geodesic_distance`` = g and ``reward_flag`` (1.0 when the centre is
-in the flag disk). The Gaussian is flat near the flag (0.99 at 10 cm): the reward guides an
-agent to the flag's neighbourhood; entering it is worth the last 1 %, and SPL counts only that.
+term (margin 2 m, the arena's side) is never 0 in the arena, so it guides from everywhere; the
+narrow term (margin 0.25 m) makes *entering* the flag worth half the reward, because with the
+wide term alone, which is flat near the flag, a greedy policy parked short of it at almost no
+loss and never arrived (SPL 0; docs/field_notes.md). The Euclidean distance would reward walking
+into the trap (its inner corner is 0.55 m from the flag); the geodesic one falls along the
+corridor and rises into the trap. ``g`` is looked up in a distance field built once per process
+(:class:`GeodesicField`: Dijkstra on a 1 cm grid of the free space from the flag disk, checked
+against the planner by ``tests/test_navigation.py``), a few float operations per decision.
+``info`` carries ``geodesic_distance`` = g and ``reward_flag`` (1.0 when the centre is in the
+flag disk).
 No termination on arrival, so no reward to lose by arriving: r is largest (1) in the flag and
 only there, and since r falls with g, a policy that goes to the flag along a shortest path at
 full speed and then stays maximises every decision's reward at once — the best policy for every
 discount. (With termination on arrival, a positive per-step reward would make lingering next
-to the flag outscore entering it.) A uniform random policy rarely reaches the flag (0, 3, 0 and 0 of
-100 episodes for Polar, Waypoints2, 4, 8; measured); its return is that of wandering near the
-start (13–22 against the oracle's 146 over 150 decisions).
+to the flag outscore entering it.) A uniform random policy rarely reaches the flag, and its
+return, that of wandering near the start, is far below the oracle's (``tests/test_navigation.py``
+checks the gap; the measured returns are in docs/field_notes.md).
 
 Start: uniform in the start square, velocity 0, drawn from the env's seeded generator
 (``reset(options={"start": (x, y)})`` places it explicitly).
@@ -106,17 +102,10 @@ shortest path from this episode's start to the flag disk), ``reward_flag``, ``ge
 Score: SPL = S · l / max(p, l) (Anderson et al. 2018), :func:`spl`, from the last ``info``: the
 path to the first arrival, as when arrival ended the episode.
 
-Planner: an exact visibility graph (:class:`VisibilityGraphPlanner`; it, the arena and the
-geodesic field are in ``tasks/navigation_geometry.py``, re-exported here) on the configuration
-space. Each rectangle grown by the agent's radius c is a rounded rectangle; the planner uses
-the octagon *inscribed* in it (the rectangle grown by c along the axes, corners cut by the
-chords between the arc ends). Every collision-free path of the agent's centre avoids the
-octagons, so the planner's length is a lower bound on any path the body can take — and it is
-tight (the octagon's chords lie within 0.3 c of the arcs). Vertices: the octagons' corners
-inside the arena; edges: segments that enter no octagon's interior; all-pairs shortest paths
-between vertices are computed once (Floyd–Warshall), so a query costs one visibility test from
-the start and one to the goal. The shortest path to the flag disk is the one to its centre
-minus its radius (the disk is convex and free).
+Planner: an exact visibility graph on the configuration space (:class:`VisibilityGraphPlanner`;
+it, the arena, the geodesic field and the operators are in ``tasks/navigation_geometry.py``,
+re-exported here). Its length is a tight lower bound on any path the body can take. The shortest
+path to the flag disk is the one to its centre minus its radius (the disk is convex and free).
 
 Discrete set f_A⁺ (Ch. 7 baseline): the 12 clock directions 0°, 30°, …, 330° (from +x,
 counter-clockwise) at full step r_max — Polar: (1, φ/π) with φ wrapped to [−π, π);
@@ -156,17 +145,24 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
-# The arena's geometry, the planner and the geodesic field live in tasks/navigation_geometry.py;
-# every public name of it is importable from here too.
+# The arena's geometry, the planner, the geodesic field and the action operators live in
+# tasks/navigation_geometry.py; every public name of it is importable from here too.
 from grl_bench.tasks.navigation_geometry import (  # noqa: F401  (re-exported)
     ARENA,
     BODY_RADIUS,
+    CLOCK_DIRECTIONS,
     GEODESIC_CELL,
+    R_MAX,
+    WAYPOINT_COUNTS,
     GeodesicField,
+    Operator,
+    PolarOperator,
     VisibilityGraphPlanner,
+    WaypointsOperator,
     clearance_to_rectangles,
     geodesic_field,
     grown_octagon,
+    make_operator,
     obstacle_map,
     planner,
     shortest_path,
@@ -177,8 +173,6 @@ from grl_bench.envs import ArenaLayout, LeanMujocoEnv, PrimitiveActions, Rect, T
 from grl_bench.field.kernel import Array
 from grl_bench.rewards import tolerance_gaussian
 
-WAYPOINT_COUNTS = (2, 4, 8)
-R_MAX = 0.25
 BODY_MASS = 1.0
 BODY_HEIGHT = 0.04
 TIMESTEP = 0.01
@@ -190,7 +184,6 @@ MAX_DECISIONS = 150
 ORACLE_CLEARANCE = 0.05
 ORACLE_REPLAN_DISTANCE = 0.05
 ORACLE_WAYPOINT_TOLERANCE = 0.01
-CLOCK_DIRECTIONS = np.deg2rad(np.arange(0.0, 360.0, 30.0))
 REWARD_MARGINS = (2.0, 0.25)
 REWARD_VALUE_AT_MARGIN = 0.1
 
@@ -318,128 +311,8 @@ def make_physics() -> NavigationPhysics:
     return NavigationPhysics.from_xml_string(root.to_xml_string(), assets=root.get_assets())
 
 
-# --------------------------------------------------------------------------- action operators
-
-
-class PolarOperator:
-    """θ = (θ_r, θ_φ) → one straight move of Δr = r_max (θ_r + 1)/2 at heading φ = π θ_φ."""
-
-    action_dim = 2
-    name = "polar"
-
-    def path(self, start: Array, action: Array) -> Array:
-        """The commanded polyline (2 × 2) from ``start``."""
-        dr = R_MAX * 0.5 * (action[0] + 1.0)
-        phi = math.pi * action[1]
-        return np.array([start, start + dr * np.array([math.cos(phi), math.sin(phi)])])
-
-    @staticmethod
-    def _clock(angles: Array, step: float) -> Array:
-        heading = (np.mod(angles + np.pi, 2 * np.pi) - np.pi) / np.pi
-        return np.stack([np.full_like(angles, 2 * step - 1.0), heading], axis=1)
-
-    def zero_move(self) -> Array:
-        """The action that commands no motion (Δr = 0)."""
-        return np.array([-1.0, 0.0])
-
-    def discrete_actions(self) -> Array:
-        """f_A⁺: the 12 clock directions at full step."""
-        return self._clock(CLOCK_DIRECTIONS, 1.0)
-
-    def structured_primitives(self) -> Array:
-        """The 12 clock moves at full and at half step."""
-        return np.concatenate([self._clock(CLOCK_DIRECTIONS, 1.0), self._clock(CLOCK_DIRECTIONS, 0.5)])
-
-    def action_along(self, plan: Array) -> tuple[Array, Array, int]:
-        """(action, commanded end point, plan vertices consumed) advancing along ``plan``
-        (rows: current position, then the remaining waypoints)."""
-        if len(plan) < 2:
-            return np.array([-1.0, 0.0]), plan[0], 0
-        delta = plan[1] - plan[0]
-        dist = float(np.linalg.norm(delta))
-        if dist <= R_MAX:
-            dr, used = dist, 1
-        else:
-            dr, used = R_MAX, 0
-        phi = math.atan2(delta[1], delta[0])
-        action = np.array([2.0 * dr / R_MAX - 1.0, phi / math.pi])
-        return np.clip(action, -1.0, 1.0), self.path(plan[0], action)[-1], used
-
-
-class WaypointsOperator:
-    """θ ∈ [−1, 1]^{2K} → K relative waypoints, offset k = (r_max/K)·(θ_kx, θ_ky), k = 1..K."""
-
-    name = "waypoints"
-
-    def __init__(self, k: int) -> None:
-        if k not in WAYPOINT_COUNTS:
-            raise ValueError(f"k={k} is not one of {WAYPOINT_COUNTS}")
-        self.k = k
-        self.action_dim = 2 * k
-        self.step = R_MAX / k
-
-    def path(self, start: Array, action: Array) -> Array:
-        """The commanded polyline ((K + 1) × 2) from ``start``."""
-        offsets = self.step * action.reshape(self.k, 2)
-        return np.concatenate([start[None], start + np.cumsum(offsets, axis=0)])
-
-    def zero_move(self) -> Array:
-        """The action that commands no motion (K zero offsets)."""
-        return np.zeros(self.action_dim)
-
-    def _clock(self, step: float) -> Array:
-        dirs = np.stack([np.cos(CLOCK_DIRECTIONS), np.sin(CLOCK_DIRECTIONS)], axis=1)
-        return step * np.tile(dirs, (1, self.k))
-
-    def discrete_actions(self) -> Array:
-        """f_A⁺: the 12 clock directions, all K waypoints along the same heading (r_max in all)."""
-        return self._clock(1.0)
-
-    def structured_primitives(self) -> Array:
-        """The 12 clock moves at full and at half step."""
-        return np.concatenate([self._clock(1.0), self._clock(0.5)])
-
-    def action_along(self, plan: Array) -> tuple[Array, Array, int]:
-        """(action, commanded end point, plan vertices consumed) advancing along ``plan``:
-        each offset as long as the box allows, never past the next plan vertex."""
-        p = plan[0].copy()
-        idx = 1
-        offsets = np.zeros((self.k, 2))
-        for i in range(self.k):
-            if idx >= len(plan):
-                break
-            delta = plan[idx] - p
-            dist = float(np.linalg.norm(delta))
-            if dist < 1e-12:
-                idx += 1
-                continue
-            u = delta / dist
-            reach = self.step / max(abs(u[0]), abs(u[1]))
-            if dist <= reach:
-                offsets[i] = delta
-                p = plan[idx].copy()
-                idx += 1
-            else:
-                offsets[i] = reach * u
-                p = p + offsets[i]
-        action = np.clip(offsets.reshape(-1) / self.step, -1.0, 1.0)
-        return action, p, idx - 1
-
-
-Operator = PolarOperator | WaypointsOperator
-
-
-def make_operator(operator: str, k: int | None = None) -> Operator:
-    """The action operator ``"polar"`` or ``"waypoints"`` (with K = ``k``)."""
-    if operator == "polar":
-        if k not in (None, 1):
-            raise ValueError(f"the polar operator takes no k (got k={k})")
-        return PolarOperator()
-    if operator == "waypoints":
-        if k is None:
-            raise ValueError(f"the waypoints operator needs k, one of {WAYPOINT_COUNTS}")
-        return WaypointsOperator(k)
-    raise ValueError(f"operator={operator!r} is not one of ('polar', 'waypoints')")
+# --------------------------------------------------------------------------- the opaque primitive set
+# (the action operators are in tasks/navigation_geometry.py)
 
 
 def primitive_vectors(op: Operator) -> Array:

@@ -1,16 +1,19 @@
-"""Geometry of the navigation arena: its layout, the planner and the geodesic distance field.
+"""Geometry of the navigation arena: its layout, the planner, the geodesic distance field and the
+action operators.
 
 Split out of :mod:`tasks.navigation`, whose module docstring is the task's specification (the
-arena table, the planner, the geodesic reward). This module is the geometry that specification
-uses, plain numpy and scipy without MuJoCo, and :mod:`tasks.navigation` re-exports every public
-name of it:
+arena table, the operators, the planner, the geodesic reward). This module is the geometry that
+specification uses, plain numpy and scipy without MuJoCo, and :mod:`tasks.navigation` re-exports
+every public name of it:
 
 - the arena: :data:`ARENA`, an :class:`grl_bench.envs.ArenaLayout` (the engine's typed layout,
   handed to agents and the recorder as ``TaskInfo.arena``), and :func:`obstacle_map`;
 - the planner: :func:`grown_octagon`, :class:`VisibilityGraphPlanner`, the cached :func:`planner`,
   :func:`shortest_path` and :func:`shortest_path_to_flag`;
 - the geodesic distance field: :func:`clearance_to_rectangles`, :class:`GeodesicField` and the
-  cached :func:`geodesic_field`.
+  cached :func:`geodesic_field`;
+- the action operators θ → polyline of the agent's centre: :class:`PolarOperator`,
+  :class:`WaypointsOperator` and :func:`make_operator`, with f_A⁺ and the structured primitives.
 """
 
 from __future__ import annotations
@@ -25,6 +28,9 @@ from grl_bench.field.kernel import Array
 
 BODY_RADIUS = 0.04  # the agent's radius (m): the planner and the field keep it off every obstacle
 GEODESIC_CELL = 0.01  # grid spacing (m) of the geodesic distance field
+R_MAX = 0.25  # the operators' reach (m): the longest straight move of one decision
+WAYPOINT_COUNTS = (2, 4, 8)  # the K of the WaypointsK operators
+CLOCK_DIRECTIONS = np.deg2rad(np.arange(0.0, 360.0, 30.0))  # f_A⁺'s 12 headings (from +x, ccw)
 
 
 # --------------------------------------------------------------------------- arena
@@ -84,9 +90,15 @@ def grown_octagon(rect: Rect, clearance: float, circumscribed: bool = False) -> 
 class VisibilityGraphPlanner:
     """Shortest paths of a disk of radius ``clearance`` among the layout's rectangles.
 
-    Exact for the octagon obstacles (:func:`grown_octagon`). With inscribed octagons (the
-    default) the length is a tight lower bound on any collision-free path of the disk's
-    centre; with circumscribed ones every path it returns is collision-free.
+    Exact for the octagon obstacles (:func:`grown_octagon`). Each rectangle grown by the radius c
+    is a rounded rectangle. With inscribed octagons (the default: the rectangle grown by c along
+    the axes, corners cut by the chords between the arc ends) every collision-free path of the
+    disk's centre avoids the octagons, so the length is a lower bound on any path the body can
+    take, and a tight one (the chords lie within 0.3 c of the arcs); with circumscribed ones
+    every path it returns is collision-free. Vertices: the octagons' corners inside the arena;
+    edges: segments that enter no octagon's interior; all-pairs shortest paths between vertices
+    are computed once (Floyd–Warshall), so a query costs one visibility test from the start and
+    one to the goal.
     """
 
     _EPS = 1e-9
@@ -262,10 +274,11 @@ class GeodesicField:
     Dijkstra (``scipy.sparse.csgraph``) over the free nodes, 16-connected (king and knight
     moves, edge weight = Euclidean length), from a source joined to every free node in sight
     of the flag (planner visibility) by an edge of its exact distance to the disk; so the field
-    is exact where the flag is in sight and a 16-connected grid path elsewhere (at most 2.7 %
-    too long, in practice about 0.5 % — ``tests/test_navigation.py`` checks it against the
-    planner). A node that is not free (the body can sit a millimetre into its inflated
-    obstacle under contact) takes its nearest free node's value plus the distance to it.
+    is exact where the flag is in sight and a 16-connected grid path elsewhere (at most
+    1/cos(atan(1/2)/2) − 1 ≈ 2.7 % too long; ``tests/test_navigation.py`` checks it against the
+    planner, and docs/field_notes.md has the measured error). A node that is not free (the body
+    can sit a millimetre into its inflated obstacle under contact) takes its nearest free node's
+    value plus the distance to it.
     :meth:`distance` interpolates bilinearly: a handful of float operations per decision.
     """
 
@@ -354,3 +367,127 @@ def geodesic_field() -> GeodesicField:
     if _FIELD is None:
         _FIELD = GeodesicField(ARENA, GEODESIC_CELL)
     return _FIELD
+
+
+# --------------------------------------------------------------------------- action operators
+
+
+class PolarOperator:
+    """θ = (θ_r, θ_φ) → one straight move of Δr = r_max (θ_r + 1)/2 at heading φ = π θ_φ."""
+
+    action_dim = 2
+    name = "polar"
+
+    def path(self, start: Array, action: Array) -> Array:
+        """The commanded polyline (2 × 2) from ``start``."""
+        dr = R_MAX * 0.5 * (action[0] + 1.0)
+        phi = math.pi * action[1]
+        return np.array([start, start + dr * np.array([math.cos(phi), math.sin(phi)])])
+
+    @staticmethod
+    def _clock(angles: Array, step: float) -> Array:
+        heading = (np.mod(angles + np.pi, 2 * np.pi) - np.pi) / np.pi
+        return np.stack([np.full_like(angles, 2 * step - 1.0), heading], axis=1)
+
+    def zero_move(self) -> Array:
+        """The action that commands no motion (Δr = 0)."""
+        return np.array([-1.0, 0.0])
+
+    def discrete_actions(self) -> Array:
+        """f_A⁺: the 12 clock directions at full step."""
+        return self._clock(CLOCK_DIRECTIONS, 1.0)
+
+    def structured_primitives(self) -> Array:
+        """The 12 clock moves at full and at half step."""
+        return np.concatenate([self._clock(CLOCK_DIRECTIONS, 1.0), self._clock(CLOCK_DIRECTIONS, 0.5)])
+
+    def action_along(self, plan: Array) -> tuple[Array, Array, int]:
+        """(action, commanded end point, plan vertices consumed) advancing along ``plan``
+        (rows: current position, then the remaining waypoints)."""
+        if len(plan) < 2:
+            return np.array([-1.0, 0.0]), plan[0], 0
+        delta = plan[1] - plan[0]
+        dist = float(np.linalg.norm(delta))
+        if dist <= R_MAX:
+            dr, used = dist, 1
+        else:
+            dr, used = R_MAX, 0
+        phi = math.atan2(delta[1], delta[0])
+        action = np.array([2.0 * dr / R_MAX - 1.0, phi / math.pi])
+        return np.clip(action, -1.0, 1.0), self.path(plan[0], action)[-1], used
+
+
+class WaypointsOperator:
+    """θ ∈ [−1, 1]^{2K} → K relative waypoints, offset k = (r_max/K)·(θ_kx, θ_ky), k = 1..K."""
+
+    name = "waypoints"
+
+    def __init__(self, k: int) -> None:
+        if k not in WAYPOINT_COUNTS:
+            raise ValueError(f"k={k} is not one of {WAYPOINT_COUNTS}")
+        self.k = k
+        self.action_dim = 2 * k
+        self.step = R_MAX / k
+
+    def path(self, start: Array, action: Array) -> Array:
+        """The commanded polyline ((K + 1) × 2) from ``start``."""
+        offsets = self.step * action.reshape(self.k, 2)
+        return np.concatenate([start[None], start + np.cumsum(offsets, axis=0)])
+
+    def zero_move(self) -> Array:
+        """The action that commands no motion (K zero offsets)."""
+        return np.zeros(self.action_dim)
+
+    def _clock(self, step: float) -> Array:
+        dirs = np.stack([np.cos(CLOCK_DIRECTIONS), np.sin(CLOCK_DIRECTIONS)], axis=1)
+        return step * np.tile(dirs, (1, self.k))
+
+    def discrete_actions(self) -> Array:
+        """f_A⁺: the 12 clock directions, all K waypoints along the same heading (r_max in all)."""
+        return self._clock(1.0)
+
+    def structured_primitives(self) -> Array:
+        """The 12 clock moves at full and at half step."""
+        return np.concatenate([self._clock(1.0), self._clock(0.5)])
+
+    def action_along(self, plan: Array) -> tuple[Array, Array, int]:
+        """(action, commanded end point, plan vertices consumed) advancing along ``plan``:
+        each offset as long as the box allows, never past the next plan vertex."""
+        p = plan[0].copy()
+        idx = 1
+        offsets = np.zeros((self.k, 2))
+        for i in range(self.k):
+            if idx >= len(plan):
+                break
+            delta = plan[idx] - p
+            dist = float(np.linalg.norm(delta))
+            if dist < 1e-12:
+                idx += 1
+                continue
+            u = delta / dist
+            reach = self.step / max(abs(u[0]), abs(u[1]))
+            if dist <= reach:
+                offsets[i] = delta
+                p = plan[idx].copy()
+                idx += 1
+            else:
+                offsets[i] = reach * u
+                p = p + offsets[i]
+        action = np.clip(offsets.reshape(-1) / self.step, -1.0, 1.0)
+        return action, p, idx - 1
+
+
+Operator = PolarOperator | WaypointsOperator
+
+
+def make_operator(operator: str, k: int | None = None) -> Operator:
+    """The action operator ``"polar"`` or ``"waypoints"`` (with K = ``k``)."""
+    if operator == "polar":
+        if k not in (None, 1):
+            raise ValueError(f"the polar operator takes no k (got k={k})")
+        return PolarOperator()
+    if operator == "waypoints":
+        if k is None:
+            raise ValueError(f"the waypoints operator needs k, one of {WAYPOINT_COUNTS}")
+        return WaypointsOperator(k)
+    raise ValueError(f"operator={operator!r} is not one of ('polar', 'waypoints')")

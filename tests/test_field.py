@@ -1,4 +1,5 @@
-"""Property tests of the reinforcement field and its particle memory (grl_bench/field/core.py)."""
+"""Property tests of the reinforcement field, its particle memory and MemoryUpdate
+(grl_bench/field/reinforcement_field.py, memory.py, memory_update.py)."""
 
 from __future__ import annotations
 

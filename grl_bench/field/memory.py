@@ -1,0 +1,58 @@
+"""The particle memory Ω (docs/design.md §3): preallocated storage of the field's particles (z_i, q_i).
+
+The field (:mod:`grl_bench.field.reinforcement_field`) keeps its precision matrix P and its weights
+α beside this storage and applies the eviction rule (``"loo"`` reads α and P).
+
+Eviction (memory full; a rule the paper leaves open, chosen here), one of :data:`EVICTION_RULES`:
+
+* ``"lru"`` (default) drops the particle least recently inserted or associated: stale experience
+  goes first, as in a replay buffer;
+* ``"loo"`` drops the particle whose value the rest of the memory predicts best, the smallest
+  leave-one-out residual |α_i| / P_ii (Rasmussen & Williams eq. 5.12), the rule of sparse online GPs.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from grl_bench.field.kernel import Array
+
+EvictionName = Literal["lru", "loo"]
+EVICTION_RULES: tuple[str, ...] = ("lru", "loo")
+
+
+class ParticleMemory:
+    """Preallocated particle storage: points (N_max × d), values (N_max), last-use stamps."""
+
+    def __init__(self, capacity: int, dim: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        if dim < 1:
+            raise ValueError(f"dim must be >= 1, got {dim}")
+        self.capacity = int(capacity)
+        self.dim = int(dim)
+        self.points = np.zeros((capacity, dim))
+        self.values = np.zeros(capacity)
+        self.last_used = np.zeros(capacity, dtype=np.int64)
+        self.size = 0
+        self.clock = 0
+
+    @property
+    def Z(self) -> Array:
+        """Active particle points, shape (N, d) (a view)."""
+        return self.points[: self.size]
+
+    @property
+    def q(self) -> Array:
+        """Active particle values, shape (N,) (a view)."""
+        return self.values[: self.size]
+
+    def touch(self, idx: Array | int) -> None:
+        """Stamp particles as used now (for the LRU eviction rule)."""
+        self.clock += 1
+        self.last_used[idx] = self.clock
+
+    def __len__(self) -> int:
+        return self.size
