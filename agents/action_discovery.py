@@ -46,47 +46,32 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
+from grl_bench.config import param
 from grl_bench.field.kernel import Array
 from grl_bench.parts.discovery import choose_k, discover_actions
 from grl_bench.parts.exploration import HeldRandomExploration
-from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 from grl_bench.parts.policies import boltzmann_choice
 
 
 @dataclass(frozen=True)
-class ActionDiscoveryConfig(LangevinPolicyConfig):
+class ActionDiscoveryConfig(LangevinAgentConfig):
     """Hyperparameters: the critic's and Langevin's (phase 1), plus discovery and the discrete policy."""
 
-    ard_every: int = 0
-    """ARD every this many updates; 0 (never) by default here — the critic's ARD took every
-    lengthscale to its lower bound at the first fit on PointMass-d2 and cost more than it gave
-    (module docstring)."""
-    explore_episodes: int = 2
+    explore_episodes: int = param(2, ge=1)
     """E: training episodes of Langevin exploration before the first clustering."""
-    recluster_every: int = 5
+    recluster_every: int = param(5, ge=1)
     """T: training episodes between re-clusterings."""
-    n_actions: int = 0
+    n_actions: int = param(0, ge=0)
     """k of k-means; 0 chooses k in 1..k_max by the rule of grl_bench.parts.discovery.choose_k."""
-    k_max: int = 12
+    k_max: int = param(12, ge=1)
     """Largest k considered by the choice rule (and its answer when Ω shows no clusters)."""
-    set_temperature: float = 0.1
+    set_temperature: float = param(0.1, gt=0)
     """T of the Boltzmann policy softmax(Q⁺/T) over the discovered set."""
-    set_epsilon: float = 0.05
+    set_epsilon: float = param(0.05, ge=0.0, le=1.0)
     """Probability of a uniformly random member of the discovered set (on top of Boltzmann)."""
-    discrete_hold_prob: float = 0.1
+    discrete_hold_prob: float = param(0.1, ge=0.0, le=1.0)
     """Probability per decision of holding a uniform random θ after discovery (0 = purely discrete)."""
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self._validate({
-            "explore_episodes": (self.explore_episodes >= 1, "explore_episodes >= 1"),
-            "recluster_every": (self.recluster_every >= 1, "recluster_every >= 1"),
-            "n_actions": (self.n_actions >= 0, "n_actions >= 0"),
-            "k_max": (self.k_max >= 1, "k_max >= 1"),
-            "set_temperature": (self.set_temperature > 0, "set_temperature > 0"),
-            "set_epsilon": (0.0 <= self.set_epsilon <= 1.0, "0.0 <= set_epsilon <= 1.0"),
-            "discrete_hold_prob": (0.0 <= self.discrete_hold_prob <= 1.0, "0.0 <= discrete_hold_prob <= 1.0"),
-        })
 
 
 class ActionDiscovery(LangevinAgent[ActionDiscoveryConfig]):
@@ -100,7 +85,7 @@ class ActionDiscovery(LangevinAgent[ActionDiscoveryConfig]):
         super().__init__(env, config, seed)
         cfg = self.config
         low, high = self.info.action_low, self.info.action_high
-        self.discrete_explore = HeldRandomExploration(cfg.discrete_hold_prob, cfg.explore_hold_decisions,
+        self.discrete_explore = HeldRandomExploration(cfg.discrete_hold_prob, cfg.explore.explore_hold_decisions,
                                                       self.action_dim, low, high)
         self.actions: Array | None = None  # the discovered set A (None during exploration)
         self.episodes = 0

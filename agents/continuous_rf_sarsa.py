@@ -26,10 +26,10 @@ Rules the chapter leaves open, chosen here:
 
 from __future__ import annotations
 
-from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
 
-class ContinuousRFSarsa(LangevinAgent[LangevinPolicyConfig]):
+class ContinuousRFSarsa(LangevinAgent[LangevinAgentConfig]):
     """Continuous RF-SARSA (module docstring): the Langevin agent skeleton as it stands.
 
     Acting (§2.4 step 2), the field TD with MemoryUpdate (steps 4–6) and save/load are all
@@ -37,5 +37,5 @@ class ContinuousRFSarsa(LangevinAgent[LangevinPolicyConfig]):
     """
 
     name = "continuous_rf_sarsa"
-    Config = LangevinPolicyConfig
+    Config = LangevinAgentConfig
     description = "Solution 1 (§2.4): Langevin on Q+, field TD, no Q-table"

@@ -98,7 +98,8 @@ try:
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError(f"the sac/td3 baselines need skrl with JAX: pip install 'grl-bench[baselines]' ({exc})") from exc
 
-from grl_bench.agent import Agent, AgentConfig  # noqa: E402
+from grl_bench.agent import Agent  # noqa: E402
+from grl_bench.config import AgentConfig, param, part  # noqa: E402
 from grl_bench.field.kernel import Array  # noqa: E402
 
 CPU = jax.devices("cpu")[0]
@@ -364,50 +365,57 @@ def _from_numpy(like: Any, leaves: list[np.ndarray]) -> Any:
 
 # ---------------------------------------------------------------------- configs
 @dataclass(frozen=True)
+class NetworkConfig(AgentConfig):
+    """The networks of a deep-RL agent and their optimiser: widths, batch and Adam step (a part of
+    :class:`SACConfig` and :class:`TD3Config`, each with its source's values)."""
+
+    batch_size: int = param(256, ge=1)
+    """Transitions per gradient step."""
+    learning_rate: float = param(3e-4, gt=0.0)
+    """Adam step of every network (and of SAC's temperature)."""
+    hidden_sizes: str = "256,256"
+    """Hidden ReLU layers of every network, comma-separated widths."""
+
+    def _check(self) -> None:
+        self._require(_valid_hidden(self.hidden_sizes), "hidden_sizes",
+                      "comma-separated positive layer widths, e.g. 256,256")
+
+
+@dataclass(frozen=True)
 class DeepRLConfig(AgentConfig):
     """What SAC and TD3 share: the schedule of SimBa's SAC baseline (Lee et al. 2025,
     ``configs/base.yaml`` and ``buffer/numpy_uniform.yaml`` of SonyResearch/simba), which is
     also TD3's (Fujimoto et al. 2018: one gradient step per env step, a random warm-up).
     The networks, batch and learning rate are each agent's (:class:`SACConfig`, :class:`TD3Config`)."""
 
-    gamma: float = 0.99
+    networks: NetworkConfig = part(NetworkConfig)
+    """Widths, batch and Adam step (each agent sets its source's)."""
+
+    gamma: float = param(0.99, ge=0.0, lt=1.0)
     """Discount factor (SimBa's rule gives 0.99 on dm_control at action repeat 2; SAC and TD3 papers: 0.99)."""
-    polyak: float = 0.005
+    polyak: float = param(0.005, gt=0.0, le=1.0)
     """Target-network averaging rate τ (SimBa, SAC and TD3 papers: 0.005)."""
-    gradient_steps: int = 2
+    gradient_steps: int = param(2, ge=1)
     """Gradient steps per decision: SimBa's ``updates_per_interaction_step`` = 2, i.e. one per env
     step at its action repeat of 2, as in the SAC and TD3 papers (one per env step at repeat 1)."""
-    random_timesteps: int = 5000
+    random_timesteps: int = param(5000, ge=0)
     """Decisions of uniform random actions first (SimBa: 5000, its buffer's ``min_length``; TD3
     paper: 10,000 env steps, the same at repeat 2), at most ``warmup_fraction`` of the run."""
     learning_starts: int = 5000
     """Decisions before the first gradient step (SimBa: when the 5000 random transitions are in),
     at most ``warmup_fraction`` of the run but at least one batch (a smaller batch would recompile
     skrl's update for every size)."""
-    warmup_fraction: float = 0.1
+    warmup_fraction: float = param(0.1, ge=0.0, le=1.0)
     """Cap of the warm-up as a fraction of the run's decisions (SimBa: 5000 of 50,000 decisions at
     100k env steps), so a run with fewer decisions (navigation: 5000) still learns."""
-    grad_norm_clip: float = 0.0
+    grad_norm_clip: float = param(0.0, ge=0.0)
     """Global gradient-norm clip, 0 = off (SimBa, SAC and TD3 papers: none)."""
-    memory_size: int = 1_000_000
+    memory_size: int = param(1_000_000, ge=1)
     """Replay capacity in decisions (SimBa, SAC and TD3 papers: 10⁶)."""
 
-    def _check_common(self) -> None:
-        hidden = getattr(self, "hidden_sizes", "")
-        self._validate({
-            "gamma": (0.0 <= self.gamma < 1.0, "0.0 <= gamma < 1.0"),
-            "batch_size": (getattr(self, "batch_size", 1) >= 1, "batch_size >= 1"),
-            "polyak": (0.0 < self.polyak <= 1.0, "0.0 < polyak <= 1.0"),
-            "learning_rate": (getattr(self, "learning_rate", 1.0) > 0.0, "learning_rate > 0.0"),
-            "gradient_steps": (self.gradient_steps >= 1, "gradient_steps >= 1"),
-            "learning_starts": (self.learning_starts >= getattr(self, "batch_size", 1),
-                                "learning_starts >= batch_size (every batch full: one compiled shape)"),
-            "random_timesteps": (self.random_timesteps >= 0, "random_timesteps >= 0"),
-            "warmup_fraction": (0.0 <= self.warmup_fraction <= 1.0, "0.0 <= warmup_fraction <= 1.0"),
-            "grad_norm_clip": (self.grad_norm_clip >= 0.0, "grad_norm_clip >= 0.0"),
-            "memory_size": (self.memory_size >= 1, "memory_size >= 1"),
-            "hidden_sizes": (_valid_hidden(hidden), "comma-separated positive layer widths, e.g. 256,256"),
-        })
+    def _check(self) -> None:
+        self._require(self.learning_starts >= self.networks.batch_size, "learning_starts",
+                      "learning_starts >= batch_size (every batch full: one compiled shape)")
 
 
 @dataclass(frozen=True)
@@ -416,15 +424,12 @@ class SACConfig(DeepRLConfig):
     initialisation, Adam 3·10⁻⁴ for actor, critics and temperature, batch 256, α₀ = 1,
     target entropy −d_a, a state-dependent log σ bounded in [−10, 2] by a tanh."""
 
-    batch_size: int = 256
-    """Transitions per gradient step (SimBa ``sample_batch_size``; SAC paper: 256)."""
-    learning_rate: float = 3e-4
-    """Adam step of the actor, the critics and the temperature (SimBa; SAC paper: 3·10⁻⁴)."""
-    hidden_sizes: str = "256,256"
-    """Hidden ReLU layers of every network (SimBa's MLP block; SAC paper: 256, 256)."""
+    networks: NetworkConfig = part(NetworkConfig, batch_size=256, learning_rate=3e-4, hidden_sizes="256,256")
+    """Batch 256 (SimBa ``sample_batch_size``; SAC paper: 256); Adam 3·10⁻⁴ for the actor, the critics
+    and the temperature (SimBa; SAC paper); 256-256 hidden ReLU layers (SimBa's MLP block; SAC paper)."""
     learn_entropy: bool = True
     """Tune the entropy coefficient α (SimBa, SAC paper v2)."""
-    initial_entropy_value: float = 1.0
+    initial_entropy_value: float = param(1.0, gt=0.0)
     """Initial α (SimBa ``temp_initial_value``)."""
     target_entropy: float = 0.0
     """Target entropy; 0 means −d_a (SimBa ``temp_target_entropy_coef`` −1 × d_a; skrl's default)."""
@@ -433,12 +438,9 @@ class SACConfig(DeepRLConfig):
     max_log_std: float = 2.0
     """Upper bound of the policy's log σ (SimBa's NormalTanhPolicy)."""
 
-    def __post_init__(self) -> None:
-        self._check_common()
-        self._validate({
-            "initial_entropy_value": (self.initial_entropy_value > 0.0, "initial_entropy_value > 0.0"),
-            "max_log_std": (self.max_log_std > self.min_log_std, "max_log_std > min_log_std"),
-        })
+    def _check(self) -> None:
+        super()._check()
+        self._require(self.max_log_std > self.min_log_std, "max_log_std", "max_log_std > min_log_std")
 
 
 @dataclass(frozen=True)
@@ -446,29 +448,16 @@ class TD3Config(DeepRLConfig):
     """Fujimoto et al. 2018 (TD3), Table 3 and §6.1: 400-300 ReLU networks, Adam 10⁻³, batch 100,
     exploration noise N(0, 0.1), target smoothing N(0, 0.2) clipped at 0.5, policy delay 2."""
 
-    batch_size: int = 100
-    """Transitions per gradient step (TD3 paper: 100)."""
-    learning_rate: float = 1e-3
-    """Adam step of the actor and the critics (TD3 paper: 10⁻³)."""
-    hidden_sizes: str = "400,300"
-    """Hidden ReLU layers of every network (TD3 paper: 400, 300)."""
-    policy_delay: int = 2
+    networks: NetworkConfig = part(NetworkConfig, batch_size=100, learning_rate=1e-3, hidden_sizes="400,300")
+    """Batch 100, Adam 10⁻³ for the actor and the critics, 400-300 hidden ReLU layers (TD3 paper)."""
+    policy_delay: int = param(2, ge=1)
     """Critic steps per actor and target step (TD3 paper: d = 2)."""
-    exploration_std: float = 0.1
+    exploration_std: float = param(0.1, ge=0.0)
     """σ of the Gaussian exploration noise (TD3 paper: N(0, 0.1)); 0 = none."""
-    smooth_std: float = 0.2
+    smooth_std: float = param(0.2, ge=0.0)
     """σ of the target-policy smoothing noise (TD3 paper: N(0, 0.2)); 0 = none."""
-    smooth_clip: float = 0.5
+    smooth_clip: float = param(0.5, gt=0.0)
     """Clip of the smoothing noise (TD3 paper: 0.5)."""
-
-    def __post_init__(self) -> None:
-        self._check_common()
-        self._validate({
-            "policy_delay": (self.policy_delay >= 1, "policy_delay >= 1"),
-            "exploration_std": (self.exploration_std >= 0.0, "exploration_std >= 0.0"),
-            "smooth_std": (self.smooth_std >= 0.0, "smooth_std >= 0.0"),
-            "smooth_clip": (self.smooth_clip > 0.0, "smooth_clip > 0.0"),
-        })
 
 
 # ---------------------------------------------------------------------- the agents
@@ -492,7 +481,8 @@ class SkrlAgent(Agent[DC]):
         low, high = float(self.info.action_low), float(self.info.action_high)
         self.act_space = gymnasium.spaces.Box(low, high, (self.action_dim,), np.float32)
         log_std = (getattr(cfg, "min_log_std", -10.0), getattr(cfg, "max_log_std", 2.0))
-        self.classes = _model_classes(_hidden(cfg.hidden_sizes), low, high, *log_std, orthogonal=self.ORTHOGONAL)
+        self.classes = _model_classes(_hidden(cfg.networks.hidden_sizes), low, high, *log_std,
+                                      orthogonal=self.ORTHOGONAL)
         seeds = self.rng.integers(0, 2**31 - 1, size=len(self.ROLES) + 4)
         self._keys = [jax.random.PRNGKey(int(s)) for s in seeds]
         self.models: dict[str, Any] = {}
@@ -518,9 +508,9 @@ class SkrlAgent(Agent[DC]):
 
     def _common_cfg(self, cfg: Any) -> dict[str, Any]:
         # random_timesteps=0: the warm-up is drawn here (act), from the agent's generator
-        return {"gradient_steps": cfg.gradient_steps, "batch_size": cfg.batch_size, "discount_factor": cfg.gamma,
-                "polyak": cfg.polyak, "learning_rate": cfg.learning_rate, "random_timesteps": 0,
-                "learning_starts": cfg.learning_starts, "grad_norm_clip": cfg.grad_norm_clip}
+        return {"gradient_steps": cfg.gradient_steps, "batch_size": cfg.networks.batch_size,
+                "discount_factor": cfg.gamma, "polyak": cfg.polyak, "learning_rate": cfg.networks.learning_rate,
+                "random_timesteps": 0, "learning_starts": cfg.learning_starts, "grad_norm_clip": cfg.grad_norm_clip}
 
     def _experiment(self, cfg_obj: Any) -> Any:
         cfg_obj.experiment.write_interval = 0  # no TensorBoard files
@@ -533,7 +523,7 @@ class SkrlAgent(Agent[DC]):
         cfg = self.config
         cap = int(cfg.warmup_fraction * decisions)
         self.warmup = min(cfg.random_timesteps, cap)
-        self.skrl.cfg.learning_starts = max(cfg.batch_size, min(cfg.learning_starts, cap))
+        self.skrl.cfg.learning_starts = max(cfg.networks.batch_size, min(cfg.learning_starts, cap))
 
     @property
     def learning_starts(self) -> int:

@@ -72,75 +72,62 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from grl_bench.config import param, part
 from grl_bench.field import AssociateOrInsert, ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel, Array
-from grl_bench.parts.critic import DATA_RULES, kernel_lengthscales
+from grl_bench.parts.critic import DATA_RULES, FieldConfig, kernel_lengthscales
 from grl_bench.parts.energy_policy import augment, sample_energy_policy, weighted_score_gradient
-from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.exploration import ExploreConfig
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig, LangevinPolicyConfig
 
 BASELINES: tuple[str, ...] = ("value", "mean", "none")
 
 
 @dataclass(frozen=True)
-class FieldPolicyGradientConfig(LangevinPolicyConfig):
+class FieldPolicyGradientConfig(LangevinAgentConfig):
     """The field, Langevin policy and REINFORCE hyperparameters (TD options of FieldConfig unused)."""
 
-    replay_per_step: int = 0
-    """Unused here (no TD); kept 0 so no replay buffer is allocated."""
-    ard_every: int = 0
-    """ARD period; 0 because the particle values are logits, not returns."""
-    prior_mean_rule: str = "fixed"
-    """m₀ stays 0: the particle values are logits of π_Ω, not returns, so their mean is no value
-    level (the state lengthscales still follow the visited spread under ``lengthscale_rule='data'``)."""
-    explore_hold_prob: float = 0.0
+    critic: FieldConfig = part(FieldConfig, replay_per_step=0, prior_mean_rule="fixed", gamma=0.8)
+    """The field of the energy policy. No replay (no TD here), so no buffer is allocated. m₀ stays 0,
+    because the particle values are logits of π_Ω, not returns, so their mean is no value level
+    (the state lengthscales still follow the visited spread under ``lengthscale_rule='data'``).
+    γ = 0.8 discounts the returns-to-go: shorter than the critics' 0.95, because REINFORCE's
+    variance grows with it."""
+    langevin: LangevinPolicyConfig = part(LangevinPolicyConfig, step_size=0.05, langevin_steps=20, metropolis=True)
+    """ε = 0.05, larger than continuous RF-SARSA's, because the chains must mix over π_Ω. K = 20 steps
+    per decision and per score chain. MALA is on, so that π_Ω is the chains' stationary law (the
+    score assumes samples of π_Ω)."""
+    explore: ExploreConfig = part(ExploreConfig, explore_hold_prob=0.0)
     """Held random actions off: they would make the data off-policy for the score function."""
-    step_size: float = 0.05
-    """ε of the Langevin sampler (larger than continuous RF-SARSA's: the chains must mix over π_Ω)."""
-    langevin_steps: int = 20
-    """K, Langevin steps per decision and per score chain."""
-    metropolis: bool = True
-    """MALA correction, so that π_Ω is the chains' stationary law (the score assumes samples of π_Ω)."""
-    gamma: float = 0.8
-    """Discount of the returns-to-go (shorter than the critics' 0.95: REINFORCE's variance grows with it)."""
-    pg_lr: float = 30.0
+    pg_lr: float = param(30.0, gt=0)
     """β, the step of the particle values along the policy gradient (before the trust region)."""
-    return_horizon: int = 20
+    return_horizon: int = param(20, ge=1)
     """H, decisions summed into a return-to-go (γ^H = 0.012 at the defaults)."""
-    update_every: int = 25
+    update_every: int = param(25, ge=1)
     """Decisions between policy-gradient updates (and one at every episode end)."""
-    baseline: str = "value"
+    baseline: str = param("value", choices=BASELINES)
     """'value' (a state-value GP regressed on returns), 'mean' (running mean of returns) or 'none'."""
-    baseline_rate: float = 0.01
+    baseline_rate: float = param(0.01, gt=0.0, le=1.0)
     """Rate of the running mean of the returns and of the running variance of A, per decision."""
-    value_capacity: int = 300
+    value_capacity: int = param(300, ge=1)
     """Particles of the state-value baseline's GP."""
-    score_chains: int = 8
+    score_chains: int = param(8, ge=1)
     """Langevin chains per decision for E_π in the score."""
     score_keep: int = 5
     """Last points of each score chain used as samples."""
-    max_energy_step: float = 4.0
+    max_energy_step: float = param(4.0, gt=0)
     """Trust region: largest |ΔQ⁺| at a batch's points per update, in units of λ."""
-    update_threshold: float = 1e-3
+    update_threshold: float = param(1e-3, ge=0.0, lt=1.0)
     """Particles with |Δq_i| below this fraction of max |Δq| are not updated."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self._validate({
-            "pg_lr": (self.pg_lr > 0, "pg_lr > 0"),
-            "return_horizon": (self.return_horizon >= 1, "return_horizon >= 1"),
-            "update_every": (self.update_every >= 1, "update_every >= 1"),
-            "baseline_rate": (0.0 < self.baseline_rate <= 1.0, "0.0 < baseline_rate <= 1.0"),
-            "value_capacity": (self.value_capacity >= 1, "value_capacity >= 1"),
-            "score_chains": (self.score_chains >= 1, "score_chains >= 1"),
-            "score_keep": (1 <= self.score_keep <= self.langevin_steps + 1, "1 <= score_keep <= langevin_steps + 1"),
-            "max_energy_step": (self.max_energy_step > 0, "max_energy_step > 0"),
-            "update_threshold": (0.0 <= self.update_threshold < 1.0, "0.0 <= update_threshold < 1.0"),
-            # the score function assumes the actions were drawn from π_Ω ∝ exp(Q⁺/λ) itself
-            "ucb_bonus": (self.ucb_bonus == 0, "ucb_bonus == 0 (actions must be samples of pi_Omega)"),
-            "temperature_spread": (self.temperature_spread == 0,
-                                   "temperature_spread == 0 (actions must be samples of pi_Omega at the fixed lambda)"),
-        })
-        self._one_of("baseline", BASELINES)
+    def _check(self) -> None:
+        lv = self.langevin
+        self._require(1 <= self.score_keep <= lv.langevin_steps + 1, "score_keep",
+                      "1 <= score_keep <= langevin_steps + 1")
+        # the score function assumes the actions were drawn from π_Ω ∝ exp(Q⁺/λ) itself
+        self._require(lv.ucb_bonus == 0, "langevin.ucb_bonus", "ucb_bonus == 0 (actions must be samples of pi_Omega)")
+        self._require(lv.temperature_spread == 0, "langevin.temperature_spread",
+                      "temperature_spread == 0 (actions must be samples of pi_Omega at the fixed lambda)")
 
 
 class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
@@ -160,11 +147,11 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         self.ret_mean = 0.0
         self.adv_var = 1.0
         self.ret_count = 0
-        ls = kernel_lengthscales(cfg, self.obs_dim, 0, self.info.reward_dims)
-        kernel = ARDRBFKernel.from_lengthscales(ls, cfg.signal_variance)
-        self.value_field = ReinforcementField(kernel, 0, cfg.value_capacity, cfg.noise_variance, 0.0,
-                                              cfg.eviction)  # type: ignore[arg-type]
-        self.value_update = AssociateOrInsert(cfg.tau, cfg.eta)
+        ls = kernel_lengthscales(cfg.critic, self.obs_dim, 0, self.info.reward_dims)
+        kernel = ARDRBFKernel.from_lengthscales(ls, cfg.critic.signal_variance)
+        self.value_field = ReinforcementField(kernel, 0, cfg.value_capacity, cfg.critic.noise_variance, 0.0,
+                                              cfg.critic.eviction)  # type: ignore[arg-type]
+        self.value_update = AssociateOrInsert(cfg.critic.tau, cfg.critic.eta)
         self.pg_updates = 0
 
     def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
@@ -173,7 +160,7 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         if not np.isfinite(reward):
             raise ValueError(f"reward must be finite, got {reward}")
         phi = self.features(obs)
-        if self.critic.observe_state(phi) and self.config.lengthscale_rule in DATA_RULES:
+        if self.critic.observe_state(phi) and self.config.critic.lengthscale_rule in DATA_RULES:
             # the baseline's GP is over the states alone: it takes the critic's state lengthscales
             ls = self.critic.field.kernel.lengthscales[: self.obs_dim]
             self.value_field.set_kernel(dataclasses.replace(self.value_field.kernel, log_lengthscales=np.log(ls)))
@@ -193,7 +180,7 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         T, H = len(self.traj_r), cfg.return_horizon
         B = T if episode_end else max(T - H, 0)
         r = np.asarray(self.traj_r)
-        disc = cfg.gamma ** np.arange(H)
+        disc = cfg.critic.gamma ** np.arange(H)
         R = np.array([r[t:t + H] @ disc[: min(H, T - t)] for t in range(B)])
         return B, R
 
@@ -227,13 +214,13 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         inserted = 0
         for z in Z:  # support: the GP's own mean at a new point leaves Q⁺ unchanged
             a = self.field.association(z)
-            if a.size == 0 or a.max() < cfg.tau:
+            if a.size == 0 or a.max() < cfg.critic.tau:
                 self.field.insert(z, float(self.field.value(z)[0]))
                 inserted += 1
         ds = self.obs_dim
         samples = sample_energy_policy(self.field, Z[:, :ds], self.policy.sampler, cfg.score_chains, self.rng,
                                        cfg.score_keep)
-        lam = cfg.temperature
+        lam = cfg.langevin.temperature
         grad = weighted_score_gradient(self.field, Z, augment(Z[:, :ds], samples), A / B, lam)
         dq = cfg.pg_lr * grad
         scale = 1.0

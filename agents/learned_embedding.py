@@ -63,6 +63,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from grl_bench.agent import Agent
+from grl_bench.config import AgentConfig, param, part
 from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import Array
 from grl_bench.parts.critic import FieldConfig, FieldCritic
@@ -77,54 +78,36 @@ from grl_bench.parts.policies import boltzmann_choice
 
 
 @dataclass(frozen=True)
-class LearnedEmbeddingConfig(FieldConfig):
-    """Hyperparameters of the learned-embedding agent (the critic's, plus policy and embedding)."""
+class LearnedEmbeddingConfig(AgentConfig):
+    """Hyperparameters of the learned-embedding agent: the critic's, the policy's and the embedding's."""
 
-    ard_every: int = 0
-    """ARD every this many updates; 0 (never) by default here — the critic's ARD took every
-    lengthscale to its lower bound at the first fit on PointMass-d2 and cost more than it gave
-    (module docstring)."""
-    embedding_dim: int = 3
+    critic: FieldConfig = part(FieldConfig)
+    """The particle critic over (φ(s), f_ψ(a)) (ARD off, the critic's default: it took every
+    lengthscale to its lower bound at the first fit on PointMass-d2; module docstring)."""
+    embedding_dim: int = param(3, ge=1)
     """d_e, the dimension of the embedding f_ψ (points on the unit sphere of ℝ^{d_e})."""
-    temperature: float = 0.1
+    temperature: float = param(0.1, gt=0)
     """T of the Boltzmann policy softmax(Q⁺/T) over the embedded primitives."""
-    epsilon: float = 0.05
+    epsilon: float = param(0.05, ge=0.0, le=1.0)
     """Probability of a uniformly random primitive (on top of Boltzmann)."""
-    explore_hold_prob: float = 0.1
+    explore_hold_prob: float = param(0.1, ge=0.0, le=1.0)
     """Probability per training decision of starting to hold a uniformly random primitive (0 = off)."""
-    explore_hold_decisions: int = 10
+    explore_hold_decisions: int = param(10, ge=1)
     """How many decisions a held random primitive is kept."""
-    infonce_temperature: float = 0.2
+    infonce_temperature: float = param(0.2, gt=0)
     """τ of the InfoNCE loss (§4.2), on inner products of unit vectors."""
-    embed_every: int = 100
+    embed_every: int = param(100, ge=1)
     """M: decisions between embedding updates (each ends with a re-embedding and an O(N³) refactor)."""
-    embed_steps: int = 20
+    embed_steps: int = param(20, ge=0)
     """Adam steps on the InfoNCE loss per embedding update."""
-    embed_batch: int = 64
+    embed_batch: int = param(64, ge=1)
     """Anchor transitions per Adam step."""
-    embed_lr: float = 0.05
+    embed_lr: float = param(0.05, gt=0)
     """Adam learning rate on the table w."""
-    outcome_neighbours: int = 32
+    outcome_neighbours: int = param(32, ge=1)
     """Stored transitions of other primitives nearest in φ(s) that compete to be the positive."""
-    outcome_capacity: int = 4000
+    outcome_capacity: int = param(4000, ge=2)
     """Transitions (φ(s), a, Δ) kept for the embedding loss (a ring buffer)."""
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self._validate({
-            "embedding_dim": (self.embedding_dim >= 1, "embedding_dim >= 1"),
-            "temperature": (self.temperature > 0, "temperature > 0"),
-            "epsilon": (0.0 <= self.epsilon <= 1.0, "0.0 <= epsilon <= 1.0"),
-            "explore_hold_prob": (0.0 <= self.explore_hold_prob <= 1.0, "0.0 <= explore_hold_prob <= 1.0"),
-            "explore_hold_decisions": (self.explore_hold_decisions >= 1, "explore_hold_decisions >= 1"),
-            "infonce_temperature": (self.infonce_temperature > 0, "infonce_temperature > 0"),
-            "embed_every": (self.embed_every >= 1, "embed_every >= 1"),
-            "embed_steps": (self.embed_steps >= 0, "embed_steps >= 0"),
-            "embed_batch": (self.embed_batch >= 1, "embed_batch >= 1"),
-            "embed_lr": (self.embed_lr > 0, "embed_lr > 0"),
-            "outcome_neighbours": (self.outcome_neighbours >= 1, "outcome_neighbours >= 1"),
-            "outcome_capacity": (self.outcome_capacity >= 2, "outcome_capacity >= 2"),
-        })
 
 
 class PrimitiveLabelledField(ReinforcementField):
@@ -216,10 +199,10 @@ class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
         self.weights = self.rng.standard_normal((self.n_primitives, d_e))
         self.embedding = sphere_normalise(self.weights)
         self.optimiser = Adam((self.n_primitives, d_e), lr=cfg.embed_lr)
-        self.critic = FieldCritic(self.obs_dim, d_e, cfg, self.rng, self.info.reward_dims)
+        self.critic = FieldCritic(self.obs_dim, d_e, cfg.critic, self.rng, self.info.reward_dims)
         self.field = PrimitiveLabelledField(self.critic.field, self._label_of)
         self.critic.field = self.field
-        replay_cap = cfg.replay_capacity if self.critic.replay is not None else 1
+        replay_cap = cfg.critic.replay_capacity if self.critic.replay is not None else 1
         self.replay_primitive = np.zeros(replay_cap, dtype=np.int64)
         self.replay_next_primitive = np.zeros(replay_cap, dtype=np.int64)
         self.outcomes = OutcomeStore(cfg.outcome_capacity, self.obs_dim)

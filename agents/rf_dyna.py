@@ -52,58 +52,44 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
+from grl_bench.config import param
 from grl_bench.field.kernel import ARDRBFKernel, Array
 from grl_bench.field.maximise import batched_value_and_grad
 from grl_bench.parts.dynamics_model import DynamicsModel
-from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
 PLAN_ACTIONS = ("uniform", "policy")
 
 
 @dataclass(frozen=True)
-class RFDynaConfig(LangevinPolicyConfig):
+class RFDynaConfig(LangevinAgentConfig):
     """RF-Dyna hyperparameters: the critic's and Langevin policy's, plus the model's and planner's."""
 
-    plan_steps: int = 8
+    plan_steps: int = param(8, ge=0)
     """Simulated TD updates per real decision (0 = continuous RF-SARSA plus an idle model)."""
-    plan_actions: str = "uniform"
+    plan_actions: str = param("uniform", choices=PLAN_ACTIONS)
     """Actions at simulated start states: 'uniform' in the box or 'policy' (Langevin samples)."""
-    plan_min_particles: int = 50
+    plan_min_particles: int = param(50, ge=1)
     """Model particles needed before planning starts."""
-    plan_max_variance: float = 0.5
+    plan_max_variance: float = param(0.5, gt=0.0, le=1.0)
     """Use a simulated transition only where the model's posterior variance / σ_f² is below this."""
     plan_inserts: bool = False
     """Simulated transitions may insert particles (False: they only move associated particles)."""
-    model_capacity: int = 1000
+    model_capacity: int = param(1000, ge=1)
     """Particles of the transition model."""
-    model_state_lengthscale: float = 2.0
+    model_state_lengthscale: float = param(2.0, gt=0)
     """Model kernel lengthscale of every state dim (φ units)."""
-    model_action_lengthscale: float = 0.7
+    model_action_lengthscale: float = param(0.7, gt=0)
     """Model kernel lengthscale of every action dim (box units)."""
-    model_signal_variance: float = 1.0
+    model_signal_variance: float = param(1.0, gt=0)
     """σ_f² of the model kernel."""
-    model_noise_variance: float = 0.01
+    model_noise_variance: float = param(0.01, gt=0)
     """σ_n² of the model GP (outputs: reward, termination, φ-displacement)."""
-    model_tau: float = 0.95
+    model_tau: float = param(0.95, gt=0.0, le=1.0)
     """Association threshold of the model's MemoryUpdate (high: keep nearly every transition)."""
-    model_eta: float = 0.5
+    model_eta: float = param(0.5, gt=0.0, le=1.0)
     """Step of associated model particles toward an observed outcome."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self._validate({
-            "plan_steps": (self.plan_steps >= 0, "plan_steps >= 0"),
-            "plan_min_particles": (self.plan_min_particles >= 1, "plan_min_particles >= 1"),
-            "plan_max_variance": (0.0 < self.plan_max_variance <= 1.0, "0.0 < plan_max_variance <= 1.0"),
-            "model_capacity": (self.model_capacity >= 1, "model_capacity >= 1"),
-            "model_state_lengthscale": (self.model_state_lengthscale > 0, "model_state_lengthscale > 0"),
-            "model_action_lengthscale": (self.model_action_lengthscale > 0, "model_action_lengthscale > 0"),
-            "model_signal_variance": (self.model_signal_variance > 0, "model_signal_variance > 0"),
-            "model_noise_variance": (self.model_noise_variance > 0, "model_noise_variance > 0"),
-            "model_tau": (0.0 < self.model_tau <= 1.0, "0.0 < model_tau <= 1.0"),
-            "model_eta": (0.0 < self.model_eta <= 1.0, "0.0 < model_eta <= 1.0"),
-        })
-        self._one_of("plan_actions", PLAN_ACTIONS)
 
 
 class RFDyna(LangevinAgent[RFDynaConfig]):
@@ -124,7 +110,7 @@ class RFDyna(LangevinAgent[RFDynaConfig]):
 
     def policy_actions(self, phi_states: Array) -> Array:
         """One Langevin sample of π(θ|ŝ) per row of ``phi_states`` (B, d_s), all chains in one batch."""
-        B, C = phi_states.shape[0], self.config.n_chains
+        B, C = phi_states.shape[0], self.config.langevin.n_chains
         low, high = self.info.action_low, self.info.action_high
         theta0 = self.rng.uniform(low, high, (B * C, self.action_dim))
         vg = batched_value_and_grad(self.critic.field.value_and_action_gradient, phi_states, C)
@@ -151,11 +137,11 @@ class RFDyna(LangevinAgent[RFDynaConfig]):
         terminal = term_p[keep] > 0.5
         next_thetas = self.policy_actions(next_states)
         boot = self.critic.field.value(np.hstack([next_states, next_thetas]))
-        targets = np.atleast_1d(self.critic.clip(r_hat + cfg.gamma * np.where(terminal, 0.0, boot)))
+        targets = np.atleast_1d(self.critic.clip(r_hat + cfg.critic.gamma * np.where(terminal, 0.0, boot)))
         used = 0
         for s, th, y in zip(states, thetas, targets, strict=True):
             z = np.concatenate([s, th])
-            if not cfg.plan_inserts and not np.any(self.critic.field.association(z) >= cfg.tau):
+            if not cfg.plan_inserts and not np.any(self.critic.field.association(z) >= cfg.critic.tau):
                 continue
             self.critic.reinforce(z, float(y))
             used += 1

@@ -50,51 +50,39 @@ Rules the chapter leaves open, chosen here:
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import gymnasium
 import numpy as np
 
+from grl_bench.config import param
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinSampler
 from grl_bench.field.maximise import batched_value_and_grad, best_per_problem, maximise_field_batch
 from grl_bench.parts.critic import FieldCritic, TransitionReplay
-from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
 MAX_METHODS = ("ascent", "langevin")
 
 
 @dataclass(frozen=True)
-class RFQLearningConfig(LangevinPolicyConfig):
+class RFQLearningConfig(LangevinAgentConfig):
     """RF-Q-learning hyperparameters: the critic's and Langevin policy's, plus the maximiser's."""
 
-    n_step: int = 8
-    """n of the replayed returns; 1 = exact Q-learning, > 1 = uncorrected n-step (module docstring)."""
-    max_starts: int = 8
+    max_starts: int = param(8, ge=1)
     """Uniform starts of the max over θ′ (the behaviour's θ′ is always one more)."""
-    max_steps: int = 15
+    max_steps: int = param(15, ge=0)
     """Iterations of the maximiser (ascent steps or Langevin steps)."""
-    max_step_size: float = 0.05
+    max_step_size: float = param(0.05, gt=0)
     """Largest ascent step η (backtracking shrinks it); the Langevin ε for ``max_method='langevin'``."""
     max_backtracking: bool = True
     """Armijo backtracking of the ascent step (False: fixed step ``max_step_size``)."""
-    max_method: str = "ascent"
+    max_method: str = param("ascent", choices=MAX_METHODS)
     """'ascent' (projected gradient ascent) or 'langevin' (low-temperature chains, best point)."""
-    max_temperature: float = 0.005
+    max_temperature: float = param(0.005, gt=0)
     """λ of the Langevin maximiser."""
     greedy_by_max: bool = True
     """Greedy evaluation acts with argmax_θ Q⁺(s, θ) by the maximiser (else the policy's greedy mode)."""
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self._validate({
-            "max_starts": (self.max_starts >= 1, "max_starts >= 1"),
-            "max_steps": (self.max_steps >= 0, "max_steps >= 0"),
-            "max_step_size": (self.max_step_size > 0, "max_step_size > 0"),
-            "max_temperature": (self.max_temperature > 0, "max_temperature > 0"),
-        })
-        self._one_of("max_method", MAX_METHODS)
 
 
 class _GreedyBootstrap:
@@ -124,15 +112,15 @@ class RFQLearning(LangevinAgent[RFQLearningConfig]):
     def __init__(self, env: gymnasium.Env, config: RFQLearningConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         cfg = self.config
-        self.replay = (TransitionReplay(cfg.replay_capacity, self.obs_dim + self.action_dim)
-                       if cfg.replay_per_step else None)
+        self.replay = (TransitionReplay(cfg.critic.replay_capacity, self.obs_dim + self.action_dim)
+                       if cfg.critic.replay_per_step else None)
         low, high = self.info.action_low, self.info.action_high
         self.max_sampler = LangevinSampler(cfg.max_step_size, cfg.max_temperature, cfg.max_steps, False, low, high)
 
     def make_critic(self) -> FieldCritic:
         """The field critic without its own (SARSA) replay: replay here recomputes max targets."""
-        cfg = dataclasses.replace(self.config, replay_per_step=0)
-        return FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng, self.info.reward_dims)
+        critic = self.config.critic.replace(replay_per_step=0)
+        return FieldCritic(self.obs_dim, self.action_dim, critic, self.rng, self.info.reward_dims)
 
     # ------------------------------------------------------------------ the max
     def max_value(self, phi_states: Array, extra_starts: Array | None = None) -> tuple[Array, Array]:
@@ -177,9 +165,9 @@ class RFQLearning(LangevinAgent[RFQLearningConfig]):
         if self.replay is not None:
             self.replay.add(np.concatenate([phi, action]), reward, np.concatenate([phi2, next_action]),
                             terminated, episode_end)
-            idx = self.rng.integers(0, self.replay.size, size=cfg.replay_per_step)
+            idx = self.rng.integers(0, self.replay.size, size=cfg.critic.replay_per_step)
             idx = (self.replay.head - self.replay.size + idx) % self.replay.capacity
-            Zr, Yr = self.replay.nstep_targets(idx, _GreedyBootstrap(self), cfg.gamma, cfg.n_step)  # type: ignore[arg-type]
+            Zr, Yr = self.replay.nstep_targets(idx, _GreedyBootstrap(self), cfg.critic.gamma, cfg.critic.n_step)  # type: ignore[arg-type]
             for zj, yj in zip(Zr, np.atleast_1d(self.critic.clip(Yr)), strict=True):
                 self.critic.reinforce(zj, float(yj))
         return stats

@@ -24,26 +24,22 @@ import gymnasium
 import numpy as np
 
 from grl_bench.agent import Agent
+from grl_bench.config import AgentConfig, param, part
 from grl_bench.field.kernel import Array
 from grl_bench.parts.critic import FieldConfig, FieldCritic
 from grl_bench.parts.policies import boltzmann_choice
 
 
 @dataclass(frozen=True)
-class RFSarsaConfig(FieldConfig):
-    """RF-SARSA hyperparameters (the critic's, plus the Boltzmann temperature)."""
+class RFSarsaConfig(AgentConfig):
+    """RF-SARSA hyperparameters: the critic's, and the Boltzmann policy's over f_A⁺."""
 
-    temperature: float = 0.1
+    critic: FieldConfig = part(FieldConfig)
+    """The particle critic."""
+    temperature: float = param(0.1, gt=0)
     """T of the Boltzmann policy softmax(Q⁺/T) over f_A⁺."""
-    epsilon: float = 0.05
+    epsilon: float = param(0.05, ge=0.0, le=1.0)
     """Probability of a uniformly random member of f_A⁺ (on top of Boltzmann)."""
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self._validate({
-            "temperature": (self.temperature > 0, "temperature > 0"),
-            "epsilon": (0.0 <= self.epsilon <= 1.0, "0.0 <= epsilon <= 1.0"),
-        })
 
 
 class RFSarsa(Agent[RFSarsaConfig]):
@@ -58,7 +54,7 @@ class RFSarsa(Agent[RFSarsaConfig]):
         if self.info.discrete_actions is None:
             raise ValueError("rf_sarsa needs the task's discrete action set f_A+; this task has none")
         self.actions = np.asarray(self.info.discrete_actions, dtype=np.float64)
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng, self.info.reward_dims)
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, self.config.critic, self.rng, self.info.reward_dims)
 
     def action_values(self, obs: Array) -> Array:
         """Q⁺(s, a⁽ⁱ⁾) for every a⁽ⁱ⁾ in f_A⁺."""

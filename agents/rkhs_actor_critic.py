@@ -56,30 +56,24 @@ import gymnasium
 import numpy as np
 
 from grl_bench.agent import Agent
+from grl_bench.config import AgentConfig, part
 from grl_bench.field.kernel import Array
 from grl_bench.parts.actor import ActorConfig, SampleLedger, actor_gradient
 from grl_bench.parts.critic import FieldConfig, FieldCritic
-from grl_bench.parts.exploration import HeldRandomExploration
+from grl_bench.parts.exploration import ExploreConfig
 
 
 @dataclass(frozen=True)
-class RKHSActorCriticConfig(ActorConfig, FieldConfig):
-    """The critic's hyperparameters (FieldConfig) and the actor's (ActorConfig)."""
+class RKHSActorCriticConfig(AgentConfig):
+    """The critic's hyperparameters, the actor's, and held random actions (off by default)."""
 
-    ard_every: int = 0
-    """ARD period of the critic; 0 (off) because ARD refits wrecked the actor's critic (module docstring)."""
-    explore_hold_prob: float = 0.0
-    """Probability per decision of starting to hold a uniform random action (0 = the actor's σ alone)."""
-    explore_hold_decisions: int = 10
-    """How many decisions a random action is held."""
-
-    def __post_init__(self) -> None:
-        FieldConfig.__post_init__(self)
-        self._check_actor()
-        self._validate({
-            "explore_hold_prob": (0.0 <= self.explore_hold_prob <= 1.0, "0.0 <= explore_hold_prob <= 1.0"),
-            "explore_hold_decisions": (self.explore_hold_decisions >= 1, "explore_hold_decisions >= 1"),
-        })
+    critic: FieldConfig = part(FieldConfig)
+    """The particle critic (ARD off, the critic's default: ARD refits wrecked the actor's critic;
+    module docstring)."""
+    actor: ActorConfig = part(ActorConfig)
+    """The Gaussian actor and its update."""
+    explore: ExploreConfig = part(ExploreConfig, explore_hold_prob=0.0)
+    """Held random actions; off, so the actor's σ alone explores."""
 
 
 SEED_PRESET: dict[str, Any] = {"replay_per_step": 0, "n_step": 1, "advantage": "td", "optimizer": "sgd"}
@@ -96,12 +90,11 @@ class RKHSActorCritic(Agent[RKHSActorCriticConfig]):
     def __init__(self, env: gymnasium.Env, config: RKHSActorCriticConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         cfg = self.config
-        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg, self.rng, self.info.reward_dims)
-        self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
+        self.critic = FieldCritic(self.obs_dim, self.action_dim, cfg.critic, self.rng, self.info.reward_dims)
+        self.actor = cfg.actor.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
                                     self.info.action_high)
         self.ledger = SampleLedger()
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions, self.action_dim,
-                                             self.info.action_low, self.info.action_high)
+        self.explore = cfg.explore.make(self.action_dim, self.info.action_low, self.info.action_high)
         self.decisions = 0
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
@@ -126,10 +119,10 @@ class RKHSActorCritic(Agent[RKHSActorCriticConfig]):
         stats = self.critic.update(phi, action, reward, self.features(next_obs), next_action, terminated,
                                    episode_end)
         self.decisions += 1
-        if self.decisions > cfg.actor_warmup:
-            g = actor_gradient(self.actor, phi, u, stats["td_error"], cfg.advantage, self.critic.value, self.rng,
-                               cfg.advantage_samples)
-            self.actor.step(g, cfg.actor_lr)
+        if self.decisions > cfg.actor.actor_warmup:
+            g = actor_gradient(self.actor, phi, u, stats["td_error"], cfg.actor.advantage, self.critic.value, self.rng,
+                               cfg.actor.advantage_samples)
+            self.actor.step(g, cfg.actor.actor_lr)
         stats["actor_std"] = float(np.exp(self.actor.log_std(phi)).mean())
         return stats
 

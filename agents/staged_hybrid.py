@@ -48,57 +48,43 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from grl_bench.config import param, part
 from grl_bench.field.kernel import Array
 from grl_bench.parts.actor import ActorConfig, SampleLedger, actor_gradient
 from grl_bench.parts.discovery import choose_k, discover_actions
-from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
 ACTOR_INITS: tuple[str, ...] = ("regress", "none")
 
 
 @dataclass(frozen=True)
-class StagedHybridConfig(ActorConfig, LangevinPolicyConfig):
-    """Critic, Langevin (stage 1), discovery (stage 2) and actor (stage 3) hyperparameters."""
+class StagedHybridConfig(LangevinAgentConfig):
+    """The three parts of a Langevin agent (critic, Langevin for stage 1, held exploration), the
+    stage-3 actor, and the stages' own hyperparameters (discovery in stage 2)."""
 
-    discovery_start: int = 4
+    actor: ActorConfig = part(ActorConfig, init_std=0.4, n_fourier=128, fourier_lengthscale=2.0)
+    """The stage-3 actor. σ starts at 0.4, just above the floor ``std_min``, because stage 3 exploits.
+    D = 128 Fourier features, more than rkhs_actor_critic's 64, because the mean must fit the
+    discovered greedy policy by regression. ℓ = 2 in units of φ(s)."""
+    discovery_start: int = param(4, ge=0)
     """First episode of stage 2 (discovered actions); episodes before it are stage 1 (Langevin)."""
     actor_start: int = 8
     """First episode of stage 3 (actor-critic); must be >= discovery_start."""
-    k_max: int = 10
+    k_max: int = param(10, ge=1)
     """Most discovered actions (k chosen by grl_bench.parts.discovery.choose_k up to this)."""
-    recluster_every: int = 1
+    recluster_every: int = param(1, ge=1)
     """Episodes between re-clusterings during stage 2."""
-    discrete_temperature: float = 0.1
+    discrete_temperature: float = param(0.1, gt=0)
     """T of the stage-2 Boltzmann law softmax(Q⁺/T) over the discovered set."""
-    discrete_epsilon: float = 0.05
+    discrete_epsilon: float = param(0.05, ge=0.0, le=1.0)
     """Probability of a uniformly random discovered action in stage 2."""
-    init_actor: str = "regress"
+    init_actor: str = param("regress", choices=ACTOR_INITS)
     """Stage-3 actor start: 'regress' (mean fitted to the greedy discovered actions) or 'none'."""
-    regress_states: int = 500
+    regress_states: int = param(500, ge=1)
     """Most particle states used by the regression."""
-    init_std: float = 0.4
-    """σ of the actor when stage 3 begins (just above the floor std_min: stage 3 exploits)."""
-    n_fourier: int = 128
-    """D, random Fourier features of the stage-3 actor (more than rkhs_actor_critic's 64: the mean must fit
-    the discovered greedy policy by regression)."""
-    fourier_lengthscale: float = 2.0
-    """ℓ of the actor's Fourier features, in units of φ(s)."""
-    ard_every: int = 0
-    """ARD period of the shared critic; 0 (off), as for rkhs_actor_critic (module docstring)."""
 
-    def __post_init__(self) -> None:
-        LangevinPolicyConfig.__post_init__(self)
-        self._check_actor()
-        self._validate({
-            "discovery_start": (self.discovery_start >= 0, "discovery_start >= 0"),
-            "actor_start": (self.actor_start >= self.discovery_start, "actor_start >= discovery_start"),
-            "k_max": (self.k_max >= 1, "k_max >= 1"),
-            "recluster_every": (self.recluster_every >= 1, "recluster_every >= 1"),
-            "discrete_temperature": (self.discrete_temperature > 0, "discrete_temperature > 0"),
-            "discrete_epsilon": (0.0 <= self.discrete_epsilon <= 1.0, "0.0 <= discrete_epsilon <= 1.0"),
-            "regress_states": (self.regress_states >= 1, "regress_states >= 1"),
-        })
-        self._one_of("init_actor", ACTOR_INITS)
+    def _check(self) -> None:
+        self._require(self.actor_start >= self.discovery_start, "actor_start", "actor_start >= discovery_start")
 
 
 class StagedHybrid(LangevinAgent[StagedHybridConfig]):
@@ -111,7 +97,7 @@ class StagedHybrid(LangevinAgent[StagedHybridConfig]):
     def __init__(self, env: gymnasium.Env, config: StagedHybridConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         cfg = self.config
-        self.actor = cfg.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
+        self.actor = cfg.actor.make_actor(self.obs_dim, self.action_dim, self.rng, self.info.action_low,
                                     self.info.action_high)
         self.ledger = SampleLedger()
         self.discovered: Array | None = None
@@ -206,9 +192,9 @@ class StagedHybrid(LangevinAgent[StagedHybridConfig]):
         stats["stage"] = float(self.stage)
         if self.stage == 3:
             u = self.ledger.lookup(action)
-            g = actor_gradient(self.actor, phi, u, stats["td_error"], cfg.advantage, self.critic.value, self.rng,
-                               cfg.advantage_samples)
-            self.actor.step(g, cfg.actor_lr)
+            g = actor_gradient(self.actor, phi, u, stats["td_error"], cfg.actor.advantage, self.critic.value, self.rng,
+                               cfg.actor.advantage_samples)
+            self.actor.step(g, cfg.actor.actor_lr)
         return stats
 
     def end_episode(self) -> None:

@@ -61,47 +61,37 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from grl_bench.config import param
 from grl_bench.field.ard import ARDBounds, fit_ard
 from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.scale import StateScale
 from grl_bench.parts.critic import DATA_RULES, kernel_lengthscales, kernel_summary, rule_lengthscales
 from grl_bench.parts.dynamics_model import MultiOutputField
-from grl_bench.parts.langevin_policy import LangevinAgent, LangevinPolicyConfig
+from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
 FEATURE_OF = ("next", "current")
 
 
 @dataclass(frozen=True)
-class SuccessorFieldConfig(LangevinPolicyConfig):
+class SuccessorFieldConfig(LangevinAgentConfig):
     """Successor-field hyperparameters: the critic's and Langevin policy's, plus features and reward fit."""
 
-    n_features: int = 128
+    n_features: int = param(128, ge=1)
     """K, the most RBF state features (centres); φ_sf has K + 1 entries with the constant."""
-    feature_lengthscale: float = 1.5
+    feature_lengthscale: float = param(1.5, gt=0)
     """ℓ_sf of the RBF state features, in φ units (the task's observation scale)."""
-    feature_threshold: float = 0.4
+    feature_threshold: float = param(0.4, gt=0.0, le=1.0)
     """A feature state becomes a new centre when no centre's activation reaches this."""
-    feature_of: str = "next"
+    feature_of: str = param("next", choices=FEATURE_OF)
     """'next': f_t = φ_sf(s_{t+1}) (reward of arriving); 'current': f_t = φ_sf(s_t) (module docstring)."""
-    reward_ridge: float = 1e-3
+    reward_ridge: float = param(1e-3, gt=0)
     """λ of the ridge fit of w."""
-    reward_window: int = 4000
+    reward_window: int = param(4000, ge=1)
     """Most recent (feature state, reward) pairs the fit of w uses."""
-    reward_refit_every: int = 10
+    reward_refit_every: int = param(10, ge=1)
     """Refit w every this many updates."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self._validate({
-            "n_features": (self.n_features >= 1, "n_features >= 1"),
-            "feature_lengthscale": (self.feature_lengthscale > 0, "feature_lengthscale > 0"),
-            "feature_threshold": (0.0 < self.feature_threshold <= 1.0, "0.0 < feature_threshold <= 1.0"),
-            "reward_ridge": (self.reward_ridge > 0, "reward_ridge > 0"),
-            "reward_window": (self.reward_window >= 1, "reward_window >= 1"),
-            "reward_refit_every": (self.reward_refit_every >= 1, "reward_refit_every >= 1"),
-        })
-        self._one_of("feature_of", FEATURE_OF)
 
 
 class RBFStateFeatures:
@@ -151,18 +141,19 @@ class SuccessorFeatureCritic:
         self.state_dim, self.action_dim = state_dim, action_dim
         c = config
         self.features = RBFStateFeatures(state_dim, c.n_features, c.feature_lengthscale, c.feature_threshold)
-        ls = kernel_lengthscales(c, state_dim, action_dim, reward_dims)
+        ls = kernel_lengthscales(c.critic, state_dim, action_dim, reward_dims)
         self.initial_lengthscales = ls
-        self.scale = StateScale(state_dim, c.rescale_every)
-        self.psi = MultiOutputField(ARDRBFKernel.from_lengthscales(ls, c.signal_variance), state_dim, c.capacity,
-                                    self.features.dim, c.noise_variance, 0.0, c.eviction)  # type: ignore[arg-type]
+        self.scale = StateScale(state_dim, c.critic.rescale_every)
+        cc = c.critic
+        self.psi = MultiOutputField(ARDRBFKernel.from_lengthscales(ls, cc.signal_variance), state_dim, cc.capacity,
+                                    self.features.dim, cc.noise_variance, 0.0, cc.eviction)  # type: ignore[arg-type]
         self.w = np.zeros(self.features.dim)
         self.reward_frozen = False
         self.reward_states = np.zeros((c.reward_window, state_dim))
         self.rewards = np.zeros(c.reward_window)
         self.reward_size = self.reward_head = 0
         dz = state_dim + action_dim
-        R = c.replay_capacity if c.replay_per_step else 1
+        R = c.critic.replay_capacity if c.critic.replay_per_step else 1
         self.replay = {"z": np.zeros((R, dz)), "f_state": np.zeros((R, state_dim)), "z_next": np.zeros((R, dz)),
                        "terminal": np.zeros(R, dtype=bool), "boundary": np.zeros(R, dtype=bool)}
         self.replay_size = self.replay_head = 0
@@ -228,14 +219,14 @@ class SuccessorFeatureCritic:
     # ------------------------------------------------------------------ TD on ψ
     def clip(self, target: Array) -> Array:
         """Clip ψ targets to [0, 1/(1−γ)] (features are in [0, 1]), when enabled."""
-        if not self.config.clip_targets:
+        if not self.config.critic.clip_targets:
             return target
-        return np.clip(target, 0.0, 1.0 / (1.0 - self.config.gamma))
+        return np.clip(target, 0.0, 1.0 / (1.0 - self.config.critic.gamma))
 
     def reinforce(self, z: Array, target: Array) -> Array:
         """MemoryUpdate of ψ with the particle (z, target); returns the vector TD error δ."""
         delta = target - self.psi.predict(z)[0]
-        report = self.psi.memory_update(z, target, self.config.tau, self.config.eta, delta)
+        report = self.psi.memory_update(z, target, self.config.critic.tau, self.config.critic.eta, delta)
         self.inserts += report.kind == "insert"
         return delta
 
@@ -249,7 +240,7 @@ class SuccessorFeatureCritic:
         if not np.isfinite(r):
             raise ValueError(f"reward must be finite, got {r}")
         cfg = self.config
-        if cfg.lengthscale_rule in DATA_RULES and self.scale.observe(phi_s):
+        if cfg.critic.lengthscale_rule in DATA_RULES and self.scale.observe(phi_s):
             self.rescale()
         fs = self.feature_state(phi_s, phi_s2)
         self.features.grow(fs)
@@ -258,13 +249,13 @@ class SuccessorFeatureCritic:
             self.refit_reward()
         z, z2 = np.concatenate([phi_s, theta]), np.concatenate([phi_s2, theta2])
         f = self.features(fs)[0]
-        boot = 0.0 if terminated else cfg.gamma * self.psi.predict(z2)[0]
+        boot = 0.0 if terminated else cfg.critic.gamma * self.psi.predict(z2)[0]
         delta = self.reinforce(z, self.clip(f + boot))
-        if cfg.replay_per_step:
+        if cfg.critic.replay_per_step:
             self._store(z, fs, z2, terminated, episode_end)
             self._replay()
         self.updates += 1
-        if cfg.ard_every and self.updates % cfg.ard_every == 0:
+        if cfg.critic.ard_every and self.updates % cfg.critic.ard_every == 0:
             self.fit_hyperparameters()
         return {"td_error": float(delta @ self.w), "td_error_psi": float(np.linalg.norm(delta)),
                 "particles": float(self.psi.size), "features": float(self.features.count)}
@@ -282,26 +273,26 @@ class SuccessorFeatureCritic:
         cfg, rep = self.config, self.replay
         cap = rep["terminal"].shape[0]
         newest = (self.replay_head - 1) % cap
-        idx = self.rng.integers(0, self.replay_size, size=cfg.replay_per_step)
+        idx = self.rng.integers(0, self.replay_size, size=cfg.critic.replay_per_step)
         idx = (self.replay_head - self.replay_size + idx) % cap
         chains: list[list[int]] = []
         boot_rows, boot_w = [], []
         for j in idx:  # the index chains j, j+1, … up to n, an episode end or the newest slot
             chain, weight = [], 0.0
-            for k in range(cfg.n_step):
+            for k in range(cfg.critic.n_step):
                 i = int((j + k) % cap)
                 chain.append(i)
                 if rep["terminal"][i]:
                     break
-                if rep["boundary"][i] or k == cfg.n_step - 1 or i == newest:
-                    weight = cfg.gamma ** (k + 1)
+                if rep["boundary"][i] or k == cfg.critic.n_step - 1 or i == newest:
+                    weight = cfg.critic.gamma ** (k + 1)
                     break
             chains.append(chain)
             boot_rows.append(chain[-1])
             boot_w.append(weight)
         flat = np.concatenate(chains)
         F = self.features(rep["f_state"][flat])
-        disc = np.concatenate([cfg.gamma ** np.arange(len(c)) for c in chains])
+        disc = np.concatenate([cfg.critic.gamma ** np.arange(len(c)) for c in chains])
         owner = np.repeat(np.arange(len(chains)), [len(c) for c in chains])
         G = np.zeros((len(chains), F.shape[1]))
         np.add.at(G, owner, disc[:, None] * F)
@@ -312,7 +303,7 @@ class SuccessorFeatureCritic:
     def rescale(self) -> None:
         """The 'data' rule's state lengthscales for ψ from the visited spread (one rebuild; as
         FieldCritic.rescale, without the prior-mean rule: ψ is a vector of feature sums, m₀ = 0)."""
-        ls = rule_lengthscales(self.config, self.scale, self.initial_lengthscales, self.action_dim)
+        ls = rule_lengthscales(self.config.critic, self.scale, self.initial_lengthscales, self.action_dim)
         self.psi.set_kernel(dataclasses.replace(self.psi.kernel, log_lengthscales=np.log(ls)))
         self.scale.rescales += 1
 
@@ -325,12 +316,12 @@ class SuccessorFeatureCritic:
         n = self.psi.size
         if n < 10 or not np.any(self.w):
             return None
-        m = min(n, self.config.ard_subset)
+        m = min(n, self.config.critic.ard_subset)
         sub = self.rng.choice(n, size=m, replace=False)
         y = self.psi.values[sub] @ self.w
         cfg = self.config
-        bounds = ARDBounds(lengthscale=(cfg.ard_min_lengthscale, 20.0),
-                           signal_variance=(1e-2, cfg.ard_max_signal_variance))
+        bounds = ARDBounds(lengthscale=(cfg.critic.ard_min_lengthscale, 20.0),
+                           signal_variance=(1e-2, cfg.critic.ard_max_signal_variance))
         kernel, _, lml = fit_ard(self.psi.kernel, self.psi.noise_variance, self.psi.points[sub], y, bounds)
         self.psi.set_kernel(kernel)
         return lml

@@ -21,7 +21,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from grl_bench.agent import option_pairs
+from grl_bench.agent import agent_options
 from grl_bench.harness.results import RunConfig, load_result
 
 _NAME = re.compile(r"^[A-Za-z0-9_.=+-]+$")
@@ -52,7 +52,7 @@ def parse_variant(text: str) -> Variant:
 def result_file(out: Path, task: str, agent: str, seed: int, overrides: tuple[str, ...]) -> Path:
     """The runner's own result file for (task, agent, seed, overrides) in ``out``: named by its
     file stem (run name and options digest), or the run name alone for a result written before."""
-    cfg = RunConfig(task=task, agent=agent, seed=seed, agent_options=option_pairs(overrides))
+    cfg = RunConfig(task=task, agent=agent, seed=seed, agent_options=agent_options(agent, overrides))
     new, legacy = out / f"{cfg.file_stem}.json", out / f"{cfg.run_name}.json"
     return legacy if legacy.exists() and not new.exists() and cfg.agent_options else new
 

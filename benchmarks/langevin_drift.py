@@ -36,8 +36,8 @@ class DriftProbe(NullRecorder):
         self.rows: list[dict[str, float]] = []
 
     def on_evaluation(self, env_steps: int, env: Any, agent: Any, mean_score: float, normalised: float) -> None:
-        critic, cfg = getattr(agent, "critic", None), agent.config
-        if env_steps == 0 or critic is None or not hasattr(cfg, "step_size") or critic.field.size == 0:
+        critic, cfg = getattr(agent, "critic", None), getattr(agent.config, "langevin", None)
+        if env_steps == 0 or critic is None or cfg is None or critic.field.size == 0:
             return
         f, d_s, d_a = critic.field, critic.state_dim, critic.action_dim
         idx = self.rng.choice(f.size, size=min(self.states, f.size), replace=False)

@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ablate  # noqa: E402  (a sibling script, not a package)
 
-from grl_bench.agent import option_pairs  # noqa: E402
+from grl_bench.agent import agent_options  # noqa: E402
 from grl_bench.harness.provenance import git_commit  # noqa: E402
 from grl_bench.harness.results import RunConfig  # noqa: E402
 from grl_bench.harness.runner import NullRecorder, run  # noqa: E402
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     for task in args.tasks:
         for agent in args.agents:
             for v in variants:
-                options = option_pairs(v.overrides)
+                options = agent_options(agent, v.overrides)
                 for seed in args.seeds:
                     keys.append((task, agent, v.name, seed))
                     cfgs.append(RunConfig(task=task, agent=agent, seed=seed, steps=args.steps,

@@ -30,7 +30,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from grl_bench.agent import option_pairs  # noqa: E402
+from grl_bench.agent import agent_options  # noqa: E402
 from grl_bench.cli import DEMO, demo_options  # noqa: E402
 from grl_bench.harness.recording import RerunRecorder  # noqa: E402
 from grl_bench.harness.runner import RunConfig, RunResult, run  # noqa: E402
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     cfg = RunConfig(task=DEMO["task"], agent=DEMO["agent"], seed=args.seed, steps=args.steps,
                     action_repeat=DEMO["action_repeat"], eval_every=min(DEMO["eval_every"], args.steps),
-                    eval_episodes=DEMO["eval_episodes"], agent_options=option_pairs(demo_options()))
+                    eval_episodes=DEMO["eval_episodes"], agent_options=agent_options(DEMO["agent"], demo_options()))
     warm = RunConfig(task=cfg.task, agent=cfg.agent, steps=400, eval_every=400, eval_episodes=1, max_eval_steps=50)
     defaults = {k: v.default for k, v in inspect.signature(RerunRecorder).parameters.items()}
     opts = {k: getattr(args, k) if getattr(args, k) is not None else defaults[k]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from grl_bench.agent import option_pairs
+from grl_bench.agent import agent_options
 from grl_bench.harness.results import RunConfig
 
 
@@ -30,8 +30,8 @@ def run_config(ap: argparse.ArgumentParser, args: argparse.Namespace, agent: str
     """The RunConfig of the parsed arguments (``agent`` when the script fixes it); a malformed -o
     option is a usage error naming it."""
     try:
-        options = option_pairs(args.option)
-    except ValueError as exc:
-        ap.error(str(exc))
+        options = agent_options(agent or args.agent, args.option)
+    except (KeyError, ValueError) as exc:
+        ap.error(str(exc.args[0] if exc.args else exc))
     return RunConfig(task=args.task, agent=agent or args.agent, seed=args.seed, steps=args.steps,
                      eval_every=args.eval_every, agent_options=options, **fields)

@@ -8,10 +8,9 @@ this module never imports ``agents``. An agent learns about its task only from t
 from __future__ import annotations
 
 import abc
-import dataclasses
 import functools
 import pickle
-from collections.abc import Collection, Iterable, Mapping
+from collections.abc import Mapping
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, ClassVar, Generic, TypeVar, cast
@@ -19,33 +18,12 @@ from typing import Any, ClassVar, Generic, TypeVar, cast
 import gymnasium
 import numpy as np
 
+from grl_bench.config import AgentConfig, build, canonical_options, option_pairs  # noqa: F401 (re-exported)
 from grl_bench.envs import TaskInfo, task_info
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinChain
 
 ENTRY_POINT_GROUP = "grl_bench.agents"
-
-
-@dataclasses.dataclass(frozen=True)
-class AgentConfig:
-    """Base of every agent's frozen hyperparameter dataclass (no fields of its own).
-
-    Subclasses validate in ``__post_init__`` with :meth:`_validate` and :meth:`_one_of`, so
-    every bad value is reported the same way: its name, its value and the rule it broke.
-    """
-
-    def _validate(self, checks: Mapping[str, tuple[bool, str]]) -> None:
-        """Raise ValueError for the first field whose check is False: ``{name: (ok, rule)}``."""
-        for name, (ok, rule) in checks.items():
-            if not ok:
-                raise ValueError(f"invalid {name}={getattr(self, name)!r} in {type(self).__name__}: need {rule}")
-
-    def _one_of(self, name: str, choices: Collection[str]) -> None:
-        """Raise ValueError unless field ``name`` is one of ``choices``."""
-        value = getattr(self, name)
-        if value not in choices:
-            raise ValueError(f"invalid {name}={value!r} in {type(self).__name__}: valid choices are "
-                             f"{', '.join(map(repr, choices))}")
 
 
 C = TypeVar("C", bound=AgentConfig)
@@ -168,55 +146,24 @@ def agent_class(name: str) -> type[Agent[Any]]:
     return eps[name].load()  # type: ignore[no-any-return]
 
 
-def option_pairs(items: Iterable[str]) -> dict[str, str]:
-    """``key=value`` strings (``-o`` options) → {key: value}, split at the first ``=``, later keys
-    winning; ValueError naming the first item without ``=``."""
-    pairs: dict[str, str] = {}
-    for item in items:
-        if "=" not in item:
-            raise ValueError(f"agent option {item!r} is not key=value")
-        k, v = item.split("=", 1)
-        pairs[k] = v
-    return pairs
+def parse_overrides(config_cls: type[AgentConfig], items: Mapping[str, Any] | list[str] | None) -> AgentConfig:
+    """The typed config from ``key=value`` strings or a {name: value} dict (grl_bench.config.build)."""
+    pairs = dict(items) if isinstance(items, Mapping) else option_pairs(items or [])
+    return build(config_cls, pairs)
 
 
-def parse_overrides(config_cls: type[AgentConfig], items: dict[str, Any] | list[str] | None) -> AgentConfig:
-    """Build a config from ``key=value`` strings or a dict, checking keys and types."""
-    fields = {f.name: f for f in dataclasses.fields(config_cls)}
-    pairs: dict[str, Any] = {}
-    if isinstance(items, dict):
-        pairs = dict(items)
-    else:
-        for k, v in option_pairs(items or []).items():
-            pairs[k.strip()] = v.strip()
-    out: dict[str, Any] = {}
-    for k, v in pairs.items():
-        if k not in fields:
-            raise ValueError(f"unknown option {k!r} for {config_cls.__name__}; valid: {', '.join(sorted(fields))}")
-        out[k] = _coerce(fields[k], v)
-    return config_cls(**out)
-
-
-def _coerce(f: dataclasses.Field[Any], v: Any) -> Any:
-    if not isinstance(v, str):
-        return v
-    typ = str(f.type)
-    try:
-        if typ.startswith("bool"):
-            if v.lower() not in ("true", "false", "1", "0"):
-                raise ValueError
-            return v.lower() in ("true", "1")
-        if typ.startswith("int"):
-            return int(v)
-        if typ.startswith("float"):
-            return float(v)
-    except ValueError:
-        raise ValueError(f"option {f.name}={v!r} is not a valid {typ}") from None
-    return v
+def agent_options(agent: str, items: Mapping[str, Any] | list[str] | None) -> dict[str, Any]:
+    """Options of agent ``agent`` as a run records them (grl_bench.config.canonical_options): parsed
+    and checked once, typed, under their shortest unambiguous names."""
+    cls = agent_class(agent).Config
+    pairs = dict(items) if isinstance(items, Mapping) else option_pairs(items or [])
+    canonical = canonical_options(cls, pairs)
+    build(cls, canonical)  # every value checked against its part's constraints
+    return canonical
 
 
 def make_agent(name: str, env: gymnasium.Env, seed: int = 0,
-               overrides: dict[str, Any] | list[str] | None = None) -> Agent[Any]:
+               overrides: Mapping[str, Any] | list[str] | None = None) -> Agent[Any]:
     """Construct agent ``name`` for ``env`` with hyperparameter ``overrides``."""
     cls = agent_class(name)
     return cls(env, parse_overrides(cls.Config, overrides), seed=seed)

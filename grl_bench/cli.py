@@ -107,14 +107,13 @@ def _check_out_dir(out: Path, result_name: str | None = None) -> str | None:
 
 def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[str], action_repeat: int | None,
          eval_every: int, eval_episodes: int, record: str | None, progress: bool, overwrite: bool = False) -> int:
-    from grl_bench.agent import agent_class, option_pairs, parse_overrides
+    from grl_bench.agent import agent_options
     from grl_bench.envs import task_spec
     from grl_bench.harness.runner import RunConfig, run
 
     try:
         task_spec(task)
-        parse_overrides(agent_class(agent).Config, options)
-        overrides = option_pairs(options)
+        overrides = agent_options(agent, options)  # parsed once: the run records these typed values
         cfg = RunConfig(task=task, agent=agent, seed=seed, steps=steps, action_repeat=action_repeat,
                         eval_every=eval_every, eval_episodes=eval_episodes, agent_options=overrides)
     except (KeyError, ValueError, TypeError) as exc:

@@ -1,5 +1,5 @@
 """The additive-action kernel and its field (grl_bench/field/kernel.py AdditiveActionKernel,
-grl_bench/field/core.py AdditiveActionField; issue 12): the Gram is the formula, the field
+grl_bench/field/additive_field.py AdditiveActionField; issue 12): the Gram is the formula, the field
 equals the dense GPR solve, its gradients match finite differences, and it is additive."""
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ def test_an_agent_runs_and_checkpoints_on_the_additive_field() -> None:
     from grl_bench.envs import make_env
 
     env = make_env("grl_bench/PointMass-d2-v0")
-    cfg = ContinuousRFSarsa.Config(action_kernel="additive", replay_per_step=2)
+    cfg = ContinuousRFSarsa.Config.build(action_kernel="additive", replay_per_step=2)
     agent = ContinuousRFSarsa(env, cfg, seed=0)
     obs, _ = env.reset(seed=0)
     a = agent.act(obs)

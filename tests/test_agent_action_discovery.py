@@ -114,7 +114,7 @@ def _drive(agent: ActionDiscovery, env: object, episodes: int, steps_per_episode
 
 def test_reclustering_happens_exactly_on_schedule() -> None:
     env = grl_bench.make_env(TASK)
-    cfg = ActionDiscoveryConfig(explore_episodes=3, recluster_every=4, k_max=6, replay_per_step=1, ard_every=0)
+    cfg = ActionDiscoveryConfig.build(explore_episodes=3, recluster_every=4, k_max=6, replay_per_step=1, ard_every=0)
     agent = ActionDiscovery(env, cfg, seed=0)
     sets = {}
     for e in range(1, 17):
@@ -131,7 +131,7 @@ def test_reclustering_happens_exactly_on_schedule() -> None:
 
 def test_discrete_phase_acts_only_with_discovered_centres_in_the_box() -> None:
     env = grl_bench.make_env(TASK)
-    cfg = ActionDiscoveryConfig(explore_episodes=1, recluster_every=100, discrete_hold_prob=0.0, ard_every=0)
+    cfg = ActionDiscoveryConfig.build(explore_episodes=1, recluster_every=100, discrete_hold_prob=0.0, ard_every=0)
     agent = ActionDiscovery(env, cfg, seed=1)
     _drive(agent, env, 1, 40)
     assert agent.actions is not None
@@ -146,20 +146,20 @@ def test_discrete_phase_acts_only_with_discovered_centres_in_the_box() -> None:
 
 def test_fixed_number_of_actions() -> None:
     env = grl_bench.make_env(TASK)
-    agent = ActionDiscovery(env, ActionDiscoveryConfig(explore_episodes=1, n_actions=3, ard_every=0), seed=2)
+    agent = ActionDiscovery(env, ActionDiscoveryConfig.build(explore_episodes=1, n_actions=3, ard_every=0), seed=2)
     _drive(agent, env, 1, 40)
     assert agent.actions is not None and 1 <= len(agent.actions) <= 3
 
 
 def test_config_validation_names_the_bad_value() -> None:
     with pytest.raises(ValueError, match="explore_episodes=0"):
-        ActionDiscoveryConfig(explore_episodes=0)
+        ActionDiscoveryConfig.build(explore_episodes=0)
     with pytest.raises(ValueError, match="set_epsilon"):
-        ActionDiscoveryConfig(set_epsilon=1.5)
+        ActionDiscoveryConfig.build(set_epsilon=1.5)
 
 
 def test_save_load_continue_in_the_discrete_phase(tmp_path) -> None:  # noqa: ANN001
-    cfg = ActionDiscoveryConfig(explore_episodes=1, recluster_every=1, replay_per_step=2, ard_every=25)
+    cfg = ActionDiscoveryConfig.build(explore_episodes=1, recluster_every=1, replay_per_step=2, ard_every=25)
     env_a, env_b = grl_bench.make_env(TASK), grl_bench.make_env(TASK)
     agent = ActionDiscovery(env_a, cfg, seed=5)
     _drive(agent, env_a, 2, 30)

@@ -149,11 +149,11 @@ def test_sample_ledger_finds_the_unclipped_sample() -> None:
 
 def test_config_validation_names_the_bad_value() -> None:
     with pytest.raises(ValueError, match="advantage='q'"):
-        RKHSActorCriticConfig(advantage="q")
+        RKHSActorCriticConfig.build(advantage="q")
     with pytest.raises(ValueError, match="init_std=0.01"):
-        RKHSActorCriticConfig(init_std=0.01)
+        RKHSActorCriticConfig.build(init_std=0.01)
     with pytest.raises(ValueError, match="gamma"):
-        RKHSActorCriticConfig(gamma=1.5)
+        RKHSActorCriticConfig.build(gamma=1.5)
 
 
 # ------------------------------------------------------------ the agent
@@ -169,6 +169,6 @@ def test_tiny_run_on_point_mass() -> None:
     assert res.env_steps == 1600 and res.particles > 0
     assert all(np.isfinite(c.mean_score) for c in res.curve)
     env = make_env("grl_bench/PointMass-d2-v0")
-    agent = RKHSActorCritic(env, RKHSActorCriticConfig(), seed=0)
+    agent = RKHSActorCritic(env, RKHSActorCriticConfig.build(), seed=0)
     assert agent.particle_count == 0
     assert np.all(np.abs(agent.act(env.reset(seed=0)[0])) <= 1.0)

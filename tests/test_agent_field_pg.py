@@ -118,7 +118,7 @@ def test_policy_gradient_learns_a_contextual_bandit() -> None:
     env = make_env("grl_bench/PointMass-d2-v0")
     # the scale as the test was written for: its states have no velocity and 200 one-decision
     # episodes, not what the visited-state rule of issue 22 is measured on
-    agent = FieldPolicyGradient(env, FieldPolicyGradientConfig(update_every=10, lengthscale_rule="fixed"), seed=0)
+    agent = FieldPolicyGradient(env, FieldPolicyGradientConfig.build(update_every=10, lengthscale_rule="fixed"), seed=0)
     rng = np.random.default_rng(1)
 
     def reward(obs: np.ndarray, a: np.ndarray) -> float:
@@ -139,9 +139,9 @@ def test_policy_gradient_learns_a_contextual_bandit() -> None:
 
 def test_config_validation_names_the_bad_value() -> None:
     with pytest.raises(ValueError, match="baseline='median'"):
-        FieldPolicyGradientConfig(baseline="median")
+        FieldPolicyGradientConfig.build(baseline="median")
     with pytest.raises(ValueError, match="score_keep=50"):
-        FieldPolicyGradientConfig(score_keep=50)
+        FieldPolicyGradientConfig.build(score_keep=50)
 
 
 # ------------------------------------------------------------ the agent

@@ -127,7 +127,7 @@ def _drive_synthetic(agent: LearnedEmbedding, decisions: int, rng: np.random.Gen
 @pytest.mark.parametrize("eviction", ["lru", "loo"])
 def test_particles_stay_on_the_embedding_of_their_primitive(eviction: str) -> None:
     env = grl_bench.make_env(TASK)
-    cfg = LearnedEmbeddingConfig(capacity=40, tau=0.95, eviction=eviction, embed_every=7, embed_steps=3,
+    cfg = LearnedEmbeddingConfig.build(capacity=40, tau=0.95, eviction=eviction, embed_every=7, embed_steps=3,
                                  embed_batch=16, outcome_capacity=64, replay_per_step=2, replay_capacity=50,
                                  n_step=3, ard_every=0)
     agent = LearnedEmbedding(env, cfg, seed=3)
@@ -144,7 +144,7 @@ def test_particles_stay_on_the_embedding_of_their_primitive(eviction: str) -> No
 
 def test_acts_only_with_primitive_vectors_and_embeds_on_the_sphere() -> None:
     env = grl_bench.make_env(TASK)
-    agent = LearnedEmbedding(env, LearnedEmbeddingConfig(embed_every=20, embed_steps=5), seed=0)
+    agent = LearnedEmbedding(env, LearnedEmbeddingConfig.build(embed_every=20, embed_steps=5), seed=0)
     prims = np.array([agent.info.primitives.execute(i) for i in range(agent.n_primitives)])
     obs, _ = env.reset(seed=0)
     action = agent.act(obs)
@@ -163,13 +163,13 @@ def test_acts_only_with_primitive_vectors_and_embeds_on_the_sphere() -> None:
 
 def test_config_validation_names_the_bad_value() -> None:
     with pytest.raises(ValueError, match="embedding_dim=0"):
-        LearnedEmbeddingConfig(embedding_dim=0)
+        LearnedEmbeddingConfig.build(embedding_dim=0)
     with pytest.raises(ValueError, match="infonce_temperature"):
-        LearnedEmbeddingConfig(infonce_temperature=0.0)
+        LearnedEmbeddingConfig.build(infonce_temperature=0.0)
 
 
 def test_save_load_continue_across_embedding_updates(tmp_path) -> None:  # noqa: ANN001
-    cfg = LearnedEmbeddingConfig(embed_every=9, embed_steps=4, replay_per_step=2, ard_every=40)
+    cfg = LearnedEmbeddingConfig.build(embed_every=9, embed_steps=4, replay_per_step=2, ard_every=40)
     env_a, env_b = grl_bench.make_env(TASK), grl_bench.make_env(TASK)
     agent = LearnedEmbedding(env_a, cfg, seed=5)
 

@@ -166,7 +166,7 @@ def _drive(agent: RFDyna, steps: int) -> list[dict[str, float]]:
 @pytest.mark.parametrize("plan_actions", ["uniform", "policy"])
 def test_agent_plans_with_the_model(plan_actions: str) -> None:
     env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
-    agent = RFDyna(env, RFDynaConfig(plan_actions=plan_actions, plan_min_particles=20, plan_steps=4,
+    agent = RFDyna(env, RFDynaConfig.build(plan_actions=plan_actions, plan_min_particles=20, plan_steps=4,
                                      replay_per_step=0, explore_hold_prob=0.0), seed=1)
     stats = _drive(agent, 80)
     assert agent.model.size >= 20
@@ -179,10 +179,10 @@ def test_agent_plans_with_the_model(plan_actions: str) -> None:
 def test_simulated_transitions_insert_only_when_allowed(plan_inserts: bool) -> None:
     env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
     # at the fixed scale, where simulated points fall outside the particles' association radius
-    agent = RFDyna(env, RFDynaConfig(plan_inserts=plan_inserts, plan_min_particles=20, plan_steps=0,
+    agent = RFDyna(env, RFDynaConfig.build(plan_inserts=plan_inserts, plan_min_particles=20, plan_steps=0,
                                      replay_per_step=0, plan_max_variance=1.0, lengthscale_rule="fixed"), seed=2)
     _drive(agent, 60)
-    agent.config = RFDynaConfig(plan_inserts=plan_inserts, plan_min_particles=20, plan_steps=64,
+    agent.config = RFDynaConfig.build(plan_inserts=plan_inserts, plan_min_particles=20, plan_steps=64,
                                 replay_per_step=0, plan_max_variance=1.0, lengthscale_rule="fixed")
     before = agent.particle_count
     agent.plan()
@@ -191,15 +191,15 @@ def test_simulated_transitions_insert_only_when_allowed(plan_inserts: bool) -> N
 
 def test_planning_off_is_continuous_rf_sarsa_plus_an_idle_model() -> None:
     env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
-    agent = RFDyna(env, RFDynaConfig(plan_steps=0), seed=1)
+    agent = RFDyna(env, RFDynaConfig.build(plan_steps=0), seed=1)
     stats = _drive(agent, 30)
     assert all(s["simulated"] == 0 for s in stats) and agent.model.size > 0
 
 
 def test_bad_config_is_named() -> None:
     with pytest.raises(ValueError, match="plan_actions"):
-        RFDynaConfig(plan_actions="greedy")
+        RFDynaConfig.build(plan_actions="greedy")
     with pytest.raises(ValueError, match="model_tau"):
-        RFDynaConfig(model_tau=0.0)
+        RFDynaConfig.build(model_tau=0.0)
 
 

@@ -108,14 +108,14 @@ def test_bad_arguments_are_named() -> None:
     with pytest.raises(ValueError, match="starts"):
         maximise_field_batch(vg_at(FIELD), np.zeros((4, 2)), 5, 0.1, -1.0, 1.0)
     with pytest.raises(ValueError, match="max_method"):
-        RFQLearningConfig(max_method="newton")
+        RFQLearningConfig.build(max_method="newton")
     with pytest.raises(ValueError, match="max_starts"):
-        RFQLearningConfig(max_starts=0)
+        RFQLearningConfig.build(max_starts=0)
 
 
 def _trained_agent(**overrides: object) -> tuple[RFQLearning, np.ndarray]:
     env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
-    agent = RFQLearning(env, RFQLearningConfig(**overrides), seed=3)  # type: ignore[arg-type]
+    agent = RFQLearning(env, RFQLearningConfig.build(**overrides), seed=3)  # type: ignore[arg-type]
     obs, _ = env.reset(seed=0)
     a = agent.act(obs)
     for _ in range(120):

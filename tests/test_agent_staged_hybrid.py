@@ -17,7 +17,7 @@ from grl_bench.harness.runner import RunConfig, run
 
 def test_stages_switch_at_the_configured_episode_boundaries() -> None:
     env = make_env("grl_bench/PointMass-d2-v0")
-    cfg = StagedHybridConfig(discovery_start=2, actor_start=4, k_max=6)
+    cfg = StagedHybridConfig.build(discovery_start=2, actor_start=4, k_max=6)
     agent = StagedHybrid(env, cfg, seed=0)
     assert [agent.stage_of(e) for e in range(6)] == [1, 1, 2, 2, 3, 3]
     seen: list[tuple[int, int, str]] = []
@@ -54,7 +54,7 @@ def test_stages_switch_at_the_configured_episode_boundaries() -> None:
 
 def test_discovered_actions_are_inside_the_box_and_the_actor_starts_from_them() -> None:
     env = make_env("grl_bench/PointMass-d2-v0")
-    cfg = StagedHybridConfig(discovery_start=1, actor_start=2, k_max=5, explore_hold_prob=0.5)
+    cfg = StagedHybridConfig.build(discovery_start=1, actor_start=2, k_max=5, explore_hold_prob=0.5)
     agent = StagedHybrid(env, cfg, seed=1)
     drive(agent, env, 40, episode_decisions=40)  # one episode of stage 1
     assert agent.stage == 2 and agent.particle_count > 5
@@ -75,14 +75,14 @@ def test_discovered_actions_are_inside_the_box_and_the_actor_starts_from_them() 
 
 def test_empty_stages_and_an_empty_memory_are_handled() -> None:
     env = make_env("grl_bench/PointMass-d2-v0")
-    agent = StagedHybrid(env, StagedHybridConfig(discovery_start=0, actor_start=0), seed=2)
+    agent = StagedHybrid(env, StagedHybridConfig.build(discovery_start=0, actor_start=0), seed=2)
     assert agent.stage == 3 and agent.discovered is not None  # k_max random actions, no particle yet
     assert np.all(np.abs(agent.discovered) <= 1.0)
     assert np.all(np.abs(agent.act(env.reset(seed=0)[0])) <= 1.0)
     with pytest.raises(ValueError, match="actor_start=1"):
-        StagedHybridConfig(discovery_start=2, actor_start=1)
+        StagedHybridConfig.build(discovery_start=2, actor_start=1)
     with pytest.raises(ValueError, match="init_actor='copy'"):
-        StagedHybridConfig(init_actor="copy")
+        StagedHybridConfig.build(init_actor="copy")
 
 
 def test_save_load_continue_reproduces_the_actions_across_stage_boundaries() -> None:

@@ -33,7 +33,7 @@ P = np.eye(N_STATES)[NEXT]
 
 
 def chain_critic(feature_of: str) -> SuccessorFeatureCritic:
-    cfg = SuccessorFieldConfig(gamma=GAMMA, n_features=N_STATES, feature_lengthscale=0.1, feature_threshold=0.5,
+    cfg = SuccessorFieldConfig.build(gamma=GAMMA, n_features=N_STATES, feature_lengthscale=0.1, feature_threshold=0.5,
                                feature_of=feature_of, state_lengthscale=0.3, replay_per_step=0, ard_every=0,
                                reward_refit_every=1)
     return SuccessorFeatureCritic(1, 1, cfg, np.random.default_rng(0))
@@ -101,7 +101,7 @@ def test_set_reward_weights_freezes_w() -> None:
 
 def test_value_gradient_is_the_field_gradient_with_alpha_a_w() -> None:
     rng = np.random.default_rng(0)
-    cfg = SuccessorFieldConfig(n_features=8, feature_lengthscale=0.8, replay_per_step=0, ard_every=0)
+    cfg = SuccessorFieldConfig.build(n_features=8, feature_lengthscale=0.8, replay_per_step=0, ard_every=0)
     critic = SuccessorFeatureCritic(2, 2, cfg, rng)
     for _ in range(60):
         s, s2 = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2)
@@ -132,14 +132,14 @@ def test_feature_dictionary_grows_on_novel_states_then_freezes() -> None:
 
 def test_bad_config_is_named() -> None:
     with pytest.raises(ValueError, match="feature_of"):
-        SuccessorFieldConfig(feature_of="previous")
+        SuccessorFieldConfig.build(feature_of="previous")
     with pytest.raises(ValueError, match="n_features"):
-        SuccessorFieldConfig(n_features=0)
+        SuccessorFieldConfig.build(n_features=0)
 
 
 def test_agent_reset_reward_keeps_psi_and_acts() -> None:
     env = grl_bench.make_env("grl_bench/PointMass-d2-v0")
-    agent = SuccessorField(env, SuccessorFieldConfig(replay_per_step=2, n_step=3), seed=0)
+    agent = SuccessorField(env, SuccessorFieldConfig.build(replay_per_step=2, n_step=3), seed=0)
     obs, _ = env.reset(seed=0)
     a = agent.act(obs)
     for _ in range(60):
@@ -156,7 +156,8 @@ def test_agent_reset_reward_keeps_psi_and_acts() -> None:
 
 def test_ard_on_q_values_refits_the_shared_kernel_consistently() -> None:
     rng = np.random.default_rng(1)
-    cfg = SuccessorFieldConfig(n_features=8, feature_lengthscale=0.8, replay_per_step=0, ard_every=0, ard_subset=30)
+    cfg = SuccessorFieldConfig.build(n_features=8, feature_lengthscale=0.8, replay_per_step=0, ard_every=0,
+                                     ard_subset=30)
     critic = SuccessorFeatureCritic(2, 1, cfg, rng)
     for _ in range(80):
         s = rng.uniform(-2, 2, 2)

@@ -26,7 +26,7 @@ SMOKE_IDS = [t for t in FAMILY_IDS if t in task_registry()]
 @pytest.mark.parametrize("name", agent_names())
 def test_config_is_frozen_validated_and_documented(name: str) -> None:
     cls = agent_class(name)
-    cfg = cls.Config()
+    cfg = cls.Config.build()
     assert dataclasses.is_dataclass(cfg)
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.__setattr__("gamma", 0.5)
@@ -42,9 +42,9 @@ def test_bad_hyperparameters_name_the_value_and_the_rule(name: str) -> None:
     """Every field agent rejects gamma ≥ 1 and a bad eviction rule, naming value and rule/choices."""
     cls = agent_class(name)
     with pytest.raises(ValueError, match=r"invalid gamma=1\.5 in .*: need 0\.0 <= gamma < 1\.0"):
-        cls.Config(gamma=1.5)
+        cls.Config.build(gamma=1.5)
     with pytest.raises(ValueError, match=r"invalid eviction='fifo' in .*: valid choices are 'lru', 'loo'"):
-        cls.Config(eviction="fifo")
+        cls.Config.build(eviction="fifo")
 
 
 @pytest.mark.parametrize("task_id", SMOKE_IDS)

@@ -33,9 +33,9 @@ def test_the_baselines_are_registered() -> None:
 def test_bad_hyperparameters_name_the_value_and_the_rule(name: str) -> None:
     cls = agent_class(name)
     with pytest.raises(ValueError, match=r"invalid gamma=1\.5 in .*: need 0\.0 <= gamma < 1\.0"):
-        cls.Config(gamma=1.5)
+        cls.Config.build(gamma=1.5)
     with pytest.raises(ValueError, match=r"invalid hidden_sizes='400,x' in .*: need comma-separated"):
-        cls.Config(hidden_sizes="400,x")
+        cls.Config.build(hidden_sizes="400,x")
 
 
 BEATS_RANDOM_STEPS = {"sac": 16000, "td3": 32000}

@@ -281,7 +281,7 @@ def test_a_variant_runs_resumes_and_scores_under_its_own_key(tmp_path: Path) -> 
     assert set(final_scores(tmp_path, cfgs)) == {
         "grl_bench/PointMass-d2-v0|continuous_rf_sarsa",
         "grl_bench/PointMass-d2-v0|continuous_rf_sarsa[lengthscale_rule=sqrt_dim]"}
-    assert load_result(result_path(tmp_path, cfgs[1])).agent_config["lengthscale_rule"] == "sqrt_dim"
+    assert load_result(result_path(tmp_path, cfgs[1])).agent_config["critic"]["lengthscale_rule"] == "sqrt_dim"
 
 
 def test_diagnose_actions_reports_saturation(capsys: pytest.CaptureFixture[str]) -> None:
@@ -314,8 +314,9 @@ def test_ablate_runs_each_variant_into_its_own_directory_resumes_and_rejects_bad
     assert first.stdout.startswith("2 runs to do")
     plain = json.loads(next((tmp_path / "plain").glob("*.json")).read_text())
     elite = json.loads(next((tmp_path / "elite").glob("*.json")).read_text())
-    assert (plain["agent_config"]["elite_starts"], plain["agent_config"]["ucb_bonus"]) == (0, 0.0)
-    assert (elite["agent_config"]["elite_starts"], elite["agent_config"]["ucb_bonus"]) == (2, 1.5)
+    plain_lv, elite_lv = plain["agent_config"]["langevin"], elite["agent_config"]["langevin"]
+    assert (plain_lv["elite_starts"], plain_lv["ucb_bonus"]) == (0, 0.0)
+    assert (elite_lv["elite_starts"], elite_lv["ucb_bonus"]) == (2, 1.5)
     assert "| PointMass-d2-v0 | continuous_rf_sarsa |" in first.stdout
     table = [ln for ln in first.stdout.splitlines() if ln.startswith("|")]
     assert len({ln.count("|") for ln in table}) == 1, table  # header, rule and rows have equal columns

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import re
 from pathlib import Path
@@ -14,6 +13,7 @@ import pytest
 import grl_bench
 from grl_bench import cli
 from grl_bench.agent import agent_class, parse_overrides
+from grl_bench.config import flat_view, leaf_fields
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -118,13 +118,16 @@ def test_run_help_lists_the_help_texts(capsys: pytest.CaptureFixture[str]) -> No
 def test_demo_pins_every_hyperparameter_of_its_agent() -> None:
     """The demo passes explicit options, so a changed default cannot change it silently."""
     config_cls = agent_class(str(cli.DEMO["agent"])).Config
-    fields = {f.name for f in dataclasses.fields(config_cls)}
+    values = {q.rsplit(".", 1)[-1]: v for q, v in flat_view(config_cls()).items()}  # every part's fields
+    fields = set(values)
+    assert len(fields) == len(leaf_fields(config_cls)), "two parts share a name: the demo must qualify it"
     pinned = set(cli.DEMO["options"])
     assert pinned <= fields, f"DEMO options the config does not have: {sorted(pinned - fields)}"
     assert fields <= pinned, (f"{config_cls.__name__} has fields the demo does not pin: {sorted(fields - pinned)}; "
                               "add them to grl_bench.cli.DEMO['options'] at the value the demo was measured with")
     cfg = parse_overrides(config_cls, cli.demo_options())  # the strings -o receives parse back to the values
-    assert {k: getattr(cfg, k) for k in pinned} == cli.DEMO["options"]
+    parsed = {q.rsplit(".", 1)[-1]: v for q, v in flat_view(cfg).items()}
+    assert {k: parsed[k] for k in pinned} == cli.DEMO["options"]
 
 
 def _readme_demo_paragraph() -> str:
@@ -175,7 +178,7 @@ def test_shortened_demo_records_the_field_the_chains_and_the_rollout(tmp_path: P
 
     data = json.loads(result.read_text())
     assert data["config"]["agent"] == cli.DEMO["agent"] and data["config"]["task"] == cli.DEMO["task"]
-    assert data["config"]["agent_options"] == {k: str(v) for k, v in cli.DEMO["options"].items()}
+    assert data["config"]["agent_options"] == cli.DEMO["options"]  # the typed values, parsed once
     paths = {chunk.entity_path.lstrip("/") for chunk in RrdReader(out / "demo.rrd").stream()}
     for p in ("arena/value", "action/heatmap", "action/chains", "action/taken", "world/bodies/agent",
               "world/trajectory", "scalars/eval/normalised_score"):

@@ -95,7 +95,7 @@ def test_the_reacher_marks_target_minus_fingertip_and_the_agents_use_it() -> Non
 
     env = make_env("grl_bench/Reacher-2link-v0")
     assert task_info(env).reward_dims == (6, 7)
-    agent = RKHSActorCritic(env, RKHSActorCritic.Config(lengthscale_rule="sqrt_rest"), seed=0)
+    agent = RKHSActorCritic(env, RKHSActorCritic.Config.build(lengthscale_rule="sqrt_rest"), seed=0)
     np.testing.assert_allclose(agent.critic.field.kernel.lengthscales[:8], [np.sqrt(6)] * 6 + [1.0, 1.0])
 
 

@@ -27,7 +27,7 @@ def test_two_runs_with_other_options_write_two_files(tmp_path: Path) -> None:
     files = sorted(p.name for p in tmp_path.glob("*.json"))
     assert len(files) == 2 and files[0] == "grl_bench_PointMass-d2-v0__rf_sarsa__s0.json"
     tuned = load_result(tmp_path / files[1])
-    assert tuned.config.agent_options == {"gamma": "0.9"} and files[1] == f"{tuned.config.file_stem}.json"
+    assert tuned.config.agent_options == {"gamma": 0.9} and files[1] == f"{tuned.config.file_stem}.json"
 
 
 def test_another_run_at_the_same_path_is_an_error_unless_overwrite(tmp_path: Path,

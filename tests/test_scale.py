@@ -16,7 +16,7 @@ from grl_bench.field.scale import (
     data_lengthscales,
 )
 from grl_bench.parts.critic import FieldConfig, FieldCritic
-from grl_bench.parts.langevin_policy import LangevinPolicy, LangevinPolicyConfig
+from grl_bench.parts.langevin_policy import LangevinAgentConfig, LangevinPolicy
 
 
 @pytest.mark.parametrize("splits", [[1] * 7, [3, 4], [7], [2, 1, 4]])
@@ -182,9 +182,9 @@ class _Slope:
 
 @pytest.mark.parametrize(("scale", "sign"), [(1.0, 1), (0.0, 0), (-1.0, -1)])
 def test_gradient_scale_scales_the_drift(scale: float, sign: int) -> None:
-    cfg = LangevinPolicyConfig(gradient_scale=scale, step_size=0.02, temperature=0.01, langevin_steps=10,
+    cfg = LangevinAgentConfig.build(gradient_scale=scale, step_size=0.02, temperature=0.01, langevin_steps=10,
                                n_chains=256)
-    policy = LangevinPolicy(_Slope(), cfg, 2, -1.0, 1.0)  # type: ignore[arg-type]
+    policy = LangevinPolicy(_Slope(), cfg.langevin, 2, -1.0, 1.0)  # type: ignore[arg-type]
     _, chain = policy.sample(np.zeros(1), np.random.default_rng(0))
     drift = float((chain.final[:, 0] - chain.points[0, :, 0]).mean())
     if sign == 0:
@@ -240,9 +240,9 @@ def test_state_baseline_kernel_at_c0_is_the_product_kernel_and_its_lml_gradient_
 
 
 def test_train_gradient_off_drops_the_drift_in_training_only() -> None:
-    cfg = LangevinPolicyConfig(train_gradient=False, step_size=0.02, temperature=0.01, langevin_steps=10,
+    cfg = LangevinAgentConfig.build(train_gradient=False, step_size=0.02, temperature=0.01, langevin_steps=10,
                                n_chains=256)
-    policy = LangevinPolicy(_Slope(), cfg, 2, -1.0, 1.0)  # type: ignore[arg-type]
+    policy = LangevinPolicy(_Slope(), cfg.langevin, 2, -1.0, 1.0)  # type: ignore[arg-type]
     _, train = policy.sample(np.zeros(1), np.random.default_rng(0))
     _, greedy = policy.sample(np.zeros(1), np.random.default_rng(0), greedy=True)
     assert abs(float((train.final[:, 0] - train.points[0, :, 0]).mean())) < 0.05

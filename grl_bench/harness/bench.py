@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from grl_bench.agent import agent_options
 from grl_bench.harness.provenance import git_commit, package_versions, source_digest, utc_now
 from grl_bench.harness.results import (
     RunConfig,
@@ -49,6 +50,7 @@ from grl_bench.harness.results import (
     check_can_write,
     existing_result,
     load_result,
+    option_text,
 )
 from grl_bench.io import atomic_write_json
 
@@ -89,9 +91,9 @@ def _agent_entries(spec: dict[str, Any], agent_filter: list[str] | None) -> list
     entries: list[tuple[str, dict[str, Any]]] = []
     for entry in spec["agents"]:
         if isinstance(entry, str):
-            entries.append((entry, dict(spec.get("agent_options", {}).get(entry, {}))))
+            entries.append((entry, agent_options(entry, spec.get("agent_options", {}).get(entry, {}))))
         elif isinstance(entry, dict) and set(entry) <= {"agent", "options"} and isinstance(entry.get("agent"), str):
-            entries.append((entry["agent"], dict(entry.get("options", {}))))
+            entries.append((entry["agent"], agent_options(entry["agent"], entry.get("options", {}))))
         else:
             raise ValueError(f"sweep agent entry {entry!r} is neither an agent name nor "
                              f'{{"agent": name, "options": {{...}}}}')
@@ -142,7 +144,7 @@ def plan(suite: str, families: Iterable[str] | None = None, tasks: Iterable[str]
 
 def options_tag(options: dict[str, Any]) -> str:
     """Directory name of a variant's results: its overrides, sorted, ``k=v`` joined by ``+``."""
-    return "+".join(f"{k}={options[k]}" for k in sorted(options))
+    return "+".join(f"{k}={option_text(options[k])}" for k in sorted(options))
 
 
 def result_path(out_dir: Path, cfg: RunConfig) -> Path:

@@ -82,7 +82,8 @@ class RunConfig:
     max_eval_steps: int | None = None
     """Cap on control steps per eval episode (None = the task's episode length)."""
     agent_options: dict[str, Any] = field(default_factory=dict)
-    """Hyperparameter overrides for the agent's Config."""
+    """Hyperparameter overrides for the agent's Config, as ``grl_bench.agent.agent_options`` gives them
+    (typed values under their shortest unambiguous names; files written before that hold strings)."""
 
     def __post_init__(self) -> None:
         if self.steps < 1:
@@ -113,14 +114,32 @@ class RunConfig:
         keys = list(self.IDENTITY)
         if self.action_repeat is not None and other.action_repeat is not None:
             keys.append("action_repeat")
-        return {k: (getattr(self, k), getattr(other, k)) for k in keys if getattr(self, k) != getattr(other, k)}
+        return {k: (getattr(self, k), getattr(other, k)) for k in keys if _key(self, k) != _key(other, k)}
+
+
+def _key(cfg: RunConfig, name: str) -> Any:
+    """Field ``name`` of ``cfg`` as run identity compares it: agent options by their text, so that a
+    file written when options were stored as strings (``"0.9"``) is the same run as typed ``0.9``."""
+    value = getattr(cfg, name)
+    return {k: option_text(v) for k, v in value.items()} if name == "agent_options" else value
+
+
+def option_text(value: Any) -> str:
+    """An option's value as it is written on the command line: ``true``/``false``, a whole float
+    without its ``.0``, anything else by ``str``. Digests, variant folders and run identity use it, so
+    a typed option (``0.0``) names the same run as the string a file stored before (``"0"``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return str(value)
 
 
 def options_digest(options: Mapping[str, Any]) -> str:
     """Eight hex digits of SHA-256 over the options as ``k=v`` lines, sorted by key."""
     import hashlib
 
-    text = "\n".join(f"{k}={options[k]}" for k in sorted(options))
+    text = "\n".join(f"{k}={option_text(options[k])}" for k in sorted(options))
     return hashlib.sha256(text.encode()).hexdigest()[:8]
 
 

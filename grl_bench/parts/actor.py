@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from grl_bench.agent import AgentConfig
+from grl_bench.config import AgentConfig, param
 from grl_bench.field.kernel import Array
 
 OPTIMIZERS: tuple[str, ...] = ("adam", "sgd")
@@ -324,42 +324,32 @@ def actor_gradient(actor: GaussianActor, phi: Array, u: Array | None, td_error: 
 
 @dataclass(frozen=True)
 class ActorConfig(AgentConfig):
-    """Hyperparameters of the Gaussian actor and its update (mixed into the agent configs that use it)."""
+    """Hyperparameters of the Gaussian actor and its update (a part of the agent configs that use it)."""
 
-    actor_lr: float = 0.002
+    actor_lr: float = param(0.002, gt=0)
     """β, the actor's step size."""
-    optimizer: str = "adam"
+    optimizer: str = param("adam", choices=OPTIMIZERS)
     """Actor step rule: 'adam' or 'sgd' (the chapter's plain gradient step)."""
-    advantage: str = "q_minus_v"
+    advantage: str = param("q_minus_v", choices=ADVANTAGES)
     """A_t: 'q_minus_v' (Q⁺ − V̂, Ch. 7a §3.2), 'td' (δ, the chapter's pseudocode) or 'expected' (sample average)."""
-    advantage_samples: int = 16
+    advantage_samples: int = param(16, ge=2)
     """Fresh actor samples per decision for V̂(s) ('q_minus_v' and 'expected')."""
-    n_fourier: int = 64
+    n_fourier: int = param(64, ge=0)
     """D, random Fourier features of the actor (0 = constant + linear features only)."""
-    fourier_lengthscale: float = 3.0
+    fourier_lengthscale: float = param(3.0, gt=0)
     """ℓ of the RBF kernel the Fourier features approximate, in units of φ(s)."""
     init_std: float = 0.5
     """σ of the actor at initialisation."""
-    std_min: float = 0.3
+    std_min: float = param(0.3, gt=0)
     """σ_min, the entropy floor of the actor (greedy acts with the mean, so a high floor costs no precision)."""
     std_max: float = 1.0
     """σ_max, the ceiling of the actor's σ."""
-    actor_warmup: int = 0
+    actor_warmup: int = param(0, ge=0)
     """Decisions before the first actor update."""
 
-    def _check_actor(self) -> None:
-        self._validate({
-            "actor_lr": (self.actor_lr > 0, "actor_lr > 0"),
-            "advantage_samples": (self.advantage_samples >= 2, "advantage_samples >= 2"),
-            "n_fourier": (self.n_fourier >= 0, "n_fourier >= 0"),
-            "fourier_lengthscale": (self.fourier_lengthscale > 0, "fourier_lengthscale > 0"),
-            "std_min": (self.std_min > 0, "std_min > 0"),
-            "std_max": (self.std_max > self.std_min, "std_max > std_min"),
-            "init_std": (self.std_min < self.init_std < self.std_max, "std_min < init_std < std_max"),
-            "actor_warmup": (self.actor_warmup >= 0, "actor_warmup >= 0"),
-        })
-        self._one_of("optimizer", OPTIMIZERS)
-        self._one_of("advantage", ADVANTAGES)
+    def _check(self) -> None:
+        self._require(self.std_max > self.std_min, "std_max", "std_max > std_min")
+        self._require(self.std_min < self.init_std < self.std_max, "init_std", "std_min < init_std < std_max")
 
     def make_actor(self, obs_dim: int, action_dim: int, rng: np.random.Generator, low: float,
                    high: float) -> GaussianActor:

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grl_bench.agent import AgentConfig
+from grl_bench.config import AgentConfig, param
 from grl_bench.field import (
     EVICTION_RULES,
     AdditiveActionField,
@@ -51,36 +51,43 @@ from grl_bench.field.kernel import (
 )
 from grl_bench.field.scale import StateScale
 
+LENGTHSCALE_RULES: tuple[str, ...] = ("data", "data_per_dim", "fixed", "sqrt_dim", "sqrt_rest")
+DATA_RULES: tuple[str, ...] = ("data", "data_per_dim")
+"""The lengthscale rules that follow the visited states (FieldCritic.rescale)."""
+PRIOR_MEAN_RULES: tuple[str, ...] = ("data", "fixed")
+
+ACTION_KERNELS: tuple[str, ...] = ("product", "baseline", "additive")
+
 
 @dataclass(frozen=True)
 class FieldConfig(AgentConfig):
     """Hyperparameters of the particle critic (shared by every field agent)."""
 
-    gamma: float = 0.95
+    gamma: float = param(0.95, ge=0.0, lt=1.0)
     """Discount per decision."""
-    capacity: int = 1000
+    capacity: int = param(1000, ge=1)
     """N_max, particles kept in memory."""
-    noise_variance: float = 0.5
+    noise_variance: float = param(0.5, gt=0)
     """σ_n² of the GP, in value units (≈0.5 keeps bootstrapping stable)."""
-    signal_variance: float = 4.0
+    signal_variance: float = param(4.0, gt=0)
     """Initial σ_f² of the kernel (ARD refits it)."""
     prior_mean: float = 0.0
     """m₀ under ``prior_mean_rule='fixed'`` (and before the first rescale under 'data')."""
-    prior_mean_rule: str = "data"
+    prior_mean_rule: str = param("data", choices=PRIOR_MEAN_RULES)
     """'data': at every rescale m₀ becomes the mean of the particle values, so that away from the
     particles Q⁺ is the average value and ∇_θQ⁺ points to better-than-average actions, not to where
     particles are dense (issue 22; docs/design.md §3.1); 'fixed': m₀ = ``prior_mean``."""
-    state_lengthscale: float = 1.0
+    state_lengthscale: float = param(1.0, gt=0)
     """Base lengthscale of every state dim: in units of the task's observation scale under 'fixed'
     (times √(dim φ(s)) under 'sqrt_dim'); under 'data_per_dim' the factor on Scott's bandwidth
     std_d·N^(−1/(D+4)) of the visited spread (kernel_lengthscales)."""
-    action_lengthscale: float = 0.5
+    action_lengthscale: float = param(0.5, gt=0)
     """Initial lengthscale of every action dim, the box being [-1, 1] (multiplied by √d_a under
     ``lengthscale_rule='sqrt_dim'``)."""
-    data_lengthscale: float = 0.5
+    data_lengthscale: float = param(0.5, gt=0)
     """c of the 'data' rule: every state dim's lengthscale is c·√(dim φ(s))·(RMS visited spread of
     φ(s)) (grl_bench.field.scale.block_lengthscales)."""
-    lengthscale_rule: str = "data"
+    lengthscale_rule: str = param("data", choices=LENGTHSCALE_RULES)
     """'data' (the default, issue 22): the √d rule on the state block divided by the RMS spread of
     the states visited so far (running moments, refreshed every ``rescale_every`` decisions;
     grl_bench.field.scale), the action block as under 'sqrt_dim'; 'data_per_dim': every state
@@ -91,81 +98,54 @@ class FieldConfig(AgentConfig):
     except that the state dims the task marks as deciding the reward (TaskInfo.reward_dims) keep
     ``state_lengthscale`` and only the rest of φ(s) is widened, by √(their number)
     (kernel_lengthscales)."""
-    rescale_every: int = 1000
+    rescale_every: int = param(1000, ge=1)
     """Decisions between two rescales under the 'data' rules (the first ones come at decisions
     100, 250 and 500); each costs one O(N³) rebuild of the precision matrix."""
-    scale_fit_width: float = 0.0
+    scale_fit_width: float = param(0.0, ge=0)
     """s > 0: at every rescale, a MAP fit of the lengthscales and σ_f² on standardised states and
     standardised particle values, with a log-normal prior of width s centred at the 'data' rule's
     lengthscales (field.ard; the product or the baseline kernel); 0 = no fit."""
-    tau: float = 0.6
+    tau: float = param(0.6, gt=0.0, le=1.0)
     """Association threshold τ of MemoryUpdate."""
-    eta: float = 0.5
+    eta: float = param(0.5, gt=0.0, le=1.0)
     """Step η of associated particles toward the target."""
-    novelty: float = 0.0
+    novelty: float = param(0.0, ge=0.0, lt=1.0)
     """ν ∈ [0, 1): insert an unassociated point only if its posterior variance ratio exceeds ν,
     else project the update onto the particles (grl_bench.field.AssociateOrInsert; 0 = off)."""
-    eviction: str = "lru"
+    eviction: str = param("lru", choices=EVICTION_RULES)
     """Eviction rule at capacity: 'lru' or 'loo' (grl_bench.field)."""
-    action_kernel: str = "product"
+    action_kernel: str = param("product", choices=ACTION_KERNELS)
     """'product': one RBF over z = (φ(s), θ); 'baseline': the product RBF plus a state-only term,
     k = σ_f² k_s (c + k_a)/(1 + c), so that a state's value level does not pull the action gradient
     toward stored actions (grl_bench.field.kernel.StateBaselineKernel; issue 22); 'additive': the
     state RBF times the mean of one-dimensional RBFs over the action coordinates
     (grl_bench.field.kernel.AdditiveActionKernel; no ARD; the lengthscale rules then widen only the
     state block; docs/design.md §3)."""
-    baseline_weight: float = 1.0
+    baseline_weight: float = param(1.0, ge=0, lt=1e6)
     """c of ``action_kernel='baseline'``: the prior weight of the state-only term against the
     state-action term (grl_bench.field.kernel.StateBaselineKernel)."""
     clip_targets: bool = True
     """Clip TD targets to the value range implied by the rewards seen."""
-    replay_per_step: int = 4
+    replay_per_step: int = param(4, ge=0)
     """Replayed transitions per decision (0 = the chapter's purely online update)."""
-    n_step: int = 8
+    n_step: int = param(8, ge=1)
     """n of the replayed n-step returns."""
-    replay_capacity: int = 20000
+    replay_capacity: int = param(20000, ge=1)
     """Transitions kept for replay."""
-    ard_every: int = 0
+    ard_every: int = param(0, ge=0)
     """Run ARD every this many updates (0 = never; the chapter-literal preset uses 500)."""
-    ard_subset: int = 200
+    ard_subset: int = param(200, ge=2)
     """Particles used by one ARD fit."""
-    ard_min_lengthscale: float = 0.05
+    ard_min_lengthscale: float = param(0.05, gt=0, lt=20.0)
     """Lower ARD bound of every lengthscale (state dims in observation-scale units)."""
-    ard_max_signal_variance: float = 1000.0
+    ard_max_signal_variance: float = param(1000.0, gt=1e-2)
     """Upper ARD bound of σ_f²."""
-    ard_prior_width: float = 0.0
+    ard_prior_width: float = param(0.0, ge=0)
     """s of a log-normal hyperprior on every lengthscale, centred at its initial value (the
     lengthscale rule's), in log units: ARD becomes a MAP fit (grl_bench.field.ard.LengthscalePrior).
     0 = no prior, plain type-II maximum likelihood."""
 
-    def __post_init__(self) -> None:
-        self._validate({
-            "gamma": (0.0 <= self.gamma < 1.0, "0.0 <= gamma < 1.0"),
-            "capacity": (self.capacity >= 1, "capacity >= 1"),
-            "noise_variance": (self.noise_variance > 0, "noise_variance > 0"),
-            "signal_variance": (self.signal_variance > 0, "signal_variance > 0"),
-            "state_lengthscale": (self.state_lengthscale > 0, "state_lengthscale > 0"),
-            "action_lengthscale": (self.action_lengthscale > 0, "action_lengthscale > 0"),
-            "tau": (0.0 < self.tau <= 1.0, "0.0 < tau <= 1.0"),
-            "eta": (0.0 < self.eta <= 1.0, "0.0 < eta <= 1.0"),
-            "novelty": (0.0 <= self.novelty < 1.0, "0.0 <= novelty < 1.0"),
-            "replay_per_step": (self.replay_per_step >= 0, "replay_per_step >= 0"),
-            "n_step": (self.n_step >= 1, "n_step >= 1"),
-            "replay_capacity": (self.replay_capacity >= 1, "replay_capacity >= 1"),
-            "ard_every": (self.ard_every >= 0, "ard_every >= 0"),
-            "ard_subset": (self.ard_subset >= 2, "ard_subset >= 2"),
-            "ard_min_lengthscale": (0 < self.ard_min_lengthscale < 20.0, "0 < ard_min_lengthscale < 20.0"),
-            "ard_max_signal_variance": (self.ard_max_signal_variance > 1e-2, "ard_max_signal_variance > 1e-2"),
-            "ard_prior_width": (self.ard_prior_width >= 0, "ard_prior_width >= 0"),
-            "rescale_every": (self.rescale_every >= 1, "rescale_every >= 1"),
-            "baseline_weight": (0 <= self.baseline_weight < 1e6, "0 <= baseline_weight < 1e6"),
-            "data_lengthscale": (self.data_lengthscale > 0, "data_lengthscale > 0"),
-            "scale_fit_width": (self.scale_fit_width >= 0, "scale_fit_width >= 0"),
-        })
-        self._one_of("prior_mean_rule", PRIOR_MEAN_RULES)
-        self._one_of("eviction", EVICTION_RULES)
-        self._one_of("lengthscale_rule", LENGTHSCALE_RULES)
-        self._one_of("action_kernel", ACTION_KERNELS)
+    def _check(self) -> None:
         if self.action_kernel != "product" and self.ard_every:
             raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
                              f"action_kernel={self.action_kernel!r}: ARD fits the product kernel only "
@@ -179,14 +159,6 @@ class FieldConfig(AgentConfig):
     def rescales(self) -> bool:
         """Whether the critic rescales from the data (a 'data' lengthscale or prior-mean rule)."""
         return self.lengthscale_rule in DATA_RULES or self.prior_mean_rule == "data"
-
-
-LENGTHSCALE_RULES: tuple[str, ...] = ("data", "data_per_dim", "fixed", "sqrt_dim", "sqrt_rest")
-DATA_RULES: tuple[str, ...] = ("data", "data_per_dim")
-"""The lengthscale rules that follow the visited states (FieldCritic.rescale)."""
-PRIOR_MEAN_RULES: tuple[str, ...] = ("data", "fixed")
-
-ACTION_KERNELS: tuple[str, ...] = ("product", "baseline", "additive")
 
 
 def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,

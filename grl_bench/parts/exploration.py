@@ -4,9 +4,26 @@ drawn and held for ``length`` decisions. Not in the chapter; an option of the ag
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from grl_bench.config import AgentConfig, param
 from grl_bench.field.kernel import Array
+
+
+@dataclass(frozen=True)
+class ExploreConfig(AgentConfig):
+    """The held-random-action schedule (a part of the agents' configs that explore this way)."""
+
+    explore_hold_prob: float = param(0.1, ge=0.0, le=1.0)
+    """Probability per decision of starting to hold a uniform random action (0 = never)."""
+    explore_hold_decisions: int = param(10, ge=1)
+    """How many decisions a random action is held."""
+
+    def make(self, action_dim: int, low: float, high: float) -> HeldRandomExploration:
+        """The schedule these hyperparameters describe."""
+        return HeldRandomExploration(self.explore_hold_prob, self.explore_hold_decisions, action_dim, low, high)
 
 
 class HeldRandomExploration:

@@ -37,37 +37,34 @@ import gymnasium
 import numpy as np
 
 from grl_bench.agent import Agent
+from grl_bench.config import AgentConfig, param, part
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinChain, LangevinSampler
 from grl_bench.parts.critic import FieldConfig, FieldCritic
-from grl_bench.parts.exploration import HeldRandomExploration
+from grl_bench.parts.exploration import ExploreConfig
 
 
 @dataclass(frozen=True)
-class LangevinPolicyConfig(FieldConfig):
-    """Hyperparameters of Langevin action inference on top of the critic's."""
+class LangevinPolicyConfig(AgentConfig):
+    """Hyperparameters of Langevin action inference (a part of the Langevin agents' configs)."""
 
-    step_size: float = 0.01
+    step_size: float = param(0.01, gt=0)
     """ε, the Langevin gradient step."""
-    temperature: float = 0.1
+    temperature: float = param(0.1, gt=0)
     """λ of π(θ|s) ∝ exp(Q⁺(s, θ)/λ)."""
-    langevin_steps: int = 10
+    langevin_steps: int = param(10, ge=0)
     """K_sample, Langevin steps per decision."""
-    n_chains: int = 8
+    n_chains: int = param(8, ge=1)
     """C, chains run in one batch."""
     metropolis: bool = False
     """MALA correction of each Langevin step."""
-    greedy_temperature_factor: float = 0.1
+    greedy_temperature_factor: float = param(0.1, gt=0)
     """Greedy evaluation samples at λ times this factor and takes the best chain point."""
-    explore_hold_prob: float = 0.1
-    """Probability per decision of starting to hold a uniform random action."""
-    explore_hold_decisions: int = 10
-    """How many decisions a random action is held."""
-    ucb_bonus: float = 0.0
+    ucb_bonus: float = param(0.0, ge=0)
     """β of the training chains' energy Q⁺ + β σ (σ the field's posterior std; 0 = Q⁺ alone)."""
     elite_starts: int = 0
     """Chains started at the previous training decision's best chain points (0 = none; < n_chains)."""
-    temperature_spread: float = 0.0
+    temperature_spread: float = param(0.0, ge=0)
     """κ: λ of each decision = κ · sd of the energy over the chains' starts, ε scaled by the same
     ratio so the noise stays √(2ελ) (0 = the fixed λ = ``temperature``)."""
     train_gradient: bool = True
@@ -79,20 +76,21 @@ class LangevinPolicyConfig(FieldConfig):
     the ablation of issue 22 (the chains become random walks and only the selection by Q⁺ is left;
     MALA then targets the same law with a random-walk proposal); −1 reverses the drift."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self._validate({
-            "step_size": (self.step_size > 0, "step_size > 0"),
-            "temperature": (self.temperature > 0, "temperature > 0"),
-            "langevin_steps": (self.langevin_steps >= 0, "langevin_steps >= 0"),
-            "n_chains": (self.n_chains >= 1, "n_chains >= 1"),
-            "greedy_temperature_factor": (self.greedy_temperature_factor > 0, "greedy_temperature_factor > 0"),
-            "explore_hold_prob": (0.0 <= self.explore_hold_prob <= 1.0, "0.0 <= explore_hold_prob <= 1.0"),
-            "explore_hold_decisions": (self.explore_hold_decisions >= 1, "explore_hold_decisions >= 1"),
-            "ucb_bonus": (self.ucb_bonus >= 0, "ucb_bonus >= 0"),
-            "elite_starts": (0 <= self.elite_starts < self.n_chains, "0 <= elite_starts < n_chains"),
-            "temperature_spread": (self.temperature_spread >= 0, "temperature_spread >= 0"),
-        })
+    def _check(self) -> None:
+        self._require(0 <= self.elite_starts < self.n_chains, "elite_starts", "0 <= elite_starts < n_chains")
+
+
+@dataclass(frozen=True)
+class LangevinAgentConfig(AgentConfig):
+    """The config of an agent that acts by Langevin inference on a particle critic: its three parts
+    (``continuous_rf_sarsa`` uses it as it is; the other Langevin agents add their own fields)."""
+
+    critic: FieldConfig = part(FieldConfig)
+    """The particle critic (grl_bench.parts.critic.FieldConfig)."""
+    langevin: LangevinPolicyConfig = part(LangevinPolicyConfig)
+    """The Langevin sampler of the actions."""
+    explore: ExploreConfig = part(ExploreConfig)
+    """Held random actions while training."""
 
 
 MIN_SPREAD = 1e-8
@@ -184,7 +182,7 @@ def _scaled_gradient(energy: Any, scale: float) -> Any:
     return f
 
 
-LC = TypeVar("LC", bound=LangevinPolicyConfig)
+LC = TypeVar("LC", bound=LangevinAgentConfig)
 """The config type of a Langevin agent."""
 
 
@@ -199,7 +197,7 @@ class LangevinAgent(Agent[LC]):
     ``super()``.
     """
 
-    Config = LangevinPolicyConfig
+    Config = LangevinAgentConfig
 
     def __init__(self, env: gymnasium.Env, config: LC | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
@@ -207,13 +205,12 @@ class LangevinAgent(Agent[LC]):
         low, high = self.info.action_low, self.info.action_high
         self.critic = self.make_critic()
         # LangevinPolicy needs only the critic's ``value_and_grad_fn``.
-        self.policy = LangevinPolicy(self.critic, cfg, self.action_dim, low, high)
-        self.explore = HeldRandomExploration(cfg.explore_hold_prob, cfg.explore_hold_decisions,
-                                             self.action_dim, low, high)
+        self.policy = LangevinPolicy(self.critic, cfg.langevin, self.action_dim, low, high)
+        self.explore = cfg.explore.make(self.action_dim, low, high)
 
     def make_critic(self) -> Any:
         """The critic the policy samples from (called once, in ``__init__``)."""
-        return FieldCritic(self.obs_dim, self.action_dim, self.config, self.rng, self.info.reward_dims)
+        return FieldCritic(self.obs_dim, self.action_dim, self.config.critic, self.rng, self.info.reward_dims)
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """Langevin sample of π(θ|s) ∝ exp(Q⁺/λ) (or a held random action when training)."""

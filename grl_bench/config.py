@@ -1,0 +1,242 @@
+"""Hyperparameter configs that compose, and the one parser of ``-o key=value`` (docs/design.md §4).
+
+An agent's config is a frozen dataclass that **holds its parts' configs** — the critic's
+(:class:`~grl_bench.parts.critic.FieldConfig`), the Langevin sampler's, the actor's — as fields,
+next to its own hyperparameters, instead of inheriting their fields::
+
+    @dataclass(frozen=True)
+    class StagedHybridConfig(AgentConfig):
+        critic: FieldConfig = part(FieldConfig)
+        langevin: LangevinPolicyConfig = part(LangevinPolicyConfig)
+        actor: ActorConfig = part(ActorConfig, init_std=0.4, n_fourier=128)
+        k_max: int = param(10, ge=1)
+
+**Constraints are declared once**, on the field, by :func:`param` (bounds, choices); the
+message of a violation is made from the declaration, so the rule is not written twice as code
+and as a string. :meth:`AgentConfig.__post_init__` checks every declared field of every config,
+then calls :meth:`AgentConfig._check` for the rules that tie two fields together.
+
+**Options are parsed once.** :func:`build` turns ``{name: value}`` (strings from the command line,
+or typed values) into the typed config. A name is a field's own name (``gamma``) when exactly one
+part has it, or its qualified name (``critic.gamma``, which always means itself); a name that two parts share
+is an error listing the qualified names. :func:`canonical_options` gives the same options as a run records
+them: typed values under the shortest unambiguous name, so the command line, the sweep specs and
+the result files agree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Collection, Iterable, Mapping
+from typing import Any, TypeVar
+
+_CHECK = "grl_bench.check"
+"""dataclasses.field metadata key of a declared constraint."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Constraint:
+    """Bounds and choices of one field: ``ge <= v``, ``gt < v``, ``v <= le``, ``v < lt``, ``v in choices``."""
+
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    choices: tuple[Any, ...] | None = None
+
+    def holds(self, v: Any) -> bool:
+        """Whether ``v`` satisfies every declared bound and choice."""
+        if self.choices is not None:
+            return v in self.choices
+        return ((self.ge is None or v >= self.ge) and (self.gt is None or v > self.gt)
+                and (self.le is None or v <= self.le) and (self.lt is None or v < self.lt))
+
+    def rule(self, name: str) -> str:
+        """The rule as a reader writes it, e.g. ``0.0 <= gamma < 1.0`` or ``capacity >= 1``."""
+        if self.choices is not None:
+            return "valid choices are " + ", ".join(map(repr, self.choices))
+        low = f"{self.ge} <= " if self.ge is not None else f"{self.gt} < " if self.gt is not None else ""
+        high = f" <= {self.le}" if self.le is not None else f" < {self.lt}" if self.lt is not None else ""
+        if low and not high:  # one-sided: written with the name first
+            return f"{name} >= {self.ge}" if self.ge is not None else f"{name} > {self.gt}"
+        return f"{low}{name}{high}"
+
+
+def param(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,
+          lt: float | None = None, choices: Collection[Any] | None = None) -> Any:
+    """A config field with ``default`` and its constraint, checked by :meth:`AgentConfig.__post_init__`."""
+    check = Constraint(ge, gt, le, lt, tuple(choices) if choices is not None else None)
+    return dataclasses.field(default=default, metadata={_CHECK: check})
+
+
+P = TypeVar("P", bound="AgentConfig")
+
+
+def part(cls: type[P], **defaults: Any) -> Any:
+    """A field holding a part's config: ``cls(**defaults)``, the part's own defaults changed by ``defaults``."""
+    return dataclasses.field(default_factory=functools.partial(cls, **defaults))
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentConfig:
+    """Base of every frozen hyperparameter dataclass, an agent's or a part's (no fields of its own).
+
+    Every bad value is reported the same way: its name, its value and the rule it broke.
+    """
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            check = f.metadata.get(_CHECK)
+            value = getattr(self, f.name)
+            if check is not None and not check.holds(value):
+                need = check.rule(f.name) if check.choices is not None else f"need {check.rule(f.name)}"
+                raise ValueError(f"invalid {f.name}={value!r} in {type(self).__name__}: {need}")
+        self._check()
+
+    def _check(self) -> None:
+        """Rules that tie two fields (or two parts) together; subclasses raise with :meth:`_require`."""
+
+    def _require(self, ok: bool, name: str, rule: str) -> None:
+        """Raise ValueError naming field ``name`` (qualified names allowed) unless ``ok``."""
+        if not ok:
+            raise ValueError(f"invalid {name}={_lookup(self, name)!r} in {type(self).__name__}: need {rule}")
+
+    def replace(self: P, **options: Any) -> P:
+        """A copy with ``options`` changed (names as for :func:`build`)."""
+        return build(type(self), options, base=self)
+
+    @classmethod
+    def build(cls: type[P], **options: Any) -> P:
+        """The config with ``options`` changed from the defaults (names as for :func:`build`)."""
+        return build(cls, options)
+
+
+def _lookup(config: Any, qualified: str) -> Any:
+    for key in qualified.split("."):
+        config = getattr(config, key)
+    return config
+
+
+def _default_of(f: dataclasses.Field[Any]) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
+
+
+@functools.cache
+def leaf_fields(cls: type[AgentConfig]) -> dict[str, dataclasses.Field[Any]]:
+    """Every hyperparameter of ``cls`` by qualified name (``critic.gamma``), parts flattened."""
+    out: dict[str, dataclasses.Field[Any]] = {}
+    for f in dataclasses.fields(cls):
+        default = _default_of(f)
+        if isinstance(default, AgentConfig):
+            out.update({f"{f.name}.{k}": v for k, v in leaf_fields(type(default)).items()})
+        else:
+            out[f.name] = f
+    return out
+
+
+@functools.cache
+def _names(cls: type[AgentConfig]) -> dict[str, tuple[str, ...]]:
+    """Every accepted name → the qualified names it may mean (one, or several when ambiguous)."""
+    by_name: dict[str, list[str]] = {}
+    for q in leaf_fields(cls):
+        by_name.setdefault(q, []).append(q)
+        if "." in q:
+            by_name.setdefault(q.rsplit(".", 1)[1], []).append(q)
+    return {k: tuple(v) for k, v in by_name.items()}
+
+
+def resolve(cls: type[AgentConfig], name: str) -> str:
+    """The qualified name of option ``name`` of ``cls``; ValueError if unknown or ambiguous."""
+    name = name.strip()
+    if name in leaf_fields(cls):  # a qualified name (or an agent's own field) always means itself
+        return name
+    meanings = _names(cls).get(name)
+    if not meanings:
+        short = sorted(k for k, v in _names(cls).items() if "." not in k and len(v) == 1)
+        parts = sorted({q.split(".", 1)[0] for q in leaf_fields(cls) if "." in q})
+        qualified = f" (or qualified by part: {', '.join(p + '.<name>' for p in parts)})" if parts else ""
+        raise ValueError(f"unknown option {name!r} for {cls.__name__}; valid: {', '.join(short)}{qualified}")
+    if len(meanings) > 1:
+        raise ValueError(f"option {name!r} of {cls.__name__} is ambiguous: it is a field of several parts; "
+                         f"give one of {', '.join(meanings)}")
+    return meanings[0]
+
+
+def _coerce(name: str, f: dataclasses.Field[Any], v: Any) -> Any:
+    """``v`` as the type of field ``f`` when ``v`` is a string from the command line; other values as given."""
+    if not isinstance(v, str):
+        return v
+    v = v.strip()
+    typ = str(f.type)
+    try:
+        if typ.startswith("bool"):
+            if v.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return v.lower() in ("true", "1")
+        if typ.startswith("int"):
+            return int(v)
+        if typ.startswith("float"):
+            return float(v)
+    except ValueError:
+        raise ValueError(f"option {name}={v!r} is not a valid {typ}") from None
+    return v
+
+
+def typed_options(cls: type[AgentConfig], options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` keyed by qualified name, with typed values (ValueError for a bad name or value)."""
+    out: dict[str, Any] = {}
+    fields = leaf_fields(cls)
+    for name, value in options.items():
+        q = resolve(cls, name)
+        out[q] = _coerce(name, fields[q], value)
+    return out
+
+
+def build(cls: type[P], options: Mapping[str, Any] | None = None, base: P | None = None) -> P:
+    """``base`` (default: ``cls()``) with ``options`` changed, every part rebuilt and checked."""
+    typed = typed_options(cls, options or {})
+    return _rebuild(base if base is not None else cls(), typed)
+
+
+def _rebuild(config: P, typed: Mapping[str, Any]) -> P:
+    own = {k: v for k, v in typed.items() if "." not in k}
+    nested: dict[str, dict[str, Any]] = {}
+    for k, v in typed.items():
+        if "." in k:
+            head, rest = k.split(".", 1)
+            nested.setdefault(head, {})[rest] = v
+    for head, sub in nested.items():
+        own[head] = _rebuild(getattr(config, head), sub)
+    return dataclasses.replace(config, **own) if own else config
+
+
+def canonical_options(cls: type[AgentConfig], options: Mapping[str, Any]) -> dict[str, Any]:
+    """The options as a run records them: typed values, each under its field's own name when that is
+    unambiguous in ``cls`` (``gamma``), else its qualified name, sorted by name."""
+    out: dict[str, Any] = {}
+    for q, v in typed_options(cls, options).items():
+        leaf = q.rsplit(".", 1)[-1]
+        out[leaf if len(_names(cls).get(leaf, ())) == 1 else q] = v
+    return dict(sorted(out.items()))
+
+
+def option_pairs(items: Iterable[str]) -> dict[str, str]:
+    """``key=value`` strings (``-o`` options) → {key: value}, split at the first ``=``, later keys
+    winning; ValueError naming the first item without ``=``."""
+    pairs: dict[str, str] = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"agent option {item!r} is not key=value")
+        k, v = item.split("=", 1)
+        pairs[k.strip()] = v.strip()
+    return pairs
+
+
+def flat_view(config: AgentConfig) -> dict[str, Any]:
+    """{qualified name: value} of every hyperparameter of ``config`` (for tables and diffs)."""
+    return {q: _lookup(config, q) for q in leaf_fields(type(config))}
