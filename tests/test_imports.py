@@ -25,6 +25,7 @@ FLOORS: dict[str, int] = {
     "grl_bench.field": 1,  # the field maths: numpy and scipy only
     "grl_bench": 2,  # the package's face: hands on envs
     "grl_bench.agent": 2,
+    "grl_bench.config": 2,  # the composing configs: imports no engine module; agent and parts build on it
     "grl_bench.envs": 2,
     "grl_bench.rewards": 2,
     "grl_bench.io": 2,
@@ -150,8 +151,11 @@ def test_the_walker_sees_every_engine_module_and_function_level_imports() -> Non
             "grl_bench.harness.leaderboard"} <= graph["grl_bench.cli"]
     assert "grl_bench.harness.results" in graph["grl_bench.harness.runner"]
     # the field's face and the harness's subpackage are modules of their own
-    assert {"grl_bench.field", "grl_bench.field.core", "grl_bench.parts.critic",
-            "grl_bench.harness.leaderboard.pages"} <= set(MODULES)
+    assert {"grl_bench.field", "grl_bench.parts.critic", "grl_bench.harness.leaderboard.pages"} <= set(MODULES)
+    # one concept a module in the field, every one of them handed on by the field's face
+    field_modules = {f"grl_bench.field.{m}" for m in ("memory", "reinforcement_field", "additive_field",
+                                                       "state_baseline_field", "memory_update")}
+    assert field_modules <= set(MODULES) and field_modules <= graph["grl_bench.field"]
     assert {"grl_bench.field", "grl_bench.field.kernel"} <= graph["grl_bench.parts.critic"]
 
 
@@ -176,7 +180,8 @@ def test_the_floor_check_finds_an_upward_import() -> None:
     graph = {"p.low.a": {"p.low.b"}, "p.low.b": {"p.mid.c"}, "p.mid.c": {"p.low.a"}, "p.top": {"p.mid.c", "p.low.a"}}
     assert upward_imports(graph, floors) == ["p.low.b (floor 1) -> p.mid.c (floor 2)"]
     assert floor("p.mid.c.d", floors) == 2 and floor("q", floors) is None
-    assert floor("grl_bench") == 2 and floor("grl_bench.field.core") == 1 and floor("grl_bench.new_module") is None
+    assert floor("grl_bench") == 2 and floor("grl_bench.new_module") is None
+    assert floor("grl_bench.field.reinforcement_field") == floor("grl_bench.field.memory_update") == 1
 
 
 def test_every_engine_module_has_a_floor() -> None:
