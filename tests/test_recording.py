@@ -23,6 +23,7 @@ from grl_bench.field.langevin import LangevinChain
 from grl_bench.harness.recording import (
     ARENA_ENTITY_PATHS,
     ENTITY_PATHS,
+    TRAJECTORY_POINTS,
     RecordPathError,
     RerunRecorder,
     action_grid,
@@ -30,8 +31,11 @@ from grl_bench.harness.recording import (
     arena_layout,
     arena_slice_values,
     check_record_path,
+    kinematic_chains,
     pose_reader,
+    wall_boxes,
 )
+from grl_bench.harness.recording_views import WALL_HALF_HEIGHT
 from grl_bench.harness.runner import RunConfig, run
 from grl_bench.parts.langevin_policy import LangevinPolicy
 
@@ -152,7 +156,10 @@ def test_row_counts_match_the_run(recorded: SimpleNamespace) -> None:
     for p in ("action/taken", "scalars/train/td_error", "scalars/train/particles"):
         assert [r["decision"] for r in rows[p]] == list(range(1, decisions + 1)), p
     assert [r["env_steps"] for r in rows["world/bodies/mass0"]] == list(range(1, steps + 1))
-    assert len(rows["world/trajectory"]) == len(rows["world/target"]) == started
+    assert len(rows["world/target"]) == started
+    # per episode: an empty row at its start, a row per decision, its whole path at its end (or at close)
+    assert len(rows["world/trajectory"]) == started + decisions + started
+    assert len(rows["world/chain"] if "world/chain" in rows else []) == 0  # point masses: no chain
     assert len(rows["scalars/train/episode_return"]) == episodes
     assert len(rows["scalars/eval/mean_score"]) == len(rows["scalars/eval/normalised_score"]) == evals
     kernel = res.curve[-1].kernel  # the field's scale, in the result file and in the recording
@@ -220,9 +227,83 @@ def test_rollout_poses_are_converted_to_xyzw(recorded: SimpleNamespace) -> None:
     np.testing.assert_allclose(quat, np.tile([0.0, 0.0, 0.0, 1.0], (len(rows), 1)))  # slide joints: identity
     xyz = np.array([r["Transform3D:translation"][0] for r in rows])
     assert np.all(np.abs(xyz[:, :2]) <= 0.3) and np.ptp(xyz[:, 0]) > 0
-    strip = np.asarray(recorded.rows["world/trajectory"][0]["LineStrips3D:strips"][0])
+    end = [r for r in recorded.rows["world/trajectory"] if r["env_steps"] == 1000][-1]  # the first episode's end
+    strip = np.asarray(end["LineStrips3D:strips"][0])
     assert strip.shape == (1000, 3)
     np.testing.assert_allclose(strip, xyz[:1000], rtol=1e-6)
+
+
+def latest_at(rows: list[dict[str, Any]], t: int) -> dict[str, Any] | None:
+    """The row the viewer shows at env_steps t (the last one at or before t), or None."""
+    before = [r for r in rows if r["env_steps"] <= t]
+    return before[-1] if before else None
+
+
+def test_trajectory_holds_only_the_current_episode(recorded: SimpleNamespace) -> None:
+    """world/trajectory is one entity overwritten during an episode: at any time it shows the
+    path of the current episode so far (first control step to the latest decision), never an
+    earlier episode's."""
+    rows = recorded.rows["world/trajectory"]
+    xyz = np.array([r["Transform3D:translation"][0] for r in recorded.rows["world/bodies/mass0"]])  # step t at t − 1
+    starts = [1, 1001]  # episodes are 1000 control steps
+    for t0 in starts:  # the first row of an episode clears the path
+        assert [r for r in rows if r["env_steps"] == t0][0]["LineStrips3D:strips"] == []
+    for row in rows:
+        t, start = row["env_steps"], max(s for s in starts if s <= row["env_steps"])
+        if not row["LineStrips3D:strips"]:
+            assert t == start
+            continue
+        (strip,) = row["LineStrips3D:strips"]  # one body
+        pts = np.asarray(strip)
+        assert len(pts) <= min(t - start + 1, 1000 if t % 1000 == 0 else TRAJECTORY_POINTS + 1)
+        # the episode's own positions, from its first control step to the row's
+        own = xyz[start - 1:t]
+        np.testing.assert_allclose(pts[0], own[0], rtol=1e-6)
+        np.testing.assert_allclose(pts[-1], own[-1], rtol=1e-6)
+        d = np.abs(pts[:, None, :] - own[None, :, :]).max(axis=2).min(axis=1)
+        assert d.max() < 1e-6, "a point of another episode"
+    # what the viewer shows at a time is the latest row: in the second episode, that episode only
+    for t in (1001, 1005, 1100, recorded.result.env_steps):
+        row = latest_at(rows, t)
+        assert row is not None and row["env_steps"] >= 1001
+    assert len(latest_at(rows, 1000)["LineStrips3D:strips"][0]) == 1000  # the first episode's whole path
+    assert "arena/trajectory" not in recorded.rows  # no arena on the point mass
+
+
+REACHER = "grl_bench/Reacher-3link-v0"
+
+
+def test_reacher_chain_runs_from_the_base_through_the_joints_to_the_fingertip(tmp_path: Path) -> None:
+    path = tmp_path / "reacher.rrd"
+    cfg = RunConfig(task=REACHER, agent="random", seed=1, steps=48, eval_every=48, eval_episodes=1,
+                    max_eval_steps=8)
+    run(cfg, recorder=RerunRecorder(path, REACHER, heatmap_every=0, grid=4, render_every=0))
+    rows = read_rows(path)
+    chain = rows["world/chain"]
+    assert [r["env_steps"] for r in chain] == list(range(1, 49))  # a row per control step
+    links = [np.array([r["Transform3D:translation"][0] for r in rows[f"world/bodies/link{i}"]]) for i in range(3)]
+    link_length = 0.21 / 3  # tasks/reacher.py: ARM_LENGTH / n
+    moved = 0.0
+    for k, r in enumerate(chain):
+        (strip,) = r["LineStrips3D:strips"]  # one chain: base joint, the two other joints, the fingertip
+        pts = np.asarray(strip)
+        assert pts.shape == (4, 3)
+        np.testing.assert_allclose(pts[:3], [links[i][k] for i in range(3)], rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(np.linalg.norm(np.diff(pts, axis=0), axis=1), link_length, rtol=1e-4)
+        moved = max(moved, float(np.linalg.norm(pts[-1] - np.asarray(chain[0]["LineStrips3D:strips"][0])[-1])))
+    assert moved > 1e-3, "the arm moved"
+    floor = rows["world/floor"][0]
+    np.testing.assert_allclose(floor["Boxes3D:half_sizes"], [[0.3, 0.3, 0.001]], atol=1e-6)
+    assert "world/walls" not in rows  # the reacher's scene has no walls
+
+
+def test_kinematic_chains_follow_the_body_tree() -> None:
+    reacher = make_env(REACHER).unwrapped
+    chains = kinematic_chains(reacher)
+    assert chains is not None and chains.bodies == ((0, 1, 2),)
+    assert chains.tips == (reacher.physics.model.name2id("fingertip", "site"),)
+    assert kinematic_chains(make_env("grl_bench/PointMass-d4-v0").unwrapped) is None  # two masses, each on the world
+    assert kinematic_chains(StubArenaEnv()) is None  # no MuJoCo model
 
 
 def testpose_reader_gives_body_poses() -> None:
@@ -356,6 +437,16 @@ def test_navigation_arena_views(tmp_path: Path) -> None:
     np.testing.assert_allclose(np.asarray(rows["arena/flag"][0]["Points2D:positions"]), [[0.8, 0.8]])
     particles = np.asarray(rows["arena/particles"][-1]["Points2D:positions"])
     np.testing.assert_allclose(particles, field.memory.Z[:, :2] * 0.5, rtol=1e-6)
+    # no MuJoCo model: the 3-D walls are the layout's rectangles, extruded to 2 × WALL_HALF_HEIGHT
+    (walls,) = rows["world/walls"]
+    h = WALL_HALF_HEIGHT
+    np.testing.assert_allclose(walls["Boxes3D:centers"], [[-0.35, 0.0, h], [0.45, 0.25, h]], atol=1e-6)
+    np.testing.assert_allclose(walls["Boxes3D:half_sizes"], [[0.15, 0.5, h], [0.15, 0.15, h]], atol=1e-6)
+    assert "world/floor" not in rows and "world/chain" not in rows
+    # the arena's path is the 3-D path's (x, y), in the same rows: cleared, then per decision, then the end
+    paths = [r["LineStrips2D:strips"] for r in rows["arena/trajectory"]]
+    assert paths[0] == [] and [len(p[0]) for p in paths[1:]] == [1, 2, 2]
+    np.testing.assert_allclose(paths[-1][0], [[0.2, -0.3], [0.2, -0.3]], atol=1e-6)
     assert "camera/frame" not in rows and "render" in rec._notices
 
 
@@ -413,8 +504,12 @@ def test_navigation_run_records_the_arena(tmp_path: Path) -> None:
     expected = arena_slice_values(agent.critic.field, agent.features, np.asarray(last["obs"]), layout,
                                   captured["env"].unwrapped.task_info.discrete_actions, 8)
     np.testing.assert_array_equal(depth_values(last), expected)
-    xy = np.asarray(rows["arena/trajectory"][0]["LineStrips2D:strips"][0])
+    assert rows["arena/trajectory"][0]["LineStrips2D:strips"] == []  # the episode's start clears the path
+    xy = np.asarray(rows["arena/trajectory"][-1]["LineStrips2D:strips"][0])
     assert xy.shape[1] == 2 and np.all(np.abs(xy) <= 1.0)
+    world = np.asarray(rows["world/trajectory"][-1]["LineStrips3D:strips"][0])
+    np.testing.assert_allclose(xy, world[:, :2], rtol=1e-6)
+    assert len(rows["world/walls"][0]["Boxes3D:centers"]) == len(layout.rectangles())
 
 
 @pytest.mark.skipif(NAV not in task_registry(), reason="no navigation task registered")
@@ -441,6 +536,23 @@ def test_navigation_task_info_carries_the_arena_and_the_recorder_draws_it(tmp_pa
     flag = rows["arena/flag"][0]
     np.testing.assert_allclose(flag["Points2D:positions"], [[0.7, 0.7]], atol=1e-6)
     np.testing.assert_allclose(flag["Points2D:radii"], [0.08], atol=1e-6)
+    # the 3-D view's walls: the model's colliding world boxes, i.e. the arena's walls and obstacles
+    # (not the start square, a marker), 0.1 m high, in the model's colours
+    (walls,) = rows["world/walls"]
+    centres, half = np.asarray(walls["Boxes3D:centers"]), np.asarray(walls["Boxes3D:half_sizes"])
+    np.testing.assert_allclose(centres[:, :2], [r.centre for r in rects], atol=1e-6)
+    np.testing.assert_allclose(half[:, :2], [r.half_size for r in rects], atol=1e-6)
+    np.testing.assert_allclose(centres[:, 2], 0.05, atol=1e-6)
+    np.testing.assert_allclose(half[:, 2], 0.05, atol=1e-6)
+    model = env.unwrapped.physics.model
+    expected = wall_boxes(env.unwrapped)
+    assert expected is not None
+    np.testing.assert_array_equal(np.asarray(walls["Boxes3D:colors"], dtype=np.uint32),
+                                  [int.from_bytes(bytes(c), "big") for c in expected.colors])
+    assert model.name2id("start", "geom") not in [model.name2id(r.name, "geom") for r in rects]
+    (floor,) = rows["world/floor"]
+    np.testing.assert_allclose(floor["Boxes3D:half_sizes"], [[1.2, 1.2, 0.001]], atol=1e-6)
+    assert "world/chain" not in rows  # one body on the world: no chain
 
 
 def test_a_panel_appears_only_for_a_quantity_the_agent_reports(recorded: SimpleNamespace, tmp_path: Path) -> None:

@@ -3,7 +3,10 @@
 :class:`RerunRecorder` implements the runner's ``Recorder`` protocol and writes a file with its
 own ``rerun.RecordingStream`` (never the global one), so no viewer is needed while the run
 goes; open the file afterwards with ``rerun PATH.rrd``. ``grl-bench run --record PATH.rrd``
-and ``grl-bench demo`` use it.
+and ``grl-bench demo`` use it. The values it logs come from
+:mod:`grl_bench.harness.recording_views`; the 3-D rollout (``world/…``, and the arena's geometry
+and path) is logged by :mod:`grl_bench.harness.recording_world`, whose docstring lists those
+entity paths.
 
 Timelines: ``env_steps`` (sequence; the env step count after the event) and ``decision``
 (sequence; the decision an event belongs to — control steps of decision t carry t, the
@@ -51,27 +54,11 @@ Navigation tasks (the task's ``TaskInfo.arena``, a typed :class:`~grl_bench.envs
     task's discrete set f_A⁺ (``arena_actions="discrete"``, the default, when the task has
     one) or the executed action a_t alone (``"taken"``) (:func:`arena_slice_values`). Static
     transform to arena coordinates; same rows as ``action/heatmap``, also with ``obs``/``phi``.
-``arena/bounds`` (``LineStrips2D``), ``arena/obstacles`` (``Boxes2D``: the walls and the
-    obstacles), ``arena/flag`` (``Points2D``, radius = flag radius): logged whenever they change
-    (once per episode at most).
 ``arena/particles``
     ``Points2D``: particles at their state's (x, y), coloured by value, with each heatmap.
-``arena/trajectory``
-    ``LineStrips2D``: the first body's (x, y) over each training episode.
+``arena/bounds``, ``arena/obstacles``, ``arena/flag``, ``arena/trajectory``
+    the arena's geometry and the current episode's path (:mod:`grl_bench.harness.recording_world`).
 
-Rollouts (the 3-D view "rollout", z up; tasks with ``body_poses()``):
-
-``world/bodies/<name>`` (``<name>`` from ``body_poses()``, e.g. ``mass0``, ``link1``)
-    ``Transform3D`` per training control step: translation = MuJoCo ``xpos``, rotation =
-    ``xquat`` converted from MuJoCo's wxyz to rerun's xyzw; ``world/bodies/<name>/marker`` is a
-    static point that moves with it. Sent in columns (``send_columns``) at each episode end
-    and every ``flush_every`` control steps.
-``world/trajectory``
-    ``LineStrips3D``: one strip per body over each training episode (a row per episode, the
-    last, unfinished one at ``close``).
-``world/target``
-    ``Points3D``: the target / flag (geoms named ``target*``/``flag*``, or the env's
-    ``flag_position``), a row per episode.
 ``camera/frame``
     ``Image`` (RGB uint8) of ``env.unwrapped.render()`` every ``render_every`` decisions (own
     2-D view "camera"). If the env was made without a render mode but lists ``rgb_array``, the
@@ -79,14 +66,16 @@ Rollouts (the 3-D view "rollout", z up; tasks with ``body_poses()``):
     one-line notice is printed once and frames are skipped. (A frame costs tens of ms with
     software EGL — hence the sparse default.)
 
-Scalars (``Scalars``; one time-series view each):
+Scalars (``Scalars``; one time-series view each, present only when the agent reports the
+quantity — :attr:`RerunRecorder.series`):
 
 ``scalars/train/episode_return`` (a row per training episode),
 ``scalars/train/td_error`` (``stats['td_error']``, a row per decision),
 ``scalars/train/particles`` (particle count, a row per decision),
 ``scalars/train/langevin_acceptance`` (``chain.acceptance``, a row per ``action/chains`` row),
 ``scalars/eval/mean_score`` and ``scalars/eval/normalised_score`` (a row per evaluation; the
-normalised one only when the task has references).
+normalised one only when the task has references), ``scalars/field/…`` (the field's scale at
+each evaluation: geometric-mean lengthscale of each block, m₀).
 
 A default blueprint lays these out: the action-slice view (and the arena view for navigation)
 and the camera on the left, the rollout 3-D view in the middle, the time series on the right,
@@ -104,8 +93,9 @@ Reading a view
   decision. The vertical axis points down (rerun's 2-D convention): θ_1 grows downward.
 * **arena**: the greedy value map over positions with obstacles (boxes) and the flag
   (circle); y grows downward as above.
-* **rollout**: the bodies (orange points) moving at every control step, each finished
-  episode's path, and the episode's target (red).
+* **rollout**: the bodies (orange points) and the arm's links (blue line) at every control
+  step, the walls and floor, the current episode's path up to the cursor, and the episode's
+  target (red).
 * **time series**: training returns and the normalised evaluation score (the learning
   curve), the TD error (signed), the memory's growth to capacity, the Langevin acceptance
   (1 without the MALA correction).
@@ -119,7 +109,6 @@ buffered and sent in columns. ``benchmarks/perf_recording.py`` measures the over
 from __future__ import annotations
 
 import os
-import re
 import sys
 import uuid
 from collections.abc import Callable
@@ -130,16 +119,42 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from grl_bench.envs import ArenaLayout, TaskInfo
-from grl_bench.field.kernel import ARDRBFKernel, Array, sq_dist_rows, state_action_points
+from grl_bench.envs import ArenaLayout
+from grl_bench.field.kernel import Array
+from grl_bench.harness.recording_views import (
+    KinematicChains,
+    _bounds,
+    _depth_range,
+    action_grid,
+    action_slice_points,
+    action_slice_values,
+    arena_grid,
+    arena_layout,
+    arena_slice_values,
+    floor_boxes,
+    kinematic_chains,
+    pose_reader,
+    scene_extent,
+    value_colors,
+    wall_boxes,
+)
+from grl_bench.harness.recording_world import TRAJECTORY_POINTS, RolloutLog
+
+__all__ = [
+    "ARENA_ENTITY_PATHS", "ENTITY_PATHS", "SERIES", "TRAJECTORY_POINTS", "KinematicChains", "RecordPathError",
+    "RerunRecorder", "action_grid", "action_slice_points", "action_slice_values", "arena_grid", "arena_layout",
+    "arena_slice_values", "check_record_path", "floor_boxes", "kinematic_chains", "pose_reader", "value_colors",
+    "wall_boxes",
+]
 
 ENTITY_PATHS: tuple[str, ...] = (
     "action/heatmap", "action/particles", "action/chains", "action/chains/start", "action/chains/end",
-    "action/taken", "world/bodies", "world/trajectory", "world/target", "camera/frame",
+    "action/taken", "world/bodies", "world/trajectory", "world/target", "world/floor", "camera/frame",
     "scalars/train/episode_return", "scalars/train/td_error", "scalars/train/particles",
     "scalars/train/langevin_acceptance", "scalars/eval/mean_score", "scalars/eval/normalised_score",
 )
-"""The entity paths of a point-mass recording (``world/bodies`` has one child per body)."""
+"""The entity paths of a point-mass recording (``world/bodies`` has one child per body; a
+reacher's also has ``world/chain``, a navigation one ``world/walls``)."""
 
 ARENA_ENTITY_PATHS: tuple[str, ...] = (
     "arena/value", "arena/bounds", "arena/obstacles", "arena/flag", "arena/particles", "arena/trajectory",
@@ -150,9 +165,6 @@ SERIES: tuple[str, ...] = ("train/episode_return", "eval/normalised_score", "eva
                            "train/particles", "train/langevin_acceptance")
 """The time-series panels under ``scalars/``, in the blueprint's order (each shown only once its
 agent reports the quantity; ``RerunRecorder.series``)."""
-
-_VIRIDIS = np.array([[68, 1, 84], [71, 44, 122], [59, 81, 139], [44, 113, 142], [33, 145, 140],
-                     [39, 173, 129], [92, 200, 99], [170, 220, 50], [253, 231, 37]], dtype=np.float64)
 
 
 class RecordPathError(SystemExit, ValueError):
@@ -180,109 +192,6 @@ def check_record_path(path: str | os.PathLike[str]) -> Path:
     if not existed:
         p.unlink(missing_ok=True)
     return p
-
-
-# ---------------------------------------------------------------------------------- grids
-def action_grid(grid: int, low: float = -1.0, high: float = 1.0) -> Array:
-    """The G cell centres low + (j + ½)(high − low)/G of one action coordinate, shape (G,)."""
-    return low + (np.arange(grid) + 0.5) * (high - low) / grid
-
-
-def action_slice_points(phi: Array, action_dim: int, grid: int, low: float = -1.0, high: float = 1.0) -> Array:
-    """Augmented points (φ(s), θ) of the action slice, shape (rows·G, len(φ) + d_a), row-major.
-
-    θ_0 runs along a row, θ_1 down the rows (rows = G, or 1 with θ_1 ≡ 0 when d_a = 1); the
-    other action coordinates are 0.
-    """
-    phi = np.asarray(phi, dtype=np.float64).reshape(-1)
-    c = action_grid(grid, low, high)
-    rows = c if action_dim >= 2 else np.zeros(1)
-    t1, t0 = np.meshgrid(rows, c, indexing="ij")
-    theta = np.zeros((t0.size, action_dim))
-    theta[:, 0] = t0.reshape(-1)
-    if action_dim >= 2:
-        theta[:, 1] = t1.reshape(-1)
-    return state_action_points(phi, theta)
-
-
-def action_slice_values(field: Any, phi: Array, action_dim: int, grid: int, low: float = -1.0,
-                        high: float = 1.0) -> Array:
-    """Q⁺ on the action slice as logged at ``action/heatmap``: float32, shape (G, G) (or (1, G))."""
-    Z = action_slice_points(phi, action_dim, grid, low, high)
-    rows = grid if action_dim >= 2 else 1
-    return np.asarray(field.value(Z), dtype=np.float64).reshape(rows, grid).astype(np.float32)
-
-
-def arena_layout(env: Any) -> ArenaLayout | None:
-    """The arena of a navigation env, ``env.unwrapped.task_info.arena`` (a typed
-    :class:`~grl_bench.envs.ArenaLayout`), or None when the task has none."""
-    info = getattr(getattr(env, "unwrapped", env), "task_info", None)
-    return info.arena if isinstance(info, TaskInfo) else None
-
-
-def arena_grid(layout: ArenaLayout, grid: int) -> tuple[Array, Array]:
-    """The (x, y) cell centres of a G×G grid over the arena's bounds, shapes (G,), (G,)."""
-    b = layout.bounds
-    return action_grid(grid, b.x_min, b.x_max), action_grid(grid, b.y_min, b.y_max)
-
-
-def _bounds(layout: ArenaLayout) -> tuple[float, float, float, float]:
-    """(x_min, y_min, x_max, y_max) of the arena's bounds."""
-    b = layout.bounds
-    return (b.x_min, b.y_min, b.x_max, b.y_max)
-
-
-def arena_slice_values(field: Any, features: Callable[[Array], Array], obs: Array, layout: ArenaLayout,
-                       actions: Array, grid: int) -> Array:
-    """max over ``actions`` of Q⁺ with the agent at each arena cell centre, float32 (G, G).
-
-    Pixel [i, j] is x = centre j, y = centre i of :func:`arena_grid`; the observation is ``obs``
-    with the agent moved there (its ``layout.position_obs_indices`` coordinates replaced).
-    For the ARD RBF kernel, k((φ, θ), z_i) = k_s(φ, φ_i) k_θ(θ, θ_i)/σ_f² factorises, so all
-    G²·|A| values cost about one G² evaluation: Q⁺ = m₀ + σ_f² (K_s ∘ α) K_θᵀ; other kernels
-    go through ``field.value``.
-    """
-    xs, ys = arena_grid(layout, grid)
-    yy, xx = np.meshgrid(ys, xs, indexing="ij")
-    xy = np.stack([xx.reshape(-1), yy.reshape(-1)], axis=1)
-    obs = np.asarray(obs, dtype=np.float64).reshape(-1)
-    batch = np.repeat(obs[None, :], xy.shape[0], axis=0)
-    batch[:, list(layout.position_obs_indices)] = xy
-    phi = np.asarray(features(batch), dtype=np.float64)
-    if phi.shape != (batch.shape[0], field.state_dim):
-        phi = np.stack([np.asarray(features(o), dtype=np.float64).reshape(-1) for o in batch])
-    actions = np.atleast_2d(np.asarray(actions, dtype=np.float64))
-    sd = field.state_dim
-    if isinstance(field.kernel, ARDRBFKernel) and field.size:
-        inv = np.exp(-field.kernel.log_lengthscales)
-        Zm = field.memory.Z
-        k_s = np.exp(-0.5 * sq_dist_rows(phi * inv[:sd], Zm[:, :sd] * inv[:sd]))
-        k_a = np.exp(-0.5 * sq_dist_rows(actions * inv[sd:], Zm[:, sd:] * inv[sd:]))
-        q = field.prior_mean + field.kernel.signal_variance * ((k_s * field.alpha) @ k_a.T)
-    else:
-        q = np.stack([field.value(np.hstack([phi, np.broadcast_to(a, (phi.shape[0], a.shape[0]))]))
-                      for a in actions], axis=1)
-    return q.max(axis=1).reshape(grid, grid).astype(np.float32)
-
-
-def value_colors(values: Array) -> Array:
-    """RGB uint8 colours (viridis) of ``values`` scaled to their own min…max, shape (n, 3)."""
-    v = np.asarray(values, dtype=np.float64).reshape(-1)
-    if v.size == 0:
-        return np.zeros((0, 3), dtype=np.uint8)
-    lo, hi = float(v.min()), float(v.max())
-    t = (v - lo) / (hi - lo) if hi > lo else np.full_like(v, 0.5)
-    x = np.linspace(0.0, 1.0, _VIRIDIS.shape[0])
-    return np.stack([np.interp(t, x, _VIRIDIS[:, c]) for c in range(3)], axis=1).round().astype(np.uint8)
-
-
-def _entity_name(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_\-]", "_", name) or "body"
-
-
-def _depth_range(img: Array) -> tuple[float, float]:
-    lo, hi = float(np.min(img)), float(np.max(img))
-    return (lo, hi) if hi > lo else (lo - 0.5, lo + 0.5)
 
 
 # ---------------------------------------------------------------------------------- recorder
@@ -324,6 +233,8 @@ class RerunRecorder:
         self.counts: dict[str, int] = {"heatmaps": 0, "chains": 0, "control_steps": 0, "frames": 0,
                                        "episodes": 0, "evaluations": 0}
         """Rows written per kind (for tests and reports)."""
+        self.world = RolloutLog(self.rec, self.counts)
+        """The rollout's logger (3-D view, the arena's geometry and path)."""
         self._ready = False
         self._closed = False
         self._layout: ArenaLayout | None = None
@@ -332,27 +243,17 @@ class RerunRecorder:
         self._env_steps = 0
         self._agent: Any = None
         self._train_env: Any = None
-        self._train_u: Any = None
-        self._poses: Callable[[], tuple[Array, Array]] = lambda: (np.zeros((0, 3)), np.zeros((0, 4)))
         self._last_obs: Array | None = None
         self._last_action: Array | None = None
         self._candidates: list[Any] = []
         self._new_episode = True
         self._capture_chain = True
-        self._episode_pos: list[Array] = []
-        self._body_names: list[str] | None = None
-        self._target_geoms: list[int] | None = None
-        self._last_static: dict[str, bytes] = {}
         self._render_ok = True
         self._notices: set[str] = set()
         self.series: set[str] = {"train/episode_return", "eval/normalised_score", "eval/mean_score"}
         """The time-series panels of the blueprint: a panel appears once its agent reports the quantity
         (no "td error" panel for the field policy gradient, no particles or chains for sac)."""
         # buffers sent with send_columns
-        self._st_t: list[int] = []
-        self._st_d: list[int] = []
-        self._st_pos: list[Array] = []
-        self._st_quat: list[Array] = []
         self._dec_t: list[int] = []
         self._dec_d: list[int] = []
         self._dec_td: list[float] = []
@@ -387,6 +288,7 @@ class RerunRecorder:
         # the chain that chose the next action: set by act(s') before update (or after a reset)
         self._candidates = [getattr(agent, "last_chain", None)]
         self._last_obs, self._last_action = obs, action
+        self.world.decision(env_steps, decision)
         if self.heatmap_every and decision % self.heatmap_every == 0:
             self._log_heatmaps(env, agent, obs, action)
         if self.render_every and decision % self.render_every == 0 and self._render_ok:
@@ -396,32 +298,24 @@ class RerunRecorder:
         """Buffer the bodies' poses; a new episode's target and first chain."""
         if env is not self._train_env:
             self._setup(env, None)
-            self._train_env, self._train_u = env, env.unwrapped
-            self._poses = pose_reader(self._train_u)
-        u = self._train_u
+            self._train_env = env
+            self.world.attach(env.unwrapped)
         self._env_steps = env_steps
         if self._capture_chain and self._agent is not None:
             self._candidates.append(getattr(self._agent, "last_chain", None))
             self._capture_chain = False
         if self._new_episode:
             self._new_episode = False
-            self._log_episode_start(u, env_steps)
-        if self._body_names is None:
-            return
-        pos, quat = self._poses()
-        self._st_t.append(env_steps)
-        self._st_d.append(self._decision + 1)
-        self._st_pos.append(pos)
-        self._st_quat.append(quat)
-        self._episode_pos.append(pos)
-        if len(self._st_t) >= self.flush_every:
+            self._log_episode_start(env_steps)
+        self.world.control_step(env_steps, self._decision + 1)
+        if self.world.buffered >= self.flush_every:
             self._flush()
 
     def on_episode_end(self, env_steps: int, episode_return: float) -> None:
         """Log the episode's return and trajectory; send the buffers."""
         self._set_time(env_steps, self._decision)
         self.rec.log("scalars/train/episode_return", rr.Scalars(float(episode_return)))
-        self._log_trajectory()
+        self.world.episode_end(env_steps, self._decision)
         self.counts["episodes"] += 1
         self._new_episode = True
         self._capture_chain = True
@@ -464,9 +358,7 @@ class RerunRecorder:
         if self._closed:
             return
         self._closed = True
-        if self._episode_pos:
-            self._set_time(self._env_steps, self._decision)
-            self._log_trajectory()
+        self.world.episode_end(self._env_steps, self._decision)  # the unfinished episode's path
         self._flush()
         if self._ready:  # one blueprint, with a panel for each quantity the agent reported
             self.rec.send_blueprint(self._blueprint())
@@ -483,15 +375,9 @@ class RerunRecorder:
         if info is not None:
             self._low, self._high = float(info.action_low), float(info.action_high)
         self._layout = arena_layout(env)
-        if hasattr(u, "body_poses"):
-            self._body_names = [_entity_name(n) for n in u.body_poses()[0]]
+        width = 0.0 if self._layout is None else self._layout.bounds.x_max - self._layout.bounds.x_min
+        self.world.setup(u, self._layout, width)
         rec = self.rec
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for name in self._body_names or []:
-            rec.log(f"world/bodies/{name}/marker", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.012,
-                                                               colors=[[230, 160, 60]]), static=True)
-        rec.log("world/trajectory", rr.LineStrips3D.from_fields(radii=0.003, colors=[[230, 160, 60]]), static=True)
-        rec.log("world/target", rr.Points3D.from_fields(radii=0.02, colors=[[200, 60, 60]]), static=True)
         c = (self._high - self._low) / self.grid
         rec.log("action/heatmap", rr.Transform3D(translation=[self._low, self._low, 0.0], scale=[c, c, 1.0]),
                 static=True)
@@ -510,8 +396,6 @@ class RerunRecorder:
                                                   scale=[(x1 - x0) / self.grid, (y1 - y0) / self.grid, 1.0]),
                     static=True)
             rec.log("arena/particles", rr.Points2D.from_fields(radii=0.01 * (x1 - x0), draw_order=10.0), static=True)
-            rec.log("arena/trajectory", rr.LineStrips2D.from_fields(radii=0.004 * (x1 - x0), draw_order=20.0,
-                                                                    colors=[[230, 160, 60]]), static=True)
 
     def _has(self, series: str) -> None:
         """The agent has this quantity: its panel goes into the blueprint, sent when the file closes."""
@@ -530,8 +414,14 @@ class RerunRecorder:
                   for p in SERIES if p in self.series]
         if "field" in self.series:
             series.append(rrb.TimeSeriesView(origin="scalars/field", name="field: scale (lengthscales, m₀)"))
+        extent = scene_extent(*self.world.scene.values())
+        eye = None
+        if extent is not None:  # look down on the floor and walls at 45°, from the −y side
+            centre, radius = extent
+            eye = rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + radius * np.array([0.0, -1.0, 1.0]),
+                                    look_target=centre, eye_up=[0.0, 0.0, 1.0])
         return rrb.Blueprint(
-            rrb.Horizontal(rrb.Vertical(*left), rrb.Spatial3DView(origin="world", name="rollout"),
+            rrb.Horizontal(rrb.Vertical(*left), rrb.Spatial3DView(origin="world", name="rollout", eye_controls=eye),
                            rrb.Vertical(*series), column_shares=[2, 2, 1]),
             rrb.TimePanel(timeline="env_steps"),
             collapse_panels=False,
@@ -616,70 +506,14 @@ class RerunRecorder:
         self.rec.log("camera/frame", rr.Image(np.asarray(frame)))
         self.counts["frames"] += 1
 
-    def _log_episode_start(self, u: Any, env_steps: int) -> None:
+    def _log_episode_start(self, env_steps: int) -> None:
         self._set_time(env_steps, self._decision + 1)
-        target = self._targets(u)
-        if target is not None:
-            self.rec.log("world/target", rr.Points3D(target))
-        if self._layout is None:
-            return
-        # the task may hand over a new TaskInfo (and arena) with an episode; the view's bounds
-        # stay those of the first
-        lay = self._layout = arena_layout(u) or self._layout
-        x0, y0, x1, y1 = _bounds(lay)
-        self._log_changed("arena/bounds", np.array(_bounds(lay)), lambda: rr.LineStrips2D(
-            [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]], colors=[[200, 200, 200]], radii=0.003 * (x1 - x0)))
-        rects = lay.rectangles()  # the walls and the obstacles
-        centres = np.array([r.centre for r in rects], dtype=np.float64).reshape(-1, 2)
-        half_sizes = np.array([r.half_size for r in rects], dtype=np.float64).reshape(-1, 2)
-        self._log_changed("arena/obstacles", np.concatenate([centres, half_sizes]), lambda: rr.Boxes2D(
-            centers=centres, half_sizes=half_sizes, colors=[[120, 120, 130]], draw_order=5.0))
-        flag, r = lay.flag, lay.flag_radius
-        self._log_changed("arena/flag", np.append(flag, r), lambda: rr.Points2D(
-            [flag], radii=r, colors=[[220, 50, 50]], draw_order=30.0))
-
-    def _log_changed(self, path: str, key: Array, make: Callable[[], Any]) -> None:
-        b = np.asarray(key, dtype=np.float64).tobytes()
-        if self._last_static.get(path) != b:
-            self._last_static[path] = b
-            self.rec.log(path, make())
-
-    def _targets(self, u: Any) -> Array | None:
-        flag = getattr(u, "flag_position", None)
-        if flag is not None:
-            p = np.asarray(flag() if callable(flag) else flag, dtype=np.float64).reshape(-1)
-            return np.append(p[:3], np.zeros(max(0, 3 - p.shape[0])))[None, :]
-        physics = getattr(u, "physics", None)
-        if physics is None:
-            return None
-        if self._target_geoms is None:
-            m = physics.model
-            names = [m.id2name(i, "geom") or "" for i in range(m.ngeom)]
-            self._target_geoms = [i for i, n in enumerate(names) if n.startswith(("target", "flag"))]
-        if not self._target_geoms:
-            return None
-        return np.array(physics.data.geom_xpos[self._target_geoms], dtype=np.float64)
-
-    def _log_trajectory(self) -> None:
-        if not self._episode_pos:
-            return
-        pos = np.stack(self._episode_pos)  # (T, n_bodies, 3)
-        self._episode_pos = []
-        self.rec.log("world/trajectory", rr.LineStrips3D([pos[:, b] for b in range(pos.shape[1])]))
-        if self._layout is not None:
-            self.rec.log("arena/trajectory", rr.LineStrips2D([pos[:, 0, :2]]))
+        self.world.episode_start(env_steps, self._decision + 1)
+        self._layout = self.world.layout
 
     def _flush(self) -> None:
         rec = self.rec
-        if self._st_t:
-            idx = [rr.TimeColumn("env_steps", sequence=self._st_t), rr.TimeColumn("decision", sequence=self._st_d)]
-            self.counts["control_steps"] += len(self._st_t)
-            pos = np.stack(self._st_pos)
-            quat = np.stack(self._st_quat)[..., [1, 2, 3, 0]]  # MuJoCo wxyz -> rerun xyzw
-            for b, name in enumerate(self._body_names or []):
-                rec.send_columns(f"world/bodies/{name}", indexes=idx,
-                                 columns=rr.Transform3D.columns(translation=pos[:, b], quaternion=quat[:, b]))
-            self._st_t, self._st_d, self._st_pos, self._st_quat = [], [], [], []
+        self.world.flush()
         if self._dec_t:
             idx = [rr.TimeColumn("env_steps", sequence=self._dec_t), rr.TimeColumn("decision", sequence=self._dec_d)]
             td = np.asarray(self._dec_td)
@@ -715,33 +549,6 @@ class RerunRecorder:
             rec.send_columns("scalars/train/langevin_acceptance", indexes=idx,
                              columns=rr.Scalars.columns(scalars=np.asarray(self._ch_acc)))
             self._ch_t, self._ch_d, self._ch_pts, self._ch_acc = [], [], [], []
-
-
-def pose_reader(u: Any) -> Callable[[], tuple[Array, Array]]:
-    """A function returning fresh copies of (xpos (n, 3), xquat (n, 4) wxyz) of ``u.body_poses()``'s bodies.
-
-    When ``u`` has a dm_control ``physics`` whose bodies of those names give exactly what
-    ``body_poses()`` gives (checked here), they are read from MuJoCo's data by index — the same
-    numbers without the per-call name lookups; otherwise ``body_poses()`` is called.
-    """
-    if not hasattr(u, "body_poses"):
-        return lambda: (np.zeros((0, 3)), np.zeros((0, 4)))
-
-    def slow() -> tuple[Array, Array]:
-        _, xpos, xquat = u.body_poses()
-        return np.array(xpos, dtype=np.float64), np.array(xquat, dtype=np.float64)
-
-    names, xpos, xquat = u.body_poses()
-    physics = getattr(u, "physics", None)
-    try:
-        ids = np.array([physics.model.name2id(n, "body") for n in names], dtype=np.int64)  # type: ignore[union-attr]
-        data = physics.data  # type: ignore[union-attr]
-        same = np.array_equal(data.xpos[ids], xpos) and np.array_equal(data.xquat[ids], xquat)
-    except Exception:  # noqa: BLE001 — no usable physics: use the env's accessor
-        return slow
-    if not same:
-        return slow
-    return lambda: (data.xpos[ids], data.xquat[ids])  # fancy indexing copies
 
 
 def _holds(chain: Any, action: Array) -> bool:
