@@ -176,7 +176,7 @@ def _cmd_references(args: argparse.Namespace) -> int:
     from grl_bench.harness.references import REFERENCES_PATH, measure_references
 
     ids = args.tasks or sorted(task_registry()) + listed_external_ids()
-    refs = measure_references(ids, episodes=args.episodes, seed=args.seed)
+    refs = measure_references(ids, repeats=args.repeats, seed=args.seed, starts=args.starts)
     for tid in ids:
         e = refs[tid]
         top = e.get("top")
@@ -309,8 +309,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("references", help="measure random/oracle reference scores into grl_bench/references.json")
     s.add_argument("--tasks", nargs="*", default=None, help="task ids (default: every own and listed external id)")
-    s.add_argument("--episodes", type=int, default=20, help="evaluation episodes per policy (default 20)")
-    s.add_argument("--seed", type=int, default=12345, help="seed of the evaluation episodes (default 12345)")
+    s.add_argument("--repeats", type=int, default=20,
+                   help="plays of each fixed evaluation start by the random policy (default 20; the oracle: 2)")
+    s.add_argument("--starts", type=int, default=10,
+                   help="fixed evaluation starts measured (default 10, the most episodes any suite evaluates)")
+    s.add_argument("--seed", type=int, default=12345, help="seed of the first random policy (default 12345)")
     s.set_defaults(fn=_cmd_references)
 
     s = sub.add_parser("bench", help="run a sweep suite (resumable) with a local pool or Ray")

@@ -1,8 +1,11 @@
 """Greedy evaluation: what the runner's learning curve and the measured references share.
 
-* :func:`evaluate` plays greedy episodes; episode i resets with seed ``seed + i``, so every
-  evaluation of a run (and every reference measurement) sees the same start states. The
-  agent's generator is restored afterwards, so evaluating never changes training.
+* :func:`evaluate` plays greedy episodes; episode i resets with seed ``seed + i``. The runner
+  and the reference measurement both pass :data:`EVAL_START_SEED`, so episode i of every
+  evaluation of every run (any run seed) and of every reference measurement starts from the same
+  state: **the fixed evaluation starts**. Scores of two runs then differ by what the agents do, not
+  by where their episodes began, and the random reference is measured on the episodes it
+  normalises. The agent's generator is restored afterwards, so evaluating never changes training.
 * :func:`episode_score` is the return, or SPL for navigation (S · ℓ / max(p, ℓ) from the
   env's ``info``).
 * :func:`checked_action` turns an agent's action into a float64 vector, or a ValueError
@@ -17,6 +20,9 @@ import numpy as np
 
 from grl_bench.agent import Agent
 from grl_bench.envs import task_info
+
+EVAL_START_SEED = 1_000_003
+"""Reset seed of evaluation episode 0 (episode i: this + i), the same for every run and reference."""
 
 
 def episode_score(kind: str, episode_return: float, info: dict[str, Any]) -> float:

@@ -16,8 +16,10 @@ Rules chosen here:
   [0, 1] for own tasks); the *return* reported is the plain sum of control-step rewards.
 * **Seeds**: ``numpy.random.SeedSequence(seed).spawn(3)`` gives the train env, the eval env
   and the agent their own streams. The agent's generator is restored after each evaluation,
-  so the evaluation schedule never changes the training run. Evaluation episode i always resets with the same seed,
-  so checkpoints are compared on the same start states.
+  so the evaluation schedule never changes the training run. Evaluation episode i resets with
+  seed ``EVAL_START_SEED + i`` in every run, whatever its seed (the fixed evaluation starts of
+  grl_bench.harness.evaluation), so checkpoints, seeds and agents are compared on the same start
+  states, the ones the random and oracle references are measured on.
 * **Score**: the episode return, or SPL for navigation (S · ℓ / max(p, ℓ) from the env's
   ``info``); normalised by the measured random/top references (grl_bench.harness.references).
   Evaluation itself (greedy episodes, the score, the action check) is grl_bench.harness.evaluation.
@@ -38,7 +40,7 @@ import numpy as np
 
 from grl_bench.agent import Agent, make_agent
 from grl_bench.envs import make_env, task_info, task_spec
-from grl_bench.harness.evaluation import checked_action, episode_score, evaluate  # noqa: F401  (episode_score re-exported)
+from grl_bench.harness.evaluation import EVAL_START_SEED, checked_action, episode_score, evaluate  # noqa: F401  (episode_score re-exported)
 from grl_bench.harness.provenance import Provenance, source_digest
 from grl_bench.harness.references import normalise, reference_pair  # noqa: F401  (re-exported for tests)
 from grl_bench.harness.results import (  # noqa: F401  (RESULT_SCHEMA, load_result re-exported)
@@ -101,11 +103,11 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     provenance = Provenance.capture(digest)
     spec = task_spec(cfg.task)
     repeat = cfg.action_repeat or spec.default_action_repeat
-    env_ss, eval_ss, agent_ss = np.random.SeedSequence(cfg.seed).spawn(3)
+    # three children as before the fixed evaluation starts, so the train env and the agent keep their streams
+    env_ss, _unused_eval_ss, agent_ss = np.random.SeedSequence(cfg.seed).spawn(3)
     env = make_env(cfg.task)
     eval_env = make_env(cfg.task)
     env_seed = int(env_ss.generate_state(1)[0])
-    eval_seed = int(eval_ss.generate_state(1)[0])
     agent = make_agent(cfg.agent, env, seed=int(agent_ss.generate_state(1)[0]), overrides=cfg.agent_options)
     env.action_space.seed(env_seed)
     agent.set_budget(-(-cfg.steps // repeat))
@@ -126,9 +128,9 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     def do_eval() -> None:
         nonlocal t_eval
         te = time.perf_counter()
-        ev = evaluate(agent, eval_env, cfg.eval_episodes, repeat, eval_seed, cfg.max_eval_steps)
+        ev = evaluate(agent, eval_env, cfg.eval_episodes, repeat, EVAL_START_SEED, cfg.max_eval_steps)
         mean_score = float(np.mean(ev["scores"]))
-        norm = normalise(cfg.task, mean_score)
+        norm = normalise(cfg.task, mean_score, episodes=cfg.eval_episodes)
         curve.append(Evaluation(env_steps=env_steps, decisions=decisions, eval_returns=tuple(ev["returns"]),
                                 eval_scores=tuple(ev["scores"]), eval_successes=tuple(ev["successes"]),
                                 mean_score=mean_score, normalised_score=norm, particles=agent.particle_count,
