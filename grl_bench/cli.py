@@ -309,8 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("references", help="measure random/oracle reference scores into grl_bench/references.json")
     s.add_argument("--tasks", nargs="*", default=None, help="task ids (default: every own and listed external id)")
-    s.add_argument("--repeats", type=int, default=20,
-                   help="plays of each fixed evaluation start by the random policy (default 20; the oracle: 2)")
+    s.add_argument("--repeats", type=int, default=50,
+                   help="plays of each fixed evaluation start by the random policy (default 50; the oracle: 2)")
     s.add_argument("--starts", type=int, default=10,
                    help="fixed evaluation starts measured (default 10, the most episodes any suite evaluates)")
     s.add_argument("--seed", type=int, default=12345, help="seed of the first random policy (default 12345)")

@@ -88,16 +88,20 @@ def _per_start(name: str, env: Any, starts: int, repeats: int, repeat: int, seed
     episode_means = S.mean(axis=1)  # one evaluation of ``starts`` episodes, per repeat
     return {"mean": float(S.mean()), "std": float(S.std()), "mean_return": float(R.mean()),
             "per_start": [float(x) for x in S.mean(axis=0)],
+            "per_start_sd": [float(x) for x in S.std(axis=0, ddof=1)] if repeats > 1 else [0.0] * starts,
             "sd_of_an_evaluation": float(episode_means.std(ddof=1)) if repeats > 1 else 0.0,
             "repeats": repeats}
 
 
-def measure_references(task_ids: list[str], repeats: int = 20, seed: int = 12345, starts: int = STARTS,
+def measure_references(task_ids: list[str], repeats: int = 50, seed: int = 12345, starts: int = STARTS,
                        path: Path = REFERENCES_PATH) -> dict[str, Any]:
     """Measure random and oracle scores of ``task_ids`` on the fixed evaluation starts and merge them into ``path``.
 
     ``random`` plays each of the ``starts`` starts ``repeats`` times; ``oracle``, whose only
-    randomness is its rounding, plays them twice.
+    randomness is its rounding, plays them twice. A random episode's score can be bimodal (a random
+    walk that meets the target or not: on PointMass-d2 its sd is up to a quarter of the
+    random→oracle range), so 50 repeats keep the standard error of the mean over the first five
+    starts at about 0.015 of that range.
     """
     from grl_bench.envs import make_env, task_spec
     from grl_bench.harness.evaluation import EVAL_START_SEED
