@@ -75,13 +75,12 @@ def test_sarsa_order_next_action_chosen_before_update(monkeypatch: pytest.Monkey
     assert calls.count("update") == 10
 
 
-def test_normalised_score_uses_references() -> None:
+def test_normalised_score_uses_references_of_the_runs_own_starts() -> None:
     res = run(_cfg(agent="oracle", steps=16, eval_every=16, max_eval_steps=None))
-    assert res.final.normalised_score == pytest.approx(
-        (res.final.mean_score - runner.reference_pair(TASK)[0])  # type: ignore[attr-defined]
-        / (runner.reference_pair(TASK)[1] - runner.reference_pair(TASK)[0]),  # type: ignore[attr-defined]
-    )
-    assert res.final.normalised_score > 0.9, "the oracle scores near 1 by construction"
+    lo, hi = runner.reference_pair(TASK, res.config.eval_episodes)  # type: ignore[attr-defined,misc]
+    assert res.final.normalised_score == pytest.approx((res.final.mean_score - lo) / (hi - lo))
+    # the oracle is scored on the starts its reference was measured on, so it scores 1
+    assert res.final.normalised_score == pytest.approx(1.0, abs=0.02)
 
 
 def test_load_result_rejects_foreign_files(tmp_path: Path) -> None:
