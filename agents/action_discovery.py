@@ -30,10 +30,9 @@ Rules the chapter leaves open, chosen here:
   only through them (and through eviction of old particles).
 * **Greedy evaluation** before the first discovery is Langevin's (as ``continuous_rf_sarsa``);
   after it, the argmax over A.
-* **No ARD by default** (``ard_every=0``; the critic's option stays available): on
-  PointMass-d2 the critic's ARD collapsed the lengthscales to their lower bound and the
-  normalised score at 20k env steps fell from 0.68 / 0.44 / 0.60 (seeds 0–2, no ARD) to
-  0.31 / 0.07 / 0.41.
+* **No ARD by default** (``ard_every=0``; the critic's option stays available): the
+  critic's ARD collapsed the lengthscales to their lower bound and the score fell (measured:
+  docs/agent_notes.md#action_discovery).
 * T and ε of the Boltzmann law are fixed (no annealing).
 * The chapter-literal variant: grl_bench.parts.critic.SEED_PRESET (online, 1-step) with
   ``explore_hold_prob=0``, ``discrete_hold_prob=0`` and ``n_actions=10``.

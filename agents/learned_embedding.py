@@ -44,10 +44,9 @@ Rules the chapter leaves open, chosen here:
   lesson 4) in primitive form — with probability ``explore_hold_prob`` per training
   decision a uniformly random primitive is held for ``explore_hold_decisions`` decisions
   (0 turns it off and leaves the chapter's Boltzmann policy alone).
-* **No ARD by default** (``ard_every=0``; the critic's option stays available): on
-  PointMass-d2 the first ARD fit took every lengthscale to the lower bound 0.05 and σ_f² to
-  ~400, the memory then filled (1000 particles, 5–10× slower) and the normalised score at
-  20k env steps fell from 0.74 / 0.21 / 0.60 (seeds 0–2, no ARD) to −0.03 / 0.16 / 0.07.
+* **No ARD by default** (``ard_every=0``; the critic's option stays available): the first
+  ARD fit took every lengthscale to its lower bound, the memory then filled (slower) and the
+  score fell (measured: docs/agent_notes.md#learned_embedding).
 * T and ε are fixed (no annealing); the embedding keeps training for the whole run.
 * The chapter-literal variant: grl_bench.parts.critic.SEED_PRESET (online, 1-step) with
   ``explore_hold_prob=0``.
@@ -83,7 +82,8 @@ class LearnedEmbeddingConfig(AgentConfig):
 
     critic: FieldConfig = part(FieldConfig)
     """The particle critic over (φ(s), f_ψ(a)) (ARD off, the critic's default: it took every
-    lengthscale to its lower bound at the first fit on PointMass-d2; module docstring)."""
+    lengthscale to its lower bound at the first fit; module docstring, measured:
+    docs/agent_notes.md#learned_embedding)."""
     embedding_dim: int = param(3, ge=1)
     """d_e, the dimension of the embedding f_ψ (points on the unit sphere of ℝ^{d_e})."""
     temperature: float = param(0.1, gt=0)

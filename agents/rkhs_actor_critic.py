@@ -19,9 +19,9 @@ Rules the chapter leaves open, chosen here:
   (§3.2, A_t = Q⁺(s_t, θ_t) − V(s_t), V = E_π Q⁺). ``"td"``: A = δ, the simplification of the
   chapter's pseudocode (§3.3), kept for the chapter-literal preset. With a *Q* critic δ is not an
   advantage: at the critic's fixed point E[δ | s, θ] = 0 for every θ, so δ carries only the
-  critic's lag (MemoryUpdate moves values by η < 1). Measured on PointMass-d2 (seed 1, 20k
-  env steps, ARD off, β = 0.002, greedy score every 2 episodes): "td" 60 → 783 → 60,
-  swinging; "q_minus_v" 244 → 635 … 788, steady. ``"expected"``: the same advantage averaged over the fresh samples
+  critic's lag (MemoryUpdate moves values by η < 1), and the greedy score under "td" swung
+  where "q_minus_v" climbed steadily (measured: docs/agent_notes.md#rkhs_actor_critic).
+  ``"expected"``: the same advantage averaged over the fresh samples
   (grl_bench.parts.actor.actor_gradient), lower variance but σ fell to the floor faster.
 * **Exploration** is the actor's σ, floored at σ_min = 0.3 (``std_min``; greedy evaluation
   uses the mean, so a high floor costs training reward only). With the ``q_minus_v``
@@ -30,10 +30,8 @@ Rules the chapter leaves open, chosen here:
   policy freeze. Option: the held random actions of the prototype (docs/design.md §9;
   ``explore_hold_prob``, default 0); the actor did not draw those, so at such decisions its
   update is the ``"expected"`` gradient at s (fresh actor samples scored by the critic),
-  never the score of the held action. Measured (greedy return, best of the evaluations at
-  1/3, 2/3 and all of the budget, mean of seeds 0–2): PointMass-d2 at 15k env steps — σ_min
-  0.3: 811, σ_min 0.2: 776, σ_min 0.2 with held actions (p = 0.1): 636; Navigation-Polar at
-  3k — σ_min 0.3: 50, 0.2: 46, 0.2 with held actions: 24 (random: 222 and 10).
+  never the score of the held action. σ_min = 0.3 without held actions scored best on
+  PointMass-d2 and Navigation-Polar (measured: docs/agent_notes.md#rkhs_actor_critic).
 * **Step rule**: Adam with step β (``actor_lr``); ``optimizer="sgd"`` gives the chapter's plain
   φ ← φ + β g. The actor update uses δ computed before the critic's MemoryUpdate.
 * **Warm-up**: the actor is not updated for the first ``actor_warmup`` decisions, while
@@ -41,10 +39,9 @@ Rules the chapter leaves open, chosen here:
 * **Greedy** evaluation acts with the mean μ_φ(s) (no sampling).
 * The critic's options (target clipping, n-step replay) as in grl_bench.parts.critic; replay
   trains the critic only (the actor's score function needs on-policy samples). **ARD is off**
-  by default (``ard_every=0``): on PointMass-d2 every ARD refit of the critic under this actor
-  went degenerate (ℓ → 0.05 with σ_f² ≈ 170, or ℓ → 20 with σ_f² ≈ 0.06 once the actor
-  concentrated its actions) and the greedy score fell from ~600–800 to ~60; without it the
-  same run kept climbing.
+  by default (``ard_every=0``): every ARD refit of the critic under this actor went
+  degenerate (lengthscales to a bound) and the greedy score collapsed, while without it the
+  same run kept climbing (measured: docs/agent_notes.md#rkhs_actor_critic).
 """
 
 from __future__ import annotations
@@ -69,7 +66,7 @@ class RKHSActorCriticConfig(AgentConfig):
 
     critic: FieldConfig = part(FieldConfig)
     """The particle critic (ARD off, the critic's default: ARD refits wrecked the actor's critic;
-    module docstring)."""
+    module docstring, measured: docs/agent_notes.md#rkhs_actor_critic)."""
     actor: ActorConfig = part(ActorConfig)
     """The Gaussian actor and its update."""
     explore: ExploreConfig = part(ExploreConfig, explore_hold_prob=0.0)

@@ -20,11 +20,9 @@ Rules the chapter leaves open, chosen here:
   (the chapter's 100/200 episodes are far beyond a short benchmark budget). Defaults 4 and 8,
   so a run of 8 episodes passes through all three stages: 8000 env steps on point mass or
   reacher (1000 control steps per episode), 1200 decisions on navigation (150 per episode).
-  Measured with the greedy return (best of the evaluations at 1/3, 2/3 and all of the
-  budget, mean of seeds 0–2): boundaries 3/6 with the actor's 64 Fourier features of ℓ = 3
-  scored 701 on PointMass-d2 (15k env steps) and 40 on Navigation-Polar (3k); 4/8 with 128
-  features of ℓ = 2 scored 726 and 61. On Navigation-Polar stage 1 alone (Langevin) scored
-  84 and stages 1–2 alone 76: over 3k env steps the actor stage does not pay for itself yet.
+  4/8 with the actor's 128 Fourier features of ℓ = 2 beat 3/6 with 64 of ℓ = 3 on both
+  PointMass-d2 and Navigation-Polar; on short navigation budgets the actor stage does not
+  yet pay for itself (measured: docs/agent_notes.md#staged_hybrid).
 * **Actor initialisation** (``init_actor="regress"``): on entering stage 3 the actor's mean
   is fitted by ridge regression (GaussianActor.fit_mean) to the greedy discovered action
   argmax_a Q⁺(s, a) at up to ``regress_states`` particle states of Ω, so exploitation starts
@@ -35,9 +33,9 @@ Rules the chapter leaves open, chosen here:
 * **Greedy** evaluation follows the current stage: Langevin's greedy mode, argmax over the
   discovered set, the actor's mean.
 * The critic's options (target clipping, n-step replay) as in grl_bench.parts.critic. **ARD is off**
-  by default (``ard_every=0``): on PointMass-d2 at 20k env steps the hybrid scored 0.24 and
-  0.01 (normalised, seeds 0 and 1) with ARD every 500 updates and 0.34 and 0.84 without, and
-  ARD's refits wrecked the rkhs_actor_critic's critic the same way.
+  by default (``ard_every=0``): ARD's refits on the bootstrapped TD targets lowered the
+  hybrid's score, as they wrecked the rkhs_actor_critic's critic (measured:
+  docs/agent_notes.md#staged_hybrid).
 """
 
 from __future__ import annotations

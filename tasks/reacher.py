@@ -32,9 +32,9 @@ margin shapes the reward so that the d_a axis measures action inference, not a
 needle-in-a-haystack search (docs/design.md §9, lesson 4): the reward is ≥ 0.1 within
 0.12 m of the target, about half the workspace's radius, so a fingertip sweeping its
 half of the workspace feels a gradient. It is not wider because a wider margin pays
-for doing nothing: with margin L = 0.21 m a random or motionless arm earns 40–65% of
-the oracle's return, with 0.1 m 12–30% (random ≈ 155–240, oracle ≈ 985–995 per
-episode). No control cost; ``info`` carries the distance.
+for doing nothing: a random or motionless arm earns a larger share of the oracle's
+return (measured: docs/agent_notes.md#reacher). No control cost; ``info`` carries the
+distance.
 
 Start: every joint angle uniform in [−π, π), velocities 0; target at a radius uniform
 in [0.05, 0.19] m (the annulus of dm_control's reacher, its outer edge L − 0.02 so the

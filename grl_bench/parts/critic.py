@@ -20,10 +20,9 @@ chapter-literal preset turns the optional ones off):
   particles, noise σ_n² held fixed (a fitted σ_n² fell to where bootstrapping diverged).
   **Off by default**: fitted to the particles' TD targets — non-stationary, bootstrapped
   values, not samples of a fixed function — the marginal likelihood drove the lengthscales
-  to their lower bound and σ_f² up. Measured on PointMass-d2, continuous_rf_sarsa, 15k env
-  steps, seeds 0/1: normalised 0.77/0.68 without ARD, 0.53/0.05 with ARD every 500 updates,
-  0.05/0.25 with ARD bounded to ℓ ≥ 0.5, σ_f² ≤ 100. The task-supplied observation scales
-  set the resolution instead (docs/design.md §9, lesson 1). The chapter-literal preset turns ARD on.
+  to their lower bound and σ_f² up, and the score fell, bounded or not (measured:
+  docs/agent_notes.md#critic). The task-supplied observation scales set the resolution
+  instead (docs/design.md §9, lesson 1). The chapter-literal preset turns ARD on.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ periodically. Rules the chapter leaves open, fixed here:
   covering the explored θ. The paper calls f < 0.85 structure; we require 0.5, because
   uniformly spread θ in a square already give f(4) ≈ 0.85 (the four quadrants) and a
   four-action set is too coarse to control with, while well-separated clusters give
-  f(k) ≲ 0.25 (measured: clusters of std 0.03 at least 0.4 apart, d = 2, 4, 8).
+  f(k) ≲ 0.25 (measured: docs/agent_notes.md#discovery).
   Ties in f go to the smaller K. S_{K−1} = 0 (all points on K−1 centres) ends the search.
 """
 
