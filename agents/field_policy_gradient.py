@@ -212,10 +212,15 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         del self.traj_z[:B], self.traj_r[:B]
         A = self._advantages(Z[:, : self.obs_dim], R)
         inserted = 0
+        f = self.field
         for z in Z:  # support: the GP's own mean at a new point leaves Q⁺ unchanged
-            a = self.field.association(z)
-            if a.size == 0 or a.max() < cfg.critic.tau:
-                self.field.insert(z, float(self.field.value(z)[0]))
+            if f.size == 0:
+                f.insert(z, f.prior_mean)
+                inserted += 1
+                continue
+            k = f.cross_kernel(z)[0]  # one kernel row gives both the association and Q⁺(z)
+            if (k / f.kernel.signal_variance).max() < cfg.critic.tau:
+                f.insert(z, float(f.prior_mean + k @ f.alpha))
                 inserted += 1
         ds = self.obs_dim
         samples = sample_energy_policy(self.field, Z[:, :ds], self.policy.sampler, cfg.score_chains, self.rng,
@@ -224,7 +229,7 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         grad = weighted_score_gradient(self.field, Z, augment(Z[:, :ds], samples), A / B, lam)
         dq = cfg.pg_lr * grad
         scale = 1.0
-        d_energy = np.abs(self.field.kernel(Z, self.field.memory.Z) @ self.field.precision_matvec(dq))
+        d_energy = np.abs(self.field.cross_kernel(Z) @ self.field.precision_matvec(dq))
         if d_energy.max() > cfg.max_energy_step * lam:
             scale = cfg.max_energy_step * lam / d_energy.max()
         dq *= scale

@@ -54,7 +54,7 @@ import numpy as np
 
 from grl_bench.config import param
 from grl_bench.field.kernel import ARDRBFKernel, Array
-from grl_bench.field.maximise import batched_value_and_grad
+from grl_bench.field.maximise import field_value_and_grad
 from grl_bench.parts.dynamics_model import DynamicsModel
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
@@ -113,7 +113,7 @@ class RFDyna(LangevinAgent[RFDynaConfig]):
         B, C = phi_states.shape[0], self.config.langevin.n_chains
         low, high = self.info.action_low, self.info.action_high
         theta0 = self.rng.uniform(low, high, (B * C, self.action_dim))
-        vg = batched_value_and_grad(self.critic.field.value_and_action_gradient, phi_states, C)
+        vg = field_value_and_grad(self.critic.field, phi_states)
         final = self.policy.sampler.sample(vg, theta0, self.rng).final.reshape(B, C, self.action_dim)
         return final[np.arange(B), self.rng.integers(C, size=B)]
 

@@ -58,7 +58,7 @@ import numpy as np
 from grl_bench.config import param
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinSampler
-from grl_bench.field.maximise import batched_value_and_grad, best_per_problem, maximise_field_batch
+from grl_bench.field.maximise import best_per_problem, field_value_and_grad, maximise_field_batch
 from grl_bench.parts.critic import FieldCritic, TransitionReplay
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
@@ -119,8 +119,8 @@ class RFQLearning(LangevinAgent[RFQLearningConfig]):
 
     def make_critic(self) -> FieldCritic:
         """The field critic without its own (SARSA) replay: replay here recomputes max targets."""
-        critic = self.config.critic.replace(replay_per_step=0)
-        return FieldCritic(self.obs_dim, self.action_dim, critic, self.rng, self.info.reward_dims)
+        return FieldCritic(self.obs_dim, self.action_dim, self.config.critic.replace(replay_per_step=0), self.rng,
+                           self.info.reward_dims)
 
     # ------------------------------------------------------------------ the max
     def max_value(self, phi_states: Array, extra_starts: Array | None = None) -> tuple[Array, Array]:
@@ -136,7 +136,7 @@ class RFQLearning(LangevinAgent[RFQLearningConfig]):
         if extra_starts is not None:
             starts = np.concatenate([np.atleast_2d(extra_starts)[:, None, :], starts], axis=1)
         C = starts.shape[1]
-        vg = batched_value_and_grad(self.critic.field.value_and_action_gradient, phi_states, C)
+        vg = field_value_and_grad(self.critic.field, phi_states)
         if cfg.max_method == "ascent":
             return maximise_field_batch(vg, starts, cfg.max_steps, cfg.max_step_size, low, high,
                                         cfg.max_backtracking)

@@ -178,11 +178,7 @@ class SuccessorFeatureCritic:
     def value_and_grad_fn(self, phi_s: Array) -> ValueAndGrad:
         """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler."""
 
-        def f(theta: Array) -> tuple[Array, Array]:
-            Z = state_action_points(phi_s, theta)
-            return self.value_and_action_gradient(Z)
-
-        return f
+        return self.psi.weighted_value_and_grad_at(phi_s, self.w)
 
     # ------------------------------------------------------------------ reward weights
     def observe_reward(self, feature_state: Array, r: float) -> None:
@@ -225,8 +221,14 @@ class SuccessorFeatureCritic:
 
     def reinforce(self, z: Array, target: Array) -> Array:
         """MemoryUpdate of ψ with the particle (z, target); returns the vector TD error δ."""
-        delta = target - self.psi.predict(z)[0]
-        report = self.psi.memory_update(z, target, self.config.critic.tau, self.config.critic.eta, delta)
+        psi = self.psi
+        if psi.size:  # one kernel row gives both ψ(z) and the association
+            k = psi.structure.cross_kernel(z)[0]
+            delta = target - (psi.prior_mean + k @ psi.coefficients)
+            a = k / psi.kernel.signal_variance
+        else:
+            delta, a = target - psi.predict(z)[0], None
+        report = psi.memory_update(z, target, self.config.critic.tau, self.config.critic.eta, delta, a)
         self.inserts += report.kind == "insert"
         return delta
 

@@ -28,6 +28,16 @@ Rules chosen here (the chapter names the method only):
 
 The Langevin half of §7.1 (low-temperature sampling, best chain point) is
 :class:`grl_bench.field.langevin.LangevinSampler` plus :func:`best_per_problem`.
+
+**Evaluation at fixed states.** Every chain of a max (or of a Langevin sampler) keeps its state
+φ(s_b) and moves only θ, and the product RBF splits over the two blocks:
+
+    Q⁺(s_b, θ) = m₀ + Σ_i c_i exp(−½‖(s_b − s_i)/ℓ_s‖²) exp(−½‖(θ − θ_i)/ℓ_a‖²),   c_i = σ_f² α_i
+
+so :func:`field_value_and_grad` computes the state factor and its ‖θ_i/ℓ_a‖² term once per
+(state, particle) pair, and each evaluation costs one d_a-wide matrix product, one exp and
+one d_a-wide product for the gradient — the same sums as
+ReinforcementField.value_and_action_gradient, in another order (equal to round-off).
 """
 
 from __future__ import annotations
@@ -36,8 +46,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from grl_bench.field.kernel import Array
+from grl_bench.field.kernel import ARDRBFKernel, Array
 from grl_bench.field.langevin import ValueAndGrad
+from grl_bench.field.reinforcement_field import ReinforcementField
 
 ARMIJO_C = 1e-4
 
@@ -55,6 +66,72 @@ def batched_value_and_grad(field_value_and_grad: FieldValueAndGrad, phi_states: 
 
     def f(theta: Array) -> tuple[Array, Array]:
         return field_value_and_grad(np.hstack([phi, theta]))
+
+    return f
+
+
+def product_kernel_value_and_grad(kernel: ARDRBFKernel, points: Array, coef: Array, state_dim: int,
+                                  prior_mean: float, phi_states: Array, scaled_points: Array | None = None
+                                  ) -> ValueAndGrad:
+    """θ (B·C, d_a) → (m₀ + Σ_i c_i k(z, z_i)/σ_f², its ∇_θ) at B fixed states, rows grouped by state
+    (C = rows / B, any C).
+
+    ``points`` (N, d) are the particles z_i, ``coef`` (N,) the weights c_i/σ_f² (α, or A w of a
+    multi-output field), ``scaled_points`` z_i/ℓ if the caller has them cached; the state factor
+    is formed once here (module docstring).
+    """
+    phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
+    B, ds = phi.shape[0], int(state_dim)
+    inv = np.exp(-kernel.log_lengthscales)
+    scaled = points * inv if scaled_points is None else scaled_points
+    inv_a = inv[ds:]
+    theta_i = points[:, ds:]
+    scaled_a = scaled[:, ds:]  # θ_i/ℓ_a, (N, d_a)
+    s, scaled_s = phi * inv[:ds], scaled[:, :ds]
+    # the exponent of every (state, particle) pair without its θ terms: −½(‖Δs/ℓ_s‖² + ‖θ_i/ℓ_a‖²)
+    base = s @ scaled_s.T
+    base *= -2.0
+    base += np.einsum("bd,bd->b", s, s)[:, None]
+    base += np.einsum("nd,nd->n", scaled_s, scaled_s)[None, :]
+    np.maximum(base, 0.0, out=base)
+    base += np.einsum("nd,nd->n", scaled_a, scaled_a)[None, :]
+    base *= -0.5
+    weight = kernel.signal_variance * np.asarray(coef, dtype=np.float64)
+    inv_l2 = inv_a * inv_a
+
+    def f(theta: Array) -> tuple[Array, Array]:
+        t = theta * inv_a
+        X = t @ scaled_a.T  # θ·θ_i/ℓ_a², (B·C, N)
+        X3 = X.reshape(B, -1, X.shape[1])
+        X3 += base[:, None, :]
+        X3 -= 0.5 * np.einsum("bcd,bcd->bc", t.reshape(B, X3.shape[1], -1), t.reshape(B, X3.shape[1], -1))[:, :, None]
+        np.exp(X, out=X)
+        X *= weight
+        w = X.sum(1)
+        grad = X @ theta_i
+        grad -= w[:, None] * theta
+        grad *= inv_l2
+        return prior_mean + w, grad
+
+    return f
+
+
+def field_value_and_grad(field: ReinforcementField, phi_states: Array) -> ValueAndGrad:
+    """θ (B·C, d_a) → (Q⁺, ∇_θ Q⁺) where rows b·C … b·C + C − 1 are chains at ``phi_states[b]``.
+
+    As :func:`batched_value_and_grad` on ``field.value_and_action_gradient``, with the state
+    factor formed once (:func:`product_kernel_value_and_grad`) when the field is a plain
+    ReinforcementField over the product RBF; other fields (baseline, additive) are evaluated as
+    they are. The field must not change while the returned function is in use.
+    """
+    phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
+    if type(field) is ReinforcementField and type(field.kernel) is ARDRBFKernel and field.size:
+        return product_kernel_value_and_grad(field.kernel, field.memory.Z, field.alpha, field.state_dim,
+                                             field.prior_mean, phi, field._scaled[: field.size])  # cached z_i/ℓ
+
+    def f(theta: Array) -> tuple[Array, Array]:
+        return field.value_and_action_gradient(np.hstack([np.repeat(phi, theta.shape[0] // phi.shape[0], axis=0),
+                                                          theta]))
 
     return f
 

@@ -48,6 +48,7 @@ from grl_bench.field.kernel import (
     StateBaselineKernel,
     state_action_points,
 )
+from grl_bench.field.maximise import field_value_and_grad
 from grl_bench.field.scale import StateScale
 
 LENGTHSCALE_RULES: tuple[str, ...] = ("data", "data_per_dim", "fixed", "sqrt_dim", "sqrt_rest")
@@ -308,13 +309,10 @@ class FieldCritic:
         return self.field.value(state_action_points(phi_s, theta))
 
     def value_and_grad_fn(self, phi_s: Array):  # noqa: ANN201
-        """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler."""
-
-        def f(theta: Array) -> tuple[Array, Array]:
-            Z = state_action_points(phi_s, theta)
-            return self.field.value_and_action_gradient(Z)
-
-        return f
+        """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler: the chains stay at one
+        state, so the product kernel's state factor is formed once per decision
+        (grl_bench.field.maximise.field_value_and_grad; other kernels as they are)."""
+        return field_value_and_grad(self.field, phi_s)
 
     def optimistic_value_and_grad_fn(self, phi_s: Array, beta: float):  # noqa: ANN201
         """θ (C, d_a) → (Q⁺ + β σ, ∇_θ(Q⁺ + β σ)) at a fixed state, σ the field's posterior std

@@ -42,6 +42,8 @@ import numpy as np
 
 from grl_bench.field import EVICTION_RULES, ReinforcementField, UpdateReport
 from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.langevin import ValueAndGrad
+from grl_bench.field.maximise import product_kernel_value_and_grad
 
 NEVER = 2**62
 
@@ -126,12 +128,13 @@ class MultiOutputField:
         Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
         if self.size == 0:
             return np.broadcast_to(self.prior_mean, (Z.shape[0], self.n_outputs)).copy()
-        return self.prior_mean + self.kernel(Z, self.points) @ self.coefficients
+        return self.prior_mean + self.structure.cross_kernel(Z) @ self.coefficients
 
     def weighted_value_and_action_gradient(self, Z: Array, w: Array) -> tuple[Array, Array]:
         """(F(z) w, ∇_θ F(z) w) for every row of Z: a scalar field with α replaced by A w.
 
-        Shapes (n,) and (n, d_a); the gradient is the kernel's weighted input gradient.
+        Shapes (n,) and (n, d_a); the gradient is the kernel's weighted input gradient, from the
+        same Gram block as the value.
         """
         Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
         w = np.asarray(w, dtype=np.float64)
@@ -139,10 +142,28 @@ class MultiOutputField:
         base = float(self.prior_mean @ w)
         if self.size == 0:
             return np.full(Z.shape[0], base), np.zeros((Z.shape[0], d_a))
-        aw = self.coefficients @ w
-        value = base + self.kernel(Z, self.points) @ aw
-        grad = self.kernel.weighted_input_gradient(Z, self.points, aw, self.structure.action_dims)
-        return value, grad
+        a = self.structure.action_dims
+        W = self.structure.cross_kernel(Z)
+        W *= (self.coefficients @ w)[None, :]
+        s = W.sum(1)
+        inv_l2 = np.exp(-2.0 * self.kernel.log_lengthscales[a])
+        return base + s, -(s[:, None] * Z[:, a] - W @ self.points[:, a]) * inv_l2
+
+    def weighted_value_and_grad_at(self, phi_states: Array, w: Array) -> ValueAndGrad:
+        """θ (B·C, d_a) → (F(z) w, ∇_θ F(z) w) for chains at the fixed states ``phi_states`` (B, d_s),
+        rows grouped by state: the state factor of the kernel formed once
+        (grl_bench.field.maximise.product_kernel_value_and_grad). The field must not change meanwhile."""
+        w = np.asarray(w, dtype=np.float64)
+        phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
+        if self.size == 0:
+            def f(theta: Array) -> tuple[Array, Array]:
+                Z = np.hstack([np.repeat(phi, theta.shape[0] // phi.shape[0], axis=0), theta])
+                return self.weighted_value_and_action_gradient(Z, w)
+
+            return f
+        st = self.structure
+        return product_kernel_value_and_grad(self.kernel, self.points, self.coefficients @ w, st.state_dim,
+                                             float(self.prior_mean @ w), phi, st._scaled[: self.size])
 
     def posterior_variance(self, Z: Array) -> Array:
         """The GP posterior variance (shared by every output), shape (n,)."""
@@ -209,10 +230,13 @@ class MultiOutputField:
         return int(np.argmin(loo))
 
     def memory_update(self, z: Array, target: Array, tau: float, eta: float,
-                      delta: Array | None = None) -> UpdateReport:
-        """AssociateOrInsert with a vector target (module docstring); δ defaults to target − F(z)."""
+                      delta: Array | None = None, association: Array | None = None) -> UpdateReport:
+        """AssociateOrInsert with a vector target (module docstring); δ defaults to target − F(z).
+
+        ``association``: :meth:`association` at z if the caller has it (it saves one kernel row).
+        """
         target = np.asarray(target, dtype=np.float64).reshape(-1)
-        a = self.association(z)
+        a = self.association(z) if association is None else association
         assoc = np.flatnonzero(a >= tau)
         if assoc.size:
             if delta is None:

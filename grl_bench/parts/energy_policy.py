@@ -26,6 +26,7 @@ import numpy as np
 from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinSampler
+from grl_bench.field.maximise import field_value_and_grad
 
 
 def _rows(field: ReinforcementField, Z: Array) -> Array:
@@ -72,9 +73,8 @@ def weighted_score_gradient(field: ReinforcementField, Z: Array, samples_Z: Arra
     if field.size == 0:
         return np.zeros(0)
     M = samples_Z.shape[1]
-    mem = field.memory.Z
-    k_taken = field.kernel(Z, mem)  # (B, N)
-    k_expected = field.kernel(samples_Z.reshape(B * M, -1), mem).reshape(B, M, -1).mean(1)
+    k_taken = field.cross_kernel(Z)  # (B, N), from the field's cached z_i/ℓ
+    k_expected = field.cross_kernel(samples_Z.reshape(B * M, -1)).reshape(B, M, -1).mean(1)
     return field.precision_matvec(weights @ (k_taken - k_expected)) / lam
 
 
@@ -93,11 +93,7 @@ def sample_energy_policy(field: ReinforcementField, states: Array, sampler: Lang
         raise ValueError(f"states must have dim {field.state_dim}, got shape {states.shape}")
     if n_chains < 1 or not 1 <= keep <= sampler.n_steps + 1:
         raise ValueError(f"need n_chains >= 1 and 1 <= keep <= n_steps + 1, got {n_chains}, {keep}")
-    S = np.repeat(states, n_chains, axis=0)
-
-    def value_and_grad(theta: Array) -> tuple[Array, Array]:
-        return field.value_and_action_gradient(np.hstack([S, theta]))
-
+    value_and_grad = field_value_and_grad(field, states)  # the states' kernel factor formed once
     theta0 = rng.uniform(sampler.low, sampler.high, (B * n_chains, d_a))
     pts = sampler.sample(value_and_grad, theta0, rng).points[-keep:]  # (keep, B·C, d_a)
     return pts.reshape(keep, B, n_chains, d_a).transpose(1, 2, 0, 3).reshape(B, n_chains * keep, d_a)
