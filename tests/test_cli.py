@@ -145,7 +145,7 @@ def test_readme_states_the_demo_configuration() -> None:
                  "results/demo/demo.rrd", "grl_bench.cli.DEMO"):
         assert fact in para, f"README's demo paragraph does not say {fact!r}: {para}"
     # the measured result quoted in the README clears the bar the issue set
-    m = re.search(r"normalised score (?:from \d\.\d+ )?(?:at the start )?(?:to|→|->) (\d\.\d+)", para)
+    m = re.search(r"normalised score (?:from -?\d\.\d+ )?(?:at the start )?(?:to|→|->) (\d\.\d+)", para)
     assert m and float(m.group(1)) >= 0.5, para
     m = re.search(r"(\d+) s (?:of )?(?:wall|on one core)", para)
     assert m and int(m.group(1)) <= 150, para
@@ -189,8 +189,8 @@ def test_the_demo_prints_the_score_the_readme_quotes(tmp_path: Path, capsys: pyt
     """The demo's whole run (3000 decisions, about 80 s on one core, without the recording, which
     changes no result): its printed final normalised score is the one the README quotes."""
     para = _readme_demo_paragraph()
-    quoted = re.search(r"normalised score from \d\.\d+ at the start to (\d\.\d+) at the end", para)
+    quoted = re.search(r"normalised score from -?\d\.\d+ at the start to (-?\d\.\d+) at the end", para)
     assert quoted, para
     assert cli.main(["demo", "--out", str(tmp_path), "--no-record", "--no-progress"]) == 0
-    printed = re.search(r"at the end \S+ \(normalised (\d\.\d+)\)", capsys.readouterr().out)
+    printed = re.search(r"at the end \S+ \(normalised (-?\d\.\d+)\)", capsys.readouterr().out)
     assert printed and printed.group(1) == quoted.group(1), (printed and printed.group(0), quoted.group(1))
