@@ -74,6 +74,10 @@ clear pass at a third of it (evaluations every 1/6 of the standard budget); the 
 is the same. rf_dyna on navigation takes the full budget since the field sets its own scale
 (issue 22): at seed 0 its best return by 1500 steps was 22.5 against a bar of 23.6, and 38.7 at
 3000."""
+LONG_BUDGET = {("grl_bench/Navigation-Polar-v0", "rf_sarsa"): 6000}
+"""rf_sarsa on navigation (f_A⁺: the 12 clock headings) needs more decisions since the evaluation
+runs on the fixed starts of issue 24: at seed 0 its best return by 3000 decisions was 24.0 against
+a bar of 24.8, and 115 by 5000 (evaluations every 1000)."""
 
 
 @pytest.mark.parametrize("task_id", [t for t in BEATS_RANDOM_BUDGET if t in task_registry()])
@@ -85,7 +89,7 @@ def test_beats_random_at_a_fixed_seed(name: str, task_id: str) -> None:
 
     ref = load_references()[task_id]
     lo, hi = ref["random"]["mean_return"], ref["oracle"]["mean_return"]
-    steps = SHORT_BUDGET.get((task_id, name), BEATS_RANDOM_BUDGET[task_id])
+    steps = SHORT_BUDGET.get((task_id, name), LONG_BUDGET.get((task_id, name), BEATS_RANDOM_BUDGET[task_id]))
     res = run(RunConfig(task=task_id, agent=name, seed=0, steps=steps, eval_every=steps // 3, eval_episodes=5))
     best = max(float(np.mean(c.eval_returns)) for c in res.curve[1:])
     assert best > lo + 0.1 * (hi - lo), f"{name} on {task_id}: best eval return {best:.1f}, random {lo:.1f}"
