@@ -39,7 +39,7 @@ def test_plan_expands_the_grid_and_rejects_bad_names() -> None:
     cfgs = _tiny()
     assert len(cfgs) == 4 and {c.agent for c in cfgs} == {"random", "continuous_rf_sarsa"}
     assert all(c.steps == 400 for c in cfgs)
-    with pytest.raises(ValueError, match="valid: smoke, standard, full"):
+    with pytest.raises(ValueError, match="valid: smoke, standard, v3, axis, full"):
         plan("huge")
     with pytest.raises(ValueError, match="no sweep spec"):
         plan("smoke", families=["nope"])
@@ -49,7 +49,9 @@ def test_every_sweep_spec_names_real_tasks_agents_and_options() -> None:
     from grl_bench.agent import agent_class, agent_names, parse_overrides
     from grl_bench.envs import task_spec
 
-    for suite in ("smoke", "standard", "full"):
+    from grl_bench.harness.bench import SUITES
+
+    for suite in SUITES:
         for cfg in plan(suite):
             task_spec(cfg.task)
             assert cfg.agent in agent_names(), cfg.agent
