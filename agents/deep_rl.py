@@ -118,7 +118,6 @@ def _valid_hidden(text: str) -> bool:
     return len(sizes) >= 1 and all(h >= 1 for h in sizes)
 
 
-
 # ---------------------------------------------------------------------- configs
 @dataclass(frozen=True)
 class NetworkConfig(AgentConfig):

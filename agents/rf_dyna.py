@@ -91,7 +91,6 @@ class RFDynaConfig(LangevinAgentConfig):
     """Step of associated model particles toward an observed outcome."""
 
 
-
 class RFDyna(LangevinAgent[RFDynaConfig]):
     """Dyna-style RF agent (module docstring)."""
 

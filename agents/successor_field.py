@@ -93,7 +93,6 @@ class SuccessorFieldConfig(LangevinAgentConfig):
     """Refit w every this many updates."""
 
 
-
 class RBFStateFeatures:
     """φ_sf(s) = [1, exp(−½‖(φ(s) − c_k)/ℓ‖²)]_{k<K} with a grown, then frozen, dictionary of centres."""
 

@@ -48,7 +48,6 @@ def test_plan_expands_the_grid_and_rejects_bad_names() -> None:
 def test_every_sweep_spec_names_real_tasks_agents_and_options() -> None:
     from grl_bench.agent import agent_class, agent_names, parse_overrides
     from grl_bench.envs import task_spec
-
     from grl_bench.harness.bench import SUITES
 
     for suite in SUITES:

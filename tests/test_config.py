@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import pytest
 
 from grl_bench.agent import agent_class, agent_names, agent_options, parse_overrides
-from grl_bench.config import AgentConfig, build, canonical_options, leaf_fields, param, part
+from grl_bench.config import AgentConfig, build, canonical_options, flat_view, leaf_fields, param, part
 from grl_bench.harness.results import RunConfig, option_text, options_digest
 
 
@@ -76,14 +76,8 @@ def test_every_agent_config_composes_without_name_clashes_and_builds_from_flat_n
         short = [q.rsplit(".", 1)[-1] for q in leaves]
         assert len(short) == len(set(short)), f"{name}: two parts share a name"
         default = cls()
-        values = {q.rsplit(".", 1)[-1]: _get(default, q) for q in leaves}
+        values = {q.rsplit(".", 1)[-1]: v for q, v in flat_view(default).items()}
         assert build(cls, values) == default, name
-
-
-def _get(config: object, qualified: str) -> object:
-    for key in qualified.split("."):
-        config = getattr(config, key)
-    return config
 
 
 def test_options_are_parsed_once_into_typed_values_and_keep_their_digest() -> None:

@@ -11,14 +11,13 @@ from __future__ import annotations
 import numpy as np
 
 from grl_bench.field.kernel import AdditiveActionKernel, Array
-from grl_bench.field.memory import EvictionName
-from grl_bench.field.reinforcement_field import ReinforcementField
+from grl_bench.field.reinforcement_field import StateBlockField
 
 _BLOCK = 1 << 20
 """Numbers in one (rows, particles, action dims) block of the additive field's queries."""
 
 
-class AdditiveActionField(ReinforcementField):
+class AdditiveActionField(StateBlockField):
     """The reinforcement field on :class:`grl_bench.field.kernel.AdditiveActionKernel` (issue 12).
 
     Everything but the kernel's two evaluations is the base class's: P, α, inserts, evictions,
@@ -32,16 +31,6 @@ class AdditiveActionField(ReinforcementField):
     """
 
     kernel: AdditiveActionKernel  # type: ignore[assignment]
-
-    @property
-    def _rbf_dims(self) -> slice:
-        """Only the state dims sit in one squared exponential (the cached ‖φ_i/ℓ‖²)."""
-        return slice(0, self.state_dim)
-
-    def __init__(self, kernel: AdditiveActionKernel, capacity: int = 1000, noise_variance: float = 0.5,
-                 prior_mean: float = 0.0, eviction: EvictionName = "lru", refresh_every: int = 1000) -> None:
-        super().__init__(kernel, kernel.state_dim, capacity, noise_variance, prior_mean, eviction,  # type: ignore[arg-type]
-                         refresh_every)
 
     def cross_kernel(self, Z: Array) -> Array:
         """k(Z, z_i) against every particle, shape (n, N)."""

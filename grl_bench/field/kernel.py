@@ -34,6 +34,17 @@ def sq_dist_rows(A: Array, B: Array) -> Array:
     return np.maximum((A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T), 0.0)
 
 
+def rbf_weighted_gradient(W: Array, X: Array, Y: Array, inv_l2: Array) -> tuple[Array, Array]:
+    """(W 1, Σ_j W_nj ∂k(x_n, y_j)/∂x_n) for an RBF block with W = K∘V, X and Y the rows' and the
+    points' coordinates of the differentiated dims, ``inv_l2`` = 1/ℓ² of those dims.
+
+    ∂k(x, y)/∂x_d = −k(x, y)(x_d − y_d)/ℓ_d², so the sum is −[(W 1)·x_d − W Y_d]/ℓ_d²: two matrix
+    products, no (n, m, d) tensor.
+    """
+    w = W.sum(1)
+    return w, -(w[:, None] * X - W @ Y) * inv_l2
+
+
 def _log_hyperparameters(lengthscales: Array, signal_variance: float) -> tuple[Array, float]:
     """(log ℓ, log σ_f²) of positive lengthscales and signal variance; a clear error otherwise."""
     ls = np.asarray(lengthscales, dtype=np.float64)
@@ -118,14 +129,12 @@ class ARDRBFKernel(_LogHyperparameters):
     def weighted_input_gradient(self, X: Array, Y: Array, weights: Array, dims: slice) -> Array:
         """Σ_j w_j ∂k(x, y_j)/∂x[dims] for every row x of X, shape (n, len(dims)).
 
-        ∂k(x, y)/∂x_d = −k(x, y)(x_d − y_d)/ℓ_d², so the weighted sum is
-        −[(K w)·x_d − (K ∘ w) Y_d] / ℓ_d²: two matrix products, no (n, m, d) tensor.
+        (:func:`rbf_weighted_gradient` on K ∘ w.)
         """
         X = _as_2d(X)
         Y = _as_2d(Y)
         Kw = self(X, Y) * np.asarray(weights)[None, :]
-        inv_l2 = np.exp(-2.0 * self.log_lengthscales[dims])
-        return -(Kw.sum(1)[:, None] * X[:, dims] - Kw @ Y[:, dims]) * inv_l2
+        return rbf_weighted_gradient(Kw, X[:, dims], Y[:, dims], np.exp(-2.0 * self.log_lengthscales[dims]))[1]
 
     def gradient_theta(self, X: Array) -> tuple[Array, Array]:
         """K = k(X, X) and ∂K/∂θ for θ in log space, shape (n, n, d+1).

@@ -22,10 +22,12 @@ the other kernels are :mod:`grl_bench.field.additive_field` and :mod:`grl_bench.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array, rbf_weighted_gradient
 from grl_bench.field.memory import EVICTION_RULES, EvictionName, ParticleMemory
 
 
@@ -170,12 +172,7 @@ class ReinforcementField:
         this at V = α, the posterior variance's is −2 times it at V = P k.
         """
         a = self.action_dims
-        out = []
-        for V in weights:
-            W = K * V
-            w = W.sum(1)
-            out.append((w, -(w[:, None] * Z[:, a] - W @ self.memory.Z[:, a]) * self._inv_l2_action))
-        return out
+        return [rbf_weighted_gradient(K * V, Z[:, a], self.memory.Z[:, a], self._inv_l2_action) for V in weights]
 
     def posterior_variance(self, Z: Array) -> Array:
         """GP posterior variance k(z,z) − k(z,Z) P k(Z,z) (an exploration bonus)."""
@@ -451,3 +448,20 @@ class ReinforcementField:
         self._alpha[:] = 0.0
         self._alpha[:n] = np.asarray(state["alpha"])
         self._changes_since_refresh = int(state["changes_since_refresh"])  # type: ignore[call-overload]
+
+
+class StateBlockField(ReinforcementField):
+    """Base of the fields whose kernel splits z into a state block and an action part
+    (:class:`~grl_bench.field.additive_field.AdditiveActionField`,
+    :class:`~grl_bench.field.state_baseline_field.StateBaselineField`): the kernel carries its
+    ``state_dim``, and the cached ‖z_i/ℓ‖² of the shared squared exponential covers only the state
+    dims, the action part being formed per query by the subclass's :meth:`cross_kernel`."""
+
+    def __init__(self, kernel: Any, capacity: int = 1000, noise_variance: float = 0.5, prior_mean: float = 0.0,
+                 eviction: EvictionName = "lru", refresh_every: int = 1000) -> None:
+        super().__init__(kernel, kernel.state_dim, capacity, noise_variance, prior_mean, eviction, refresh_every)
+
+    @property
+    def _rbf_dims(self) -> slice:
+        """The state dims: the one squared exponential every particle caches."""
+        return slice(0, self.state_dim)

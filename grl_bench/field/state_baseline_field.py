@@ -11,11 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from grl_bench.field.kernel import Array, StateBaselineKernel
-from grl_bench.field.memory import EvictionName
-from grl_bench.field.reinforcement_field import ReinforcementField
+from grl_bench.field.reinforcement_field import StateBlockField
 
 
-class StateBaselineField(ReinforcementField):
+class StateBaselineField(StateBlockField):
     """The reinforcement field on :class:`grl_bench.field.kernel.StateBaselineKernel` (issue 22).
 
     Everything but the kernel's evaluations is the base class's. With E_s, E_a the state and
@@ -27,16 +26,6 @@ class StateBaselineField(ReinforcementField):
     """
 
     kernel: StateBaselineKernel  # type: ignore[assignment]
-
-    @property
-    def _rbf_dims(self) -> slice:
-        """The cached ‖z_i/ℓ‖² is over the state dims (E_s); E_a is formed per query."""
-        return slice(0, self.state_dim)
-
-    def __init__(self, kernel: StateBaselineKernel, capacity: int = 1000, noise_variance: float = 0.5,
-                 prior_mean: float = 0.0, eviction: EvictionName = "lru", refresh_every: int = 1000) -> None:
-        super().__init__(kernel, kernel.state_dim, capacity, noise_variance, prior_mean, eviction,  # type: ignore[arg-type]
-                         refresh_every)
 
     def _factors(self, Z: Array) -> tuple[Array, Array]:
         """(E_s, E_a) against every particle, each (n, N), from the cached scaled particles."""

@@ -41,7 +41,7 @@ from typing import Literal
 import numpy as np
 
 from grl_bench.field import EVICTION_RULES, ReinforcementField, UpdateReport
-from grl_bench.field.kernel import ARDRBFKernel, Array
+from grl_bench.field.kernel import ARDRBFKernel, Array, rbf_weighted_gradient
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.maximise import product_kernel_value_and_grad
 
@@ -145,9 +145,8 @@ class MultiOutputField:
         a = self.structure.action_dims
         W = self.structure.cross_kernel(Z)
         W *= (self.coefficients @ w)[None, :]
-        s = W.sum(1)
-        inv_l2 = np.exp(-2.0 * self.kernel.log_lengthscales[a])
-        return base + s, -(s[:, None] * Z[:, a] - W @ self.points[:, a]) * inv_l2
+        s, grad = rbf_weighted_gradient(W, Z[:, a], self.points[:, a], np.exp(-2.0 * self.kernel.log_lengthscales[a]))
+        return base + s, grad
 
     def weighted_value_and_grad_at(self, phi_states: Array, w: Array) -> ValueAndGrad:
         """θ (B·C, d_a) → (F(z) w, ∇_θ F(z) w) for chains at the fixed states ``phi_states`` (B, d_s),
