@@ -520,3 +520,25 @@ def test_compute_with_missing_timings_and_partial_wall_time(tmp_path: Path) -> N
         "- wall time: 1.5 min for the sweep (workers: not recorded)")
     assert pages._compute_lines({"wall_time_s": "soon"}, runs[1:], "summary")[1] == (
         "- wall time: `soon` (not seconds) for the sweep (workers: not recorded)")
+
+
+def test_summary_ranks_the_five_solutions_per_family(with_sac: dict) -> None:
+    from grl_bench.agent import agent_class
+    from grl_bench.harness.leaderboard.rows import SOLUTIONS
+
+    assert len(SOLUTIONS) == 5
+    for agent, label in SOLUTIONS.items():  # the labels are the agents' own descriptions
+        assert agent_class(agent).description.startswith(label), agent
+    summary = (with_sac["out"] / "summary.md").read_text()
+    section = summary[summary.index("## The five solutions, ranked"):summary.index("## Probability of improvement")]
+    header, _, *body = table_after(section, "### point_mass")
+    assert header == ["rank", "solution", "agent", "tasks", "IQM [95% CI]", "P(X > sac)"]
+    # only continuous_rf_sarsa of the five ran on point_mass (rf_sarsa is the baseline, not a solution)
+    assert [r[:4] for r in body] == [["1", "Solution 1 (§2.4)", "continuous_rf_sarsa", "1 of 2"]]
+    poi = {r[0]: r for r in table_after(summary, "### vs sac")[2:]}
+    assert body[0][-1] == poi["continuous_rf_sarsa"][2]  # the same interval as the vs-sac table's point_mass cell
+    assert "not run on point_mass (or no normalised score): rkhs_actor_critic" in section
+    # the family with no solution run (reacher) has no table; external has one, without sac
+    assert "### reacher" not in section
+    ext_header, _, *ext_body = table_after(section, "### external")
+    assert [r[2] for r in ext_body] == ["continuous_rf_sarsa"] and ext_body[0][-1] == "—"

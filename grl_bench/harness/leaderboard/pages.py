@@ -37,6 +37,7 @@ from grl_bench.harness.leaderboard.rows import (
     REFERENCE_AGENT,
     REPS,
     SEED,
+    SOLUTIONS,
     Row,
     _action_dim_series,
     _median,
@@ -323,6 +324,7 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
                     notes.append(f"- {scope}, {a}: unequal numbers of scored seeds per task; each task keeps its "
                                  f"lowest {mats[a][0].shape[0]} seeds for the (runs × tasks) matrix.")
             lines.append("")
+        lines += _solution_ranking_lines(rows, families, reps)
         lines += _poi_lines(rows, families, reps)
         lines += ["## Pages", ""] + [f"- [{f}]({f}.md)" for f in families] + [""]
         lines += ["## Notes", "", *notes, *_na_notes(rows), *_mixed_notes(rows), ""]
@@ -330,6 +332,37 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
     lines += [f"- `{p}`" for p in problems] if problems else ["None."]
     lines.append("")
     return "\n".join(lines)
+
+
+def _solution_ranking_lines(rows: Sequence[Row], families: Sequence[str], reps: int) -> list[str]:
+    """Per family, the chapter's five solutions (those that ran) ranked by the IQM of their final
+    normalised scores over the family's tasks, each with its probability of improvement over ``sac``."""
+    ran = {r.agent for r in rows}
+    if not ran & set(SOLUTIONS):
+        return []
+    lines = ["## The five solutions, ranked", "",
+             "Per family, the chapter's five solutions ranked by the IQM of their final normalised scores over "
+             "seeds × the family's tasks (the aggregate tables above), with the probability of improvement over "
+             f"`{REFERENCE_AGENT}` on the tasks both ran (raw final scores; (k) = common tasks). Where two "
+             "intervals overlap, their order is not resolved by these seeds.", ""]
+    for fam in families:
+        fam_rows = [r for r in rows if r.family == fam]
+        mats = {a: m for a, m in _scope_matrices(fam_rows, "normalised").items() if a in SOLUTIONS}
+        if not mats:
+            continue
+        table = scoring.aggregate_table({a: m for a, (m, _, _) in mats.items()}, reps=reps, seed=SEED,
+                                        confidence=CONFIDENCE)
+        order = sorted(table, key=lambda a: (-table[a]["iqm"][0], a))
+        n_tasks = len({r.task for r in fam_rows})
+        body = [[i + 1, SOLUTIONS[a], a, f"{len(mats[a][1])} of {n_tasks}", _fmt_ci(table[a]["iqm"]),
+                 _poi_cell(fam_rows, a, REFERENCE_AGENT, fam, reps)] for i, a in enumerate(order)]
+        lines += [f"### {fam}", ""]
+        lines += _table(["rank", "solution", "agent", "tasks", "IQM [95% CI]", f"P(X > {REFERENCE_AGENT})"], body)
+        missing = [a for a in SOLUTIONS if a not in mats]
+        if missing:
+            lines += ["", f"- not run on {fam} (or no normalised score): {', '.join(missing)}"]
+        lines.append("")
+    return lines
 
 
 def _poi_cell(rows: Sequence[Row], agent: str, base: str, scope: str, reps: int) -> str:

@@ -24,6 +24,16 @@ the first probability-of-improvement table and a column of the summary's aggrega
 BASELINES: tuple[str, ...] = (REFERENCE_AGENT, "random", "continuous_rf_sarsa")
 """Agents the others are compared with by the probability of improvement (those that ran), in this order."""
 
+SOLUTIONS: dict[str, str] = {
+    "continuous_rf_sarsa": "Solution 1 (§2.4)",
+    "rkhs_actor_critic": "Solution 2 (§3)",
+    "learned_embedding": "Solution 3 (§4)",
+    "action_discovery": "Solution 4 (§5)",
+    "field_policy_gradient": "Solution 5 (§6)",
+}
+"""The chapter's five solutions (agent → its label, the start of the agent's ``description``), ranked per
+family on the summary page."""
+
 Interval = tuple[float, float, float]
 
 
