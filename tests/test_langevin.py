@@ -221,3 +221,15 @@ def test_bad_parameters_raise() -> None:
         LangevinSampler(n_steps=-1)
     with pytest.raises(ValueError, match="low < high"):
         LangevinSampler(low=1.0, high=1.0)
+
+
+def test_proposal_density_equals_the_sum_over_stacked_images() -> None:
+    """The broadcast images are the same numbers as the five images stacked one by one."""
+    rng = np.random.default_rng(4)
+    x, mean = rng.uniform(-1, 1, (8, 6)), rng.uniform(-1.2, 1.2, (8, 6))
+    low, high, std = -1.0, 1.0, 0.1
+    w = high - low
+    images = np.stack([x, 2 * low - x, 2 * high - x, x + 2 * w, x - 2 * w])
+    dens = np.exp(-0.5 * ((images - mean[None]) / std) ** 2).sum(0)
+    expected = (np.log(np.maximum(dens, 1e-300)) - np.log(std * np.sqrt(2 * np.pi))).sum(-1)
+    np.testing.assert_array_equal(langevin._log_reflected_normal(x, mean, std, low, high), expected)

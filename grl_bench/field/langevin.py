@@ -34,11 +34,20 @@ def reflect(theta: Array, low: float | Array, high: float | Array) -> Array:
     return np.where((theta >= low) & (theta <= high), theta, np.clip(folded, low, high))
 
 
+_IMAGE_SIGNS = np.array([1.0, -1.0, -1.0, 1.0, 1.0])
+
+
 def _log_reflected_normal(x: Array, mean: Array, std: float, low: float, high: float) -> Array:
-    """log density at x of reflect(N(mean, std² I)), summed over dims (nearest images)."""
+    """log density at x of reflect(N(mean, std² I)), summed over dims (nearest images).
+
+    The images of x are x, its mirrors 2·low − x and 2·high − x, and x ± 2w (w = high − low),
+    formed as sign·x + offset in one broadcast: the same numbers as stacking them one by one,
+    with fewer NumPy calls (the arrays are small, so the calls are the cost)."""
     w = high - low
-    images = np.stack([x, 2 * low - x, 2 * high - x, x + 2 * w, x - 2 * w])
-    dens = np.exp(-0.5 * ((images - mean[None]) / std) ** 2).sum(0)
+    x = np.asarray(x)
+    lead = (5,) + (1,) * x.ndim
+    images = _IMAGE_SIGNS.reshape(lead) * x + np.array([0.0, 2 * low, 2 * high, 2 * w, -2 * w]).reshape(lead)
+    dens = np.exp(-0.5 * ((images - mean) / std) ** 2).sum(0)
     return (np.log(np.maximum(dens, 1e-300)) - np.log(std * np.sqrt(2 * np.pi))).sum(-1)
 
 
@@ -103,8 +112,10 @@ class LangevinSampler:
             prop = reflect(mean + std * rng.standard_normal(theta.shape), self.low, self.high)
             q_p, g_p = value_and_grad(prop)
             if self.metropolis:
-                log_fwd = _log_reflected_normal(prop, mean, std, self.low, self.high)
-                log_bwd = _log_reflected_normal(theta, prop + eps * g_p, std, self.low, self.high)
+                # forward q(prop | theta) and backward q(theta | prop) in one call: rows [prop; theta]
+                log_fwd, log_bwd = np.split(_log_reflected_normal(
+                    np.concatenate([prop, theta]), np.concatenate([mean, prop + eps * g_p]), std,
+                    self.low, self.high), 2)
                 log_a = (q_p - q) / lam + log_bwd - log_fwd
                 acc = np.log(rng.random(theta.shape[0])) < log_a
                 theta = np.where(acc[:, None], prop, theta)
