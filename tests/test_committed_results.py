@@ -18,8 +18,11 @@ from grl_bench.harness.bench import SESSIONS_FILE, legacy_result_path, plan, res
 from grl_bench.harness.results import load_result
 
 RESULTS = Path(__file__).parents[1] / "leaderboards" / "results"
-SWEEPS = {"standard": ["navigation", "point_mass", "reacher"], "external": ["external"]}
-"""Each committed sweep's directory under leaderboards/results/ and the families it runs."""
+OWN = ["navigation", "point_mass", "reacher"]
+SWEEPS = {"standard": ("standard", OWN), "external": ("standard", ["external"]),
+          "v3": ("v3", OWN), "external-v2": ("standard", ["external"])}
+"""Each committed sweep's directory under leaderboards/results/, the suite it runs and its families
+(v3 and external-v2 are in progress: their files must already be runs of their suite, from one commit)."""
 
 
 def _files(sweep: str) -> list[Path]:
@@ -43,16 +46,16 @@ def test_a_sweeps_results_come_from_one_clean_commit(sweep: str) -> None:
 
 
 @pytest.mark.parametrize("sweep", sorted(SWEEPS))
-def test_every_result_is_a_run_of_its_sweeps_standard_specs_where_it_belongs(sweep: str) -> None:
-    """No stray files: each one is at ``result_path`` of a config of the current standard suite
-    of the sweep's families (so the pages hold only what ``grl-bench bench --suite standard``
-    would run)."""
+def test_every_result_is_a_run_of_its_sweeps_specs_where_it_belongs(sweep: str) -> None:
+    """No stray files: each one is at ``result_path`` of a config of the sweep's suite of its
+    families (so the pages hold only what ``grl-bench bench --suite <suite>`` would run)."""
     out = RESULTS / sweep
-    configs = plan("standard", families=SWEEPS[sweep])
+    suite, families = SWEEPS[sweep]
+    configs = plan(suite, families=families)
     # a variant written before file names carried the options digest sits at its legacy path (an alias)
     expected = {result_path(out, c): c for c in configs} | {legacy_result_path(out, c): c for c in configs}
     for path in _files(sweep):
-        assert path in expected, f"{path} is not a run of the current standard suite of {SWEEPS[sweep]}"
+        assert path in expected, f"{path} is not a run of the current {suite} suite of {families}"
         got, want = load_result(path).config, expected[path]
         assert (got.task, got.agent, got.seed, got.steps, got.eval_every, got.agent_options) == (
             want.task, want.agent, want.seed, want.steps, want.eval_every, want.agent_options), path
