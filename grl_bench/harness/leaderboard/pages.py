@@ -295,6 +295,7 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
                   "below; (k) = common tasks; — = none in common).", ""] if ref_ran else [
                   f"`{REFERENCE_AGENT}` has no run here, so the tables have no P(X > {REFERENCE_AGENT}) column.", ""]
         notes: list[str] = []
+        aggregates: dict[str, Aggregate] = {}
         scopes = [("all tasks", list(rows))] + [(f, [r for r in rows if r.family == f]) for f in families]
         for scope, scope_rows in scopes:
             lines += [f"### {scope}", ""]
@@ -305,6 +306,7 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
                 continue
             table = scoring.aggregate_table({a: m for a, (m, _, _) in mats.items()}, reps=reps, seed=SEED,
                                             confidence=CONFIDENCE)
+            aggregates[scope] = (table, mats)
             order = sorted(table, key=lambda a: (-table[a]["iqm"][0], a))
             header = ["agent", "tasks", "runs", "IQM [95% CI]", "median [95% CI]", "mean [95% CI]",
                       "optimality gap [95% CI]"]
@@ -324,7 +326,7 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
                     notes.append(f"- {scope}, {a}: unequal numbers of scored seeds per task; each task keeps its "
                                  f"lowest {mats[a][0].shape[0]} seeds for the (runs × tasks) matrix.")
             lines.append("")
-        lines += _solution_ranking_lines(rows, families, reps)
+        lines += _solution_ranking_lines(rows, families, aggregates, reps)
         lines += _poi_lines(rows, families, reps)
         lines += ["## Pages", ""] + [f"- [{f}]({f}.md)" for f in families] + [""]
         lines += ["## Notes", "", *notes, *_na_notes(rows), *_mixed_notes(rows), ""]
@@ -334,11 +336,18 @@ def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Pat
     return "\n".join(lines)
 
 
-def _solution_ranking_lines(rows: Sequence[Row], families: Sequence[str], reps: int) -> list[str]:
+Aggregate = tuple[Mapping[str, Any], Mapping[str, tuple[Any, list[str], bool]]]
+"""A scope's aggregate table (agent → metric → interval) and its (runs × tasks) matrices (_scope_matrices)."""
+
+
+def _solution_ranking_lines(rows: Sequence[Row], families: Sequence[str], aggregates: Mapping[str, Aggregate],
+                            reps: int) -> list[str]:
     """Per family, the chapter's five solutions (those that ran) ranked by the IQM of their final
-    normalised scores over the family's tasks, each with its probability of improvement over ``sac``."""
-    ran = {r.agent for r in rows}
-    if not ran & set(SOLUTIONS):
+    normalised scores over the family's tasks, each with its probability of improvement over ``sac``.
+
+    ``aggregates``: scope → (aggregate table, matrices) as the summary's aggregate tables computed
+    them, so the ranking shows the same intervals without a second bootstrap."""
+    if not any(r.agent in SOLUTIONS for r in rows):
         return []
     lines = ["## The five solutions, ranked", "",
              "Per family, the chapter's five solutions ranked by the IQM of their final normalised scores over "
@@ -347,12 +356,11 @@ def _solution_ranking_lines(rows: Sequence[Row], families: Sequence[str], reps: 
              "intervals overlap, their order is not resolved by these seeds.", ""]
     for fam in families:
         fam_rows = [r for r in rows if r.family == fam]
-        mats = {a: m for a, m in _scope_matrices(fam_rows, "normalised").items() if a in SOLUTIONS}
+        table, all_mats = aggregates.get(fam, ({}, {}))
+        mats = {a: m for a, m in all_mats.items() if a in SOLUTIONS}
         if not mats:
             continue
-        table = scoring.aggregate_table({a: m for a, (m, _, _) in mats.items()}, reps=reps, seed=SEED,
-                                        confidence=CONFIDENCE)
-        order = sorted(table, key=lambda a: (-table[a]["iqm"][0], a))
+        order = sorted(mats, key=lambda a: (-table[a]["iqm"][0], a))
         n_tasks = len({r.task for r in fam_rows})
         body = [[i + 1, SOLUTIONS[a], a, f"{len(mats[a][1])} of {n_tasks}", _fmt_ci(table[a]["iqm"]),
                  _poi_cell(fam_rows, a, REFERENCE_AGENT, fam, reps)] for i, a in enumerate(order)]
