@@ -39,7 +39,7 @@ def test_plan_expands_the_grid_and_rejects_bad_names() -> None:
     cfgs = _tiny()
     assert len(cfgs) == 4 and {c.agent for c in cfgs} == {"random", "continuous_rf_sarsa"}
     assert all(c.steps == 400 for c in cfgs)
-    with pytest.raises(ValueError, match="valid: smoke, standard, v3, axis, section7, full"):
+    with pytest.raises(ValueError, match="valid: smoke, standard, axis, section7, full"):
         plan("huge")
     with pytest.raises(ValueError, match="no sweep spec"):
         plan("smoke", families=["nope"])

@@ -20,10 +20,11 @@ from grl_bench.harness.results import load_result
 RESULTS = Path(__file__).parents[1] / "leaderboards" / "results"
 OWN = ["navigation", "point_mass", "reacher"]
 SWEEPS = {"standard": ("standard", OWN), "external": ("standard", ["external"]),
-          "v3": ("v3", OWN), "external-v2": ("standard", ["external"]), "axis": ("axis", OWN)}
+          "external-v2": ("standard", ["external"]), "axis": ("axis", OWN)}
 """Each committed sweep's directory under leaderboards/results/, the suite it runs and its families
-(v3, axis and external-v2 are in progress: their files must already be runs of their suite, from one
-commit; the axis directory also holds v3's d_a = 2 / 8 files of its agents, which are the same runs)."""
+(axis and external-v2 may be in progress: their files must already be runs of their suite, from one
+commit; the axis directory also holds the standard grid's d_a = 2 / 8 files of its agents, which are
+the same runs)."""
 
 
 def _files(sweep: str) -> list[Path]:

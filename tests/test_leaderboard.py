@@ -344,7 +344,7 @@ def test_published_scores_file_is_well_formed() -> None:
                                                                   (1000000, 981, 3)]
 
 
-PAGE_SETS = {"standard": ".", "external": "external"}
+PAGE_SETS = {"standard": ".", "external": "external", "axis": "axis"}
 """Each committed sweep (leaderboards/results/<sweep>/) and the directory its pages are rendered to."""
 
 

@@ -55,13 +55,14 @@ from grl_bench.harness.results import (
 from grl_bench.io import atomic_write_json
 
 SWEEPS_DIR = Path(__file__).parents[1] / "sweeps"
-SUITES = ("smoke", "standard", "v3", "axis", "section7", "full")
-"""smoke: CI's regression gate; standard: the committed leaderboards; v3: issue 24's standard grid
-while it is being run (its spec becomes ``standard`` when it is complete, so its runs then belong
-to the standard pages unchanged); axis: every d_a of each own family, for the axis page (run with
-``--agents sac <the best field agent of v3>``); section7: rf_sarsa and the §7 agents on the v3
-grid, a page of their own at the v3 commit (issue 24 item 5: too costly per decision for v3);
-full: every id, every agent, 10 seeds (a cluster)."""
+SUITES = ("smoke", "standard", "axis", "section7", "full")
+"""smoke: CI's regression gate; standard: the committed leaderboards (d_a in {2, 8} of every own
+family, all five solutions of Ch. 7a, staged_hybrid, sac, random and oracle; issue 24's v3 grid,
+which replaced the grid archived in leaderboards/archive/standard-v2-100k); axis: every d_a of
+each own family, for the axis page (run with ``--agents sac <the best field agent of the standard
+pages>``); section7: rf_sarsa and the §7 agents on the standard grid, a page of their own (issue 24
+item 5: too costly per decision for the standard grid's wall-time budget); full: every id, every
+agent, 10 seeds (a cluster)."""
 EXECUTORS = ("local", "ray")
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                      "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
