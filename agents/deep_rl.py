@@ -379,6 +379,12 @@ class SACAgent(SkrlAgent[SACConfig]):
             return actor(self.obs_space, None, self.act_space, CPU)
         return critic(self.obs_space, None, self.act_space, CPU)
 
+    def update(self, obs: Array, action: Array, reward: float, next_obs: Array, next_action: Array,
+               terminated: bool, episode_end: bool = False) -> dict[str, float]:
+        """As :meth:`SkrlAgent.update`; the stats carry the entropy coefficient α after the step."""
+        super().update(obs, action, reward, next_obs, next_action, terminated, episode_end)
+        return {"alpha": float(np.asarray(self.skrl._entropy_coefficient).reshape(-1)[0])}
+
     def _make_skrl_agent(self, cfg: SACConfig) -> Any:
         sac_cfg = self._experiment(SAC_CFG(
             **self._common_cfg(cfg), learn_entropy=cfg.learn_entropy, initial_entropy_value=cfg.initial_entropy_value,

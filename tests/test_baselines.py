@@ -135,6 +135,23 @@ def test_gradient_steps_are_the_ratio_times_the_decisions_after_the_warm_up(name
         assert int(agent.skrl.critic_1_optimizer.state[0].count) == expected
 
 
+def test_sac_reports_its_entropy_coefficient() -> None:
+    """``sac``'s update stats carry α: α₀ = 1 until the first gradient step, then the learned
+    exp(log α), which the temperature's Adam moves by about its step (3·10⁻⁴) per gradient step."""
+    agent, env = _budgeted("sac", 2000)
+    obs, _ = env.reset(seed=0)
+    alphas = []
+    for _ in range(agent.learning_starts + 10):
+        a = agent.act(obs)
+        nxt, r, term, _, _ = env.step(a)
+        alphas.append(agent.update(obs, a, float(r), nxt, a, bool(term))["alpha"])
+        obs = nxt
+    assert alphas[: agent.learning_starts - 1] == [1.0] * (agent.learning_starts - 1)
+    moved = np.log(alphas[-1])
+    assert alphas[-1] == float(np.exp(np.asarray(agent.skrl.log_entropy_coefficient.value)).reshape(-1)[0])
+    assert 0 < abs(moved) <= 2 * 11 * 2 * 3e-4, moved
+
+
 @pytest.mark.parametrize("name", BASELINES)
 def test_the_seed_determines_the_initial_policy(name: str) -> None:
     """Initial weights and warm-up draws come from the seed (no gradient step yet: 30 < 100 decisions)."""
