@@ -167,6 +167,9 @@ class DeepRLConfig(AgentConfig):
     """Global gradient-norm clip, 0 = off (SimBa, SAC and TD3 papers: none)."""
     memory_size: int = param(1_000_000, ge=1)
     """Replay capacity in decisions (SimBa, SAC and TD3 papers: 10⁶)."""
+    reward_sum: bool = False
+    """Learn from a decision's summed control-step reward (r̄ × action repeat), as SimBa's
+    ``RepeatAction`` wrapper gives it, instead of the runner's mean r̄ (docs/baselines.md)."""
 
     def _check(self) -> None:
         self._require(self.learning_starts >= self.networks.batch_size, "learning_starts",
@@ -251,6 +254,8 @@ class SkrlAgent(Agent[DC]):
         self.skrl.init()
         self.skrl.enable_training_mode(True)
         self.decisions = 0
+        self.action_repeat = 1
+        """Control steps per decision (:meth:`set_action_repeat`); scales the reward if ``reward_sum``."""
         self.warmup = cfg.random_timesteps
         """Decisions of uniform random actions (``random_timesteps``, capped by :meth:`set_budget`)."""
 
@@ -279,6 +284,12 @@ class SkrlAgent(Agent[DC]):
         cap = int(cfg.warmup_fraction * decisions)
         self.warmup = min(cfg.random_timesteps, cap)
         self.skrl.cfg.learning_starts = max(cfg.networks.batch_size, min(cfg.learning_starts, cap))
+
+    def set_action_repeat(self, repeat: int) -> None:
+        """Keep the run's action repeat (the factor of ``reward_sum``)."""
+        if int(repeat) < 1:
+            raise ValueError(f"action repeat must be a positive integer, got {repeat!r}")
+        self.action_repeat = int(repeat)
 
     @property
     def learning_starts(self) -> int:
@@ -318,7 +329,7 @@ class SkrlAgent(Agent[DC]):
         t = self.decisions
         self.skrl.record_transition(  # NumPy in: the memory is NumPy (SeededMemory)
             observations=self._obs(obs, False), states=None, actions=a,
-            rewards=np.full((1, 1), reward, dtype=np.float32), next_observations=self._obs(next_obs, False),
+            rewards=np.full((1, 1), reward * (self.action_repeat if self.config.reward_sum else 1), dtype=np.float32), next_observations=self._obs(next_obs, False),
             next_states=None, terminated=np.full((1, 1), bool(terminated), dtype=np.int8),
             truncated=np.full((1, 1), bool(episode_end and not terminated), dtype=np.int8), infos={},
             timestep=t, timesteps=t + 1)
@@ -338,6 +349,7 @@ class SkrlAgent(Agent[DC]):
     def state_dict(self) -> dict[str, Any]:
         """Generator, networks, optimizers, replay memory, sampling keys and counters (NumPy only)."""
         return {**super().state_dict(), "decisions": self.decisions, "warmup": self.warmup,
+                "action_repeat": self.action_repeat,
                 "learning_starts": self.learning_starts,
                 "params": {r: _to_numpy(m.state_dict.params) for r, m in self.models.items()},
                 "optimizers": {n: _to_numpy(getattr(self.skrl, n)) for n in self.OPTIMIZERS},
@@ -348,6 +360,7 @@ class SkrlAgent(Agent[DC]):
         super().load_state_dict(state)
         self.decisions = int(state["decisions"])
         self.warmup = int(state["warmup"])
+        self.action_repeat = int(state.get("action_repeat", 1))
         self.skrl.cfg.learning_starts = int(state["learning_starts"])
         for role, leaves in state["params"].items():
             m = self.models[role]

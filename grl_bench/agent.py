@@ -88,6 +88,10 @@ class Agent(abc.ABC, Generic[C]):
         """Called by the runner before training with the run's budget in decisions (⌈env steps /
         action repeat⌉). Agents whose schedule is a fraction of the run (the deep-RL warm-up) use it."""
 
+    def set_action_repeat(self, repeat: int) -> None:
+        """Called by the runner before training with the control steps a decision is held for.
+        Agents that learn from the summed rather than the mean control-step reward use it."""
+
     @property
     def particle_count(self) -> int:
         """Particles in the agent's memory (0 for agents without a field)."""

@@ -78,6 +78,7 @@ def _budgeted(name: str, decisions: int, seed: int = 3) -> tuple[Any, Any]:
     env = grl_bench.make_env(TASK)
     agent = make_agent(name, env, seed=seed)
     agent.set_budget(decisions)
+    agent.set_action_repeat(2)
     return agent, env
 
 
@@ -133,6 +134,25 @@ def test_gradient_steps_are_the_ratio_times_the_decisions_after_the_warm_up(name
         expected = cfg.gradient_steps * extra
         assert agent.gradient_steps_taken == expected
         assert int(agent.skrl.critic_1_optimizer.state[0].count) == expected
+
+
+@pytest.mark.parametrize("reward_sum", [False, True])
+def test_reward_sum_stores_the_summed_control_step_reward(reward_sum: bool) -> None:
+    """The runner hands over the mean control-step reward r̄ of a decision; with ``reward_sum``
+    the replay memory keeps r̄ × action repeat (SimBa's RepeatAction sum), without it r̄."""
+    env = grl_bench.make_env(TASK)
+    agent = make_agent("sac", env, seed=0, overrides=[f"reward_sum={reward_sum}"])
+    agent.set_budget(1000)
+    agent.set_action_repeat(4)
+    obs, _ = env.reset(seed=0)
+    rewards = [0.25, 0.5, 1.0]
+    for r in rewards:
+        a = agent.act(obs)
+        agent.update(obs, a, r, obs, a, False)
+    stored = np.asarray(agent.memory.get_tensor_by_name("rewards")).reshape(-1)[: len(rewards)]
+    assert np.allclose(stored, np.array(rewards) * (4 if reward_sum else 1))
+    with pytest.raises(ValueError, match="action repeat must be a positive integer, got 0"):
+        agent.set_action_repeat(0)
 
 
 def test_sac_reports_its_entropy_coefficient() -> None:

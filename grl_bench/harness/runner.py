@@ -111,6 +111,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     agent = make_agent(cfg.agent, env, seed=int(agent_ss.generate_state(1)[0]), overrides=cfg.agent_options)
     env.action_space.seed(env_seed)
     agent.set_budget(-(-cfg.steps // repeat))
+    agent.set_action_repeat(repeat)
 
     bar = None
     if progress:
