@@ -327,9 +327,10 @@ class SkrlAgent(Agent[DC]):
         """skrl's record_transition + post_interaction for decision t (one gradient step once t ≥ learning_starts)."""
         a = np.asarray(action, dtype=np.float32).reshape(1, -1)
         t = self.decisions
+        scale = self.action_repeat if self.config.reward_sum else 1
         self.skrl.record_transition(  # NumPy in: the memory is NumPy (SeededMemory)
             observations=self._obs(obs, False), states=None, actions=a,
-            rewards=np.full((1, 1), reward * (self.action_repeat if self.config.reward_sum else 1), dtype=np.float32), next_observations=self._obs(next_obs, False),
+            rewards=np.full((1, 1), reward * scale, dtype=np.float32), next_observations=self._obs(next_obs, False),
             next_states=None, terminated=np.full((1, 1), bool(terminated), dtype=np.int8),
             truncated=np.full((1, 1), bool(episode_end and not terminated), dtype=np.int8), infos={},
             timestep=t, timesteps=t + 1)
@@ -360,7 +361,7 @@ class SkrlAgent(Agent[DC]):
         super().load_state_dict(state)
         self.decisions = int(state["decisions"])
         self.warmup = int(state["warmup"])
-        self.action_repeat = int(state.get("action_repeat", 1))
+        self.action_repeat = int(state["action_repeat"])
         self.skrl.cfg.learning_starts = int(state["learning_starts"])
         for role, leaves in state["params"].items():
             m = self.models[role]
