@@ -220,7 +220,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     try:
         counts = execute(configs, args.out, workers=args.workers, executor=args.executor,
-                         ray_address=args.ray_address, progress=not args.no_progress, overwrite=args.overwrite)
+                         ray_address=args.ray_address, progress=not args.no_progress, overwrite=args.overwrite,
+                         checkpoint_every_s=None if args.checkpoint_every == 0 else args.checkpoint_every)
     except RunExistsError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -260,6 +261,17 @@ def _cmd_regress(args: argparse.Namespace) -> int:
 
     command = " ".join(["grl-bench", *sys.argv[1:]]) if sys.argv[0].endswith("grl-bench") else "grl-bench regress"
     return regress(args.suite, Path(args.baseline), Path(args.out), args.workers, args.update, command)
+
+
+def _non_negative_float(text: str) -> float:
+    """An argparse type: a float ≥ 0, or a usage error naming the bad value."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative; give seconds >= 0 (0: no checkpoints)")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -331,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--overwrite", action="store_true",
                    help="replace result files of other runs (another budget or options) at the same paths")
+    s.add_argument("--checkpoint-every", type=_non_negative_float, default=600.0, metavar="SECONDS",
+                   help="local workers save a run's state every SECONDS (at an episode end) to <out>/<run>.ckpt, "
+                        "and a rerun continues from it (default 600; 0: no checkpoints)")
     s.set_defaults(fn=_cmd_bench)
 
     s = sub.add_parser("leaderboard", help="render Markdown leaderboards and plots from result files")

@@ -16,6 +16,11 @@ Execution rules:
 * **Resume**: a run whose result file exists, validates and has the same config is never
   rerun; an interrupted run (no valid file) is rerun from scratch (runs are short; no
   mid-run checkpoints). Stale temporary files of a killed writer are removed at start.
+* **Checkpoints** (local executor): every worker saves its run's state to
+  ``<out>/<file_stem>.ckpt`` every ``checkpoint_every_s`` seconds (at an episode end,
+  grl_bench.harness.checkpoint), so a run killed mid-way (a session's end) continues from there
+  when the same sweep is rerun on the same code; the driver deletes it once the result is
+  written. The Ray executor's workers may have no shared filesystem, so they do not checkpoint.
 * **Local executor**: a process pool (spawn) with one BLAS/OpenMP thread per worker, set
   in the environment before the workers import numpy.
 * **Ray executor**: ``ray.init(address=...)`` joins an existing cluster (or starts a local
@@ -42,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from grl_bench.agent import agent_options
+from grl_bench.harness.checkpoint import CHECKPOINT_SUFFIX, checkpoint_path
 from grl_bench.harness.provenance import git_commit, package_versions, source_digest, utc_now
 from grl_bench.harness.results import (
     RunConfig,
@@ -181,23 +187,35 @@ def is_done(out_dir: Path, cfg: RunConfig) -> bool:
     return done_path(out_dir, cfg) is not None
 
 
-def run_one(cfg_dict: dict[str, Any]) -> RunResult:
-    """Worker body (local pool and Ray): one run, returned — the driver writes it."""
+def run_one(cfg_dict: dict[str, Any], checkpoint: str | None = None, checkpoint_every_s: float = 600.0) -> RunResult:
+    """Worker body (local pool and Ray): one run, returned — the driver writes it (and deletes
+    ``checkpoint``, the run's checkpoint file, if any)."""
     for k, v in SINGLE_THREAD_ENV.items():
         os.environ.setdefault(k, v)
     from grl_bench.harness.runner import run
 
-    return run(RunConfig(**cfg_dict))
+    return run(RunConfig(**cfg_dict), checkpoint=checkpoint, checkpoint_every_s=checkpoint_every_s)
+
+
+STALE_CHECKPOINT_TMP_S = 3600.0
+"""A checkpoint's temporary file older than this is a killed writer's (another sweep process
+sharing the directory may be writing a young one)."""
 
 
 def _clean_stale_tmp(out_dir: Path) -> None:
     for p in Path(out_dir).rglob(".*.json.*.tmp"):
         p.unlink(missing_ok=True)
+    for p in Path(out_dir).rglob(f".*{CHECKPOINT_SUFFIX}.*.tmp"):
+        if time.time() - p.stat().st_mtime > STALE_CHECKPOINT_TMP_S:
+            p.unlink(missing_ok=True)
 
 
 def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, executor: str = "local",
-            ray_address: str | None = None, progress: bool = True, overwrite: bool = False) -> dict[str, int]:
-    """Run every config not already done; returns counts of done/skipped/failed runs.
+            ray_address: str | None = None, progress: bool = True, overwrite: bool = False,
+            checkpoint_every_s: float | None = 600.0) -> dict[str, int]:
+    """Run every config not already done; returns counts of done/skipped/failed runs. Local
+    workers checkpoint their runs every ``checkpoint_every_s`` seconds (module docstring; None:
+    no checkpoints).
 
     Raises :class:`RunExistsError` before running anything if a run would replace a result of
     another run (e.g. the same suite at another ``--steps``), unless ``overwrite``."""
@@ -205,6 +223,8 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
         raise ValueError(f"unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if checkpoint_every_s is not None and checkpoint_every_s < 0:
+        raise ValueError(f"checkpoint_every_s must be >= 0, got {checkpoint_every_s}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _clean_stale_tmp(out)
@@ -243,6 +263,7 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
             result = None
         if result is not None:
             result.write(result_path(out, cfg), overwrite)
+            checkpoint_path(result_path(out, cfg)).unlink(missing_ok=True)
             counts["done"] += 1
             norm = result.final.normalised_score
             line = (f"  {label}: score {result.final.mean_score:.3f}"
@@ -261,7 +282,7 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
             _log_session(out, session)
 
     if executor == "local":
-        _execute_local(todo, workers, finish)
+        _execute_local(todo, workers, finish, out, checkpoint_every_s)
     else:
         _execute_ray(todo, workers, ray_address, finish)
     if bar is not None:
@@ -296,7 +317,8 @@ def sweep_wall_time(results_dir: Path) -> tuple[float, list[int]] | None:
     return total, sorted({int(r["workers"]) for r in records})
 
 
-def _execute_local(todo: list[RunConfig], workers: int, finish: Any) -> None:
+def _execute_local(todo: list[RunConfig], workers: int, finish: Any, out: Path,
+                   checkpoint_every_s: float | None) -> None:
     import concurrent.futures as cf
     import multiprocessing as mp
 
@@ -304,7 +326,12 @@ def _execute_local(todo: list[RunConfig], workers: int, finish: Any) -> None:
     os.environ.update({k: v for k, v in SINGLE_THREAD_ENV.items() if k != "MUJOCO_GL"})
     os.environ.setdefault("MUJOCO_GL", SINGLE_THREAD_ENV["MUJOCO_GL"])
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(run_one, dataclasses.asdict(c)): c for c in todo}
+        def args(c: RunConfig) -> tuple[Any, ...]:
+            if checkpoint_every_s is None:
+                return (dataclasses.asdict(c),)
+            return dataclasses.asdict(c), str(checkpoint_path(result_path(out, c))), checkpoint_every_s
+
+        futures = {pool.submit(run_one, *args(c)): c for c in todo}
         for fut in cf.as_completed(futures):
             cfg = futures[fut]
             try:

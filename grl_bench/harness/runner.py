@@ -26,6 +26,10 @@ Rules chosen here:
 * **Result**: a :class:`~grl_bench.harness.results.RunResult` (schema ``grl-bench/run/v1``) stamped
   with a :class:`~grl_bench.harness.provenance.Provenance` whose source digest is taken when the run
   starts; written atomically as ``<out_dir>/<run_name>.json``.
+* **Checkpoints** (``checkpoint=path``): at the first episode end after every
+  ``checkpoint_every_s`` seconds the run's state is saved (grl_bench.harness.checkpoint), and a
+  run started with a checkpoint of itself on the same code continues from it; the result is
+  the uninterrupted run's in all but the timings, which add up the time of every part.
 """
 
 from __future__ import annotations
@@ -40,6 +44,13 @@ import numpy as np
 
 from grl_bench.agent import Agent, make_agent
 from grl_bench.envs import make_env, task_info, task_spec
+from grl_bench.harness.checkpoint import (
+    Checkpoint,
+    env_random_state,
+    load_checkpoint,
+    save_checkpoint,
+    set_env_random_state,
+)
 from grl_bench.harness.evaluation import EVAL_START_SEED, checked_action, episode_score, evaluate  # noqa: F401  (episode_score re-exported)
 from grl_bench.harness.provenance import Provenance, source_digest
 from grl_bench.harness.references import normalise, reference_pair  # noqa: F401  (re-exported for tests)
@@ -89,18 +100,28 @@ class NullRecorder:
 
 
 def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | None = None,
-        progress: bool = False, overwrite: bool = False) -> RunResult:
+        progress: bool = False, overwrite: bool = False, checkpoint: str | Path | None = None,
+        checkpoint_every_s: float = 600.0) -> RunResult:
     """Train and evaluate one agent; returns the result (and writes ``<out_dir>/<file_stem>.json``
     if ``out_dir``, with the result's ``path`` set).
 
     A file of another run at that path is an error (:class:`RunExistsError`), checked before
-    training and again at the write, unless ``overwrite``."""
+    training and again at the write, unless ``overwrite``. With ``checkpoint`` (a file path) the
+    run saves its state there every ``checkpoint_every_s`` seconds (at the next episode end) and
+    continues from it if it holds this run on this code (module docstring); it is deleted when
+    this call writes the result. A recorder's stream is not part of a checkpoint, so the two
+    cannot be combined."""
+    if checkpoint is not None and recorder is not None:
+        raise ValueError("checkpoint and recorder cannot be combined: a recorder's stream is not checkpointed")
+    if checkpoint_every_s < 0:
+        raise ValueError(f"checkpoint_every_s must be >= 0, got {checkpoint_every_s}")
     target = Path(out_dir) / f"{cfg.file_stem}.json" if out_dir is not None else None
     if target is not None:
         check_can_write(target, cfg, overwrite)
     digest = source_digest()  # of the code as this run imports it
-    # the commit, versions and date as the run starts: a commit made while it runs is not its code
-    provenance = Provenance.capture(digest)
+    resume = load_checkpoint(Path(checkpoint), cfg, digest) if checkpoint is not None else None
+    # the commit, versions and date as the run (first) started: a commit made while it runs is not its code
+    provenance = resume.provenance if resume is not None else Provenance.capture(digest)
     spec = task_spec(cfg.task)
     repeat = cfg.action_repeat or spec.default_action_repeat
     # three children as before the fixed evaluation starts, so the train env and the agent keep their streams
@@ -120,11 +141,12 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
         bar = tqdm(total=cfg.steps, desc=cfg.run_name, unit="step", dynamic_ncols=True, leave=False, disable=None)
 
     t_act = t_update = t_env = t_eval = 0.0
-    t0 = time.perf_counter()
+    t0 = last_checkpoint = time.perf_counter()
     curve: list[Evaluation] = []
     train_returns: list[float] = []
     td_errors: list[float] = []
     env_steps = decisions = episodes = 0
+    next_eval = cfg.eval_every
 
     def do_eval() -> None:
         nonlocal t_eval
@@ -140,9 +162,30 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
             recorder.on_evaluation(env_steps, eval_env, agent, mean_score, norm)
         t_eval += time.perf_counter() - te
 
-    do_eval()
-    next_eval = cfg.eval_every
-    obs, _ = env.reset(seed=env_seed)
+    def write_checkpoint() -> None:
+        seconds = {"total": time.perf_counter() - t0, "act": t_act, "update": t_update, "env": t_env, "eval": t_eval}
+        save_checkpoint(Path(checkpoint), Checkpoint(
+            config=dataclasses.asdict(cfg), source_digest=digest, provenance=provenance, agent=agent.state_dict(),
+            env_random=env_random_state(env), env_steps=env_steps, decisions=decisions, episodes=episodes,
+            next_eval=next_eval, curve=list(curve), train_returns=list(train_returns), td_errors=list(td_errors),
+            seconds=seconds))
+
+    if resume is None:
+        do_eval()
+        obs, _ = env.reset(seed=env_seed)
+    else:  # at the episode boundary where the checkpoint was taken (grl_bench.harness.checkpoint)
+        env.reset(seed=env_seed)  # the run's first reset, then the generators as they were
+        set_env_random_state(env, resume.env_random)
+        agent.load_state_dict(resume.agent)
+        env_steps, decisions, episodes = resume.env_steps, resume.decisions, resume.episodes
+        next_eval = resume.next_eval
+        curve, train_returns, td_errors = list(resume.curve), list(resume.train_returns), list(resume.td_errors)
+        sec = resume.seconds
+        t_act, t_update, t_env, t_eval = sec["act"], sec["update"], sec["env"], sec["eval"]
+        t0 -= sec["total"]
+        if bar is not None:
+            bar.update(env_steps)
+        obs, _ = env.reset()
     ts = time.perf_counter()
     lo, hi = agent.info.action_low, agent.info.action_high
     action = checked_action(agent, agent.act(obs), lo, hi)
@@ -184,6 +227,10 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
             if bar is not None:
                 bar.set_postfix(ret=f"{ep_return:.1f}", particles=agent.particle_count)
             ep_return = 0.0
+            if (checkpoint is not None and env_steps < cfg.steps
+                    and time.perf_counter() - last_checkpoint >= checkpoint_every_s):
+                write_checkpoint()
+                last_checkpoint = time.perf_counter()
             obs, _ = env.reset()
             ts = time.perf_counter()
             action = checked_action(agent, agent.act(obs), lo, hi)
@@ -226,4 +273,6 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     )
     if target is not None:
         result = result.write(target, overwrite)
+        if checkpoint is not None:
+            Path(checkpoint).unlink(missing_ok=True)
     return result
