@@ -9,6 +9,7 @@ commits, are kept in ``leaderboards/archive/``.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 from pathlib import Path
 
@@ -61,3 +62,31 @@ def test_every_result_is_a_run_of_its_sweeps_specs_where_it_belongs(sweep: str) 
         got, want = load_result(path).config, expected[path]
         assert (got.task, got.agent, got.seed, got.steps, got.eval_every, got.agent_options) == (
             want.task, want.agent, want.seed, want.steps, want.eval_every, want.agent_options), path
+
+
+CALIBRATION_V2 = Path(__file__).parents[1] / "leaderboards" / "calibration-v2"
+"""The budget calibration re-run with issue 23's `sac` (docs/calibration.md), possibly in progress."""
+
+
+def test_the_calibration_rerun_comes_from_one_clean_commit_and_plans_runs() -> None:
+    import importlib.util
+
+    files = sorted(p for p in CALIBRATION_V2.glob("*.json") if p.name != SESSIONS_FILE)
+    if not files:
+        pytest.skip("no committed results of the calibration re-run yet")
+    script = Path(__file__).parents[1] / "benchmarks" / "calibrate.py"
+    spec = importlib.util.spec_from_file_location("calibrate", script)
+    assert spec is not None and spec.loader is not None
+    cal = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cal)
+    configs = cal.plan_runs(cal.own_ids(), list(cal.SEEDS), list(cal.LONG_SEEDS), list(cal.BUDGETS))
+    expected = {result_path(CALIBRATION_V2, c): c for c in configs}
+    results = {p: load_result(p) for p in files}
+    commits = Counter(r.provenance.git_commit for r in results.values())
+    assert len(commits) == 1 and not next(iter(commits)).endswith("+dirty"), dict(commits)
+    assert len({r.provenance.source_digest for r in results.values()}) == 1
+    for path, res in results.items():
+        assert path in expected, f"{path} is not a run that benchmarks/calibrate.py plans"
+        want = expected[path]
+        assert res.config == dataclasses.replace(want, action_repeat=res.config.action_repeat), path
+        assert want.action_repeat in (None, res.config.action_repeat), path
