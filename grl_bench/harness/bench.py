@@ -14,8 +14,8 @@ Execution rules:
   *driver* (workers return the result), so a killed worker never leaves a partial file and
   a cluster needs no shared filesystem.
 * **Resume**: a run whose result file exists, validates and has the same config is never
-  rerun; an interrupted run (no valid file) is rerun from scratch (runs are short; no
-  mid-run checkpoints). Stale temporary files of a killed writer are removed at start.
+  rerun; an interrupted run (no valid file) continues from its checkpoint (below), or is rerun
+  from scratch without one. Stale temporary files of a killed writer are removed at start.
 * **Checkpoints** (local executor): every worker saves its run's state to
   ``<out>/<file_stem>.ckpt`` every ``checkpoint_every_s`` seconds (at an episode end,
   grl_bench.harness.checkpoint), so a run killed mid-way (a session's end) continues from there
