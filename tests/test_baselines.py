@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 from agent_loop import drive, replay
+from bench_scripts import load_script
 
 import grl_bench
 from grl_bench.agent import agent_class, agent_names, make_agent
@@ -219,13 +220,7 @@ def test_bench_runs_and_resumes(tmp_path: Path) -> None:
 
 def test_calibration_plan_and_rule() -> None:
     """benchmarks/calibrate.py: the planned runs, the middle d_a per family and the budget rule (no runs)."""
-    import importlib.util
-
-    script = Path(__file__).parents[1] / "benchmarks" / "calibrate.py"
-    spec = importlib.util.spec_from_file_location("calibrate", script)
-    assert spec is not None and spec.loader is not None
-    cal = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cal)
+    cal = load_script("calibrate")
     cfgs = cal.plan_runs(cal.own_ids(), [0, 1, 2], [0], list(cal.BUDGETS))
     assert len(cfgs) == 3 * len(cal.own_ids()) and not any(t.startswith("dm_control/") for t in cal.own_ids())
     assert {(c.seed, c.steps) for c in cfgs} == {(0, 300_000), (1, 100_000), (2, 100_000)}

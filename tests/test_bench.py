@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bench_scripts import load_script
 
 from grl_bench.harness.bench import (
     check_regression,
@@ -288,12 +289,7 @@ def test_a_variant_runs_resumes_and_scores_under_its_own_key(tmp_path: Path) -> 
 def test_diagnose_actions_reports_saturation(capsys: pytest.CaptureFixture[str]) -> None:
     """benchmarks/diagnose_actions.py: a row per eighth of the run; uniform random actions have
     about 5 % of their coordinates within 5 % of the box edge."""
-    import importlib.util
-
-    path = Path(__file__).parents[1] / "benchmarks" / "diagnose_actions.py"
-    spec = importlib.util.spec_from_file_location("diagnose_actions", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("diagnose_actions")
     mod.main(["--task", "grl_bench/PointMass-d2-v0", "--agent", "random", "--steps", "800", "--eval-every", "800",
               "--every", "1"])
     out = capsys.readouterr().out
@@ -370,12 +366,7 @@ def test_langevin_drift_reports_drift_and_noise_and_refuses_an_agent_without_cha
 
 
 def test_embedding_geometry_correlation_is_one_for_the_true_directions_and_near_zero_for_random() -> None:
-    import importlib.util
-
-    path = Path(__file__).parents[1] / "benchmarks" / "embedding_geometry.py"
-    spec = importlib.util.spec_from_file_location("embedding_geometry", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("embedding_geometry")
     rng = np.random.default_rng(0)
     vectors = rng.standard_normal((40, 3))
     vectors /= np.linalg.norm(vectors, axis=1, keepdims=True)  # equal norms: ⟨a_i, a_j⟩ is monotone in −‖a_i − a_j‖

@@ -14,9 +14,10 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from bench_scripts import load_script
 
 from grl_bench.harness.bench import SESSIONS_FILE, legacy_result_path, plan, result_path
-from grl_bench.harness.results import load_result
+from grl_bench.harness.results import RunResult, load_result
 
 RESULTS = Path(__file__).parents[1] / "leaderboards" / "results"
 OWN = ["navigation", "point_mass", "reacher"]
@@ -35,17 +36,20 @@ def _files(sweep: str) -> list[Path]:
     return files
 
 
+def _assert_one_clean_commit(name: str, results: list[RunResult]) -> None:
+    commits = Counter(r.provenance.git_commit for r in results)
+    assert len(commits) == 1, f"the {name} results mix commits: {dict(commits)}"
+    (commit,) = commits
+    assert not commit.endswith("+dirty"), f"the {name} results were run from a dirty tree ({commit})"
+    digests = Counter(r.provenance.source_digest for r in results)
+    assert len(digests) == 1 and None not in digests, f"source digests differ: {dict(digests)}"
+
+
 @pytest.mark.parametrize("sweep", sorted(SWEEPS))
 def test_a_sweeps_results_come_from_one_clean_commit(sweep: str) -> None:
     files = _files(sweep)
     assert files, f"no committed results in {RESULTS / sweep}"
-    results = [load_result(p) for p in files]
-    commits = Counter(r.provenance.git_commit for r in results)
-    assert len(commits) == 1, f"the {sweep} results mix commits: {dict(commits)}"
-    (commit,) = commits
-    assert not commit.endswith("+dirty"), f"the {sweep} results were run from a dirty tree ({commit})"
-    digests = Counter(r.provenance.source_digest for r in results)
-    assert len(digests) == 1 and None not in digests, f"source digests differ: {dict(digests)}"
+    _assert_one_clean_commit(sweep, [load_result(p) for p in files])
 
 
 @pytest.mark.parametrize("sweep", sorted(SWEEPS))
@@ -69,22 +73,14 @@ CALIBRATION_V2 = Path(__file__).parents[1] / "leaderboards" / "calibration-v2"
 
 
 def test_the_calibration_rerun_comes_from_one_clean_commit_and_plans_runs() -> None:
-    import importlib.util
-
     files = sorted(p for p in CALIBRATION_V2.glob("*.json") if p.name != SESSIONS_FILE)
     if not files:
         pytest.skip("no committed results of the calibration re-run yet")
-    script = Path(__file__).parents[1] / "benchmarks" / "calibrate.py"
-    spec = importlib.util.spec_from_file_location("calibrate", script)
-    assert spec is not None and spec.loader is not None
-    cal = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cal)
+    cal = load_script("calibrate")
     configs = cal.plan_runs(cal.own_ids(), list(cal.SEEDS), list(cal.LONG_SEEDS), list(cal.BUDGETS))
     expected = {result_path(CALIBRATION_V2, c): c for c in configs}
     results = {p: load_result(p) for p in files}
-    commits = Counter(r.provenance.git_commit for r in results.values())
-    assert len(commits) == 1 and not next(iter(commits)).endswith("+dirty"), dict(commits)
-    assert len({r.provenance.source_digest for r in results.values()}) == 1
+    _assert_one_clean_commit("calibration-v2", list(results.values()))
     for path, res in results.items():
         assert path in expected, f"{path} is not a run that benchmarks/calibrate.py plans"
         want = expected[path]
