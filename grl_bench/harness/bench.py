@@ -326,12 +326,12 @@ def _execute_local(todo: list[RunConfig], workers: int, finish: Any, out: Path,
     os.environ.update({k: v for k, v in SINGLE_THREAD_ENV.items() if k != "MUJOCO_GL"})
     os.environ.setdefault("MUJOCO_GL", SINGLE_THREAD_ENV["MUJOCO_GL"])
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        def args(c: RunConfig) -> tuple[Any, ...]:
-            if checkpoint_every_s is None:
-                return (dataclasses.asdict(c),)
-            return dataclasses.asdict(c), str(checkpoint_path(result_path(out, c))), checkpoint_every_s
+        def checkpoint_of(c: RunConfig) -> str | None:
+            return None if checkpoint_every_s is None else str(checkpoint_path(result_path(out, c)))
 
-        futures = {pool.submit(run_one, *args(c)): c for c in todo}
+        # without a checkpoint file the interval is unused
+        futures = {pool.submit(run_one, dataclasses.asdict(c), checkpoint_of(c), checkpoint_every_s or 0.0): c
+                   for c in todo}
         for fut in cf.as_completed(futures):
             cfg = futures[fut]
             try:

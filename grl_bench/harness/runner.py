@@ -115,11 +115,12 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
         raise ValueError("checkpoint and recorder cannot be combined: a recorder's stream is not checkpointed")
     if checkpoint_every_s < 0:
         raise ValueError(f"checkpoint_every_s must be >= 0, got {checkpoint_every_s}")
+    checkpoint = Path(checkpoint) if checkpoint is not None else None
     target = Path(out_dir) / f"{cfg.file_stem}.json" if out_dir is not None else None
     if target is not None:
         check_can_write(target, cfg, overwrite)
     digest = source_digest()  # of the code as this run imports it
-    resume = load_checkpoint(Path(checkpoint), cfg, digest) if checkpoint is not None else None
+    resume = load_checkpoint(checkpoint, cfg, digest) if checkpoint is not None else None
     # the commit, versions and date as the run (first) started: a commit made while it runs is not its code
     provenance = resume.provenance if resume is not None else Provenance.capture(digest)
     spec = task_spec(cfg.task)
@@ -164,7 +165,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
 
     def write_checkpoint() -> None:
         seconds = {"total": time.perf_counter() - t0, "act": t_act, "update": t_update, "env": t_env, "eval": t_eval}
-        save_checkpoint(Path(checkpoint), Checkpoint(
+        save_checkpoint(checkpoint, Checkpoint(
             config=dataclasses.asdict(cfg), source_digest=digest, provenance=provenance, agent=agent.state_dict(),
             env_random=env_random_state(env), env_steps=env_steps, decisions=decisions, episodes=episodes,
             next_eval=next_eval, curve=list(curve), train_returns=list(train_returns), td_errors=list(td_errors),
@@ -274,5 +275,5 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, recorder: Recorder | 
     if target is not None:
         result = result.write(target, overwrite)
         if checkpoint is not None:
-            Path(checkpoint).unlink(missing_ok=True)
+            checkpoint.unlink(missing_ok=True)
     return result
