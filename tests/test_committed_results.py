@@ -21,10 +21,9 @@ from grl_bench.harness.results import RunResult, load_result
 
 RESULTS = Path(__file__).parents[1] / "leaderboards" / "results"
 OWN = ["navigation", "point_mass", "reacher"]
-SWEEPS = {"standard": ("standard", OWN), "external": ("standard", ["external"]),
-          "external-v2": ("standard", ["external"]), "axis": ("axis", OWN)}
+SWEEPS = {"standard": ("standard", OWN), "external": ("standard", ["external"]), "axis": ("axis", OWN)}
 """Each committed sweep's directory under leaderboards/results/, the suite it runs and its families
-(axis and external-v2 may be in progress: their files must already be runs of their suite, from one
+(a sweep in progress is checked as it lands: its files must already be runs of its suite, from one
 commit; the axis directory also holds the standard grid's d_a = 2 / 8 files of its agents, which are
 the same runs)."""
 
@@ -66,6 +65,21 @@ def test_every_result_is_a_run_of_its_sweeps_specs_where_it_belongs(sweep: str) 
         got, want = load_result(path).config, expected[path]
         assert (got.task, got.agent, got.seed, got.steps, got.eval_every, got.agent_options) == (
             want.task, want.agent, want.seed, want.steps, want.eval_every, want.agent_options), path
+
+
+COMPLETE = ("standard", "external")
+"""The sweeps whose pages are rendered from a finished grid (the axis sweep runs chosen agents only)."""
+
+
+@pytest.mark.parametrize("sweep", COMPLETE)
+def test_a_finished_sweep_has_every_run_of_its_suite(sweep: str) -> None:
+    """A rendered page is of the whole grid: no planned run is missing."""
+    out = RESULTS / sweep
+    suite, families = SWEEPS[sweep]
+    have = set(_files(sweep))
+    missing = [c for c in plan(suite, families=families)
+               if result_path(out, c) not in have and legacy_result_path(out, c) not in have]
+    assert not missing, f"{len(missing)} runs of {sweep} missing, e.g. {missing[0]}"
 
 
 CALIBRATION_V2 = Path(__file__).parents[1] / "leaderboards" / "calibration-v2"
