@@ -22,6 +22,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # with 2 threads and 0.823 with 1. Sweep workers set the same (harness/bench.py).
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+# numpy's SIMD kernels up to x86-64-v3 (AVX2, FMA3) unless the user sets the variable (again before
+# numpy loads). On a machine with AVX-512, numpy 2.x dispatches exp, sums and the like to other
+# kernels whose last bits differ, and a run's trajectory then diverges as with the thread count:
+# on one such machine (2026-12-24) the demo ended at 0.792 (956 particles) with them and at the
+# README's 0.866 (935) without, at about 1.25x the time. Machines without AVX-512 are unaffected.
+# The names are numpy 2.x's dispatch targets (numpy ignores those a machine lacks).
+NUMPY_SIMD_OFF = "X86_V4,AVX512_ICL,AVX512_SPR"
+os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", NUMPY_SIMD_OFF)
 
 # The task and agent packages live in the repository's top-level tasks/ and agents/ folders and
 # are installed as grl_bench.tasks and grl_bench.agents (pyproject's package-dir mapping), so the

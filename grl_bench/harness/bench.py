@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from grl_bench import NUMPY_SIMD_OFF
 from grl_bench.agent import agent_options
 from grl_bench.harness.checkpoint import CHECKPOINT_SUFFIX, checkpoint_path
 from grl_bench.harness.provenance import git_commit, package_versions, source_digest, utc_now
@@ -71,7 +72,8 @@ item 5: too costly per decision for the standard grid's wall-time budget); full:
 agent, 10 seeds (a cluster)."""
 EXECUTORS = ("local", "ray")
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-                     "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
+                     "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MUJOCO_GL": "egl",
+                     "NPY_DISABLE_CPU_FEATURES": NUMPY_SIMD_OFF}
 REGRESSION_SCHEMA = "grl-bench/regression/v1"
 SESSIONS_FILE = "sweep_sessions.json"
 """Per results directory: one record per ``execute`` call that wrote a result (start, last
