@@ -17,6 +17,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import grl_bench  # noqa: F401  (before numpy: its numeric defaults apply only then, docs/design.md §8)
+
+# isort: split
 import numpy as np
 
 from grl_bench.harness.runner import NullRecorder, run

@@ -26,10 +26,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import grl_bench  # noqa: E402  (before numpy: its numeric defaults apply only then, docs/design.md §8)
+
+# isort: split
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 
-import grl_bench  # noqa: E402
 from grl_bench.agent import Agent, agent_names, make_agent  # noqa: E402
 from grl_bench.envs import task_spec  # noqa: E402
 from grl_bench.field import ReinforcementField  # noqa: E402

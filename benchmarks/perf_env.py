@@ -17,11 +17,12 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import grl_bench  # noqa: E402, F401  (registers the ids; before numpy: its numeric defaults, docs/design.md §8)
+
+# isort: split
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from grl_bench.tasks import navigation, point_mass, reacher  # noqa: E402
-
-import grl_bench  # noqa: E402, F401  (registers the ids)
 
 CASES = [
     ("PointMass-d2", lambda: point_mass.PointMassEnv(2), lambda s: point_mass.dm_control_environment(2, s), 1),

@@ -29,6 +29,9 @@ from collections.abc import Callable
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import grl_bench  # noqa: E402, F401  (before numpy: its numeric defaults apply only then, docs/design.md §8)
+
+# isort: split
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 

@@ -16,6 +16,9 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+import grl_bench  # noqa: F401  (before numpy: its numeric defaults apply only then, docs/design.md §8)
+
+# isort: split
 import numpy as np
 
 from grl_bench.harness.results import load_result

@@ -30,6 +30,13 @@ def test_importing_grl_bench_first_caps_numpy_at_x86_64_v3_and_one_blas_thread()
     assert _probe() == [grl_bench.NUMPY_SIMD_OFF, "1", "False", "False"]
 
 
+def test_the_capped_features_are_numpy_dispatch_targets() -> None:
+    """A renamed target would be ignored silently (numpy warns only under -W error)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__
+
+    assert set(grl_bench.NUMPY_SIMD_OFF.split(",")) <= set(__cpu_dispatch__), __cpu_dispatch__
+
+
 def test_a_users_own_setting_is_kept() -> None:
     assert _probe(NPY_DISABLE_CPU_FEATURES="AVX512_SPR", OPENBLAS_NUM_THREADS="2")[:2] == ["AVX512_SPR", "2"]
 
