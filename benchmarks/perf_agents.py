@@ -22,20 +22,16 @@ import argparse
 import os
 import time
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import grl_bench  # noqa: E402  (before numpy: its numeric defaults apply only then, docs/design.md §8)
+import grl_bench  # before numpy: it sets the one-BLAS-thread, SIMD and MUJOCO_GL defaults (docs/design.md §8)
 
 # isort: split
-import numpy as np  # noqa: E402
-import scipy.linalg  # noqa: E402
+import numpy as np
+import scipy.linalg
 
-from grl_bench.agent import Agent, agent_names, make_agent  # noqa: E402
-from grl_bench.envs import task_spec  # noqa: E402
-from grl_bench.field import ReinforcementField  # noqa: E402
-from grl_bench.field.kernel import ARDRBFKernel  # noqa: E402
+from grl_bench.agent import Agent, agent_names, make_agent
+from grl_bench.envs import task_spec
+from grl_bench.field import ReinforcementField
+from grl_bench.field.kernel import ARDRBFKernel
 
 TASKS = ["grl_bench/PointMass-d2-v0", "grl_bench/PointMass-d8-v0", "grl_bench/Reacher-2link-v0"]
 SKIP = {"random", "oracle"}  # no learning: nothing to time

@@ -12,17 +12,14 @@ takes one decision (50 physics steps) per env step, so its numbers are per physi
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import grl_bench  # noqa: E402, F401  (registers the ids; before numpy: its numeric defaults, docs/design.md §8)
+import grl_bench  # noqa: F401  (registers the ids; before numpy: its BLAS-thread, SIMD and MUJOCO_GL defaults)
 
 # isort: split
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from grl_bench.tasks import navigation, point_mass, reacher  # noqa: E402
+import mujoco
+import numpy as np
+from grl_bench.tasks import navigation, point_mass, reacher
 
 CASES = [
     ("PointMass-d2", lambda: point_mass.PointMassEnv(2), lambda s: point_mass.dm_control_environment(2, s), 1),

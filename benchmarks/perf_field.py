@@ -26,18 +26,15 @@ import os
 import time
 from collections.abc import Callable
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
-import grl_bench  # noqa: E402, F401  (before numpy: its numeric defaults apply only then, docs/design.md §8)
+import grl_bench  # noqa: F401  (first, before numpy: it sets the one-BLAS-thread, SIMD and MUJOCO_GL defaults, docs/design.md §8)
 
 # isort: split
-import numpy as np  # noqa: E402
-import scipy.linalg  # noqa: E402
+import numpy as np
+import scipy.linalg
 
-from grl_bench.field import ReinforcementField  # noqa: E402
-from grl_bench.field.ard import ARDBounds, fit_ard  # noqa: E402
-from grl_bench.field.kernel import ARDRBFKernel  # noqa: E402
+from grl_bench.field import ReinforcementField
+from grl_bench.field.ard import ARDBounds, fit_ard
+from grl_bench.field.kernel import ARDRBFKernel
 
 D_S, D_A = 16, 8
 NOISE = 0.5
