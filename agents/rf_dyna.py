@@ -140,7 +140,7 @@ class RFDyna(LangevinAgent[RFDynaConfig]):
         used = 0
         for s, th, y in zip(states, thetas, targets, strict=True):
             z = np.concatenate([s, th])
-            if not cfg.plan_inserts and not np.any(self.critic.field.association(z) >= cfg.critic.tau):
+            if not cfg.plan_inserts and not np.any(self.critic.field.association(z) >= self.critic.memory_update.tau):
                 continue
             self.critic.reinforce(z, float(y))
             used += 1

@@ -46,6 +46,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from grl_bench.field.iterative_field import IterativeField
 from grl_bench.field.kernel import ARDRBFKernel, Array
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.reinforcement_field import ReinforcementField
@@ -121,11 +122,11 @@ def field_value_and_grad(field: ReinforcementField, phi_states: Array) -> ValueA
 
     As :func:`batched_value_and_grad` on ``field.value_and_action_gradient``, with the state
     factor formed once (:func:`product_kernel_value_and_grad`) when the field is a plain
-    ReinforcementField over the product RBF; other fields (baseline, additive) are evaluated as
-    they are. The field must not change while the returned function is in use.
+    ReinforcementField or an IterativeField over the product RBF (both read only α and z_i/ℓ);
+    other fields (baseline, additive) are evaluated as they are. The field must not change while the returned function is in use.
     """
     phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
-    if type(field) is ReinforcementField and type(field.kernel) is ARDRBFKernel and field.size:
+    if type(field) in (ReinforcementField, IterativeField) and type(field.kernel) is ARDRBFKernel and field.size:
         return product_kernel_value_and_grad(field.kernel, field.memory.Z, field.alpha, field.state_dim,
                                              field.prior_mean, phi, field._scaled[: field.size])  # cached z_i/ℓ
 

@@ -8,7 +8,11 @@ Eviction (memory full; a rule the paper leaves open, chosen here), one of :data:
 * ``"lru"`` (default) drops the particle least recently inserted or associated: stale experience
   goes first, as in a replay buffer;
 * ``"loo"`` drops the particle whose value the rest of the memory predicts best, the smallest
-  leave-one-out residual |α_i| / P_ii (Rasmussen & Williams eq. 5.12), the rule of sparse online GPs.
+  leave-one-out residual |α_i| / P_ii (Rasmussen & Williams eq. 5.12), the rule of sparse online GPs;
+* ``"project"`` forgets nothing it can keep: the dropped particle's term α_j k(·, z_j) of the field
+  is re-expressed on its nearest particles (the KL-optimal deletion of Csató & Opper's sparse online
+  GP, restricted to a neighbourhood), and the particle dropped is the one whose removal moves the
+  field least by that projection's bound (ReinforcementField.project_out; docs/design.md §3.2).
 """
 
 from __future__ import annotations
@@ -19,8 +23,12 @@ import numpy as np
 
 from grl_bench.field.kernel import Array
 
-EvictionName = Literal["lru", "loo"]
-EVICTION_RULES: tuple[str, ...] = ("lru", "loo")
+EvictionName = Literal["lru", "loo", "project"]
+EVICTION_RULES: tuple[str, ...] = ("lru", "loo", "project")
+"""The eviction rules of the reinforcement field (module docstring)."""
+STRUCTURE_EVICTION_RULES: tuple[str, ...] = ("lru", "loo")
+"""The rules of the fields that carry more than one value per particle (the dynamics model's and
+the successor features' multi-output fields), which have no projection."""
 
 
 class ParticleMemory:

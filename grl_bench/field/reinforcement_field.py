@@ -25,6 +25,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 from scipy.linalg import blas, lapack
 
 from grl_bench.field.kernel import ARDRBFKernel, Array, rbf_weighted_gradient
@@ -45,9 +46,14 @@ class ReinforcementField:
         capacity: N_max, the memory's fixed capacity.
         noise_variance: σ_n², in value units (≈0.5 for a [0,1] reward keeps bootstrapping stable).
         prior_mean: m₀ (0 by default: an optimistic m₀ stops exploitation in continuous actions).
-        eviction: ``"lru"`` or ``"loo"`` (:mod:`grl_bench.field.memory`).
+        eviction: ``"lru"``, ``"loo"`` or ``"project"`` (:mod:`grl_bench.field.memory`).
         refresh_every: rebuild P from a Cholesky factor after this many inserts/removals.
     """
+
+    PROJECTION_NEIGHBOURS = 8
+    """|S|, the particles a removed particle's term is projected onto (:meth:`projection`)."""
+    EVICTION_CANDIDATES = 8
+    """Particles whose projection bound ``eviction='project'`` compares (:meth:`_projection_candidate`)."""
 
     def __init__(
         self,
@@ -71,12 +77,17 @@ class ReinforcementField:
         self.eviction: EvictionName = eviction
         self.refresh_every = int(refresh_every)
         self.memory = ParticleMemory(capacity, kernel.dim)
-        self._P = np.asfortranarray(np.eye(capacity))  # empty slots are identity (class docstring)
         self._alpha = np.zeros(capacity)
+        self._init_solver(capacity)
         self._scaled = np.zeros((capacity, kernel.dim))  # z_i / ℓ, cached for the queries
         self._sqnorm = np.zeros(capacity)  # ‖z_i / ℓ‖² over the dims of _rbf_dims
         self._changes_since_refresh = 0
         self._set_kernel_cache(kernel)
+
+    def _init_solver(self, capacity: int) -> None:
+        """Allocate what keeps α solved: here the precision matrix P (empty slots are identity,
+        class docstring); :class:`~grl_bench.field.iterative_field.IterativeField` keeps a residual."""
+        self._P = np.asfortranarray(np.eye(capacity))
 
     # ------------------------------------------------------------------ queries
     @property
@@ -241,6 +252,8 @@ class ReinforcementField:
         if z.shape[0] != self.kernel.dim or not np.all(np.isfinite(z)) or not np.isfinite(q):
             raise ValueError(f"particle must be a finite point of dim {self.kernel.dim} and value, got {z}, {q}")
         mem = self.memory
+        if mem.size == mem.capacity and self.eviction == "project":
+            self.project_out(self._projection_candidate())  # frees a slot; the insert below fills it
         if mem.size == mem.capacity:
             j = self._eviction_index()
             changes = 2  # an eviction and an insert (counted once the slot is full again)
@@ -265,6 +278,84 @@ class ReinforcementField:
             self._move_slot(last, j)
         self.memory.size -= 1
         self._count_change()
+
+    # ------------------------------------------------------------------ forgetting nothing
+    def projection(self, j: int, row: Array | None = None) -> tuple[Array, Array, float]:
+        """(S, Δα_S, bound): the term α_j k(·, z_j) re-expressed on the nearest particles S of j.
+
+        The KL-optimal deletion of the sparse online GP (Csató & Opper 2002, eq. 3.19) projects the
+        removed basis function onto the remaining ones, k(·, z_j) ≈ Σ_{i∈S} e_i k(·, z_i) with
+        e = K_SS⁻¹ k_S(z_j); here S is the ``PROJECTION_NEIGHBOURS`` particles of largest k(z_j, z_i)
+        (the ones that carry almost all of the projection), and Δα_S = α_j e. The field then moves by
+        Δf = α_j (k(·, z_j) − Σ_S e_i k(·, z_i)), whose RKHS norm is |α_j| ρ with
+        ρ² = k(z_j, z_j) − 2 eᵀk_S + eᵀK_SS e, so for every z (Cauchy–Schwarz in the RKHS)
+
+            |Q⁺_after(z) − Q⁺_before(z)| ≤ |α_j| ρ σ_f,      σ_f² = sup_z k(z, z),
+
+        the returned ``bound`` — it holds for the e actually used (jittered solve included).
+        ``row`` is k(z_j, Z) if the caller has it.
+        """
+        n = self.size
+        z = self.memory.points[j]
+        k = (self.cross_kernel(z)[0] if row is None else np.asarray(row, dtype=np.float64)).copy()
+        k[j] = -np.inf
+        kjj = float(self.kernel.diag(z[None])[0])
+        m = min(self.PROJECTION_NEIGHBOURS, n - 1)
+        a_j = float(self._alpha[j])
+        if m <= 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0), abs(a_j) * kjj
+        S = np.argpartition(-k, m - 1)[:m]
+        kS = k[S]
+        KSS = self.kernel(self.memory.points[S])
+        jitter = 1e-8 * kjj * m
+        e = scipy.linalg.solve(KSS + jitter * np.eye(m), kS, assume_a="pos")
+        rho2 = max(kjj - 2.0 * float(e @ kS) + float(e @ KSS @ e), 0.0)
+        return S, a_j * e, abs(a_j) * np.sqrt(rho2) * np.sqrt(kjj)
+
+    def project_out(self, j: int) -> float:
+        """Remove particle j, its term of the field re-expressed on its neighbours (:meth:`projection`).
+
+        Returns the bound on how far the field moved anywhere. The particles' values are moved so
+        that the solved weights are exactly α′ = α + Δα_S without j: for a survivor i,
+        Δq_i = −K_ij α_j + [(K + σ_n² I)_{:,S} Δα_S]_i, since (K′ + σ_n² I) α′ = q′ − m₀ defines q′.
+        O(N (|S| + 1) d) for the kernel rows, plus the field's removal.
+        """
+        n = self.size
+        if not 0 <= j < n:
+            raise IndexError(f"particle index {j} out of range [0, {n})")
+        row = self.cross_kernel(self.memory.points[j])[0]
+        S, dalpha, bound = self.projection(j, row)
+        dq = -row * self._alpha[j]
+        if S.size:
+            dq += self.cross_kernel(self.memory.points[S]).T @ dalpha
+            dq[S] += self.noise_variance * dalpha
+        dq[j] = 0.0
+        self._apply_projection(j, S, dalpha, dq)
+        return bound
+
+    def _apply_projection(self, j: int, S: Array, dalpha: Array, dq: Array) -> None:
+        """Remove j (its downdate moves α to the GP without j), then q += Δq over the survivors, which
+        moves α by P′Δq to exactly α′ (:meth:`project_out`). The last particle moves into slot j."""
+        n = self.size
+        last = n - 1
+        self.remove(j)
+        if j != last:
+            dq[j] = dq[last]
+        dq = dq[:last]
+        self.memory.values[:last] += dq
+        self._alpha[:last] += self.precision_matvec(dq)
+
+    def _projection_candidate(self) -> int:
+        """The particle whose projection bound is smallest among the ``EVICTION_CANDIDATES`` of
+        smallest |α_j| (a particle the rest predicts well has a small α_j — the weight is the
+        leave-one-out residual times P_jj — and |α_j| σ_f² bounds its removal's effect without any
+        projection, so the candidates are the cheap ones to drop)."""
+        n = self.size
+        c = min(self.EVICTION_CANDIDATES, n)
+        cands = np.argpartition(np.abs(self._alpha[:n]), c - 1)[:c] if c < n else np.arange(n)
+        rows = self.cross_kernel(self.memory.points[cands])
+        bounds = [self.projection(int(j), rows[i])[2] for i, j in enumerate(cands)]
+        return int(cands[int(np.argmin(bounds))])
 
     def set_kernel(self, kernel: ARDRBFKernel, noise_variance: float | None = None) -> None:
         """Replace the hyperparameters (after ARD) and refactor once."""

@@ -41,6 +41,7 @@ from grl_bench.field import (
     StateBaselineField,
 )
 from grl_bench.field.ard import ARDBounds, LengthscalePrior, fit_ard
+from grl_bench.field.iterative_field import IterativeField
 from grl_bench.field.kernel import (
     AdditiveActionKernel,
     ARDRBFKernel,
@@ -57,6 +58,8 @@ DATA_RULES: tuple[str, ...] = ("data", "data_per_dim")
 PRIOR_MEAN_RULES: tuple[str, ...] = ("data", "fixed")
 
 ACTION_KERNELS: tuple[str, ...] = ("product", "baseline", "additive")
+TAU_RULES: tuple[str, ...] = ("fixed", "budget")
+FIELD_SOLVERS: tuple[str, ...] = ("exact", "iterative")
 
 
 @dataclass(frozen=True)
@@ -106,7 +109,23 @@ class FieldConfig(AgentConfig):
     standardised particle values, with a log-normal prior of width s centred at the 'data' rule's
     lengthscales (field.ard; the product or the baseline kernel); 0 = no fit."""
     tau: float = param(0.6, gt=0.0, le=1.0)
-    """Association threshold τ of MemoryUpdate."""
+    """Association threshold τ of MemoryUpdate under ``tau_rule='fixed'``."""
+    tau_rule: str = param("fixed", choices=TAU_RULES)
+    """'fixed': τ = ``tau``; 'budget': the memory's budget sets the resolution (issue 37; docs/design.md
+    §3.2): until the memory is full τ = ``fill_tau`` (only near-duplicates associate, so it fills), then
+    τ = the median nearest-particle association of the memory (re-estimated every ``rescale_every``
+    decisions on 64 particles), so a point is inserted when it is less covered than the typical particle
+    is by its neighbour, and the capacity alone decides how fine the field is."""
+    fill_tau: float = param(0.95, gt=0.0, le=1.0)
+    """τ of ``tau_rule='budget'`` while the memory is not full (and its upper bound after)."""
+    field_solver: str = param("exact", choices=FIELD_SOLVERS)
+    """How α = (K + σ_n² I)⁻¹(q − m₀) is kept: 'exact', the precision matrix (O(N²) memory and insert);
+    'iterative', its residual and block Gauss–Southwell steps (O(N d) memory, O(N B d) per change;
+    grl_bench.field.iterative_field; the product kernel only)."""
+    solver_block: int = param(32, ge=1)
+    """B of the iterative field: a particle and its B − 1 most coupled neighbours per step."""
+    solver_steps: int = param(2, ge=0)
+    """Gauss–Southwell steps of the iterative field after each change."""
     eta: float = param(0.5, gt=0.0, le=1.0)
     """Step η of associated particles toward the target."""
     novelty: float = param(0.0, ge=0.0, lt=1.0)
@@ -146,6 +165,13 @@ class FieldConfig(AgentConfig):
     0 = no prior, plain type-II maximum likelihood."""
 
     def _check(self) -> None:
+        if self.field_solver == "iterative" and self.action_kernel != "product":
+            raise ValueError(f"invalid field_solver='iterative' in {type(self).__name__} with "
+                             f"action_kernel={self.action_kernel!r}: the iterative field is of the product kernel "
+                             f"(need field_solver='exact' or action_kernel='product')")
+        if self.field_solver == "iterative" and self.eviction == "loo":
+            raise ValueError(f"invalid eviction='loo' in {type(self).__name__} with field_solver='iterative': 'loo' "
+                             f"reads diag P, which the iterative field does not keep (valid: 'lru', 'project')")
         if self.action_kernel != "product" and self.ard_every:
             raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
                              f"action_kernel={self.action_kernel!r}: ARD fits the product kernel only "
@@ -289,11 +315,18 @@ class FieldCritic:
             self.field = AdditiveActionField(
                 AdditiveActionKernel.from_lengthscales(ls, config.signal_variance, state_dim), config.capacity,
                 config.noise_variance, config.prior_mean, config.eviction)  # type: ignore[arg-type]
+        elif config.field_solver == "iterative":
+            self.field = IterativeField(
+                ARDRBFKernel.from_lengthscales(ls, config.signal_variance), state_dim, config.capacity,
+                config.noise_variance, config.prior_mean, config.eviction,  # type: ignore[arg-type]
+                block_size=config.solver_block, relax_blocks=config.solver_steps)
         else:
             self.field = ReinforcementField(
                 ARDRBFKernel.from_lengthscales(ls, config.signal_variance), state_dim, config.capacity,
                 config.noise_variance, config.prior_mean, config.eviction)  # type: ignore[arg-type]
-        self.memory_update = AssociateOrInsert(config.tau, config.eta, config.novelty)
+        tau = config.fill_tau if config.tau_rule == "budget" else config.tau
+        self.memory_update = AssociateOrInsert(tau, config.eta, config.novelty)
+        self.resolution_due = 0  # the update at which tau_rule='budget' re-estimates τ
         self.replay = (TransitionReplay(config.replay_capacity, state_dim + action_dim)
                        if config.replay_per_step else None)
         self.r_min = np.inf
@@ -337,9 +370,29 @@ class FieldCritic:
         boot = 0.0 if terminated else self.config.gamma * float(self.value(phi_s2, theta2)[0])
         return float(self.clip(r + boot))
 
+    def budget_tau(self) -> float:
+        """τ of ``tau_rule='budget'`` now: ``fill_tau`` until the memory is full, then the median, over 64
+        particles drawn at random, of each one's largest association with another particle (capped at
+        ``fill_tau``): the memory's own resolution, which its capacity sets."""
+        f, cfg = self.field, self.config
+        n = f.size
+        if n < f.memory.capacity or n < 2:
+            return cfg.fill_tau
+        sample = self.rng.choice(n, size=min(n, 64), replace=False)
+        a = f.cross_kernel(f.memory.Z[sample]) / f.kernel.signal_variance
+        a[np.arange(sample.size), sample] = -np.inf
+        return float(min(cfg.fill_tau, np.median(a.max(1))))
+
     def reinforce(self, z: Array, y: float) -> tuple[float, str]:
         """MemoryUpdate with the particle (z, y); returns (δ, what was done)."""
         f = self.field
+        cfg = self.config
+        if cfg.tau_rule == "budget" and (f.size < f.memory.capacity or self.updates >= self.resolution_due):
+            tau = self.budget_tau()
+            if tau != self.memory_update.tau:
+                self.memory_update = dataclasses.replace(self.memory_update, tau=tau)
+            if f.size >= f.memory.capacity:
+                self.resolution_due = self.updates + cfg.rescale_every
         if f.size:
             k = f.cross_kernel(z)[0]  # one kernel row gives both Q⁺(z) and the association
             delta = y - (f.prior_mean + float(k @ f.alpha))
@@ -468,6 +521,7 @@ class FieldCritic:
             rep.update(size=r.size, head=r.head)
         return {"field": self.field.state_dict(), "replay": rep, "r_min": self.r_min, "r_max": self.r_max,
                 "updates": self.updates, "inserts": self.inserts, "born": self.born.copy(),
+                "tau": self.memory_update.tau, "resolution_due": self.resolution_due,
                 "scale": self.scale.state_dict()}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
@@ -479,6 +533,9 @@ class FieldCritic:
                 setattr(self.replay, k, v.copy() if isinstance(v, np.ndarray) else v)
         self.r_min, self.r_max = float(state["r_min"]), float(state["r_max"])  # type: ignore[arg-type]
         self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]
+        if "tau" in state:  # states saved before issue 37 lack the budget rule's τ
+            self.memory_update = dataclasses.replace(self.memory_update, tau=float(state["tau"]))  # type: ignore[arg-type]
+            self.resolution_due = int(state["resolution_due"])  # type: ignore[call-overload]
         if "born" in state:  # states saved before the memory horizon was tracked lack it
             self.born[:] = state["born"]
         if "scale" in state:  # states saved before issue 22 lack the scale's statistics

@@ -40,10 +40,11 @@ from typing import Literal
 
 import numpy as np
 
-from grl_bench.field import EVICTION_RULES, ReinforcementField, UpdateReport
+from grl_bench.field import ReinforcementField, UpdateReport
 from grl_bench.field.kernel import ARDRBFKernel, Array, rbf_weighted_gradient
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.maximise import product_kernel_value_and_grad
+from grl_bench.field.memory import STRUCTURE_EVICTION_RULES
 
 NEVER = 2**62
 
@@ -67,8 +68,8 @@ class MultiOutputField:
                  eviction: Literal["lru", "loo"] = "lru", refresh_every: int = 1000) -> None:
         if n_outputs < 1:
             raise ValueError(f"n_outputs must be >= 1, got {n_outputs}")
-        if eviction not in EVICTION_RULES:
-            raise ValueError(f"eviction={eviction!r} is not one of {EVICTION_RULES}")
+        if eviction not in STRUCTURE_EVICTION_RULES:
+            raise ValueError(f"eviction={eviction!r} is not one of {STRUCTURE_EVICTION_RULES}")
         if refresh_every < 1:
             raise ValueError(f"refresh_every must be >= 1, got {refresh_every}")
         # The inner field owns P; its own refresh schedule is off — this class schedules refactors.
