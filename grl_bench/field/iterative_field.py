@@ -44,7 +44,7 @@ from grl_bench.field.kernel import ARDRBFKernel, Array
 from grl_bench.field.memory import EvictionName
 from grl_bench.field.reinforcement_field import ReinforcementField
 
-ITERATIVE_EVICTION_RULES: tuple[str, ...] = ("lru", "project")
+ITERATIVE_EVICTION_RULES: tuple[str, ...] = ("lru", "project", "redundant")
 """The eviction rules of the iterative field ('loo' reads diag P, which it does not keep)."""
 
 
@@ -60,7 +60,7 @@ class IterativeField(ReinforcementField):
     """
 
     def __init__(self, kernel: ARDRBFKernel, state_dim: int, capacity: int = 1000, noise_variance: float = 0.5,
-                 prior_mean: float = 0.0, eviction: EvictionName = "project", block_size: int = 16,
+                 prior_mean: float = 0.0, eviction: EvictionName = "redundant", block_size: int = 16,
                  relax_blocks: int = 2, tolerance: float = 1e-4, rebuild_blocks: int = 0) -> None:
         if eviction not in ITERATIVE_EVICTION_RULES:
             raise ValueError(f"eviction={eviction!r} is not one of {ITERATIVE_EVICTION_RULES} for the iterative "
@@ -219,7 +219,7 @@ class IterativeField(ReinforcementField):
 
     def insert(self, z: Array, q: float) -> int:
         """Add (z, q) with α_j = 0, so r_j = q − Q⁺(z) and nothing else moves; evict first when full
-        ('project': :meth:`project_out`; 'lru': :meth:`remove`); then :meth:`relax`. O(N d)."""
+        ('project': :meth:`project_out`; 'redundant', 'lru': :meth:`remove`); then :meth:`relax`. O(N d)."""
         z = np.asarray(z, dtype=np.float64).reshape(-1)
         if z.shape[0] != self.kernel.dim or not np.all(np.isfinite(z)) or not np.isfinite(q):
             raise ValueError(f"particle must be a finite point of dim {self.kernel.dim} and value, got {z}, {q}")
@@ -227,6 +227,8 @@ class IterativeField(ReinforcementField):
         if mem.size == mem.capacity:
             if self.eviction == "project":
                 self.project_out(self._projection_candidate())
+            elif self.eviction == "redundant":
+                self.remove(self._projection_candidate())
             else:
                 self.remove(self._eviction_index())
         value = float(self.value(z[None])[0])

@@ -12,7 +12,16 @@ Eviction (memory full; a rule the paper leaves open, chosen here), one of :data:
 * ``"project"`` forgets nothing it can keep: the dropped particle's term α_j k(·, z_j) of the field
   is re-expressed on its nearest particles (the KL-optimal deletion of Csató & Opper's sparse online
   GP, restricted to a neighbourhood), and the particle dropped is the one whose removal moves the
-  field least by that projection's bound (ReinforcementField.project_out; docs/design.md §3.2).
+  field least by that projection's bound (ReinforcementField.project_out; docs/design.md §3.2);
+* ``"redundant"`` drops the same particle as ``"project"`` (the smallest projection bound among the
+  particles of smallest |α_j|), by the plain GP downdate: the field becomes the posterior of the
+  particles that are left. It needs no diag P, so the iterative field offers it in place of 'loo'.
+
+Measured (benchmarks/memory_turnover.py: visits that drift, capacity 150, 1500 inserts): the mean
+error of Q⁺ on the first 300 points after the memory has turned over is 0.75 under 'lru', 0.30
+under 'project', 0.12 under 'redundant' and 0.11 under 'loo'. The projection keeps the field's
+function but moves the survivors' values, which later fits then carry; the downdate of a
+well-predicted particle loses less.
 """
 
 from __future__ import annotations
@@ -23,8 +32,8 @@ import numpy as np
 
 from grl_bench.field.kernel import Array
 
-EvictionName = Literal["lru", "loo", "project"]
-EVICTION_RULES: tuple[str, ...] = ("lru", "loo", "project")
+EvictionName = Literal["lru", "loo", "project", "redundant"]
+EVICTION_RULES: tuple[str, ...] = ("lru", "loo", "project", "redundant")
 """The eviction rules of the reinforcement field (module docstring)."""
 STRUCTURE_EVICTION_RULES: tuple[str, ...] = ("lru", "loo")
 """The rules of the fields that carry more than one value per particle (the dynamics model's and

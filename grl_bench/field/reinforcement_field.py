@@ -254,6 +254,8 @@ class ReinforcementField:
         mem = self.memory
         if mem.size == mem.capacity and self.eviction == "project":
             self.project_out(self._projection_candidate())  # frees a slot; the insert below fills it
+        elif mem.size == mem.capacity and self.eviction == "redundant":
+            self.remove(self._projection_candidate())
         if mem.size == mem.capacity:
             j = self._eviction_index()
             changes = 2  # an eviction and an insert (counted once the slot is full again)

@@ -132,7 +132,8 @@ class FieldConfig(AgentConfig):
     """ν ∈ [0, 1): insert an unassociated point only if its posterior variance ratio exceeds ν,
     else project the update onto the particles (grl_bench.field.AssociateOrInsert; 0 = off)."""
     eviction: str = param("lru", choices=EVICTION_RULES)
-    """Eviction rule at capacity: 'lru' or 'loo' (grl_bench.field)."""
+    """Eviction rule at capacity: 'lru', 'loo', 'redundant' or 'project' (grl_bench.field.memory: what each
+    forgets, measured)."""
     action_kernel: str = param("product", choices=ACTION_KERNELS)
     """'product': one RBF over z = (φ(s), θ); 'baseline': the product RBF plus a state-only term,
     k = σ_f² k_s (c + k_a)/(1 + c), so that a state's value level does not pull the action gradient
@@ -171,7 +172,7 @@ class FieldConfig(AgentConfig):
                              f"(need field_solver='exact' or action_kernel='product')")
         if self.field_solver == "iterative" and self.eviction == "loo":
             raise ValueError(f"invalid eviction='loo' in {type(self).__name__} with field_solver='iterative': 'loo' "
-                             f"reads diag P, which the iterative field does not keep (valid: 'lru', 'project')")
+                             f"reads diag P, which the iterative field does not keep (valid: 'lru', 'project', 'redundant')")
         if self.action_kernel != "product" and self.ard_every:
             raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
                              f"action_kernel={self.action_kernel!r}: ARD fits the product kernel only "
