@@ -123,7 +123,8 @@ def field_value_and_grad(field: ReinforcementField, phi_states: Array) -> ValueA
     As :func:`batched_value_and_grad` on ``field.value_and_action_gradient``, with the state
     factor formed once (:func:`product_kernel_value_and_grad`) when the field is a plain
     ReinforcementField or an IterativeField over the product RBF (both read only α and z_i/ℓ);
-    other fields (baseline, additive) are evaluated as they are. The field must not change while the returned function is in use.
+    other fields (baseline, additive) are evaluated as they are. The field must not change while
+    the returned function is in use.
     """
     phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
     if type(field) in (ReinforcementField, IterativeField) and type(field.kernel) is ARDRBFKernel and field.size:

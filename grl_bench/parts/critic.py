@@ -171,8 +171,9 @@ class FieldConfig(AgentConfig):
                              f"action_kernel={self.action_kernel!r}: the iterative field is of the product kernel "
                              f"(need field_solver='exact' or action_kernel='product')")
         if self.field_solver == "iterative" and self.eviction == "loo":
-            raise ValueError(f"invalid eviction='loo' in {type(self).__name__} with field_solver='iterative': 'loo' "
-                             f"reads diag P, which the iterative field does not keep (valid: 'lru', 'project', 'redundant')")
+            raise ValueError(f"invalid eviction='loo' in {type(self).__name__} with field_solver='iterative': "
+                             f"'loo' reads diag P, which the iterative field does not keep "
+                             f"(valid: 'lru', 'project', 'redundant')")
         if self.action_kernel != "product" and self.ard_every:
             raise ValueError(f"invalid ard_every={self.ard_every!r} in {type(self).__name__} with "
                              f"action_kernel={self.action_kernel!r}: ARD fits the product kernel only "
