@@ -34,6 +34,7 @@ import scipy.linalg
 
 from grl_bench.field import ReinforcementField
 from grl_bench.field.ard import ARDBounds, fit_ard
+from grl_bench.field.iterative_field import IterativeField
 from grl_bench.field.kernel import ARDRBFKernel
 
 D_S, D_A = 16, 8
@@ -82,6 +83,44 @@ def build_field(n: int, rng: np.random.Generator) -> ReinforcementField:
     f.memory.size = n
     f.refactor()
     return f
+
+
+def build_iterative(n: int, rng: np.random.Generator) -> IterativeField:
+    """The iterative field on random particles (as :func:`build_field`), memory full, eviction 'redundant'."""
+    kernel = ARDRBFKernel.from_lengthscales(np.full(D_S + D_A, 1.5), 4.0)
+    f = IterativeField(kernel, D_S, capacity=n, noise_variance=NOISE, eviction="redundant")
+    f.memory.points[:n] = rng.uniform(-1, 1, (n, D_S + D_A))
+    f.memory.values[:n] = rng.normal(size=n)
+    f.memory.size = n
+    f.refactor()
+    return f
+
+
+def measure_solvers(n: int, repeats: int, rng: np.random.Generator, exact: bool) -> dict[str, float]:
+    """{operation: seconds} of the exact field (when ``exact``) and the iterative field at N = n, memory
+    full: a value change, an evicting insert (the exact field's LRU rank-2 update; the iterative field's
+    'redundant' eviction, its candidates' rows included) and value + ∇θ of the 88 chain points of one
+    default Langevin decision (8 chains × 11 points) through the fast path."""
+    from grl_bench.field.maximise import field_value_and_grad
+
+    out: dict[str, float] = {}
+    new = rng.uniform(-1, 1, (64, D_S + D_A))
+    phi = rng.uniform(-1, 1, (1, D_S))
+    theta = rng.uniform(-1, 1, (88, D_A))
+    for name, build in (("exact", build_field), ("iterative", build_iterative)):
+        if name == "exact" and not exact:
+            continue
+        f: ReinforcementField = build(n, rng)
+        j = np.array([n // 2])
+        counter = iter(range(1 << 30))
+        out[f"{name}: value change + settle"] = timeit(
+            lambda: (f.add_to_values(j, np.array([1e-3])), f.settle()), repeats)  # noqa: B023
+        out[f"{name}: evicting insert + settle"] = timeit(
+            lambda: (f.insert(new[next(counter) % 64], 0.5), f.settle()), repeats)  # noqa: B023
+        out[f"{name}: Langevin decision's 88 points"] = timeit(
+            lambda: field_value_and_grad(f, phi)(theta), repeats)  # noqa: B023
+        out[f"{name}: memory (MB)"] = (f._P.nbytes if name == "exact" else 0) / 1e6 + 3 * f.memory.points.nbytes / 1e6
+    return out
 
 
 def measure(n: int, repeats: int, rng: np.random.Generator) -> dict[str, tuple[float, float]]:
@@ -146,8 +185,30 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[250, 1000, 4000], help="particle counts N")
     ap.add_argument("--repeats", type=int, default=7, help="timing repeats (the median is reported)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the random particles")
+    ap.add_argument("--solvers", type=int, nargs="*", default=None, metavar="N",
+                    help="instead: the exact and the iterative field (issue 37) at these N, as ratios to one "
+                         "cho_solve at N = 1000 measured in the same run (e.g. --solvers 1000 3000 10000)")
+    ap.add_argument("--exact-max", type=int, default=10000, help="with --solvers: largest N for the exact field")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
+    if args.solvers is not None:
+        ref = build_field(1000, rng)
+        K = ref.kernel(ref.memory.Z)
+        K[np.diag_indices(1000)] += NOISE
+        cho = scipy.linalg.cho_factor(K, lower=True, check_finite=False)
+        y = rng.normal(size=1000)
+        t_cho = timeit(lambda: scipy.linalg.cho_solve(cho, y, check_finite=False), args.repeats)
+        print(f"d = {D_S + D_A}; BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}; one cho_solve at N = 1000: "
+              f"{t_cho * 1e6:.1f} µs (the unit of the ratios)\n")
+        print("| N | operation | time | / cho_solve(1000) |")
+        print("|---|---|---|---|")
+        for n in args.solvers:
+            for op, t in measure_solvers(n, args.repeats, rng, n <= args.exact_max).items():
+                if op.endswith("(MB)"):
+                    print(f"| {n} | {op} | {t:.0f} MB | |")
+                else:
+                    print(f"| {n} | {op} | {t * 1e3:.3f} ms | {t / t_cho:.1f}× |")
+        return
     refs = {"value+∇θ, 1 query": "chapter loop", "value+∇θ, 8 queries (per query)": "chapter loop",
             "one value query": "sklearn predict", "value change (1 particle)": "cho_solve",
             "evicting insert (remove + insert)": "cho_solve"}

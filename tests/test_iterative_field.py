@@ -37,6 +37,8 @@ def fill(fields: list[ReinforcementField], rng: np.random.Generator, n: int) -> 
             dq = 0.3 * rng.normal(size=3)
             for f in fields:
                 f.add_to_values(J, dq)
+        for f in fields:
+            f.settle()
 
 
 def dense_alpha(f: ReinforcementField) -> np.ndarray:

@@ -12,7 +12,8 @@ keeps the **residual** of the linear system instead,
 
     r = (q − m₀ 1) − (K + σ_n² I) α,
 
-and after every change runs a few **block Gauss–Southwell** steps: take the B coordinates of
+and runs a few **block Gauss–Southwell** steps per decision (:meth:`IterativeField.settle`, which
+the learner calls once after its changes; a change itself only books its residual): take the B coordinates of
 largest |r_i|, solve the B × B system (K_BB + σ_n² I) Δ = r_B, set α_B += Δ and
 r −= (K_{:,B} + σ_n² I_{:,B}) Δ. Each step is a block Gauss–Seidel step of a symmetric positive
 definite system, so it never increases the error in the energy norm, and it zeroes r_B. A change
@@ -53,7 +54,7 @@ class IterativeField(ReinforcementField):
 
     Args (beyond :class:`ReinforcementField`'s):
         block_size: B, coordinates per Gauss–Southwell step.
-        relax_blocks: steps after each change (a value change, an insert, a removal).
+        relax_blocks: steps per :meth:`settle` (once per decision).
         tolerance: a step is skipped once every |r_i| ≤ this (value units).
         rebuild_blocks: steps after a kernel change (:meth:`refactor`), which recomputes r in full;
             0 = one sweep's worth, ⌈N/B⌉.
@@ -83,6 +84,10 @@ class IterativeField(ReinforcementField):
     def residual(self) -> Array:
         """r = (q − m₀) − (K + σ_n² I) α, shape (N,) (a view)."""
         return self._r[: self.size]
+
+    def settle(self) -> None:
+        """``relax_blocks`` Gauss–Southwell steps on what the changes since the last call left."""
+        self.relax()
 
     def relax(self, blocks: int | None = None) -> int:
         """Run up to ``blocks`` (default ``relax_blocks``) Gauss–Southwell steps; returns how many ran."""
@@ -203,7 +208,7 @@ class IterativeField(ReinforcementField):
 
     # ------------------------------------------------------------------ changes
     def add_to_values(self, idx: Array, dq: Array) -> None:
-        """q_J += Δq, r_J += Δq, then :meth:`relax`. O(N B d) per step."""
+        """q_J += Δq, r_J += Δq (solved by the next :meth:`settle`). O(|J|)."""
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         dq = np.asarray(dq, dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(dq)):
@@ -215,11 +220,10 @@ class IterativeField(ReinforcementField):
         np.add.at(self.memory.values, idx, dq)
         np.add.at(self._r, idx, dq)
         self.memory.touch(idx)
-        self.relax()
 
     def insert(self, z: Array, q: float) -> int:
         """Add (z, q) with α_j = 0, so r_j = q − Q⁺(z) and nothing else moves; evict first when full
-        ('project': :meth:`project_out`; 'redundant', 'lru': :meth:`remove`); then :meth:`relax`. O(N d)."""
+        ('project': :meth:`project_out`; 'redundant', 'lru': :meth:`remove`). O(N d)."""
         z = np.asarray(z, dtype=np.float64).reshape(-1)
         if z.shape[0] != self.kernel.dim or not np.all(np.isfinite(z)) or not np.isfinite(q):
             raise ValueError(f"particle must be a finite point of dim {self.kernel.dim} and value, got {z}, {q}")
@@ -241,18 +245,16 @@ class IterativeField(ReinforcementField):
         self._alpha[j] = 0.0
         self._r[j] = q - value
         mem.touch(j)
-        self.relax()
         return j
 
     def remove(self, j: int) -> None:
         """Drop particle j: its weight leaves every equation (r += K_{:,j} α_j), the last particle
-        moves into slot j; then :meth:`relax`. O(N d)."""
+        moves into slot j. O(N d)."""
         n = self.size
         if not 0 <= j < n:
             raise IndexError(f"particle index {j} out of range [0, {n})")
         self._r[:n] += self.cross_kernel(self.memory.points[j])[0] * self._alpha[j]
         self._delete_slot(j)
-        self.relax()
 
     def _apply_projection(self, j: int, S: Array, dalpha: Array, dq: Array) -> None:
         """α_S += Δα and q += Δq keep every survivor's residual as it was (project_out's Δq is the

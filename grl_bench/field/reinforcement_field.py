@@ -220,6 +220,11 @@ class ReinforcementField:
         return self.cross_kernel(z)[0] / self._sf2
 
     # ------------------------------------------------------------------ changes
+    def settle(self) -> None:
+        """Finish the solver work that changes left pending. The exact field has none: every change
+        leaves α solved. (:class:`~grl_bench.field.iterative_field.IterativeField` runs its
+        Gauss–Southwell steps here; a learner calls this once per decision, after its changes.)"""
+
     def add_to_values(self, idx: Array, dq: Array) -> None:
         """q_J += Δq; α += P[:, J] Δq. O(N |J|), no refactorisation."""
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)

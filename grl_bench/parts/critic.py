@@ -435,6 +435,7 @@ class FieldCritic:
             Zr, Yr = self.replay.nstep_targets(idx, self.field, cfg.gamma, cfg.n_step)
             for zj, yj in zip(Zr, np.atleast_1d(self.clip(Yr)), strict=True):
                 self.reinforce(zj, float(yj))
+        self.field.settle()
         self.updates += 1
         if cfg.ard_every and self.updates % cfg.ard_every == 0:
             self.fit_hyperparameters()
