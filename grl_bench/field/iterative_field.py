@@ -39,7 +39,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from grl_bench.field.kernel import ARDRBFKernel, Array
 from grl_bench.field.memory import EvictionName
@@ -111,7 +110,7 @@ class IterativeField(ReinforcementField):
             Kb *= self._sf2
             G = Kb[:, B]
             G[np.diag_indices(m)] += self.noise_variance
-            delta = scipy.linalg.solve(G, r[B], assume_a="pos")
+            delta = np.linalg.solve(G, r[B])  # B × B, SPD; numpy's solve has less call overhead than scipy's
             alpha[B] += delta
             r[:n] -= delta @ Kb
             r[B] -= self.noise_variance * delta

@@ -25,7 +25,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from scipy.linalg import blas, lapack
 
 from grl_bench.field.kernel import ARDRBFKernel, Array, rbf_weighted_gradient
@@ -302,22 +301,29 @@ class ReinforcementField:
         the returned ``bound`` — it holds for the e actually used (jittered solve included).
         ``row`` is k(z_j, Z) if the caller has it.
         """
+        row = self.cross_kernel(self.memory.points[j])[0] if row is None else row
+        S, dalpha, bounds = self._projections(np.array([j]), np.atleast_2d(row))
+        return S[0], dalpha[0], float(bounds[0])
+
+    def _projections(self, J: Array, rows: Array) -> tuple[Array, Array, Array]:
+        """:meth:`projection` of every particle in J at once (rows = k(z_J, Z)): S (|J|, m),
+        Δα (|J|, m), bounds (|J|,); one batched m × m solve."""
         n = self.size
-        z = self.memory.points[j]
-        k = (self.cross_kernel(z)[0] if row is None else np.asarray(row, dtype=np.float64)).copy()
-        k[j] = -np.inf
-        kjj = float(self.kernel.diag(z[None])[0])
+        J = np.asarray(J, dtype=np.int64)
+        kjj = self.kernel.diag(self.memory.points[J])
+        a = np.abs(self._alpha[J])
         m = min(self.PROJECTION_NEIGHBOURS, n - 1)
-        a_j = float(self._alpha[j])
         if m <= 0:
-            return np.zeros(0, dtype=np.int64), np.zeros(0), abs(a_j) * kjj
-        S = np.argpartition(-k, m - 1)[:m]
-        kS = k[S]
-        KSS = self.kernel(self.memory.points[S])
+            return np.zeros((J.size, 0), dtype=np.int64), np.zeros((J.size, 0)), a * kjj
+        k = np.array(rows, dtype=np.float64)
+        k[np.arange(J.size), J] = -np.inf
+        S = np.argpartition(-k, m - 1, axis=1)[:, :m]
+        kS = np.take_along_axis(k, S, axis=1)  # (|J|, m)
+        KSS = np.stack([self.kernel(self.memory.points[s]) for s in S])  # (|J|, m, m)
         jitter = 1e-8 * kjj * m
-        e = scipy.linalg.solve(KSS + jitter * np.eye(m), kS, assume_a="pos")
-        rho2 = max(kjj - 2.0 * float(e @ kS) + float(e @ KSS @ e), 0.0)
-        return S, a_j * e, abs(a_j) * np.sqrt(rho2) * np.sqrt(kjj)
+        e = np.linalg.solve(KSS + jitter[:, None, None] * np.eye(m), kS[:, :, None])[:, :, 0]
+        rho2 = np.maximum(kjj - 2.0 * (e * kS).sum(1) + np.einsum("jm,jmk,jk->j", e, KSS, e), 0.0)
+        return S, self._alpha[J][:, None] * e, a * np.sqrt(rho2 * kjj)
 
     def project_out(self, j: int) -> float:
         """Remove particle j, its term of the field re-expressed on its neighbours (:meth:`projection`).
@@ -360,8 +366,7 @@ class ReinforcementField:
         n = self.size
         c = min(self.EVICTION_CANDIDATES, n)
         cands = np.argpartition(np.abs(self._alpha[:n]), c - 1)[:c] if c < n else np.arange(n)
-        rows = self.cross_kernel(self.memory.points[cands])
-        bounds = [self.projection(int(j), rows[i])[2] for i, j in enumerate(cands)]
+        _, _, bounds = self._projections(cands, self.cross_kernel(self.memory.points[cands]))
         return int(cands[int(np.argmin(bounds))])
 
     def set_kernel(self, kernel: ARDRBFKernel, noise_variance: float | None = None) -> None:
