@@ -13,7 +13,7 @@ Each time is printed in ms and as a ratio to ``scipy.linalg.cho_solve`` of one r
 at N = 1000, d = 24, measured in the same run (issue 10's targets: a field agent ≤ 2× at d_a = 2
 and ≤ 4× at d_a = 8, per decision).
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/perf_agents.py [--agents ...] [--tasks ...]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/perf_agents.py [--agents ...] [--tasks ...] [-o key=value ...]
 """
 
 from __future__ import annotations
@@ -93,11 +93,13 @@ def top_up(mem: object, rng: np.random.Generator) -> None:
             mem.insert(z, mem.predict(z)[0])  # type: ignore[attr-defined]
 
 
-def time_agent(name: str, task: str, warmup: int, decisions: int, seed: int = 0) -> dict[str, float]:
-    """Mean seconds per decision of act, update and env, after filling the memories."""
+def time_agent(name: str, task: str, warmup: int, decisions: int, seed: int = 0,
+               options: list[str] | None = None) -> dict[str, float]:
+    """Mean seconds per decision of act, update and env, after filling the memories (``options``:
+    ``key=value`` overrides of the agent's config, as ``grl-bench run -o``)."""
     env = grl_bench.make_env(task)
     repeat = task_spec(task).default_action_repeat
-    agent = make_agent(name, env, seed=seed)
+    agent = make_agent(name, env, seed=seed, overrides=options)
     # a run of `warmup` decisions, as the runner tells it: the deep agents' warm-up is then 10 % of
     # it and their first gradient step comes after one batch (≤ 256 decisions), inside the warm-up
     agent.set_budget(warmup)
@@ -145,6 +147,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--warmup", type=int, default=300,
                     help="decisions before the memories are topped up (≥ 256: past the deep agents' first batch)")
     ap.add_argument("--decisions", type=int, default=200, help="timed decisions")
+    ap.add_argument("--option", "-o", dest="options", action="append", default=[], metavar="KEY=VALUE",
+                    help="an agent option for every timed agent (repeatable), e.g. -o critic.capacity=3000")
     args = ap.parse_args(argv)
     agents = args.agents or [a for a in agent_names() if a not in SKIP]
     print(f"BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}; {args.decisions} timed decisions after "
@@ -156,7 +160,7 @@ def main(argv: list[str] | None = None) -> None:
     for task in args.tasks:
         for name in agents:
             before = cho_solve_reference()
-            r = time_agent(name, task, args.warmup, args.decisions)
+            r = time_agent(name, task, args.warmup, args.decisions, options=args.options)
             cho = 0.5 * (before + cho_solve_reference())
             agent_s = r["act"] + r["update"]
             cells = [f"{r[k] * 1e3:.2f} ({r[k] / cho:.1f}×)" for k in ("act", "update", "env")]

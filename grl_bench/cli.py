@@ -34,6 +34,8 @@ DEMO: dict[str, Any] = {
         # issue 22's options, at the values that leave the demo as it was measured
         "prior_mean_rule": "fixed", "data_lengthscale": 0.5, "rescale_every": 1000, "scale_fit_width": 0.0,
         "baseline_weight": 1.0, "gradient_scale": 1.0, "train_gradient": True,
+        # issue 37's options, at the values that leave the demo as it was measured
+        "tau_rule": "fixed", "fill_tau": 0.95, "field_solver": "exact", "solver_block": 32, "solver_steps": 2,
     },
 }
 """The default main job (``grl-bench demo``, ``make demo``): the direct field policy gradient
