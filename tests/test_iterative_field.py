@@ -159,3 +159,24 @@ def test_bad_solver_settings_are_refused_with_the_valid_choices() -> None:
         FieldConfig.build(field_solver="iterative", action_kernel="additive")
     with pytest.raises(ValueError, match="'loo'"):
         IterativeField(kernel(), D_S, 10, NOISE, M0, "loo")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("solver", ["exact", "iterative"])
+def test_the_budget_rule_fills_the_memory(solver: str) -> None:
+    """tau_rule='budget' on a short run of an own task: the memory ends ≥ 90 % full (the default τ = 0.6
+    leaves it far from full on the same run, so the test can fail)."""
+    from agent_loop import drive
+
+    from grl_bench.agent import make_agent
+    from grl_bench.envs import make_env
+
+    counts = {}
+    for rule in ("fixed", "budget"):
+        env = make_env("grl_bench/PointMass-d2-v0")
+        agent = make_agent("continuous_rf_sarsa", env, seed=0,
+                           overrides=[f"tau_rule={rule}", f"field_solver={solver}", "capacity=150",
+                                      "eviction=redundant", "replay_per_step=1"])
+        drive(agent, env, 300)
+        counts[rule] = agent.particle_count
+    assert counts["budget"] >= 0.9 * 150
+    assert counts["fixed"] < 0.9 * 150
