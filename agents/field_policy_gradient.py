@@ -180,7 +180,7 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         T, H = len(self.traj_r), cfg.return_horizon
         B = T if episode_end else max(T - H, 0)
         r = np.asarray(self.traj_r)
-        disc = cfg.critic.gamma ** np.arange(H)
+        disc = self.critic.gamma ** np.arange(H)
         R = np.array([r[t:t + H] @ disc[: min(H, T - t)] for t in range(B)])
         return B, R
 

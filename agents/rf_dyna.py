@@ -136,7 +136,7 @@ class RFDyna(LangevinAgent[RFDynaConfig]):
         terminal = term_p[keep] > 0.5
         next_thetas = self.policy_actions(next_states)
         boot = self.critic.field.value(np.hstack([next_states, next_thetas]))
-        targets = np.atleast_1d(self.critic.clip(r_hat + cfg.critic.gamma * np.where(terminal, 0.0, boot)))
+        targets = np.atleast_1d(self.critic.clip(r_hat + self.critic.gamma * np.where(terminal, 0.0, boot)))
         used = 0
         for s, th, y in zip(states, thetas, targets, strict=True):
             z = np.concatenate([s, th])

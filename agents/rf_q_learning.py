@@ -167,7 +167,7 @@ class RFQLearning(LangevinAgent[RFQLearningConfig]):
                             terminated, episode_end)
             idx = self.rng.integers(0, self.replay.size, size=cfg.critic.replay_per_step)
             idx = (self.replay.head - self.replay.size + idx) % self.replay.capacity
-            Zr, Yr = self.replay.nstep_targets(idx, _GreedyBootstrap(self), cfg.critic.gamma, cfg.critic.n_step)  # type: ignore[arg-type]
+            Zr, Yr = self.replay.nstep_targets(idx, _GreedyBootstrap(self), self.critic.gamma, cfg.critic.n_step)  # type: ignore[arg-type]
             for zj, yj in zip(Zr, np.atleast_1d(self.critic.clip(Yr)), strict=True):
                 self.critic.reinforce(zj, float(yj))
         return stats

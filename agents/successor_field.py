@@ -66,7 +66,7 @@ from grl_bench.field.ard import ARDBounds, fit_ard
 from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.scale import StateScale
-from grl_bench.parts.critic import DATA_RULES, kernel_lengthscales, kernel_summary, rule_lengthscales
+from grl_bench.parts.critic import DATA_RULES, episode_discount, kernel_lengthscales, kernel_summary, rule_lengthscales
 from grl_bench.parts.dynamics_model import MultiOutputField
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
@@ -147,6 +147,7 @@ class SuccessorFeatureCritic:
         self.psi = MultiOutputField(ARDRBFKernel.from_lengthscales(ls, cc.signal_variance), state_dim, cc.capacity,
                                     self.features.dim, cc.noise_variance, 0.0, cc.eviction)  # type: ignore[arg-type]
         self.w = np.zeros(self.features.dim)
+        self.gamma = cc.gamma  # the discount in use (critic.gamma_rule; set_episode_decisions)
         self.reward_frozen = False
         self.reward_states = np.zeros((c.reward_window, state_dim))
         self.rewards = np.zeros(c.reward_window)
@@ -216,7 +217,7 @@ class SuccessorFeatureCritic:
         """Clip ψ targets to [0, 1/(1−γ)] (features are in [0, 1]), when enabled."""
         if not self.config.critic.clip_targets:
             return target
-        return np.clip(target, 0.0, 1.0 / (1.0 - self.config.critic.gamma))
+        return np.clip(target, 0.0, 1.0 / (1.0 - self.gamma))
 
     def reinforce(self, z: Array, target: Array) -> Array:
         """MemoryUpdate of ψ with the particle (z, target); returns the vector TD error δ."""
@@ -250,7 +251,7 @@ class SuccessorFeatureCritic:
             self.refit_reward()
         z, z2 = np.concatenate([phi_s, theta]), np.concatenate([phi_s2, theta2])
         f = self.features(fs)[0]
-        boot = 0.0 if terminated else cfg.critic.gamma * self.psi.predict(z2)[0]
+        boot = 0.0 if terminated else self.gamma * self.psi.predict(z2)[0]
         delta = self.reinforce(z, self.clip(f + boot))
         if cfg.critic.replay_per_step:
             self._store(z, fs, z2, terminated, episode_end)
@@ -286,14 +287,14 @@ class SuccessorFeatureCritic:
                 if rep["terminal"][i]:
                     break
                 if rep["boundary"][i] or k == cfg.critic.n_step - 1 or i == newest:
-                    weight = cfg.critic.gamma ** (k + 1)
+                    weight = self.gamma ** (k + 1)
                     break
             chains.append(chain)
             boot_rows.append(chain[-1])
             boot_w.append(weight)
         flat = np.concatenate(chains)
         F = self.features(rep["f_state"][flat])
-        disc = np.concatenate([cfg.critic.gamma ** np.arange(len(c)) for c in chains])
+        disc = np.concatenate([self.gamma ** np.arange(len(c)) for c in chains])
         owner = np.repeat(np.arange(len(chains)), [len(c) for c in chains])
         G = np.zeros((len(chains), F.shape[1]))
         np.add.at(G, owner, disc[:, None] * F)
@@ -328,6 +329,13 @@ class SuccessorFeatureCritic:
         return lml
 
     # ------------------------------------------------------------------ state
+    def set_episode_decisions(self, decisions: int) -> None:
+        """As grl_bench.parts.critic.FieldCritic.set_episode_decisions (the same discount rule)."""
+        if decisions < 1:
+            raise ValueError(f"episode length must be >= 1 decision, got {decisions}")
+        if self.config.critic.gamma_rule == "episode":
+            self.gamma = episode_discount(decisions)
+
     def state_dict(self) -> dict[str, object]:
         """ψ field, dictionary, reward weights and data, replay, counters."""
         return {"psi": self.psi.state_dict(), "centres": self.features.centres.copy(),
@@ -336,11 +344,12 @@ class SuccessorFeatureCritic:
                 "reward_size": self.reward_size, "reward_head": self.reward_head,
                 "replay": {k: v.copy() for k, v in self.replay.items()}, "replay_size": self.replay_size,
                 "replay_head": self.replay_head, "updates": self.updates, "inserts": self.inserts,
-                "scale": self.scale.state_dict()}
+                "scale": self.scale.state_dict(), "gamma": self.gamma}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Inverse of :meth:`state_dict`."""
         self.psi.load_state_dict(state["psi"])  # type: ignore[arg-type]
+        self.gamma = float(state.get("gamma", self.config.critic.gamma))  # type: ignore[arg-type]
         self.features.centres = np.asarray(state["centres"]).copy()
         self.features.count = int(state["n_centres"])  # type: ignore[call-overload]
         self.w = np.asarray(state["w"]).copy()

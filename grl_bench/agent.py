@@ -56,6 +56,9 @@ class Agent(abc.ABC, Generic[C]):
         self.obs_dim = int(np.prod(env.observation_space.shape))
         self.action_dim = int(np.prod(space.shape))
         self.info: TaskInfo = task_info(env)
+        spec = getattr(env, "spec", None)
+        self.episode_steps: int | None = getattr(spec, "max_episode_steps", None)
+        """Control steps per episode (the env's registered time limit), or None when unknown."""
         self.rng = np.random.default_rng(seed)
         self.last_chain: LangevinChain | None = None
 
@@ -90,7 +93,12 @@ class Agent(abc.ABC, Generic[C]):
 
     def set_action_repeat(self, repeat: int) -> None:
         """Called by the runner before training with the control steps a decision is held for.
-        Agents that learn from the summed rather than the mean control-step reward use it."""
+        Agents that learn from the summed rather than the mean control-step reward use it; a field
+        agent's critic learns the episode length in decisions from it (the discount rule
+        ``critic.gamma_rule='episode'``)."""
+        set_episode = getattr(getattr(self, "critic", None), "set_episode_decisions", None)
+        if callable(set_episode) and self.episode_steps:
+            set_episode(-(-self.episode_steps // max(int(repeat), 1)))
 
     @property
     def particle_count(self) -> int:

@@ -180,3 +180,20 @@ def test_the_budget_rule_fills_the_memory(solver: str) -> None:
         counts[rule] = agent.particle_count
     assert counts["budget"] >= 0.9 * 150
     assert counts["fixed"] < 0.9 * 150
+
+
+def test_the_episode_discount_follows_the_runs_episode_length() -> None:
+    """gamma_rule='episode': the runner's action repeat sets T = control steps / repeat and γ = clip(1 − 5/T)."""
+    from grl_bench.agent import make_agent
+    from grl_bench.envs import make_env
+
+    env = make_env("grl_bench/PointMass-d2-v0")  # 1000 control steps an episode
+    fixed = make_agent("continuous_rf_sarsa", env, overrides=["gamma=0.95"])
+    rule = make_agent("continuous_rf_sarsa", env, overrides=["gamma_rule=episode"])
+    sf = make_agent("successor_field", env, overrides=["gamma_rule=episode"])
+    for agent in (fixed, rule, sf):
+        agent.set_action_repeat(8)
+    assert fixed.critic.gamma == 0.95
+    assert rule.critic.gamma == pytest.approx(1 - 5 / 125) and sf.critic.gamma == pytest.approx(1 - 5 / 125)
+    rule.set_action_repeat(2)
+    assert rule.critic.gamma == pytest.approx(0.99)  # T = 500: clipped at 0.99

@@ -59,6 +59,7 @@ PRIOR_MEAN_RULES: tuple[str, ...] = ("data", "fixed")
 
 ACTION_KERNELS: tuple[str, ...] = ("product", "baseline", "additive")
 TAU_RULES: tuple[str, ...] = ("fixed", "budget")
+GAMMA_RULES: tuple[str, ...] = ("fixed", "episode")
 FIELD_SOLVERS: tuple[str, ...] = ("exact", "iterative")
 
 
@@ -67,7 +68,12 @@ class FieldConfig(AgentConfig):
     """Hyperparameters of the particle critic (shared by every field agent)."""
 
     gamma: float = param(0.95, ge=0.0, lt=1.0)
-    """Discount per decision."""
+    """Discount per decision under ``gamma_rule='fixed'`` (and until the episode length is known)."""
+    gamma_rule: str = param("fixed", choices=GAMMA_RULES)
+    """'fixed': γ = ``gamma``; 'episode': γ = 1 − 1/H with the effective horizon H = T/5 decisions for
+    episodes of T decisions (the task's control steps per episode over the run's action repeat),
+    clipped to [0.9, 0.99]: 0.99 at T = 500 (dm_control at action repeat 2), 0.96 at T = 125
+    (the point mass), 0.98 at T = 250 (the reacher) (issue 37; FieldCritic.set_episode_decisions)."""
     capacity: int = param(1000, ge=1)
     """N_max, particles kept in memory."""
     noise_variance: float = param(0.5, gt=0)
@@ -187,6 +193,12 @@ class FieldConfig(AgentConfig):
     def rescales(self) -> bool:
         """Whether the critic rescales from the data (a 'data' lengthscale or prior-mean rule)."""
         return self.lengthscale_rule in DATA_RULES or self.prior_mean_rule == "data"
+
+
+def episode_discount(decisions: int) -> float:
+    """γ of ``gamma_rule='episode'`` for episodes of ``decisions`` decisions: 1 − 1/H with H = T/5,
+    clipped to [0.9, 0.99] (FieldConfig.gamma_rule)."""
+    return float(np.clip(1.0 - 5.0 / decisions, 0.9, 0.99))
 
 
 def kernel_lengthscales(config: FieldConfig, state_dim: int, action_dim: int,
@@ -329,6 +341,7 @@ class FieldCritic:
         tau = config.fill_tau if config.tau_rule == "budget" else config.tau
         self.memory_update = AssociateOrInsert(tau, config.eta, config.novelty)
         self.resolution_due = 0  # the update at which tau_rule='budget' re-estimates τ
+        self.gamma = config.gamma  # the discount in use (gamma_rule; set_episode_decisions)
         self.replay = (TransitionReplay(config.replay_capacity, state_dim + action_dim)
                        if config.replay_per_step else None)
         self.r_min = np.inf
@@ -364,13 +377,21 @@ class FieldCritic:
         """Clip targets to [r_min/(1−γ), r_max/(1−γ)] (when enabled and rewards were seen)."""
         if not self.config.clip_targets or not np.isfinite(self.r_min):
             return y
-        g = 1.0 - self.config.gamma
+        g = 1.0 - self.gamma
         return np.clip(y, min(self.r_min, 0.0) / g, max(self.r_max, 0.0) / g)
 
     def td_target(self, r: float, phi_s2: Array, theta2: Array, terminated: bool) -> float:
         """y = clip(r + γ Q⁺(s′, θ′)), without bootstrap at a terminal state."""
-        boot = 0.0 if terminated else self.config.gamma * float(self.value(phi_s2, theta2)[0])
+        boot = 0.0 if terminated else self.gamma * float(self.value(phi_s2, theta2)[0])
         return float(self.clip(r + boot))
+
+    def set_episode_decisions(self, decisions: int) -> None:
+        """The run's episode length T in decisions: under ``gamma_rule='episode'`` γ = clip(1 − 5/T, 0.9,
+        0.99) (the config's docstring); under 'fixed' nothing changes."""
+        if decisions < 1:
+            raise ValueError(f"episode length must be >= 1 decision, got {decisions}")
+        if self.config.gamma_rule == "episode":
+            self.gamma = episode_discount(decisions)
 
     def budget_tau(self) -> float:
         """τ of ``tau_rule='budget'`` now: ``fill_tau`` until the memory is full, then the median, over 64
@@ -432,7 +453,7 @@ class FieldCritic:
             idx = self.rng.integers(0, self.replay.size, size=cfg.replay_per_step)
             # the newest slots are replayed from their stored position in the ring
             idx = (self.replay.head - self.replay.size + idx) % self.replay.capacity
-            Zr, Yr = self.replay.nstep_targets(idx, self.field, cfg.gamma, cfg.n_step)
+            Zr, Yr = self.replay.nstep_targets(idx, self.field, self.gamma, cfg.n_step)
             for zj, yj in zip(Zr, np.atleast_1d(self.clip(Yr)), strict=True):
                 self.reinforce(zj, float(yj))
         self.field.settle()
@@ -524,7 +545,7 @@ class FieldCritic:
             rep.update(size=r.size, head=r.head)
         return {"field": self.field.state_dict(), "replay": rep, "r_min": self.r_min, "r_max": self.r_max,
                 "updates": self.updates, "inserts": self.inserts, "born": self.born.copy(),
-                "tau": self.memory_update.tau, "resolution_due": self.resolution_due,
+                "tau": self.memory_update.tau, "resolution_due": self.resolution_due, "gamma": self.gamma,
                 "scale": self.scale.state_dict()}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
@@ -539,6 +560,7 @@ class FieldCritic:
         if "tau" in state:  # states saved before issue 37 lack the budget rule's τ
             self.memory_update = dataclasses.replace(self.memory_update, tau=float(state["tau"]))  # type: ignore[arg-type]
             self.resolution_due = int(state["resolution_due"])  # type: ignore[call-overload]
+            self.gamma = float(state["gamma"])  # type: ignore[arg-type]
         if "born" in state:  # states saved before the memory horizon was tracked lack it
             self.born[:] = state["born"]
         if "scale" in state:  # states saved before issue 22 lack the scale's statistics
