@@ -517,7 +517,13 @@ class FieldCritic:
     def kernel_summary(self) -> dict[str, object]:
         """The scale the field uses now, per block (for the result file and the recording)."""
         f = self.field
-        return kernel_summary(f.kernel, self.state_dim, f.noise_variance, f.prior_mean, self.scale.rescales)
+        out = kernel_summary(f.kernel, self.state_dim, f.noise_variance, f.prior_mean, self.scale.rescales)
+        out["tau"] = float(self.memory_update.tau)
+        out["gamma"] = float(self.gamma)
+        if isinstance(f, IterativeField) and f.size:  # how far from solved the iterative field is (F12)
+            out["residual_max"] = float(np.abs(f.residual).max())
+            out["residual_rms"] = float(np.sqrt(np.mean(f.residual ** 2)))
+        return out
 
     def fit_hyperparameters(self) -> float | None:
         """ARD on a random subset of the memory (docs/design.md §3); returns the LML or None."""
