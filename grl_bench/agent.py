@@ -8,8 +8,11 @@ this module never imports ``agents``. An agent learns about its task only from t
 from __future__ import annotations
 
 import abc
+import dataclasses
 import functools
 import pickle
+import re
+import sys
 from collections.abc import Mapping
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -18,7 +21,16 @@ from typing import Any, ClassVar, Generic, TypeVar, cast
 import gymnasium
 import numpy as np
 
-from grl_bench.config import AgentConfig, build, canonical_options, option_pairs  # noqa: F401 (re-exported)
+from grl_bench.config import (  # noqa: F401 (re-exported)
+    AgentConfig,
+    build,
+    canonical_options,
+    field_docs,
+    first_sentence,
+    hyperparameters,
+    option_pairs,
+    part_fields,
+)
 from grl_bench.envs import TaskInfo, task_info
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinChain
@@ -171,3 +183,42 @@ def make_agent(name: str, env: gymnasium.Env, seed: int = 0,
     """Construct agent ``name`` for ``env`` with hyperparameter ``overrides``."""
     cls = agent_class(name)
     return cls(env, parse_overrides(cls.Config, overrides), seed=seed)
+
+
+_SECTION = re.compile(r"\((Ch\. 7[^()]*)\)")
+"""The chapter citation of an agent module's first docstring line, e.g. ``(Ch. 7a §2.4, Solution 1)``."""
+
+
+def describe_agent(name: str) -> dict[str, Any]:
+    """What ``grl-bench describe NAME`` prints, read from the agent's declarations (nothing copied):
+    its class, description, chapter section (the ``(Ch. 7…)`` citation of its module docstring's
+    first paragraph, None for an agent that cites none), its config, its parts and every
+    hyperparameter (:func:`grl_bench.config.hyperparameters`). KeyError for an unknown name (listing
+    the valid ones); JSON-ready."""
+    cls = agent_class(name)
+    module = sys.modules.get(cls.__module__)
+    head = ((module.__doc__ if module is not None else None) or "").strip().split("\n\n")[0]
+    found = _SECTION.search(" ".join(head.split()))
+    config = cls.Config
+    own_docs = field_docs(config)
+    parts = []
+    for field, default in part_fields(config).items():
+        plain = type(default)()
+        changed = {f.name: getattr(default, f.name) for f in dataclasses.fields(default)
+                   if getattr(default, f.name) != getattr(plain, f.name)}
+        parts.append({"name": field, "config": type(default).__name__, "module": type(default).__module__,
+                      "doc": first_sentence(own_docs.get(field, "") or (type(default).__doc__ or "")),
+                      "defaults_changed": changed})
+    return {
+        "agent": name,
+        "class": f"{cls.__module__}.{cls.__qualname__}",
+        "description": cls.description,
+        "section": found.group(1) if found else None,
+        "module_doc": first_sentence(head),
+        "config": f"{config.__module__}.{config.__qualname__}",
+        "parts": parts,
+        "hyperparameters": [{"name": h.name, "option": h.option, "type": h.type, "default": h.default,
+                             "constraint": h.rule or None, "doc": h.summary, "docstring": h.doc}
+                            for h in hyperparameters(config)],
+    }
+

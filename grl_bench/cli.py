@@ -84,6 +84,52 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_describe(args: argparse.Namespace) -> int:
+    import json
+
+    from grl_bench.agent import describe_agent
+
+    try:
+        info = describe_agent(args.agent)
+    except KeyError as exc:
+        print(f"error: {exc.args[0]}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        print(f"error: agent {args.agent!r} cannot be imported: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(info, indent=2, ensure_ascii=False))
+        return 0
+    hp = info["hyperparameters"]
+    print(f"agent: {info['agent']}  ({info['class']})")
+    print(f"description: {info['description'] or '—'}")
+    print(f"chapter section: {info['section'] or '— (cites no section of Ch. 7a)'}")
+    print(f"config: {info['config']}, {len(hp)} hyperparameter{'s' if len(hp) != 1 else ''}")
+    if info["parts"]:
+        print("parts:")
+        for part in info["parts"]:
+            changed = ", ".join(f"{k}={v!r}" for k, v in part["defaults_changed"].items())
+            print(f"  {part['name']:10s} {part['config']} ({part['module']}): {part['doc']}"
+                  + (f" Defaults changed here: {changed}." if changed else ""))
+    if not hp:
+        print("hyperparameters: none")
+        return 0
+    print()
+    rows = [["hyperparameter", "-o name", "type", "default", "constraint", "meaning"]]
+    rows += [[h["name"], h["option"], h["type"], repr(h["default"]), h["constraint"] or "—", h["doc"] or "—"]
+             for h in hp]
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r[:5], widths, strict=True)) + "  " + r[5])
+    from grl_bench.harness.results import option_text
+
+    first = hp[0]
+    qualified = f" (or -o {first['name']}=...)" if first["name"] != first["option"] else ""
+    print(f"\nSet one with -o NAME=VALUE, e.g. grl-bench run ... -o {first['option']}={option_text(first['default'])}"
+          f"{qualified}; a rule that ties two fields is checked when the config is built.")
+    return 0
+
+
 def _check_out_dir(out: Path, result_name: str | None = None) -> str | None:
     """None when ``out`` is, or can be made, a writable directory for results; else the error.
 
@@ -284,6 +330,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("list", help="task ids (with d_a and tags) and agents", description="Print every task id "
                        "(action dimension d_a, family, tags) and every agent with its chapter section.")
     s.set_defaults(fn=_cmd_list)
+
+    s = sub.add_parser("describe", help="an agent's chapter section, parts and every hyperparameter",
+                       description="Print an agent's chapter section, its parts and a table of every "
+                       "hyperparameter (qualified name, -o name, type, default, declared constraint, the first "
+                       "sentence of its docstring), read from its config's declarations.")
+    s.add_argument("agent", help="agent name (see `grl-bench list`)")
+    s.add_argument("--json", action="store_true", help="print the description as JSON (for tools)")
+    s.set_defaults(fn=_cmd_describe)
 
     s = sub.add_parser("run", help="train and evaluate one agent on one task",
                        description="Train one agent on one task, evaluate it greedily along the way, write the "

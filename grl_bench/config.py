@@ -22,12 +22,22 @@ part has it, or its qualified name (``critic.gamma``, which always means itself)
 is an error listing the qualified names. :func:`canonical_options` gives the same options as a run records
 them: typed values under the shortest unambiguous name, so the command line, the sweep specs and
 the result files agree.
+
+**Declarations are read, not copied.** :func:`hyperparameters` lists every hyperparameter of a config
+as ``grl-bench describe`` prints it: the qualified name, the ``-o`` name, the declared type, the
+default the config gets (a part's default as the agent changes it), the declared constraint, the
+rules of ``_check`` that name the field, and the field's docstring (the string literal after it in
+the class body, read from the source by :func:`field_docs`).
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import functools
+import inspect
+import re
+import textwrap
 from collections.abc import Collection, Iterable, Mapping
 from typing import Any, TypeVar
 
@@ -61,6 +71,12 @@ class Constraint:
         if low and not high:  # one-sided: written with the name first
             return f"{name} >= {self.ge}" if self.ge is not None else f"{name} > {self.gt}"
         return f"{low}{name}{high}"
+
+    def text(self, name: str) -> str:
+        """The rule as a table shows it: ``one of 'lru', 'loo'`` or :meth:`rule`."""
+        if self.choices is not None:
+            return "one of " + ", ".join(map(repr, self.choices))
+        return self.rule(name)
 
 
 def param(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,
@@ -172,7 +188,7 @@ def _coerce(name: str, f: dataclasses.Field[Any], v: Any) -> Any:
     if not isinstance(v, str):
         return v
     v = v.strip()
-    typ = str(f.type)
+    typ = type_name(f)
     try:
         if typ.startswith("bool"):
             if v.lower() not in ("true", "false", "1", "0"):
@@ -240,3 +256,146 @@ def option_pairs(items: Iterable[str]) -> dict[str, str]:
 def flat_view(config: AgentConfig) -> dict[str, Any]:
     """{qualified name: value} of every hyperparameter of ``config`` (for tables and diffs)."""
     return {q: _lookup(config, q) for q in leaf_fields(type(config))}
+
+
+# ---------------------------------------------------------------------- declarations, as read
+def type_name(f: dataclasses.Field[Any]) -> str:
+    """The declared type of ``f`` as written (``float``, ``int | None``), whether or not its module
+    uses ``from __future__ import annotations`` (a third-party config may not)."""
+    t = f.type
+    if isinstance(t, str):
+        return t
+    return t.__name__ if isinstance(t, type) else str(t).replace("typing.", "")
+
+
+def _class_node(cls: type) -> ast.ClassDef | None:
+    """The ``class`` statement of ``cls`` parsed from its source, or None when there is no source."""
+    try:
+        source = textwrap.dedent(inspect.getsource(cls))
+    except (OSError, TypeError):
+        return None
+    node = ast.parse(source).body[0]
+    return node if isinstance(node, ast.ClassDef) else None
+
+
+def _own_dataclass_bases(cls: type) -> list[type]:
+    """``cls`` and its config bases, the most basic first (a subclass's declaration wins)."""
+    return [k for k in reversed(cls.__mro__) if dataclasses.is_dataclass(k) and k is not AgentConfig]
+
+
+@functools.cache
+def field_docs(cls: type[AgentConfig]) -> dict[str, str]:
+    """{field name: docstring} of the fields ``cls`` (and its config bases) declare: the string
+    literal that follows a field's annotated assignment in the class body, cleaned as
+    :func:`inspect.cleandoc` cleans a docstring. A field without one, or a class without source, is
+    left out."""
+    docs: dict[str, str] = {}
+    for klass in _own_dataclass_bases(cls):
+        node = _class_node(klass)
+        if node is None:
+            continue
+        for stmt, after in zip(node.body, [*node.body[1:], None], strict=True):
+            if (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name)
+                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                    and isinstance(after.value.value, str)):
+                docs[stmt.target.id] = inspect.cleandoc(after.value.value)
+    return docs
+
+
+@functools.cache
+def check_rules(cls: type[AgentConfig]) -> dict[str, tuple[str, ...]]:
+    """{field name: rules} that ``cls._check`` (and its bases') state with
+    ``self._require(ok, "name", "rule")``, read from the source: the rules that tie a field to
+    another, which no single field's declaration can hold."""
+    rules: dict[str, list[str]] = {}
+    for klass in _own_dataclass_bases(cls):
+        node = _class_node(klass)
+        if node is None:
+            continue
+        for fn in node.body:
+            if not (isinstance(fn, ast.FunctionDef) and fn.name == "_check"):
+                continue
+            for call in ast.walk(fn):
+                if (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute)
+                        and call.func.attr == "_require" and len(call.args) >= 3
+                        and all(isinstance(a, ast.Constant) and isinstance(a.value, str) for a in call.args[1:3])):
+                    name, rule = call.args[1].value, call.args[2].value  # type: ignore[attr-defined]
+                    if rule not in rules.setdefault(name, []):
+                        rules[name].append(rule)
+    return {k: tuple(v) for k, v in rules.items()}
+
+
+_ABBREVIATIONS = re.compile(r"(?:\b(?:e\.g|i\.e|cf|vs|etc|approx|resp|eq|Eq|Ch|Fig|al))\.$")
+
+
+def first_sentence(doc: str) -> str:
+    """The first sentence of ``doc``, on one line: up to the first full stop that ends a sentence (one
+    outside brackets, followed by a space or the end, and not that of ``e.g.``, ``Ch.`` or a number)."""
+    text = " ".join(doc.split())
+    depth = 0
+    for i, ch in enumerate(text):
+        if ch in "([{":
+            depth += 1
+        elif ch in ")]}":
+            depth = max(0, depth - 1)
+        elif ch == "." and depth == 0 and (i + 1 == len(text) or text[i + 1] == " "):
+            if not _ABBREVIATIONS.search(text[: i + 1]):
+                return text[: i + 1]
+    return text
+
+
+@dataclasses.dataclass(frozen=True)
+class Hyperparameter:
+    """One hyperparameter of a config, as its declaration states it (:func:`hyperparameters`)."""
+
+    name: str
+    """Qualified name, ``critic.gamma`` (always accepted by ``-o``)."""
+    option: str
+    """The shortest name ``-o`` accepts (the field's own name when no other part has it)."""
+    type: str
+    """The declared type, as written."""
+    default: Any
+    """The value the config gets by default (a part's default as the agent changes it)."""
+    constraint: Constraint | None
+    """The declared bounds or choices (``param``), or None."""
+    checks: tuple[str, ...]
+    """Rules of ``_check`` that tie this field to another (as the error states them)."""
+    doc: str
+    """The field's docstring ("" when it has none)."""
+
+    @property
+    def rule(self) -> str:
+        """Every declared rule of the field, ``;``-joined, or ``""``."""
+        leaf = self.name.rsplit(".", 1)[-1]
+        rules = ([self.constraint.text(leaf)] if self.constraint is not None else []) + list(self.checks)
+        return "; ".join(rules)
+
+    @property
+    def summary(self) -> str:
+        """The docstring's first sentence."""
+        return first_sentence(self.doc)
+
+
+def hyperparameters(cls: type[AgentConfig]) -> list[Hyperparameter]:
+    """Every hyperparameter of ``cls``, in declaration order, parts flattened (:func:`leaf_fields`),
+    each with what its declaration says and the default :func:`build` gives it."""
+    defaults = flat_view(build(cls))
+    out: list[Hyperparameter] = []
+    for q, f in leaf_fields(cls).items():
+        owner: type[AgentConfig] = cls
+        head, _, leaf = q.rpartition(".")
+        if head:
+            owner = type(_lookup(build(cls), head))
+        checks = check_rules(owner).get(leaf, ())
+        option = leaf if len(_names(cls).get(leaf, ())) == 1 else q
+        out.append(Hyperparameter(name=q, option=option, type=type_name(f), default=defaults[q],
+                                  constraint=f.metadata.get(_CHECK), checks=checks,
+                                  doc=field_docs(owner).get(leaf, "")))
+    return out
+
+
+def part_fields(cls: type[AgentConfig]) -> dict[str, AgentConfig]:
+    """{field name: default config} of the fields of ``cls`` that hold a part's config."""
+    default = build(cls)
+    return {f.name: getattr(default, f.name) for f in dataclasses.fields(cls)
+            if isinstance(getattr(default, f.name), AgentConfig)}
