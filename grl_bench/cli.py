@@ -130,16 +130,18 @@ def _cmd_describe(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_out_dir(out: Path, result_name: str | None = None) -> str | None:
-    """None when ``out`` is, or can be made, a writable directory for results; else the error.
+def _check_out_dir(out: Path, result_name: str | None = None,
+                   contents: str = "results are written into a directory (<out>/<run>.json)") -> str | None:
+    """None when ``out`` is, or can be made, a writable directory for results (or for what
+    ``contents`` names); else the error.
 
     Checked before a run starts, so a bad ``--out`` costs no training, and nothing is overwritten
     or removed: an existing *file* at ``out`` (or a directory where the result file would go) is
     refused, not replaced.
     """
     if out.exists() and not out.is_dir():
-        return (f"error: --out {str(out)!r} is an existing file, not a directory; results are written into a "
-                "directory (<out>/<run>.json), so give a directory path (it is created if missing)")
+        return (f"error: --out {str(out)!r} is an existing file, not a directory; {contents}, so give a "
+                "directory path (it is created if missing)")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -262,29 +264,63 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if not configs:
         print(f"error: suite {args.suite!r} has no runs for these filters", file=sys.stderr)
         return 2
-    from grl_bench.harness.results import RunExistsError
-
+    if args.ray_address and args.executor != "ray":
+        print(f"error: --ray-address {args.ray_address!r} is for --executor ray (the executor is "
+              f"{args.executor!r})", file=sys.stderr)
+        return 2
+    problem = _check_out_dir(Path(args.out))
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
     try:
         counts = execute(configs, args.out, workers=args.workers, executor=args.executor,
                          ray_address=args.ray_address, progress=not args.no_progress, overwrite=args.overwrite,
                          checkpoint_every_s=None if args.checkpoint_every == 0 else args.checkpoint_every)
-    except RunExistsError as exc:
+    except ValueError as exc:  # RunExistsError, a bad executor or Ray address: nothing has run
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"bench: {counts['done']} run, {counts['skipped']} skipped (already done), {counts['failed']} failed")
     return 1 if counts["failed"] else 0
 
 
+DIRTY_FILES_KEY = "uncommitted files"
+"""Provenance key of a page: the files of the render's code and inputs that differ from its commit."""
+
+
+def _render_provenance(args: argparse.Namespace, inputs: list[Path]) -> dict[str, Any] | str:
+    """The provenance of pages rendered now from ``inputs`` (commit, dirty files, suite, command,
+    machine, versions), or the one-line error when the render's code or inputs are uncommitted and
+    ``--allow-dirty`` was not given."""
+    from grl_bench.harness.provenance import RENDER_CODE, host_description, package_versions, render_tree
+
+    commit, dirty = render_tree(inputs)
+    if dirty and not args.allow_dirty:
+        shown = ", ".join(dirty[:5]) + (f" (and {len(dirty) - 5} more)" if len(dirty) > 5 else "")
+        return (f"error: the tree has uncommitted changes that this render depends on ({shown}); a page records "
+                "the commit it is rendered from, so commit or stash them, or give --allow-dirty (the page then "
+                "lists these files)")
+    return {"commit": commit, "suite": args.suite, "command": " ".join(["grl-bench", *sys.argv[1:]]),
+            "machine": host_description(), "versions": package_versions(),
+            DIRTY_FILES_KEY: ", ".join(f"`{f}`" for f in dirty) if dirty else
+            f"none (the code, {', '.join(RENDER_CODE)}, and the files read are as committed)"}
+
+
 def _cmd_leaderboard(args: argparse.Namespace) -> int:
     from grl_bench.harness.leaderboard import collect_results, render_leaderboards
-    from grl_bench.harness.provenance import git_commit, host_description, package_versions
 
-    provenance = {"commit": git_commit(), "suite": args.suite, "command": " ".join(["grl-bench", *sys.argv[1:]]),
-                  "machine": host_description(), "versions": package_versions(),
-                  "results_dir": str(args.results_dir)}
     if not Path(args.results_dir).is_dir():
         print(f"error: results directory {args.results_dir} does not exist", file=sys.stderr)
         return 2
+    problem = _check_out_dir(Path(args.out), contents="the pages are written into a directory "
+                             "(<out>/summary.md, <out>/<family>.md, <out>/plots/)")
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
+    provenance = _render_provenance(args, [Path(args.results_dir), Path(args.published)])
+    if isinstance(provenance, str):
+        print(provenance, file=sys.stderr)
+        return 2
+    provenance["results_dir"] = str(args.results_dir)
     from grl_bench.harness.bench import SESSIONS_FILE, sweep_wall_time
 
     logged = sweep_wall_time(Path(args.results_dir))
@@ -306,6 +342,10 @@ def _cmd_regress(args: argparse.Namespace) -> int:
     from grl_bench.harness.bench import regress
 
     command = " ".join(["grl-bench", *sys.argv[1:]]) if sys.argv[0].endswith("grl-bench") else "grl-bench regress"
+    problem = _check_out_dir(Path(args.out))
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
     return regress(args.suite, Path(args.baseline), Path(args.out), args.workers, args.update, command)
 
 
@@ -408,6 +448,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--suite", default="standard", help="suite name recorded in the provenance")
     s.add_argument("--published", default="leaderboards/published_scores.json",
                    help="published scores shown on the external page (default leaderboards/published_scores.json)")
+    s.add_argument("--allow-dirty", action="store_true",
+                   help="render although the code (grl_bench/, tasks/, agents/, pyproject.toml) or the files read "
+                        "have uncommitted changes; the provenance lists those files")
     s.set_defaults(fn=_cmd_leaderboard)
 
     s = sub.add_parser("regress", help="rerun a suite and fail if a score fell below its baseline")

@@ -194,3 +194,121 @@ def test_the_demo_prints_the_score_the_readme_quotes(tmp_path: Path, capsys: pyt
     assert cli.main(["demo", "--out", str(tmp_path), "--no-record", "--no-progress"]) == 0
     printed = re.search(r"at the end \S+ \(normalised (-?\d\.\d+)\)", capsys.readouterr().out)
     assert printed and printed.group(1) == quoted.group(1), (printed and printed.group(0), quoted.group(1))
+
+
+# ----------------------------------------------------------------------------- bad inputs: one line, no traceback
+def _free_loopback_port() -> int:
+    """A port of 127.0.0.1 where nothing listens (bound, then released)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _grl_bench(*argv: str, timeout: float = 60.0) -> tuple[int, str, str, float]:
+    import subprocess
+    import sys
+    import time
+
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "grl_bench.cli", *argv], capture_output=True, text=True,
+                          timeout=timeout, cwd=ROOT)
+    return proc.returncode, proc.stdout, proc.stderr, time.perf_counter() - t0
+
+
+def test_an_unreachable_ray_address_is_one_line_in_seconds_before_any_run(tmp_path: Path) -> None:
+    address = f"127.0.0.1:{_free_loopback_port()}"
+    rc, out, err, seconds = _grl_bench("bench", "--suite", "smoke", "--families", "point_mass", "--executor", "ray",
+                                       "--ray-address", address, "--out", str(tmp_path / "r"), "--no-progress")
+    assert rc in (1, 2) and err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"--ray-address {address!r}: nothing answers at {address} (connection refused)" in err
+    assert seconds < 30 and not out, "refused before the sweep starts"
+    assert not list((tmp_path / "r").glob("*.json")), "no run started"
+
+
+def test_a_ray_address_is_checked_in_process_too(tmp_path: Path) -> None:
+    from grl_bench.harness.bench import check_ray_address, execute, plan
+
+    with pytest.raises(ValueError, match=r"is not host:port"):
+        check_ray_address("127.0.0.1")
+    with pytest.raises(ValueError, match=r"nothing answers"):
+        execute(plan("smoke", families=["point_mass"])[:1], tmp_path, executor="ray",
+                ray_address=f"ray://127.0.0.1:{_free_loopback_port()}")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("command", ["leaderboard", "bench", "regress"])
+def test_an_out_that_is_a_file_is_one_line_and_the_file_is_kept(command: str, tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "pages.md"
+    f.write_text("precious\n")
+    argv = {"leaderboard": ["leaderboard", str(ROOT / "leaderboards" / "results" / "axis"), "--allow-dirty"],
+            "bench": ["bench", "--suite", "smoke", "--families", "point_mass"],
+            "regress": ["regress", "--baseline", str(tmp_path / "none.json")]}[command]
+    assert cli.main([*argv, "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--out {str(f)!r} is an existing file, not a directory" in err
+    assert f.read_text() == "precious\n"
+
+
+def test_leaderboard_out_a_file_from_the_shell_has_no_traceback(tmp_path: Path) -> None:
+    f = tmp_path / "pages"
+    f.write_text("x")
+    rc, _, err, _ = _grl_bench("leaderboard", str(ROOT / "leaderboards" / "results" / "axis"), "--out", str(f),
+                               "--allow-dirty")
+    assert rc == 2 and err.count("\n") == 1 and "Traceback" not in err and "is an existing file" in err
+
+
+# ----------------------------------------------------------------------------- pages from a clean tree
+def _git(repo: Path, *args: str) -> None:
+    import subprocess
+
+    subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=repo, check=True,
+                   capture_output=True)
+
+
+def test_uncommitted_files_names_changed_tracked_and_new_untracked_files(tmp_path: Path) -> None:
+    from grl_bench.harness.provenance import uncommitted_files
+
+    repo = tmp_path / "repo"
+    (repo / "grl_bench").mkdir(parents=True)
+    (repo / "results").mkdir()
+    for name in ("grl_bench/a.py", "grl_bench/b.py", "results/r.json", "README.md"):
+        (repo / name).write_text("1\n")
+    _git(repo, "init", "-q")
+    _git(repo, "add", ".")
+    _git(repo, "commit", "-q", "-m", "c")
+    assert uncommitted_files(["grl_bench", "results"], root=repo) == []
+    (repo / "grl_bench" / "a.py").write_text("2\n")
+    (repo / "grl_bench" / "new.py").write_text("3\n")
+    (repo / "results" / "new.json").write_text("{}\n")
+    (repo / "README.md").write_text("2\n")
+    (repo / "grl_bench" / "b.py").unlink()
+    assert uncommitted_files(["grl_bench"], root=repo) == ["grl_bench/a.py", "grl_bench/b.py", "grl_bench/new.py"]
+    assert uncommitted_files(["results"], untracked=False, root=repo) == [], "a new result is not a change"
+    (repo / "results" / "r.json").write_text("{}\n")
+    assert uncommitted_files(["results", tmp_path / "elsewhere"], untracked=False, root=repo) == ["results/r.json"]
+    assert uncommitted_files(["grl_bench"], root=tmp_path / "not-a-repo") is None
+
+
+def test_leaderboard_refuses_a_dirty_tree_unless_allowed_and_then_names_the_files(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import grl_bench.harness.provenance as provenance
+
+    monkeypatch.setattr(provenance, "render_tree", lambda inputs: ("abc123+dirty", ["grl_bench/x.py", "tasks/y.py"]))
+    argv = ["leaderboard", str(ROOT / "leaderboards" / "results" / "axis"), "--out", str(tmp_path / "p")]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "uncommitted changes" in err and "grl_bench/x.py, tasks/y.py" in err
+    assert not (tmp_path / "p" / "summary.md").exists(), "nothing rendered"
+    monkeypatch.setattr(provenance, "render_tree", lambda inputs: ("abc123", []))
+    from grl_bench.harness import leaderboard
+
+    seen: list[dict] = []
+    monkeypatch.setattr(leaderboard, "render_leaderboards", lambda *a, **k: seen.append(a[2]) or [])
+    assert cli.main(argv) == 0 and seen[-1]["commit"] == "abc123"
+    assert seen[-1][cli.DIRTY_FILES_KEY].startswith("none")
+    monkeypatch.setattr(provenance, "render_tree", lambda inputs: ("abc123+dirty", ["grl_bench/x.py"]))
+    assert cli.main([*argv, "--allow-dirty"]) == 0
+    assert seen[-1]["commit"] == "abc123+dirty" and seen[-1][cli.DIRTY_FILES_KEY] == "`grl_bench/x.py`"

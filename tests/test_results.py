@@ -128,7 +128,8 @@ def test_leaderboard_reads_each_file_once(tmp_path: Path, monkeypatch: pytest.Mo
     leaderboard.render_leaderboards(res_dir, tmp_path / "a", {"commit": "c"}, published_scores=None, reps=50)
     assert sorted(calls) == sorted(str(p) for p in res_dir.glob("*.json")), "one parse per file"
     calls.clear()
-    assert cli.main(["leaderboard", str(res_dir), "--out", str(tmp_path / "b"), "--published", "none.json"]) == 0
+    assert cli.main(["leaderboard", str(res_dir), "--out", str(tmp_path / "b"), "--published", "none.json",
+                     "--allow-dirty"]) == 0  # tests run in dirty trees too
     assert len(calls) == 3, "the CLI's leaderboard also parses each file once"
     assert (tmp_path / "a" / "point_mass.md").read_text().count(TASK) > 1
 

@@ -25,7 +25,9 @@ Execution rules:
   in the environment before the workers import numpy.
 * **Ray executor**: ``ray.init(address=...)`` joins an existing cluster (or starts a local
   instance when no address is given) and runs the same :func:`run_one` as a remote task
-  with ``num_cpus=1`` and the same one-thread environment.
+  with ``num_cpus=1`` and the same one-thread environment. A given address is checked first
+  (:func:`check_ray_address`: a TCP connection within :data:`RAY_CONNECT_TIMEOUT_S` seconds),
+  before any run, because Ray itself waits for minutes on an address where nothing listens.
 
 Regression (``grl-bench regress``): the smoke suite's final normalised score per
 (task, agent), mean over seeds, must not fall below the baseline's mean by more than
@@ -38,6 +40,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import socket
 import sys
 import time
 from collections.abc import Iterable
@@ -80,6 +83,36 @@ SESSIONS_FILE = "sweep_sessions.json"
 finished run, workers, executor, commit, runs written and failed), rewritten after every
 finished run, so a killed sweep keeps its record up to its last result. The leaderboards
 sum its wall times."""
+
+
+RAY_CONNECT_TIMEOUT_S = 3.0
+"""Seconds :func:`check_ray_address` waits for the cluster's address to accept a connection."""
+
+
+def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """ValueError naming ``address`` unless something accepts a TCP connection there within
+    ``timeout_s`` (``host:port``, ``ray://host:port`` or ``auto``, which Ray resolves itself).
+
+    ``ray.init`` on an address where nothing listens retries for minutes with nothing but its own
+    time-out warnings; this check fails in seconds, before any run starts.
+    """
+    if address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port_text = hostport.rpartition(":")
+    host = host.strip("[]")  # [::1]:6379
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise ValueError(f"--ray-address {address!r} is not host:port (e.g. 127.0.0.1:6379, ray://host:10001, "
+                         "or auto for the cluster started on this machine)")
+    try:
+        with socket.create_connection((host, int(port_text)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        reason = (f"no answer within {timeout_s:g} s" if isinstance(exc, TimeoutError)
+                  else (exc.strerror or str(exc)).lower())
+        raise ValueError(f"--ray-address {address!r}: nothing answers at {host}:{port_text} ({reason}); start "
+                         f"the cluster there (ray start --head --port {port_text}) or give "
+                         "the address `ray status` prints on its head node") from None
 
 
 def sweep_families() -> list[str]:
@@ -227,6 +260,8 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
         raise ValueError(f"workers must be >= 1, got {workers}")
     if checkpoint_every_s is not None and checkpoint_every_s < 0:
         raise ValueError(f"checkpoint_every_s must be >= 0, got {checkpoint_every_s}")
+    if executor == "ray" and ray_address:
+        check_ray_address(ray_address)  # seconds, not Ray's minutes, and before any run
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _clean_stale_tmp(out)
@@ -353,10 +388,15 @@ def _execute_ray(todo: list[RunConfig], workers: int, address: str | None, finis
     if started_here:
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": SINGLE_THREAD_ENV}, "include_dashboard": False,
                                   "log_to_driver": False}
-        if address:
-            ray.init(address=address, **kwargs)
-        else:
-            ray.init(num_cpus=workers, **kwargs)
+        try:
+            if address:
+                ray.init(address=address, **kwargs)
+            else:
+                ray.init(num_cpus=workers, **kwargs)
+        except (ConnectionError, RuntimeError, TimeoutError, ValueError) as exc:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
+            raise SystemExit(f"bench: cannot start or join {where}: {first}") from None
     remote = ray.remote(num_cpus=1, max_retries=0)(run_one)
     refs = {remote.remote(dataclasses.asdict(c)): c for c in todo}
     pending = list(refs)

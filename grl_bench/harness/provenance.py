@@ -6,6 +6,9 @@ leaderboards fill in what their caller did not give. All of them ask this module
 
 * :func:`git_commit` — the commit of the checkout, ``+dirty`` with uncommitted changes to
   tracked files, ``unknown`` outside a git checkout.
+* :func:`uncommitted_files` — which files under some paths differ from the commit, and
+  :func:`render_tree` — the commit a page is rendered from, ``+dirty`` only when the code that
+  renders it (:data:`RENDER_CODE`) or the files it reads have uncommitted changes, with those files.
 * :func:`source_digest` — a hash of the code a run executes (it changes with every edit,
   committed or not).
 * :func:`package_versions` — Python and the packages a result depends on.
@@ -19,6 +22,7 @@ import importlib.util
 import os
 import platform
 import subprocess
+from collections.abc import Iterable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
@@ -54,6 +58,77 @@ def git_commit() -> str:
         return sha + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+RENDER_CODE = ("grl_bench", "tasks", "agents", "pyproject.toml")
+"""The checkout's paths whose code renders a page (:func:`render_tree`): the packages and their
+installation. Docs, other pages and the README do not change what a page shows."""
+
+
+def _git(args: list[str], cwd: Path) -> str:
+    return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=10, check=True).stdout
+
+
+def checkout_root(start: Path | None = None) -> Path | None:
+    """The top of the git checkout that holds ``start`` (default: this package), or None."""
+    try:
+        return Path(_git(["rev-parse", "--show-toplevel"], start or Path(__file__).resolve().parent).strip())
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def uncommitted_files(paths: Iterable[str | Path], untracked: bool = True,
+                      root: Path | None = None) -> list[str] | None:
+    """The files under ``paths`` that differ from the checkout's commit, relative to its top, sorted:
+    modified, added, deleted or renamed tracked files and, with ``untracked``, untracked files git
+    does not ignore. Relative ``paths`` are relative to the top; a path outside the checkout is left
+    out. None outside a git checkout (``root``: the checkout, default this package's)."""
+    root = root if root is not None else checkout_root()
+    if root is None:
+        return None
+    inside = []
+    for p in paths:
+        full = Path(p) if Path(p).is_absolute() else root / p
+        try:
+            inside.append(full.resolve().relative_to(root.resolve()).as_posix() or ".")
+        except ValueError:
+            continue
+    if not inside:
+        return []
+    try:
+        out = _git(["status", "--porcelain=v1", "-z", f"--untracked-files={'all' if untracked else 'no'}", "--",
+                    *inside], root)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    files: set[str] = set()
+    entries = iter(out.split("\0"))
+    for entry in entries:
+        if len(entry) < 4:
+            continue
+        files.add(entry[3:])
+        if entry[0] in "RC":  # a rename's or copy's old path follows
+            next(entries, None)
+    return sorted(files)
+
+
+def render_tree(inputs: Iterable[str | Path]) -> tuple[str, list[str]]:
+    """(the commit a page is rendered from, the uncommitted files it depends on).
+
+    The files are those of :data:`RENDER_CODE` (untracked ones included) and the tracked files of
+    ``inputs`` (the results read, the published scores) that differ from the commit; new result files
+    are not counted (a page lists its runs' own commits). The commit is ``+dirty`` when there are
+    any, ``unknown`` outside a git checkout."""
+    root = checkout_root()
+    if root is None:
+        return "unknown", []
+    try:
+        sha = _git(["rev-parse", "HEAD"], root).strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown", []
+    code = uncommitted_files(RENDER_CODE, untracked=True, root=root) or []
+    read = uncommitted_files(list(inputs), untracked=False, root=root) or []
+    dirty = sorted(set(code) | set(read))
+    return sha + ("+dirty" if dirty else ""), dirty
 
 
 def source_digest() -> str:
