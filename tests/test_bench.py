@@ -374,3 +374,51 @@ def test_embedding_geometry_correlation_is_one_for_the_true_directions_and_near_
     random = rng.standard_normal((40, 3))
     random /= np.linalg.norm(random, axis=1, keepdims=True)
     assert abs(mod.geometry_correlation(random, vectors)) < 0.15
+
+
+# ---------------------------------------------------------------------- the gate re-runs what it judges (issue 40)
+def _stamp(path: Path, commit: str, **final: float) -> None:
+    """Rewrite a result file as if it had been made at ``commit`` (and with ``final`` scores)."""
+    data = json.loads(path.read_text())
+    data["git_commit"] = commit
+    data["final"].update(final)
+    path.write_text(json.dumps(data))
+
+
+def test_the_gate_reruns_a_result_from_another_commit_instead_of_reading_it(tmp_path: Path,
+                                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    from grl_bench.harness.provenance import git_commit
+
+    cfgs = [c for c in _tiny() if c.agent == "random"]
+    base, out = tmp_path / "regression.json", tmp_path / "regress"
+    assert regress("smoke", base, out, 1, True, "test --update", configs=cfgs) == 0
+    stale = result_path(out, cfgs[0])
+    _stamp(stale, "0" * 40, normalised_score=-5.0)  # another commit, with a score that fails the gate
+    capsys.readouterr()
+    assert regress("smoke", base, out, 1, False, "test", configs=cfgs) == 0, "the stale score was not read"
+    printed = capsys.readouterr().out
+    assert "PASSED" in printed
+    assert (f"1 finished result(s) in {out} not reused, run again: made at commit {'0' * 12}" in printed
+            or "not reused, run again: the tree being judged has uncommitted changes" in printed)  # a dirty checkout
+    rerun = load_result(stale)
+    assert rerun.provenance.git_commit == git_commit() and rerun.final.normalised_score > -1.0
+
+
+def test_the_gate_reuses_only_results_of_the_clean_commit_it_judges(tmp_path: Path) -> None:
+    from grl_bench.harness.bench import gate_reuse, split_done
+    from grl_bench.harness.provenance import source_digest
+
+    cfgs = [c for c in _tiny() if c.agent == "random"]
+    execute(cfgs, tmp_path, workers=1, progress=False)
+    here, digest = "c" * 40, source_digest()
+    for c in cfgs:
+        _stamp(result_path(tmp_path, c), here)
+    assert split_done(cfgs, tmp_path, gate_reuse(here, digest)) == ([], {}), "same clean commit and code: reused"
+    assert split_done(cfgs, tmp_path) == ([], {}), "bench's resume rule is unchanged"
+    _stamp(result_path(tmp_path, cfgs[1]), "d" * 40)
+    todo, why = split_done(cfgs, tmp_path, gate_reuse(here, digest))
+    assert todo == [cfgs[1]] and why == {f"made at commit {'d' * 12}, not {'c' * 12}": 1}
+    todo, why = split_done(cfgs, tmp_path, gate_reuse(here + "+dirty", digest))
+    assert todo == cfgs and why == {"the tree being judged has uncommitted changes": 2}, "a dirty tree never reuses"
+    todo, why = split_done(cfgs[:1], tmp_path, gate_reuse(here, "f" * 16))
+    assert todo == cfgs[:1] and "other code" in next(iter(why))

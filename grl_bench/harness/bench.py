@@ -33,6 +33,11 @@ Regression (``grl-bench regress``): the smoke suite's final normalised score per
 (task, agent), mean over seeds, must not fall below the baseline's mean by more than
 ``max(k · std_seeds, floor)`` (k = 2, floor = 0.05 normalised units; the std is the
 baseline's spread over seeds). Updating the baseline is the explicit ``--update``.
+**The gate judges the tree it runs in**: it reuses a result already in its folder only when
+that result is of the same run (config and options digest, the resume rule) *and* was made at
+the commit being judged from a clean tree with the same source digest (:func:`gate_reuse`); a
+dirty tree never reuses. Every other result there is re-run, so a folder left by an earlier
+gate (another commit, or uncommitted edits since) cannot pass the gate with old numbers.
 """
 
 from __future__ import annotations
@@ -43,7 +48,8 @@ import os
 import socket
 import sys
 import time
-from collections.abc import Iterable
+from collections import Counter
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -245,12 +251,51 @@ def _clean_stale_tmp(out_dir: Path) -> None:
             p.unlink(missing_ok=True)
 
 
+Reuse = Callable[[RunResult], str | None]
+"""Whether a finished result may stand for its run: None if so, else why not (one line)."""
+
+
+def gate_reuse(commit: str, digest: str) -> Reuse:
+    """The regression gate's rule (module docstring): a result stands only when it was made at
+    ``commit``, the clean commit being judged, with source digest ``digest``; on a dirty tree (or
+    outside git) none does."""
+    def why_not(result: RunResult) -> str | None:
+        made = result.provenance
+        if commit == "unknown" or commit.endswith("+dirty"):
+            return ("the tree being judged has uncommitted changes" if commit != "unknown"
+                    else "the tree being judged is not a git checkout")
+        if made.git_commit != commit:
+            return f"made at commit {made.git_commit[:12]}, not {commit[:12]}"
+        if made.source_digest != digest:
+            return f"made from other code (source digest {made.source_digest}, this tree {digest})"
+        return None
+    return why_not
+
+
+def split_done(configs: list[RunConfig], out_dir: Path,
+               reuse: Reuse | None = None) -> tuple[list[RunConfig], Counter[str]]:
+    """(the configs to run, why finished results were not reused): a config whose valid result of the
+    same run is in ``out_dir`` (:func:`done_path`) is skipped, unless ``reuse`` gives a reason not to
+    reuse that result — then it is run again and its result replaces the old one."""
+    todo: list[RunConfig] = []
+    rejected: Counter[str] = Counter()
+    for c in configs:
+        path = done_path(out_dir, c)
+        why = None if path is None or reuse is None else reuse(load_result(path))
+        if path is None or why is not None:
+            todo.append(c)
+        if why is not None:
+            rejected[why] += 1
+    return todo, rejected
+
+
 def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, executor: str = "local",
             ray_address: str | None = None, progress: bool = True, overwrite: bool = False,
-            checkpoint_every_s: float | None = 600.0) -> dict[str, int]:
+            checkpoint_every_s: float | None = 600.0, reuse: Reuse | None = None) -> dict[str, int]:
     """Run every config not already done; returns counts of done/skipped/failed runs. Local
     workers checkpoint their runs every ``checkpoint_every_s`` seconds (module docstring; None:
-    no checkpoints).
+    no checkpoints). ``reuse`` (e.g. :func:`gate_reuse`) can refuse a finished result, which is then
+    run again (:func:`split_done`; a line per reason says how many).
 
     Raises :class:`RunExistsError` before running anything if a run would replace a result of
     another run (e.g. the same suite at another ``--steps``), unless ``overwrite``."""
@@ -265,7 +310,7 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _clean_stale_tmp(out)
-    todo = [c for c in configs if not is_done(out, c)]
+    todo, rejected = split_done(configs, out, reuse)
     clashes = []
     for c in todo:
         try:
@@ -277,6 +322,8 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
         raise RunExistsError(f"{len(clashes)} run(s) would replace results of other runs{more}: "
                              + "; ".join(clashes[:3]))
     skipped = len(configs) - len(todo)
+    for why, n in sorted(rejected.items()):
+        print(f"bench: {n} finished result(s) in {out} not reused, run again: {why}", flush=True)
     print(f"bench: {len(configs)} runs, {skipped} already done, {len(todo)} to run with {workers} "
           f"{executor} worker(s) → {out}", flush=True)
     bar = None
@@ -482,10 +529,12 @@ def check_regression(baseline_path: Path, scores: dict[str, list[float]]) -> tup
 
 def regress(suite: str, baseline: Path, out_dir: Path, workers: int, update: bool, command: str,
             configs: list[RunConfig] | None = None) -> int:
-    """Rerun ``suite`` (or ``configs``) into ``out_dir`` and gate on (or --update) the baseline."""
+    """Rerun ``suite`` (or ``configs``) into ``out_dir`` and gate on (or --update) the baseline; a
+    result already in ``out_dir`` is reused only under :func:`gate_reuse` (module docstring)."""
     configs = configs if configs is not None else plan(suite)
     t0 = time.perf_counter()
-    counts = execute(configs, out_dir, workers=workers, progress=False)
+    counts = execute(configs, out_dir, workers=workers, progress=False,
+                     reuse=gate_reuse(git_commit(), source_digest()))
     if counts["failed"]:
         print(f"regress: {counts['failed']} run(s) failed", file=sys.stderr)
         return 1
