@@ -338,6 +338,60 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from grl_bench.harness.leaderboard import PUBLISHED_SCORES_PATH, render_leaderboards
+    from grl_bench.harness.leaderboard.compare import (
+        YOURS,
+        compare,
+        describe_comparison,
+        refusal_summary,
+        results_label,
+    )
+
+    try:
+        found = compare(args.page, args.results_dir)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if out.resolve() == found.page.pages.resolve():
+        print(f"error: --out {args.out!r} is where the committed {args.page} page lives; a comparison is written "
+              "beside it, so give another directory", file=sys.stderr)
+        return 2
+    if not found.yours:
+        n = len(found.refused) + len(found.your_problems)
+        print(f"error: none of the {n} file(s) in {args.results_dir} can join the {args.page} page: "
+              f"{refusal_summary([*found.refused, *found.your_problems])}", file=sys.stderr)
+        return 2
+    problem = _check_out_dir(out, contents="the pages are written into a directory (<out>/summary.md, "
+                             "<out>/<family>.md, <out>/plots/)")
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
+    for line in found.your_problems:
+        print(f"skipped: {line}", file=sys.stderr)
+    for line in found.refused:
+        print(line, file=sys.stderr)
+    args.suite = found.page.suite
+    published = Path(args.published) if args.published else PUBLISHED_SCORES_PATH
+    provenance = _render_provenance(args, [found.page.results, Path(args.results_dir), published])
+    if isinstance(provenance, str):
+        print(provenance, file=sys.stderr)
+        return 2
+    provenance["comparison"] = describe_comparison(found, args.results_dir)
+    written = render_leaderboards(found.page.results, out, provenance, published_scores=published,
+                                  collected=(found.runs, found.problems),
+                                  results_label=results_label(found, args.results_dir))
+    for w in written:
+        print(f"written: {w}")
+    for agent, missing in found.coverage().items():
+        print(f"compare: {agent} on the {args.page} page"
+              + (f", without runs of {', '.join(missing)}" if missing else ", on every task of the page"))
+    print(f"compare: {len(found.yours)} run(s) of yours added to the {args.page} page (rows marked "
+          f"'{YOURS.strip()}'), {len(found.refused)} refused; open {out / 'summary.md'}")
+    return 0
+
+
 def _cmd_regress(args: argparse.Namespace) -> int:
     from grl_bench.harness.bench import regress
 
@@ -452,6 +506,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="render although the code (grl_bench/, tasks/, agents/, pyproject.toml) or the files read "
                         "have uncommitted changes; the provenance lists those files")
     s.set_defaults(fn=_cmd_leaderboard)
+
+    s = sub.add_parser("compare", help="a committed page with your runs added as rows of their own",
+                       description="Render the committed standard, external or axis page with the runs under "
+                       "RESULTS added, each under its agent label marked '(yours)'; the committed rows keep their "
+                       "numbers. A run whose task, budget or suite settings do not match the page's runs is refused "
+                       "with a one-line reason.")
+    s.add_argument("results_dir", metavar="RESULTS", help="directory of your result files (searched recursively), "
+                   "e.g. what `grl-bench bench --suite standard --agents <yours> --out RESULTS` wrote")
+    s.add_argument("--page", required=True, choices=("standard", "external", "axis"),
+                   help="the committed page: standard (leaderboards/), external (leaderboards/external/) or axis "
+                        "(leaderboards/axis/)")
+    s.add_argument("--out", required=True, help="directory of the comparison pages and plots (created)")
+    s.add_argument("--published", default=None,
+                   help="published scores shown on the external page (default: the checkout's "
+                        "leaderboards/published_scores.json)")
+    s.add_argument("--allow-dirty", action="store_true",
+                   help="render although the code (grl_bench/, tasks/, agents/, pyproject.toml) or the committed "
+                        "runs have uncommitted changes; the provenance lists those files")
+    s.set_defaults(fn=_cmd_compare)
 
     s = sub.add_parser("regress", help="rerun a suite and fail if a score fell below its baseline")
     s.add_argument("--suite", default="smoke", help="suite to rerun (default smoke)")

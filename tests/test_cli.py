@@ -96,7 +96,8 @@ def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentP
 
 def test_every_option_of_every_subcommand_has_help() -> None:
     subs = _subparsers(cli.build_parser())
-    assert {"list", "run", "demo", "references", "bench", "leaderboard", "regress", "recommend"} <= set(subs)
+    assert {"list", "describe", "run", "demo", "references", "bench", "leaderboard", "compare", "regress",
+            "recommend"} <= set(subs)
     missing = [f"{name} {'/'.join(a.option_strings) or a.dest}"
                for name, sp in subs.items() for a in sp._actions
                if not isinstance(a, argparse._HelpAction) and not (a.help and a.help.strip())]

@@ -77,6 +77,8 @@ Modules (each imports only those above it):
 :mod:`.plots`              the figures
 :mod:`.published`          :func:`load_published_scores` and the external page's published table
 :mod:`.pages`              provenance lines, family and summary pages, :func:`render_leaderboards`
+:mod:`.compare`            a committed page with a user's runs added (``grl-bench compare``):
+                           :data:`PAGES`, the page's protocol and the refusal of other runs
 =========================  ==================================================================
 """
 

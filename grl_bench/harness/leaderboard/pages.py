@@ -138,7 +138,7 @@ def _compute_lines(prov: Mapping[str, Any], runs: Sequence[Run], page: str) -> l
     return [compute, line]
 
 
-def _provenance_lines(prov: Mapping[str, Any], runs: Sequence[Run], results_dir: Path,
+def _provenance_lines(prov: Mapping[str, Any], runs: Sequence[Run], results_dir: Path | str,
                       page: str = "summary") -> list[str]:
     lines = ["## Provenance", ""]
     for key, label in (("commit", "commit"), ("suite", "suite"), ("command", "command"), ("date", "date"),
@@ -148,7 +148,8 @@ def _provenance_lines(prov: Mapping[str, Any], runs: Sequence[Run], results_dir:
     for key in prov:
         if key not in _PROVENANCE_KEYS:
             lines.append(f"- {key}: {_fmt_prov_value(prov[key])}")
-    lines.append(f"- results: {len(runs)} run{'s' if len(runs) != 1 else ''} read from `{results_dir}`")
+    where = results_dir if isinstance(results_dir, str) else f"`{results_dir}`"  # a str: the caller's own words
+    lines.append(f"- results: {len(runs)} run{'s' if len(runs) != 1 else ''} read from {where}")
     lines += _compute_lines(prov, runs, page)
     if runs:
         lines.append(f"- commits of the runs: {_counted(suite_commits(runs))}")
@@ -234,7 +235,7 @@ def _reference_name(family: str) -> str:
     return "reference policy's return (the task's oracle)"
 
 
-def _family_page(family: str, rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Path,
+def _family_page(family: str, rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Path | str,
                  plots: Mapping[str, Path], published: tuple[dict[str, Any] | None, str | None] | None,
                  published_path: str | Path | None) -> str:
     runs = [r for row in rows for r in row.runs]
@@ -269,7 +270,7 @@ def _family_page(family: str, rows: Sequence[Row], prov: Mapping[str, Any], resu
     return "\n".join(lines)
 
 
-def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Path, families: Sequence[str],
+def _summary_page(rows: Sequence[Row], prov: Mapping[str, Any], results_dir: Path | str, families: Sequence[str],
                   problems: Sequence[str], reps: int, headline: Path) -> str:
     runs = [r for row in rows for r in row.runs]
     lines = ["# grl-bench leaderboard — summary", ""]
@@ -413,7 +414,8 @@ def _save_figure(path: Path, fig: Any) -> Path:
 
 def render_leaderboards(results_dir: str | Path, out_dir: str | Path, provenance: Mapping[str, Any],
                         published_scores: str | Path | None = PUBLISHED_SCORES_PATH, reps: int = REPS,
-                        collected: tuple[Sequence[Run], Sequence[str]] | None = None) -> list[Path]:
+                        collected: tuple[Sequence[Run], Sequence[str]] | None = None,
+                        results_label: str | None = None) -> list[Path]:
     """Write the family pages, the summary page and their plots; return the written paths.
 
     Args:
@@ -427,6 +429,8 @@ def render_leaderboards(results_dir: str | Path, out_dir: str | Path, provenance
         reps: bootstrap replicates of every interval.
         collected: what :func:`collect_results` returned for ``results_dir``, when the caller
             has it already (the files are then not read again).
+        results_label: where the runs were read from, as the pages say it (default: ``results_dir``;
+            ``grl-bench compare`` names the committed page's directory and the user's).
 
     Skipped files (see :func:`collect_results`) are listed on the summary page.
     """
@@ -435,6 +439,7 @@ def render_leaderboards(results_dir: str | Path, out_dir: str | Path, provenance
     rows = leaderboard_rows(runs, reps=reps)
     prov = _fill_provenance(provenance)
     families = _family_order(r.family for r in rows)
+    shown_dir: Path | str = results_label if results_label is not None else results_dir
     agents = sorted({r.agent for r in rows})
     colours = _colours(agents)
     plot_dir = out / PLOTS
@@ -466,12 +471,12 @@ def render_leaderboards(results_dir: str | Path, out_dir: str | Path, provenance
                                           agents, colours, curve_norm, reps)
             paths["seeds:" + task] = plot(_plot_seeds, plot_dir / f"{_slug(task)}__seeds.png", task, task_rows,
                                           agents, colours, final_norm)
-        text = _family_page(fam, fam_rows, prov, results_dir, paths, published, published_scores)
+        text = _family_page(fam, fam_rows, prov, shown_dir, paths, published, published_scores)
         page = out / f"{_slug(fam)}.md"
         atomic_write_bytes(page, text.encode("utf-8"))
         pages.append(page)
 
     summary = out / "summary.md"
-    text = _summary_page(rows, prov, results_dir, families, problems, reps, headline or plot_dir / "action_dim.png")
+    text = _summary_page(rows, prov, shown_dir, families, problems, reps, headline or plot_dir / "action_dim.png")
     atomic_write_bytes(summary, text.encode("utf-8"))
     return [summary, *pages, *written_plots]

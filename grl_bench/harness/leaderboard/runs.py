@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -122,7 +122,12 @@ def parse_run(data: RunResult | Mapping[str, Any], path: str | Path = "") -> Run
                agent=_agent_label(result.config.agent, result.config.agent_options))
 
 
-def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
+REFUSED = ": refused: "
+"""What a problem line of :func:`collect_results` says after the path of a run ``refuse`` turned down."""
+
+
+def collect_results(results_dir: str | Path,
+                    refuse: Callable[[Run], str | None] | None = None) -> tuple[list[Run], list[str]]:
     """Every valid result file under ``results_dir`` (recursively), and what was skipped.
 
     Files are read (never written) in sorted path order, each once, with
@@ -131,6 +136,9 @@ def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
     seed) of an earlier file is skipped and reported as ``"<path>: <reason>"`` in
     ``problems``; nothing here is fatal. The sweep's session log
     (:data:`grl_bench.harness.bench.SESSIONS_FILE`) is not a result and is not visited.
+    ``refuse`` (``grl-bench compare``) may turn a valid run down with a reason, reported as
+    ``"<path>: refused: <reason>"``, before the duplicate check, so a refused run never hides
+    another file of the same seed.
 
     Returns:
         (runs, problems): the runs, and one line per skipped file.
@@ -148,6 +156,10 @@ def collect_results(results_dir: str | Path) -> tuple[list[Run], list[str]]:
             reason = str(exc)
             prefix = f"{path}: "
             problems.append(prefix + (reason[len(prefix):] if reason.startswith(prefix) else reason))
+            continue
+        why = refuse(run) if refuse is not None else None
+        if why is not None:
+            problems.append(f"{path}{REFUSED}{why}")
             continue
         key = (run.task, run.agent, run.seed)
         if key in seen:
