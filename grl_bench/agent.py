@@ -186,7 +186,7 @@ def make_agent(name: str, env: gymnasium.Env, seed: int = 0,
 
 
 _SECTION = re.compile(r"\((Ch\. 7[^()]*)\)")
-"""The chapter citation of an agent module's first docstring line, e.g. ``(Ch. 7a §2.4, Solution 1)``."""
+"""The chapter citation in an agent module docstring's first paragraph, e.g. ``(Ch. 7a §2.4, Solution 1)``."""
 
 
 def describe_agent(name: str) -> dict[str, Any]:
@@ -221,4 +221,3 @@ def describe_agent(name: str) -> dict[str, Any]:
                              "constraint": h.rule or None, "doc": h.summary, "docstring": h.doc}
                             for h in hyperparameters(config)],
     }
-
