@@ -87,16 +87,64 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_out_dir(out: Path, result_name: str | None = None) -> str | None:
-    """None when ``out`` is, or can be made, a writable directory for results; else the error.
+def _cmd_describe(args: argparse.Namespace) -> int:
+    import json
+
+    from grl_bench.agent import describe_agent
+
+    try:
+        info = describe_agent(args.agent)
+    except KeyError as exc:
+        print(f"error: {exc.args[0]}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        print(f"error: agent {args.agent!r} cannot be imported: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(info, indent=2, ensure_ascii=False))
+        return 0
+    hp = info["hyperparameters"]
+    print(f"agent: {info['agent']}  ({info['class']})")
+    print(f"description: {info['description'] or '—'}")
+    print(f"chapter section: {info['section'] or '— (cites no section of Ch. 7a)'}")
+    print(f"config: {info['config']}, {len(hp)} hyperparameter{'s' if len(hp) != 1 else ''}")
+    if info["parts"]:
+        print("parts:")
+        for part in info["parts"]:
+            changed = ", ".join(f"{k}={v!r}" for k, v in part["defaults_changed"].items())
+            print(f"  {part['name']:10s} {part['config']} ({part['module']}): {part['doc']}"
+                  + (f" Defaults changed here: {changed}." if changed else ""))
+    if not hp:
+        print("hyperparameters: none")
+        return 0
+    print()
+    rows = [["hyperparameter", "-o name", "type", "default", "constraint", "meaning"]]
+    rows += [[h["name"], h["option"], h["type"], repr(h["default"]), h["constraint"] or "—", h["doc"] or "—"]
+             for h in hp]
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r[:5], widths, strict=True)) + "  " + r[5])
+    from grl_bench.harness.results import option_text
+
+    first = hp[0]
+    qualified = f" (or -o {first['name']}=...)" if first["name"] != first["option"] else ""
+    print(f"\nSet one with -o NAME=VALUE, e.g. grl-bench run ... -o {first['option']}={option_text(first['default'])}"
+          f"{qualified}; a rule that ties two fields is checked when the config is built.")
+    return 0
+
+
+def _check_out_dir(out: Path, result_name: str | None = None,
+                   contents: str = "results are written into a directory (<out>/<run>.json)") -> str | None:
+    """None when ``out`` is, or can be made, a writable directory for results (or for what
+    ``contents`` names); else the error.
 
     Checked before a run starts, so a bad ``--out`` costs no training, and nothing is overwritten
     or removed: an existing *file* at ``out`` (or a directory where the result file would go) is
     refused, not replaced.
     """
     if out.exists() and not out.is_dir():
-        return (f"error: --out {str(out)!r} is an existing file, not a directory; results are written into a "
-                "directory (<out>/<run>.json), so give a directory path (it is created if missing)")
+        return (f"error: --out {str(out)!r} is an existing file, not a directory; {contents}, so give a "
+                "directory path (it is created if missing)")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -219,29 +267,63 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if not configs:
         print(f"error: suite {args.suite!r} has no runs for these filters", file=sys.stderr)
         return 2
-    from grl_bench.harness.results import RunExistsError
-
+    if args.ray_address and args.executor != "ray":
+        print(f"error: --ray-address {args.ray_address!r} is for --executor ray (the executor is "
+              f"{args.executor!r})", file=sys.stderr)
+        return 2
+    problem = _check_out_dir(Path(args.out))
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
     try:
         counts = execute(configs, args.out, workers=args.workers, executor=args.executor,
                          ray_address=args.ray_address, progress=not args.no_progress, overwrite=args.overwrite,
                          checkpoint_every_s=None if args.checkpoint_every == 0 else args.checkpoint_every)
-    except RunExistsError as exc:
+    except ValueError as exc:  # RunExistsError, a bad executor or Ray address: nothing has run
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"bench: {counts['done']} run, {counts['skipped']} skipped (already done), {counts['failed']} failed")
     return 1 if counts["failed"] else 0
 
 
+DIRTY_FILES_KEY = "uncommitted files"
+"""Provenance key of a page: the files of the render's code and inputs that differ from its commit."""
+
+
+def _render_provenance(args: argparse.Namespace, inputs: list[Path]) -> dict[str, Any] | str:
+    """The provenance of pages rendered now from ``inputs`` (commit, dirty files, suite, command,
+    machine, versions), or the one-line error when the render's code or inputs are uncommitted and
+    ``--allow-dirty`` was not given."""
+    from grl_bench.harness.provenance import RENDER_CODE, host_description, package_versions, render_tree
+
+    commit, dirty = render_tree(inputs)
+    if dirty and not args.allow_dirty:
+        shown = ", ".join(dirty[:5]) + (f" (and {len(dirty) - 5} more)" if len(dirty) > 5 else "")
+        return (f"error: the tree has uncommitted changes that this render depends on ({shown}); a page records "
+                "the commit it is rendered from, so commit or stash them, or give --allow-dirty (the page then "
+                "lists these files)")
+    return {"commit": commit, "suite": args.suite, "command": " ".join(["grl-bench", *sys.argv[1:]]),
+            "machine": host_description(), "versions": package_versions(),
+            DIRTY_FILES_KEY: ", ".join(f"`{f}`" for f in dirty) if dirty else
+            f"none (the code, {', '.join(RENDER_CODE)}, and the files read are as committed)"}
+
+
 def _cmd_leaderboard(args: argparse.Namespace) -> int:
     from grl_bench.harness.leaderboard import collect_results, render_leaderboards
-    from grl_bench.harness.provenance import git_commit, host_description, package_versions
 
-    provenance = {"commit": git_commit(), "suite": args.suite, "command": " ".join(["grl-bench", *sys.argv[1:]]),
-                  "machine": host_description(), "versions": package_versions(),
-                  "results_dir": str(args.results_dir)}
     if not Path(args.results_dir).is_dir():
         print(f"error: results directory {args.results_dir} does not exist", file=sys.stderr)
         return 2
+    problem = _check_out_dir(Path(args.out), contents="the pages are written into a directory "
+                             "(<out>/summary.md, <out>/<family>.md, <out>/plots/)")
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
+    provenance = _render_provenance(args, [Path(args.results_dir), Path(args.published)])
+    if isinstance(provenance, str):
+        print(provenance, file=sys.stderr)
+        return 2
+    provenance["results_dir"] = str(args.results_dir)
     from grl_bench.harness.bench import SESSIONS_FILE, sweep_wall_time
 
     logged = sweep_wall_time(Path(args.results_dir))
@@ -259,10 +341,68 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from grl_bench.harness.leaderboard import PUBLISHED_SCORES_PATH, render_leaderboards
+    from grl_bench.harness.leaderboard.compare import (
+        YOURS,
+        compare,
+        describe_comparison,
+        refusal_summary,
+        results_label,
+    )
+
+    try:
+        found = compare(args.page, args.results_dir)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if out.resolve() == found.page.pages.resolve():
+        print(f"error: --out {args.out!r} is where the committed {args.page} page lives; a comparison is written "
+              "beside it, so give another directory", file=sys.stderr)
+        return 2
+    if not found.yours:
+        n = len(found.refused) + len(found.your_problems)
+        print(f"error: none of the {n} file(s) in {args.results_dir} can join the {args.page} page: "
+              f"{refusal_summary([*found.refused, *found.your_problems])}", file=sys.stderr)
+        return 2
+    problem = _check_out_dir(out, contents="the pages are written into a directory (<out>/summary.md, "
+                             "<out>/<family>.md, <out>/plots/)")
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
+    for line in found.your_problems:
+        print(f"skipped: {line}", file=sys.stderr)
+    for line in found.refused:
+        print(line, file=sys.stderr)
+    args.suite = found.page.suite
+    published = Path(args.published) if args.published else PUBLISHED_SCORES_PATH
+    provenance = _render_provenance(args, [found.page.results, Path(args.results_dir), published])
+    if isinstance(provenance, str):
+        print(provenance, file=sys.stderr)
+        return 2
+    provenance["comparison"] = describe_comparison(found, args.results_dir)
+    written = render_leaderboards(found.page.results, out, provenance, published_scores=published,
+                                  collected=(found.runs, found.problems),
+                                  results_label=results_label(found, args.results_dir))
+    for w in written:
+        print(f"written: {w}")
+    for agent, missing in found.coverage().items():
+        print(f"compare: {agent} on the {args.page} page"
+              + (f", without runs of {', '.join(missing)}" if missing else ", on every task of the page"))
+    print(f"compare: {len(found.yours)} run(s) of yours added to the {args.page} page (rows marked "
+          f"'{YOURS.strip()}'), {len(found.refused)} refused; open {out / 'summary.md'}")
+    return 0
+
+
 def _cmd_regress(args: argparse.Namespace) -> int:
     from grl_bench.harness.bench import regress
 
     command = " ".join(["grl-bench", *sys.argv[1:]]) if sys.argv[0].endswith("grl-bench") else "grl-bench regress"
+    problem = _check_out_dir(Path(args.out))
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
     return regress(args.suite, Path(args.baseline), Path(args.out), args.workers, args.update, command)
 
 
@@ -287,6 +427,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("list", help="task ids (with d_a and tags) and agents", description="Print every task id "
                        "(action dimension d_a, family, tags) and every agent with its chapter section.")
     s.set_defaults(fn=_cmd_list)
+
+    s = sub.add_parser("describe", help="an agent's chapter section, parts and every hyperparameter",
+                       description="Print an agent's chapter section, its parts and a table of every "
+                       "hyperparameter (qualified name, -o name, type, default, declared constraint, the first "
+                       "sentence of its docstring), read from its config's declarations.")
+    s.add_argument("agent", help="agent name (see `grl-bench list`)")
+    s.add_argument("--json", action="store_true", help="print the description as JSON (for tools)")
+    s.set_defaults(fn=_cmd_describe)
 
     s = sub.add_parser("run", help="train and evaluate one agent on one task",
                        description="Train one agent on one task, evaluate it greedily along the way, write the "
@@ -357,7 +505,29 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--suite", default="standard", help="suite name recorded in the provenance")
     s.add_argument("--published", default="leaderboards/published_scores.json",
                    help="published scores shown on the external page (default leaderboards/published_scores.json)")
+    s.add_argument("--allow-dirty", action="store_true",
+                   help="render although the code (grl_bench/, tasks/, agents/, pyproject.toml) or the files read "
+                        "have uncommitted changes; the provenance lists those files")
     s.set_defaults(fn=_cmd_leaderboard)
+
+    s = sub.add_parser("compare", help="a committed page with your runs added as rows of their own",
+                       description="Render the committed standard, external or axis page with the runs under "
+                       "RESULTS added, each under its agent label marked '(yours)'; the committed rows keep their "
+                       "numbers. A run whose task, budget or suite settings do not match the page's runs is refused "
+                       "with a one-line reason.")
+    s.add_argument("results_dir", metavar="RESULTS", help="directory of your result files (searched recursively), "
+                   "e.g. what `grl-bench bench --suite standard --agents <yours> --out RESULTS` wrote")
+    s.add_argument("--page", required=True, choices=("standard", "external", "axis"),
+                   help="the committed page: standard (leaderboards/), external (leaderboards/external/) or axis "
+                        "(leaderboards/axis/)")
+    s.add_argument("--out", required=True, help="directory of the comparison pages and plots (created)")
+    s.add_argument("--published", default=None,
+                   help="published scores shown on the external page (default: the checkout's "
+                        "leaderboards/published_scores.json)")
+    s.add_argument("--allow-dirty", action="store_true",
+                   help="render although the code (grl_bench/, tasks/, agents/, pyproject.toml) or the committed "
+                        "runs have uncommitted changes; the provenance lists those files")
+    s.set_defaults(fn=_cmd_compare)
 
     s = sub.add_parser("regress", help="rerun a suite and fail if a score fell below its baseline")
     s.add_argument("--suite", default="smoke", help="suite to rerun (default smoke)")

@@ -25,12 +25,19 @@ Execution rules:
   in the environment before the workers import numpy.
 * **Ray executor**: ``ray.init(address=...)`` joins an existing cluster (or starts a local
   instance when no address is given) and runs the same :func:`run_one` as a remote task
-  with ``num_cpus=1`` and the same one-thread environment.
+  with ``num_cpus=1`` and the same one-thread environment. A given address is checked first
+  (:func:`check_ray_address`: a TCP connection within :data:`RAY_CONNECT_TIMEOUT_S` seconds),
+  before any run, because Ray itself waits for minutes on an address where nothing listens.
 
 Regression (``grl-bench regress``): the smoke suite's final normalised score per
 (task, agent), mean over seeds, must not fall below the baseline's mean by more than
 ``max(k · std_seeds, floor)`` (k = 2, floor = 0.05 normalised units; the std is the
 baseline's spread over seeds). Updating the baseline is the explicit ``--update``.
+**The gate judges the tree it runs in**: it reuses a result already in its folder only when
+that result is of the same run (config and options digest, the resume rule) *and* was made at
+the commit being judged from a clean tree with the same source digest (:func:`gate_reuse`); a
+dirty tree never reuses. Every other result there is re-run, so a folder left by an earlier
+gate (another commit, or uncommitted edits since) cannot pass the gate with old numbers.
 """
 
 from __future__ import annotations
@@ -38,9 +45,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import socket
 import sys
 import time
-from collections.abc import Iterable
+from collections import Counter
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -80,6 +89,36 @@ SESSIONS_FILE = "sweep_sessions.json"
 finished run, workers, executor, commit, runs written and failed), rewritten after every
 finished run, so a killed sweep keeps its record up to its last result. The leaderboards
 sum its wall times."""
+
+
+RAY_CONNECT_TIMEOUT_S = 3.0
+"""Seconds :func:`check_ray_address` waits for the cluster's address to accept a connection."""
+
+
+def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """ValueError naming ``address`` unless something accepts a TCP connection there within
+    ``timeout_s`` (``host:port``, ``ray://host:port`` or ``auto``, which Ray resolves itself).
+
+    ``ray.init`` on an address where nothing listens retries for minutes with nothing but its own
+    time-out warnings; this check fails in seconds, before any run starts.
+    """
+    if address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port_text = hostport.rpartition(":")
+    host = host.strip("[]")  # [::1]:6379
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise ValueError(f"--ray-address {address!r} is not host:port (e.g. 127.0.0.1:6379, ray://host:10001, "
+                         "or auto for the cluster started on this machine)")
+    try:
+        with socket.create_connection((host, int(port_text)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        reason = (f"no answer within {timeout_s:g} s" if isinstance(exc, TimeoutError)
+                  else (exc.strerror or str(exc)).lower())
+        raise ValueError(f"--ray-address {address!r}: nothing answers at {host}:{port_text} ({reason}); start "
+                         f"the cluster there (ray start --head --port {port_text}) or give "
+                         "the address `ray status` prints on its head node") from None
 
 
 def sweep_families() -> list[str]:
@@ -212,12 +251,51 @@ def _clean_stale_tmp(out_dir: Path) -> None:
             p.unlink(missing_ok=True)
 
 
+Reuse = Callable[[RunResult], str | None]
+"""Whether a finished result may stand for its run: None if so, else why not (one line)."""
+
+
+def gate_reuse(commit: str, digest: str) -> Reuse:
+    """The regression gate's rule (module docstring): a result stands only when it was made at
+    ``commit``, the clean commit being judged, with source digest ``digest``; on a dirty tree (or
+    outside git) none does."""
+    def why_not(result: RunResult) -> str | None:
+        made = result.provenance
+        if commit == "unknown" or commit.endswith("+dirty"):
+            return ("the tree being judged has uncommitted changes" if commit != "unknown"
+                    else "the tree being judged is not a git checkout")
+        if made.git_commit != commit:
+            return f"made at commit {made.git_commit[:12]}, not {commit[:12]}"
+        if made.source_digest != digest:
+            return f"made from other code (source digest {made.source_digest}, this tree {digest})"
+        return None
+    return why_not
+
+
+def split_done(configs: list[RunConfig], out_dir: Path,
+               reuse: Reuse | None = None) -> tuple[list[RunConfig], Counter[str]]:
+    """(the configs to run, why finished results were not reused): a config whose valid result of the
+    same run is in ``out_dir`` (:func:`done_path`) is skipped, unless ``reuse`` gives a reason not to
+    reuse that result — then it is run again and its result replaces the old one."""
+    todo: list[RunConfig] = []
+    rejected: Counter[str] = Counter()
+    for c in configs:
+        path = done_path(out_dir, c)
+        why = None if path is None or reuse is None else reuse(load_result(path))
+        if path is None or why is not None:
+            todo.append(c)
+        if why is not None:
+            rejected[why] += 1
+    return todo, rejected
+
+
 def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, executor: str = "local",
             ray_address: str | None = None, progress: bool = True, overwrite: bool = False,
-            checkpoint_every_s: float | None = 600.0) -> dict[str, int]:
+            checkpoint_every_s: float | None = 600.0, reuse: Reuse | None = None) -> dict[str, int]:
     """Run every config not already done; returns counts of done/skipped/failed runs. Local
     workers checkpoint their runs every ``checkpoint_every_s`` seconds (module docstring; None:
-    no checkpoints).
+    no checkpoints). ``reuse`` (e.g. :func:`gate_reuse`) can refuse a finished result, which is then
+    run again (:func:`split_done`; a line per reason says how many).
 
     Raises :class:`RunExistsError` before running anything if a run would replace a result of
     another run (e.g. the same suite at another ``--steps``), unless ``overwrite``."""
@@ -227,10 +305,12 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
         raise ValueError(f"workers must be >= 1, got {workers}")
     if checkpoint_every_s is not None and checkpoint_every_s < 0:
         raise ValueError(f"checkpoint_every_s must be >= 0, got {checkpoint_every_s}")
+    if executor == "ray" and ray_address:
+        check_ray_address(ray_address)  # seconds, not Ray's minutes, and before any run
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _clean_stale_tmp(out)
-    todo = [c for c in configs if not is_done(out, c)]
+    todo, rejected = split_done(configs, out, reuse)
     clashes = []
     for c in todo:
         try:
@@ -242,6 +322,8 @@ def execute(configs: list[RunConfig], out_dir: str | Path, workers: int = 1, exe
         raise RunExistsError(f"{len(clashes)} run(s) would replace results of other runs{more}: "
                              + "; ".join(clashes[:3]))
     skipped = len(configs) - len(todo)
+    for why, n in sorted(rejected.items()):
+        print(f"bench: {n} finished result(s) in {out} not reused, run again: {why}", flush=True)
     print(f"bench: {len(configs)} runs, {skipped} already done, {len(todo)} to run with {workers} "
           f"{executor} worker(s) → {out}", flush=True)
     bar = None
@@ -353,10 +435,15 @@ def _execute_ray(todo: list[RunConfig], workers: int, address: str | None, finis
     if started_here:
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": SINGLE_THREAD_ENV}, "include_dashboard": False,
                                   "log_to_driver": False}
-        if address:
-            ray.init(address=address, **kwargs)
-        else:
-            ray.init(num_cpus=workers, **kwargs)
+        try:
+            if address:
+                ray.init(address=address, **kwargs)
+            else:
+                ray.init(num_cpus=workers, **kwargs)
+        except (ConnectionError, RuntimeError, TimeoutError, ValueError) as exc:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
+            raise SystemExit(f"bench: cannot start or join {where}: {first}") from None
     remote = ray.remote(num_cpus=1, max_retries=0)(run_one)
     refs = {remote.remote(dataclasses.asdict(c)): c for c in todo}
     pending = list(refs)
@@ -442,10 +529,12 @@ def check_regression(baseline_path: Path, scores: dict[str, list[float]]) -> tup
 
 def regress(suite: str, baseline: Path, out_dir: Path, workers: int, update: bool, command: str,
             configs: list[RunConfig] | None = None) -> int:
-    """Rerun ``suite`` (or ``configs``) into ``out_dir`` and gate on (or --update) the baseline."""
+    """Rerun ``suite`` (or ``configs``) into ``out_dir`` and gate on (or --update) the baseline; a
+    result already in ``out_dir`` is reused only under :func:`gate_reuse` (module docstring)."""
     configs = configs if configs is not None else plan(suite)
     t0 = time.perf_counter()
-    counts = execute(configs, out_dir, workers=workers, progress=False)
+    counts = execute(configs, out_dir, workers=workers, progress=False,
+                     reuse=gate_reuse(git_commit(), source_digest()))
     if counts["failed"]:
         print(f"regress: {counts['failed']} run(s) failed", file=sys.stderr)
         return 1
