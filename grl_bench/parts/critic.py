@@ -131,7 +131,7 @@ class FieldConfig(AgentConfig):
     solver_block: int = param(32, ge=1)
     """B of the iterative field: a particle and its B − 1 most coupled neighbours per step."""
     solver_steps: int = param(2, ge=0)
-    """Gauss–Southwell steps of the iterative field after each change."""
+    """Gauss–Southwell steps of the iterative field per decision (IterativeField.settle)."""
     eta: float = param(0.5, gt=0.0, le=1.0)
     """Step η of associated particles toward the target."""
     novelty: float = param(0.0, ge=0.0, lt=1.0)
