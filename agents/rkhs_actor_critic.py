@@ -119,7 +119,7 @@ class RKHSActorCritic(Agent[RKHSActorCriticConfig]):
         if self.decisions > cfg.actor.actor_warmup:
             g = actor_gradient(self.actor, phi, u, stats["td_error"], cfg.actor.advantage, self.critic.value, self.rng,
                                cfg.actor.advantage_samples)
-            self.actor.step(g, cfg.actor.actor_lr)
+            self.actor.step(g, cfg.actor.actor_lr, phi, cfg.actor.max_mean_step)
         stats["actor_std"] = float(np.exp(self.actor.log_std(phi)).mean())
         return stats
 

@@ -192,7 +192,7 @@ class StagedHybrid(LangevinAgent[StagedHybridConfig]):
             u = self.ledger.lookup(action)
             g = actor_gradient(self.actor, phi, u, stats["td_error"], cfg.actor.advantage, self.critic.value, self.rng,
                                cfg.actor.advantage_samples)
-            self.actor.step(g, cfg.actor.actor_lr)
+            self.actor.step(g, cfg.actor.actor_lr, phi, cfg.actor.max_mean_step)
         return stats
 
     def end_episode(self) -> None:

@@ -172,3 +172,23 @@ def test_tiny_run_on_point_mass() -> None:
     agent = RKHSActorCritic(env, RKHSActorCriticConfig.build(), seed=0)
     assert agent.particle_count == 0
     assert np.all(np.abs(agent.act(env.reset(seed=0)[0])) <= 1.0)
+
+
+def test_the_trust_region_bounds_how_far_one_update_moves_the_mean() -> None:
+    """GaussianActor.step with max_mean_step = ε: μ(s) at the update's state moves by at most ε (issue 37),
+    whatever the gradient's size; without it the same step moves μ much further."""
+    from grl_bench.parts.actor import GaussianActor
+
+    rng = np.random.default_rng(0)
+    for eps in (0.002, 0.01):
+        a = GaussianActor(4, 3, np.random.default_rng(1), 16, optimizer="sgd")
+        free = GaussianActor(4, 3, np.random.default_rng(1), 16, optimizer="sgd")
+        for t in range(20):
+            phi = rng.normal(size=4)
+            g = 50.0 * rng.normal(size=a.n_params)
+            before = a.mean(phi)
+            a.step(g, 0.01, phi, eps)
+            assert np.abs(a.mean(phi) - before).max() <= eps * (1 + 1e-9)
+            if t == 0:  # the same first step without the trust region
+                free.step(g, 0.01)
+                assert np.abs(free.mean(phi) - before).max() > 10 * eps

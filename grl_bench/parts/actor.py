@@ -196,8 +196,16 @@ class GaussianActor:
         return g[0] if single else g
 
     # ------------------------------------------------------------ learning
-    def step(self, grad: Array, beta: float) -> None:
-        """Gradient *ascent* on the parameters with step β (Adam or SGD)."""
+    def step(self, grad: Array, beta: float, phi: Array | None = None, max_mean_step: float = 0.0) -> None:
+        """Gradient *ascent* on the parameters with step β (Adam or SGD).
+
+        With ``max_mean_step`` = ε > 0 and the update's state ``phi``, a **trust region on the mean**:
+        if the step would move μ(s) at that state by more than ε in any action coordinate, the W_μ part
+        of the step is scaled down so that it moves by ε (W_σ's part is kept). Why (issue 37): Adam's
+        step does not shrink with the advantage's scale, so the mean runs ahead of a critic that has
+        not yet evaluated where it goes, into actions the field knows nothing about, and saturates
+        there, where tanh's gradient vanishes (measured on Pusher-v5, docs/design.md §3.3).
+        """
         grad = np.asarray(grad, dtype=np.float64).reshape(-1)
         if grad.shape[0] != self.n_params:
             raise ValueError(f"gradient has length {grad.shape[0]}, the actor has {self.n_params} parameters")
@@ -213,6 +221,21 @@ class GaussianActor:
             delta = beta * m_hat / (np.sqrt(v_hat) + ADAM_EPS)
         else:
             delta = beta * grad
+        if max_mean_step > 0.0 and phi is not None:
+            k = self.W_mu.size
+            f = self.features(np.asarray(phi, dtype=np.float64))
+            pre = f @ self.W_mu
+            d_pre = f @ delta[:k].reshape(self.W_mu.shape)
+
+            def moved(c: float) -> float:
+                return float((self.half_width * np.abs(np.tanh(pre + c * d_pre) - np.tanh(pre))).max())
+
+            if moved(1.0) > max_mean_step:  # the largest c ∈ [0, 1] that moves μ by ≤ ε (bisection; monotone in c)
+                lo, hi = 0.0, 1.0
+                for _ in range(40):
+                    mid = 0.5 * (lo + hi)
+                    lo, hi = (mid, hi) if moved(mid) <= max_mean_step else (lo, mid)
+                delta[:k] *= lo
         self.set_params(self.params + delta)
 
     def fit_mean(self, phis: Array, targets: Array, ridge: float = 1e-3) -> None:
@@ -346,6 +369,9 @@ class ActorConfig(AgentConfig):
     """σ_max, the ceiling of the actor's σ."""
     actor_warmup: int = param(0, ge=0)
     """Decisions before the first actor update."""
+    max_mean_step: float = param(0.0, ge=0)
+    """ε of the trust region on the mean: one update moves μ(s) at its state by at most ε in any action
+    coordinate (GaussianActor.step; 0 = no limit)."""
 
     def _check(self) -> None:
         self._require(self.std_max > self.std_min, "std_max", "std_max > std_min")
