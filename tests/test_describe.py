@@ -112,7 +112,7 @@ def test_describe_cli_prints_a_table_and_json(capsys: pytest.CaptureFixture[str]
     assert "chapter section: Ch. 7a §8.2" in out
     line = next(x for x in out.splitlines() if x.startswith("critic.gamma "))
     assert line.split()[:6] == ["critic.gamma", "gamma", "float", "0.95", "0.0", "<="]
-    assert line.endswith("Discount per decision.")
+    assert line.endswith("Discount per decision under ``gamma_rule='fixed'`` (and until the episode length is known).")
     assert "actor_start >= discovery_start" in next(x for x in out.splitlines() if x.startswith("actor_start "))
     assert cli.main(["describe", "staged_hybrid", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)

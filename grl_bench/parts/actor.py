@@ -369,9 +369,11 @@ class ActorConfig(AgentConfig):
     """σ_max, the ceiling of the actor's σ."""
     actor_warmup: int = param(0, ge=0)
     """Decisions before the first actor update."""
-    max_mean_step: float = param(0.0, ge=0)
+    max_mean_step: float = param(0.01, ge=0)
     """ε of the trust region on the mean: one update moves μ(s) at its state by at most ε in any action
-    coordinate (GaussianActor.step; 0 = no limit)."""
+    coordinate (GaussianActor.step; 0 = no limit). 0.01: on Pusher-v5 the stage-3 actor of staged_hybrid
+    no longer saturates (return −157 → −80 at 30k steps, against −296 without), PointMass-d8 is
+    unchanged (3 seeds), and 0.002 was too slow there (docs/results.md, issue 37)."""
 
     def _check(self) -> None:
         self._require(self.std_max > self.std_min, "std_max", "std_max > std_min")
