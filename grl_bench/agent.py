@@ -68,9 +68,8 @@ class Agent(abc.ABC, Generic[C]):
         self.obs_dim = int(np.prod(env.observation_space.shape))
         self.action_dim = int(np.prod(space.shape))
         self.info: TaskInfo = task_info(env)
-        spec = getattr(env, "spec", None)
-        self.episode_steps: int | None = getattr(spec, "max_episode_steps", None)
-        """Control steps per episode (the env's registered time limit), or None when unknown."""
+        self.episode_steps: int | None = episode_steps(env)
+        """Control steps per episode (the env's time limit), or None when unknown."""
         self.rng = np.random.default_rng(seed)
         self.last_chain: LangevinChain | None = None
 
@@ -184,6 +183,17 @@ def agent_options(agent: str, items: Mapping[str, Any] | list[str] | None) -> di
     canonical = canonical_options(cls, pairs)
     build(cls, canonical)  # every value checked against its part's constraints
     return canonical
+
+
+def episode_steps(env: gymnasium.Env) -> int | None:
+    """The env's time limit in control steps: its spec's ``max_episode_steps``, else that of the
+    first ``TimeLimit`` in its wrapper chain (the external adapter's envs carry no spec), else None."""
+    steps = getattr(getattr(env, "spec", None), "max_episode_steps", None)
+    inner: Any = env
+    while steps is None and inner is not None:
+        steps = getattr(inner, "_max_episode_steps", None)
+        inner = getattr(inner, "env", None)
+    return int(steps) if steps else None
 
 
 def make_agent(name: str, env: gymnasium.Env, seed: int = 0,

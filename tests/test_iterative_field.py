@@ -197,3 +197,8 @@ def test_the_episode_discount_follows_the_runs_episode_length() -> None:
     assert rule.critic.gamma == pytest.approx(1 - 5 / 125) and sf.critic.gamma == pytest.approx(1 - 5 / 125)
     rule.set_action_repeat(2)
     assert rule.critic.gamma == pytest.approx(0.99)  # T = 500: clipped at 0.99
+    # a dm_control env of the external adapter carries no spec: its TimeLimit gives the episode length
+    ext = make_agent("continuous_rf_sarsa", make_env("dm_control/reacher-easy-v0"),
+                     overrides=["gamma_rule=episode", "gamma=0.5"])
+    ext.set_action_repeat(4)  # T = 250 decisions
+    assert ext.critic.gamma == pytest.approx(0.98)
