@@ -208,14 +208,7 @@ class IterativeField(ReinforcementField):
     # ------------------------------------------------------------------ changes
     def add_to_values(self, idx: Array, dq: Array) -> None:
         """q_J += Δq, r_J += Δq (solved by the next :meth:`settle`). O(|J|)."""
-        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
-        dq = np.asarray(dq, dtype=np.float64).reshape(-1)
-        if not np.all(np.isfinite(dq)):
-            raise ValueError(f"value change must be finite, got {dq}")
-        n = self.size
-        if np.any((idx < 0) | (idx >= n)):
-            raise IndexError(f"particle indices {idx} out of range [0, {n})")
-        dq = np.broadcast_to(dq, idx.shape)
+        idx, dq = self._checked_change(idx, dq)
         np.add.at(self.memory.values, idx, dq)
         np.add.at(self._r, idx, dq)
         self.memory.touch(idx)
@@ -223,9 +216,7 @@ class IterativeField(ReinforcementField):
     def insert(self, z: Array, q: float) -> int:
         """Add (z, q) with α_j = 0, so r_j = q − Q⁺(z) and nothing else moves; evict first when full
         ('project': :meth:`project_out`; 'redundant', 'lru': :meth:`remove`). O(N d)."""
-        z = np.asarray(z, dtype=np.float64).reshape(-1)
-        if z.shape[0] != self.kernel.dim or not np.all(np.isfinite(z)) or not np.isfinite(q):
-            raise ValueError(f"particle must be a finite point of dim {self.kernel.dim} and value, got {z}, {q}")
+        z = self._checked_particle(z, q)
         mem = self.memory
         if mem.size == mem.capacity:
             if self.eviction == "project":
@@ -275,38 +266,11 @@ class IterativeField(ReinforcementField):
         mem.size -= 1
 
     # ------------------------------------------------------------------ state
-    def state_dict(self) -> dict[str, object]:
-        """Everything needed to rebuild the field bit-for-bit (α and r instead of P)."""
-        n = self.size
-        m = self.memory
-        return {
-            "log_lengthscales": self.kernel.log_lengthscales.copy(),
-            "log_signal_variance": self.kernel.log_signal_variance,
-            "noise_variance": self.noise_variance,
-            "prior_mean": self.prior_mean,
-            "points": m.points[:n].copy(),
-            "values": m.values[:n].copy(),
-            "last_used": m.last_used[:n].copy(),
-            "clock": m.clock,
-            "alpha": self._alpha[:n].copy(),
-            "residual": self._r[:n].copy(),
-        }
+    def _solver_state(self) -> dict[str, object]:
+        """The state_dict entries of the solver: the residual r (instead of P)."""
+        return {"residual": self._r[: self.size].copy()}
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Inverse of :meth:`state_dict`."""
-        self.noise_variance = float(state["noise_variance"])
-        self.prior_mean = float(state["prior_mean"])
-        pts = np.asarray(state["points"])
-        n = pts.shape[0]
-        m = self.memory
-        m.size = n
-        m.points[:n] = pts
-        m.values[:n] = np.asarray(state["values"])
-        m.last_used[:n] = np.asarray(state["last_used"])
-        m.clock = int(state["clock"])
-        self._set_kernel_cache(self._kernel_from_state(np.asarray(state["log_lengthscales"]),
-                                                       float(state["log_signal_variance"])))
-        self._alpha[:] = 0.0
-        self._alpha[:n] = np.asarray(state["alpha"])
+    def _load_solver_state(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`_solver_state`."""
         self._r[:] = 0.0
-        self._r[:n] = np.asarray(state["residual"])
+        self._r[: self.size] = np.asarray(state["residual"])

@@ -224,8 +224,9 @@ class ReinforcementField:
         leaves α solved. (:class:`~grl_bench.field.iterative_field.IterativeField` runs its
         Gauss–Southwell steps here; a learner calls this once per decision, after its changes.)"""
 
-    def add_to_values(self, idx: Array, dq: Array) -> None:
-        """q_J += Δq; α += P[:, J] Δq. O(N |J|), no refactorisation."""
+    def _checked_change(self, idx: Array, dq: Array) -> tuple[Array, Array]:
+        """(J, Δq) of a value change as arrays, Δq broadcast to J; a clear error for a non-finite
+        Δq or an index outside [0, N)."""
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         dq = np.asarray(dq, dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(dq)):
@@ -233,7 +234,20 @@ class ReinforcementField:
         n = self.size
         if np.any((idx < 0) | (idx >= n)):
             raise IndexError(f"particle indices {idx} out of range [0, {n})")
-        dq = np.broadcast_to(dq, idx.shape)
+        return idx, np.broadcast_to(dq, idx.shape)
+
+    def _checked_particle(self, z: Array, q: float) -> Array:
+        """z as a flat float array; a clear error unless it is a finite point of the kernel's dim
+        with a finite value."""
+        z = np.asarray(z, dtype=np.float64).reshape(-1)
+        if z.shape[0] != self.kernel.dim or not np.all(np.isfinite(z)) or not np.isfinite(q):
+            raise ValueError(f"particle must be a finite point of dim {self.kernel.dim} and value, got {z}, {q}")
+        return z
+
+    def add_to_values(self, idx: Array, dq: Array) -> None:
+        """q_J += Δq; α += P[:, J] Δq. O(N |J|), no refactorisation."""
+        idx, dq = self._checked_change(idx, dq)
+        n = self.size
         np.add.at(self.memory.values, idx, dq)  # repeated indices accumulate, as in P[:, J] Δq
         if idx.size <= 32:
             self._alpha[:n] += self.precision_columns(idx) @ dq
@@ -252,9 +266,7 @@ class ReinforcementField:
 
         O(N²): one symv and one in-place rank-2 (when full) or rank-1 update of P.
         """
-        z = np.asarray(z, dtype=np.float64).reshape(-1)
-        if z.shape[0] != self.kernel.dim or not np.all(np.isfinite(z)) or not np.isfinite(q):
-            raise ValueError(f"particle must be a finite point of dim {self.kernel.dim} and value, got {z}, {q}")
+        z = self._checked_particle(z, q)
         mem = self.memory
         if mem.size == mem.capacity and self.eviction == "project":
             self.project_out(self._projection_candidate())  # frees a slot; the insert below fills it
@@ -511,7 +523,8 @@ class ReinforcementField:
 
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict[str, object]:
-        """Everything needed to rebuild the field bit-for-bit."""
+        """Everything needed to rebuild the field bit-for-bit: the kernel, the particles, α and what
+        keeps α solved (:meth:`_solver_state`)."""
         n = self.size
         m = self.memory
         return {
@@ -523,10 +536,20 @@ class ReinforcementField:
             "values": m.values[:n].copy(),
             "last_used": m.last_used[:n].copy(),
             "clock": m.clock,
-            "P": self.precision,
             "alpha": self._alpha[:n].copy(),
-            "changes_since_refresh": self._changes_since_refresh,
+            **self._solver_state(),
         }
+
+    def _solver_state(self) -> dict[str, object]:
+        """The state_dict entries of the solver: P and the changes since its last rebuild."""
+        return {"P": self.precision, "changes_since_refresh": self._changes_since_refresh}
+
+    def _load_solver_state(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`_solver_state` (the particles are loaded already)."""
+        n = self.size
+        self._P[:] = np.eye(self.memory.capacity)
+        self._P[:n, :n] = np.asarray(state["P"])
+        self._changes_since_refresh = int(state["changes_since_refresh"])
 
     def _kernel_from_state(self, log_lengthscales: Array, log_signal_variance: float) -> ARDRBFKernel:
         """The kernel of a checkpoint (its class is the field's)."""
@@ -546,11 +569,9 @@ class ReinforcementField:
         m.clock = int(state["clock"])  # type: ignore[call-overload]
         self._set_kernel_cache(self._kernel_from_state(np.asarray(state["log_lengthscales"]),
                                                        float(state["log_signal_variance"])))  # type: ignore[arg-type]
-        self._P[:] = np.eye(m.capacity)
-        self._P[:n, :n] = np.asarray(state["P"])
         self._alpha[:] = 0.0
         self._alpha[:n] = np.asarray(state["alpha"])
-        self._changes_since_refresh = int(state["changes_since_refresh"])  # type: ignore[call-overload]
+        self._load_solver_state(state)  # type: ignore[arg-type]
 
 
 class StateBlockField(ReinforcementField):
