@@ -2,14 +2,19 @@
 
 The policy is the field's Boltzmann law π_Ω(θ|s) ∝ exp(Q⁺(s, θ)/λ), sampled by Langevin
 (grl_bench.parts.langevin_policy, as in continuous RF-SARSA). No TD: the particle values q — the
-field's trained weights — ascend the REINFORCE estimate of ∇_Ω J (§6.1),
+field's weights (§6.1 "adjust weights to increase expected return") — ascend the REINFORCE
+estimate of ∇_Ω J. With ``pg_parameters='weights'`` (default) the parameters are α of
+Q⁺ = m₀ + k(z, Z) α:
 
-    Δq = β · (1/B) Σ_t A_t ∇_q log π_Ω(θ_t|s_t),
-    ∇_q log π_Ω(θ|s) = (k(z, Z) − E_{θ′∼π_Ω}[k(z′, Z)]) P / λ      (grl_bench.parts.energy_policy)
+    Δα = β · (1/B) Σ_t A_t ∇_α log π_Ω(θ_t|s_t),
+    ∇_α log π_Ω(θ|s) = (k(z, Z) − E_{θ′∼π_Ω}[k(z′, Z)]) / λ        (grl_bench.parts.energy_policy)
 
-(Q⁺ = m₀ + k(z, Z) P (q − m₀), so ∂Q⁺/∂q = k(z, Z) P), applied with the field's
-``add_to_values`` (α += P Δq, O(N) per particle, no refactorisation). Q⁺ is therefore an
-energy (a logit field), not a value estimate.
+applied with the field's ``add_to_weights`` (q moves to keep α the GP solve): no product with P
+anywhere, O(N |J| d) per step, so the exact and the iterative field (``critic.field_solver``) cost
+the same. ``pg_parameters='values'`` ascends in the particle values q instead,
+∇_q = P ∇_α and ``add_to_values`` (α += P Δq); it needs products with P, which the iterative field
+forms by conjugate gradients (slow). The two are the same policy class, stepped in two geometries.
+Q⁺ is an energy (a logit field), not a value estimate.
 
 Rules the chapter leaves open, chosen here:
 
@@ -44,19 +49,21 @@ Rules the chapter leaves open, chosen here:
   only locally, so the behaviour policy is an approximation of π_Ω.
 * **Support** (§6.1 "add particles where the policy needs reinforcement"): before a batch's
   gradient, each of its points z_t = (φ(s_t), θ_t) whose largest association is below τ
-  is inserted with its current value Q⁺(z_t). Inserting the GP's own mean leaves Q⁺
-  unchanged everywhere (the innovation is 0) but gives the gradient a weight at z_t. At
+  is inserted with its current value Q⁺(z_t) (τ is the critic's, ``critic.tau_rule`` included).
+  Inserting the GP's own mean leaves Q⁺ unchanged everywhere (the innovation is 0) but gives the
+  gradient a weight at z_t. At
   capacity the critic's eviction rule drops a particle (that does change the field).
   "Remove particles where the policy is suboptimal" is left to eviction.
-* **Which particles move**: those whose |Δq_i| is at least ``update_threshold`` times the
+* **Which particles move**: those whose |Δα_i| (or |Δq_i|) is at least ``update_threshold`` times the
   largest (the rest get numerically nothing from far-away decisions and keep their
   last-use stamp, so LRU eviction drops the particles no recent decision needed).
-* **Trust region**: Δq is scaled down so that the energy change |ΔQ⁺| at the batch's own
-  points stays ≤ ``max_energy_step`` · λ (REINFORCE's steps are heavy-tailed). With the
-  defaults β = 30, 4λ the region is active in most updates, so the step is in effect "move
-  the energy by up to 4λ along the gradient": at β = 1 the energies stayed within ±3λ and
-  the policy near uniform; β = 30 / 4λ scored 0.83 and 0.77 (seeds 0, 1; 15k and 20k env
-  steps) against 0.52 and 0.59 for β = 10 / 2λ.
+* **Trust region**: the step is scaled down so that the energy change |ΔQ⁺| at the batch's own
+  points stays ≤ ``max_energy_step`` · λ (REINFORCE's steps are heavy-tailed); in weights that
+  change is k(Z, Z_J) Δα_J, exactly. With the defaults β = 30, 4λ the region is active in most
+  updates, so the step is in effect "move the energy by up to 4λ along the gradient" and β
+  matters little in either geometry (measured in q: at β = 1 the energies stayed within ±3λ and
+  the policy near uniform; β = 30 / 4λ scored 0.83 and 0.77, seeds 0, 1, 15k and 20k env steps,
+  against 0.52 and 0.59 for β = 10 / 2λ).
 * **Greedy** evaluation: LangevinPolicy's greedy mode (λ·greedy_temperature_factor, best chain
   point). Training acts without the held random actions (they would make the data off-policy
   for the score function), ``explore_hold_prob`` defaults to 0; λ is the exploration.
@@ -76,7 +83,7 @@ from grl_bench.config import param, part
 from grl_bench.field import AssociateOrInsert, ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel, Array
 from grl_bench.parts.critic import DATA_RULES, FieldConfig, kernel_lengthscales
-from grl_bench.parts.energy_policy import augment, sample_energy_policy, weighted_score_gradient
+from grl_bench.parts.energy_policy import SCORE_PARAMETERS, augment, sample_energy_policy, weighted_score_gradient
 from grl_bench.parts.exploration import ExploreConfig
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig, LangevinPolicyConfig
 
@@ -87,20 +94,24 @@ BASELINES: tuple[str, ...] = ("value", "mean", "none")
 class FieldPolicyGradientConfig(LangevinAgentConfig):
     """The field, Langevin policy and REINFORCE hyperparameters (TD options of FieldConfig unused)."""
 
-    critic: FieldConfig = part(FieldConfig, replay_per_step=0, prior_mean_rule="fixed", gamma=0.8)
+    critic: FieldConfig = part(FieldConfig, replay_per_step=0, prior_mean_rule="fixed", gamma=0.8,
+                               gamma_rule="fixed")
     """The field of the energy policy. No replay (no TD here), so no buffer is allocated. m₀ stays 0,
     because the particle values are logits of π_Ω, not returns, so their mean is no value level
     (the state lengthscales still follow the visited spread under ``lengthscale_rule='data'``).
-    γ = 0.8 discounts the returns-to-go: shorter than the critics' 0.95, because REINFORCE's
-    variance grows with it."""
+    γ = 0.8 discounts the returns-to-go, fixed (``gamma_rule='fixed'``): REINFORCE's variance grows
+    with the horizon, and ``return_horizon`` cuts the return at H decisions whatever the task's
+    episode length (module docstring, "Returns")."""
     langevin: LangevinPolicyConfig = part(LangevinPolicyConfig, step_size=0.05, langevin_steps=20, metropolis=True)
     """ε = 0.05, larger than continuous RF-SARSA's, because the chains must mix over π_Ω. K = 20 steps
     per decision and per score chain. MALA is on, so that π_Ω is the chains' stationary law (the
     score assumes samples of π_Ω)."""
     explore: ExploreConfig = part(ExploreConfig, explore_hold_prob=0.0)
     """Held random actions off: they would make the data off-policy for the score function."""
+    pg_parameters: str = param("weights", choices=SCORE_PARAMETERS)
+    """'weights': ascend in α (no product with P); 'values': ascend in the particle values q (module docstring)."""
     pg_lr: float = param(30.0, gt=0)
-    """β, the step of the particle values along the policy gradient (before the trust region)."""
+    """β, the step of the parameters along the policy gradient (before the trust region)."""
     return_horizon: int = param(20, ge=1)
     """H, decisions summed into a return-to-go (γ^H = 0.012 at the defaults)."""
     update_every: int = param(25, ge=1)
@@ -213,28 +224,31 @@ class FieldPolicyGradient(LangevinAgent[FieldPolicyGradientConfig]):
         A = self._advantages(Z[:, : self.obs_dim], R)
         inserted = 0
         f = self.field
+        tau = self.critic.association_threshold(self.pg_updates)
         for z in Z:  # support: the GP's own mean at a new point leaves Q⁺ unchanged
             if f.size == 0:
                 f.insert(z, f.prior_mean)
                 inserted += 1
                 continue
             k = f.cross_kernel(z)[0]  # one kernel row gives both the association and Q⁺(z)
-            if (k / f.kernel.signal_variance).max() < cfg.critic.tau:
+            if (k / f.kernel.signal_variance).max() < tau:
                 f.insert(z, float(f.prior_mean + k @ f.alpha))
                 inserted += 1
         ds = self.obs_dim
         samples = sample_energy_policy(self.field, Z[:, :ds], self.policy.sampler, cfg.score_chains, self.rng,
                                        cfg.score_keep)
         lam = cfg.langevin.temperature
-        grad = weighted_score_gradient(self.field, Z, augment(Z[:, :ds], samples), A / B, lam)
-        dq = cfg.pg_lr * grad
+        wrt = cfg.pg_parameters
+        step = cfg.pg_lr * weighted_score_gradient(f, Z, augment(Z[:, :ds], samples), A / B, lam, wrt)
+        # ΔQ⁺(Z) = k(Z, Z) Δα for weights, k(Z, Z) P Δq for values
+        d_energy = np.abs(f.cross_kernel(Z) @ (step if wrt == "weights" else f.precision_matvec(step)))
         scale = 1.0
-        d_energy = np.abs(self.field.cross_kernel(Z) @ self.field.precision_matvec(dq))
         if d_energy.max() > cfg.max_energy_step * lam:
             scale = cfg.max_energy_step * lam / d_energy.max()
-        dq *= scale
-        idx = np.flatnonzero(np.abs(dq) >= cfg.update_threshold * np.abs(dq).max())
-        self.field.add_to_values(idx, dq[idx])
+        step *= scale
+        idx = np.flatnonzero(np.abs(step) >= cfg.update_threshold * np.abs(step).max())
+        (f.add_to_weights if wrt == "weights" else f.add_to_values)(idx, step[idx])
+        f.settle()  # the iterative field's residual of this batch's inserts and evictions
         self.pg_updates += 1
         return {"pg_batch": float(B), "pg_inserted": float(inserted), "pg_scale": scale,
                 "pg_energy_step": float(d_energy.max() * scale)}

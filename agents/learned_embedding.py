@@ -26,11 +26,12 @@ Rules the chapter leaves open, chosen here:
   coordinates stay in [−1, 1] where the kernel's ``action_lengthscale`` is meaningful.
   The gradient goes through the normalisation (grl_bench.parts.infonce.sphere_normalise_backward).
   w is initialised to standard normal rows (uniform directions) from the agent's generator.
-* **The moving target** (§4.4): each particle keeps the index of the primitive that made it
-  (:class:`PrimitiveLabelledField`, a label array swapped exactly like the particle slots
-  on removal, and written on insertion). When ψ changes every particle's action coordinates
-  are rewritten to f_ψ of its label — and so are the action coordinates of the critic's
-  stored replay transitions — and P, α are refactored once (O(N³), hence every
+* **The moving target** (§4.4): each particle keeps the index of the primitive that made it,
+  in the memory's tag (ParticleMemory.tags, which every field moves with its particle, whatever
+  its solver or eviction rule; written after each critic update for the particles it inserted).
+  When ψ changes every particle's action coordinates are rewritten to f_ψ of its label — and so
+  are the action coordinates of the critic's stored replay transitions — and the field is
+  refactored once (exact: O(N³); iterative: the residual recomputed, O(N² d); hence every
   ``embed_every`` decisions only). Particle values q_i are kept: the value stays with the
   primitive, the field is rebuilt around the moved points. A new particle's label is the
   primitive whose current embedding equals its action coordinates exactly (every point the
@@ -54,7 +55,6 @@ Rules the chapter leaves open, chosen here:
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import gymnasium
@@ -63,7 +63,6 @@ from numpy.typing import NDArray
 
 from grl_bench.agent import Agent
 from grl_bench.config import AgentConfig, param, part
-from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import Array
 from grl_bench.parts.critic import FieldConfig, FieldCritic
 from grl_bench.parts.infonce import (
@@ -108,45 +107,6 @@ class LearnedEmbeddingConfig(AgentConfig):
     """Stored transitions of other primitives nearest in φ(s) that compete to be the positive."""
     outcome_capacity: int = param(4000, ge=2)
     """Transitions (φ(s), a, Δ) kept for the embedding loss (a ring buffer)."""
-
-
-class PrimitiveLabelledField(ReinforcementField):
-    """A reinforcement field whose particles carry the index of the primitive that made them.
-
-    ``labels[i]`` is the primitive of slot i. :meth:`remove` swaps the evicted slot with the
-    last one, so the labels are swapped the same way; :meth:`insert` returns the slot it
-    wrote, whose label is ``label_of(z)`` (set by the agent: the primitive whose current
-    embedding equals z's action coordinates).
-    """
-
-    def __init__(self, base: ReinforcementField, label_of: Callable[[Array], int]) -> None:
-        super().__init__(base.kernel, base.state_dim, base.memory.capacity, base.noise_variance, base.prior_mean,
-                         base.eviction, base.refresh_every)
-        self.labels = np.zeros(base.memory.capacity, dtype=np.int64)
-        self.label_of = label_of
-
-    def insert(self, z: Array, q: float) -> int:
-        """Insert as the base class (an eviction reuses the evicted slot), then label the slot."""
-        label = self.label_of(np.asarray(z, dtype=np.float64).reshape(-1)[self.action_dims])
-        j = super().insert(z, q)
-        self.labels[j] = label
-        return j
-
-    def remove(self, j: int) -> None:
-        """Remove as the base class; the label of the last slot moves into slot j."""
-        last = self.size - 1
-        super().remove(j)
-        self.labels[j] = self.labels[last]
-
-    def state_dict(self) -> dict[str, object]:
-        """The base state plus the labels of the active particles."""
-        return {**super().state_dict(), "labels": self.labels[: self.size].copy()}
-
-    def load_state_dict(self, state: dict[str, object]) -> None:
-        """Inverse of :meth:`state_dict`."""
-        super().load_state_dict(state)
-        labels = np.asarray(state["labels"], dtype=np.int64)
-        self.labels[: labels.shape[0]] = labels
 
 
 class OutcomeStore:
@@ -200,8 +160,7 @@ class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
         self.embedding = sphere_normalise(self.weights)
         self.optimiser = Adam((self.n_primitives, d_e), lr=cfg.embed_lr)
         self.critic = FieldCritic(self.obs_dim, d_e, cfg.critic, self.rng, self.info.reward_dims)
-        self.field = PrimitiveLabelledField(self.critic.field, self._label_of)
-        self.critic.field = self.field
+        self.field = self.critic.field
         replay_cap = cfg.critic.replay_capacity if self.critic.replay is not None else 1
         self.replay_primitive = np.zeros(replay_cap, dtype=np.int64)
         self.replay_next_primitive = np.zeros(replay_cap, dtype=np.int64)
@@ -212,12 +171,19 @@ class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
         self.hold_remaining, self.hold_index = 0, 0  # held random primitive (exploration)
 
     # ---------------------------------------------------------------- primitives
-    def _label_of(self, x: Array) -> int:
-        """The primitive whose current embedding is exactly the action coordinates x."""
-        hits = np.flatnonzero(np.all(self.embedding == x[None, :], axis=1))
-        if hits.size == 0:
-            raise RuntimeError(f"action coordinates {x} are not the current embedding of any primitive")
-        return int(hits[0])
+    def _label_new_particles(self) -> None:
+        """Tag every untagged particle (tag −1: inserted since the last call) with the primitive whose
+        current embedding is exactly its action coordinates."""
+        mem, n = self.field.memory, self.field.size
+        new = np.flatnonzero(mem.tags[:n] < 0)
+        if new.size == 0:
+            return
+        X = mem.points[new][:, self.field.action_dims]
+        match = np.all(self.embedding[None, :, :] == X[:, None, :], axis=2)  # (new, n_primitives)
+        if not np.all(match.any(1)):
+            bad = X[int(np.flatnonzero(~match.any(1))[0])]
+            raise RuntimeError(f"action coordinates {bad} are not the current embedding of any primitive")
+        mem.tags[new] = np.argmax(match, axis=1)
 
     def _index_of(self, action: Array, hint: int) -> int:
         """The primitive index of an action vector this agent returned (module docstring)."""
@@ -266,6 +232,7 @@ class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
         replay = self.critic.replay
         slot = replay.head if replay is not None else 0
         stats = self.critic.update(phi, self.embedding[a], reward, phi2, self.embedding[a2], terminated, episode_end)
+        self._label_new_particles()
         if replay is not None:
             self.replay_primitive[slot], self.replay_next_primitive[slot] = a, a2
         self.outcomes.add(phi, a, phi2 - phi)
@@ -301,7 +268,7 @@ class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
         E = self.embedding
         f = self.field
         n, a = f.size, f.action_dims
-        f.memory.points[:n, a] = E[f.labels[:n]]
+        f.memory.points[:n, a] = E[f.memory.tags[:n]]
         replay = self.critic.replay
         if replay is not None:
             m = replay.size
@@ -318,7 +285,7 @@ class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
     @property
     def particle_primitives(self) -> NDArray[np.int64]:
         """The primitive index of every active particle (a view)."""
-        return self.field.labels[: self.field.size]
+        return self.field.memory.tags[: self.field.size]
 
     def state_dict(self) -> dict:
         """Generator, critic (with labels), embedding table and optimiser, stores, recent choices."""

@@ -61,12 +61,20 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from grl_bench.config import param
+from grl_bench.config import param, part
 from grl_bench.field.ard import ARDBounds, fit_ard
 from grl_bench.field.kernel import ARDRBFKernel, Array, state_action_points
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.scale import StateScale
-from grl_bench.parts.critic import DATA_RULES, episode_discount, kernel_lengthscales, kernel_summary, rule_lengthscales
+from grl_bench.parts.critic import (
+    DATA_RULES,
+    FieldConfig,
+    episode_discount,
+    kernel_lengthscales,
+    kernel_summary,
+    resolution,
+    rule_lengthscales,
+)
 from grl_bench.parts.dynamics_model import MultiOutputField
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
@@ -77,6 +85,9 @@ FEATURE_OF = ("next", "current")
 class SuccessorFieldConfig(LangevinAgentConfig):
     """Successor-field hyperparameters: the critic's and Langevin policy's, plus features and reward fit."""
 
+    critic: FieldConfig = part(FieldConfig, field_solver="exact")
+    """ψ's field and its TD options. ψ is a multi-output field (one P for every feature,
+    grl_bench.parts.dynamics_model.MultiOutputField), kept exactly: ``field_solver='exact'`` is required."""
     n_features: int = param(128, ge=1)
     """K, the most RBF state features (centres); φ_sf has K + 1 entries with the constant."""
     feature_lengthscale: float = param(1.5, gt=0)
@@ -91,6 +102,13 @@ class SuccessorFieldConfig(LangevinAgentConfig):
     """Most recent (feature state, reward) pairs the fit of w uses."""
     reward_refit_every: int = param(10, ge=1)
     """Refit w every this many updates."""
+
+    def _check(self) -> None:
+        super()._check()
+        self._require(self.critic.field_solver == "exact", "critic.field_solver",
+                      "field_solver == 'exact' (psi is a multi-output field, kept exactly)")
+        self._require(self.critic.eviction != "project", "critic.eviction",
+                      "eviction in ('lru', 'loo', 'redundant') (psi's multi-output field has no projection)")
 
 
 class RBFStateFeatures:
@@ -148,6 +166,8 @@ class SuccessorFeatureCritic:
                                     self.features.dim, cc.noise_variance, 0.0, cc.eviction)  # type: ignore[arg-type]
         self.w = np.zeros(self.features.dim)
         self.gamma = cc.gamma  # the discount in use (critic.gamma_rule; set_episode_decisions)
+        self.tau = cc.fill_tau if cc.tau_rule == "budget" else cc.tau  # ψ's association threshold (critic.tau_rule)
+        self.resolution_due = 0
         self.reward_frozen = False
         self.reward_states = np.zeros((c.reward_window, state_dim))
         self.rewards = np.zeros(c.reward_window)
@@ -228,7 +248,9 @@ class SuccessorFeatureCritic:
             a = k / psi.kernel.signal_variance
         else:
             delta, a = target - psi.predict(z)[0], None
-        report = psi.memory_update(z, target, self.config.critic.tau, self.config.critic.eta, delta, a)
+        self.tau, self.resolution_due = resolution(psi.structure, self.config.critic, self.tau, self.resolution_due,
+                                                   self.updates, self.rng)
+        report = psi.memory_update(z, target, self.tau, self.config.critic.eta, delta, a)
         self.inserts += report.kind == "insert"
         return delta
 
@@ -344,12 +366,15 @@ class SuccessorFeatureCritic:
                 "reward_size": self.reward_size, "reward_head": self.reward_head,
                 "replay": {k: v.copy() for k, v in self.replay.items()}, "replay_size": self.replay_size,
                 "replay_head": self.replay_head, "updates": self.updates, "inserts": self.inserts,
-                "scale": self.scale.state_dict(), "gamma": self.gamma}
+                "scale": self.scale.state_dict(), "gamma": self.gamma, "tau": self.tau,
+                "resolution_due": self.resolution_due}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         """Inverse of :meth:`state_dict`."""
         self.psi.load_state_dict(state["psi"])  # type: ignore[arg-type]
         self.gamma = float(state.get("gamma", self.config.critic.gamma))  # type: ignore[arg-type]
+        self.tau = float(state.get("tau", self.tau))  # type: ignore[arg-type]
+        self.resolution_due = int(state.get("resolution_due", 0))  # type: ignore[call-overload]
         self.features.centres = np.asarray(state["centres"]).copy()
         self.features.count = int(state["n_centres"])  # type: ignore[call-overload]
         self.w = np.asarray(state["w"]).copy()

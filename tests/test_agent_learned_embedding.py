@@ -124,22 +124,30 @@ def _drive_synthetic(agent: LearnedEmbedding, decisions: int, rng: np.random.Gen
                 np.testing.assert_array_equal(z[:, agent.obs_dim:], agent.embedding[np.rint(z[:, 0] / 10).astype(int)])
 
 
-@pytest.mark.parametrize("eviction", ["lru", "loo"])
-def test_particles_stay_on_the_embedding_of_their_primitive(eviction: str) -> None:
+@pytest.mark.parametrize(("solver", "eviction"), [("exact", "lru"), ("exact", "loo"), ("iterative", "redundant"),
+                                                  ("iterative", "project")])
+def test_particles_stay_on_the_embedding_of_their_primitive(solver: str, eviction: str) -> None:
+    """Every field and eviction rule moves a particle's primitive (its memory tag) with it."""
     env = grl_bench.make_env(TASK)
-    cfg = LearnedEmbeddingConfig.build(capacity=40, tau=0.95, eviction=eviction, embed_every=7, embed_steps=3,
-                                 embed_batch=16, outcome_capacity=64, replay_per_step=2, replay_capacity=50,
-                                 n_step=3, ard_every=0)
+    cfg = LearnedEmbeddingConfig.build(capacity=40, tau=0.95, tau_rule="fixed", eviction=eviction,
+                                       field_solver=solver, embed_every=7, embed_steps=3, embed_batch=16,
+                                       outcome_capacity=64, replay_per_step=2, replay_capacity=50, n_step=3,
+                                       ard_every=0)
     agent = LearnedEmbedding(env, cfg, seed=3)
     before = agent.embedding.copy()
     _drive_synthetic(agent, 300, np.random.default_rng(0), check=True)
     assert agent.particle_count == 40  # full: many evictions happened
     assert agent.critic.inserts > 100
     assert not np.allclose(agent.embedding, before)  # the embedding moved
-    # the field's cached α is that of the re-embedded points
-    alpha = agent.field.alpha.copy()
-    agent.field.refactor()
-    np.testing.assert_allclose(agent.field.alpha, alpha, atol=1e-8)
+    # the field's α (exact) or its residual (iterative) is that of the re-embedded points
+    f = agent.field
+    if solver == "exact":
+        alpha = f.alpha.copy()
+        f.refactor()
+        np.testing.assert_allclose(f.alpha, alpha, atol=1e-8)
+    else:
+        dense = f.memory.q - f.prior_mean - (f.kernel(f.memory.Z) + f.noise_variance * np.eye(f.size)) @ f.alpha
+        np.testing.assert_allclose(f.residual, dense, atol=1e-8)
 
 
 def test_acts_only_with_primitive_vectors_and_embeds_on_the_sphere() -> None:

@@ -188,7 +188,7 @@ def test_the_episode_discount_follows_the_runs_episode_length() -> None:
     from grl_bench.envs import make_env
 
     env = make_env("grl_bench/PointMass-d2-v0")  # 1000 control steps an episode
-    fixed = make_agent("continuous_rf_sarsa", env, overrides=["gamma=0.95"])
+    fixed = make_agent("continuous_rf_sarsa", env, overrides=["gamma=0.95", "gamma_rule=fixed"])
     rule = make_agent("continuous_rf_sarsa", env, overrides=["gamma_rule=episode"])
     sf = make_agent("successor_field", env, overrides=["gamma_rule=episode"])
     for agent in (fixed, rule, sf):

@@ -56,6 +56,7 @@ def test_state_scale_schedule_is_early_then_periodic() -> None:
 
 
 def _critic(**options: object) -> FieldCritic:
+    options = {"field_solver": "exact", **options}  # the dense GP solve is the oracle of these tests
     cfg = FieldConfig(replay_per_step=0, **options)  # type: ignore[arg-type]
     return FieldCritic(3, 2, cfg, np.random.default_rng(0))
 
@@ -101,7 +102,8 @@ def test_per_dim_rule_is_scotts_bandwidth_of_each_spread() -> None:
     critic = _critic(lengthscale_rule="data_per_dim")
     _feed(critic, 500)
     std = critic.scale.moments.std
-    np.testing.assert_allclose(critic.field.kernel.lengthscales[:3], std * 1000 ** (-1 / 9), rtol=1e-12)
+    n = critic.config.capacity  # the smoother of a full memory
+    np.testing.assert_allclose(critic.field.kernel.lengthscales[:3], std * n ** (-1 / 9), rtol=1e-12)
 
 
 def test_fixed_rules_never_rescale() -> None:

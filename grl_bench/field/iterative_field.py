@@ -228,8 +228,7 @@ class IterativeField(ReinforcementField):
         value = float(self.value(z[None])[0])
         j = mem.size
         mem.size += 1
-        mem.points[j] = z
-        mem.values[j] = q
+        mem.fill(j, z, q)
         self._scaled[j] = z * self._inv_ls
         self._sqnorm[j] = float((self._scaled[j] ** 2).sum())
         self._alpha[j] = 0.0
@@ -259,7 +258,8 @@ class IterativeField(ReinforcementField):
         mem = self.memory
         last = mem.size - 1
         if j != last:
-            for buf in (mem.points, mem.values, mem.last_used, self._scaled, self._sqnorm, self._alpha, self._r):
+            mem.move(last, j)
+            for buf in (self._scaled, self._sqnorm, self._alpha, self._r):
                 buf[j] = buf[last]
         self._alpha[last] = 0.0
         self._r[last] = 0.0

@@ -35,13 +35,17 @@ from grl_bench.field.kernel import Array
 EvictionName = Literal["lru", "loo", "project", "redundant"]
 EVICTION_RULES: tuple[str, ...] = ("lru", "loo", "project", "redundant")
 """The eviction rules of the reinforcement field (module docstring)."""
-STRUCTURE_EVICTION_RULES: tuple[str, ...] = ("lru", "loo")
+STRUCTURE_EVICTION_RULES: tuple[str, ...] = ("lru", "loo", "redundant")
 """The rules of the fields that carry more than one value per particle (the dynamics model's and
-the successor features' multi-output fields), which have no projection."""
+the successor features' multi-output fields): no 'project' (it would move m values per survivor)."""
 
 
 class ParticleMemory:
-    """Preallocated particle storage: points (N_max × d), values (N_max), last-use stamps."""
+    """Preallocated particle storage: points (N_max × d), values (N_max), last-use stamps, birth stamps,
+    and an integer tag per particle. The field moves all of them with their particle and reads only the
+    first three: ``born`` is the owner's clock ``now`` at insertion (a learner sets ``now`` to its
+    update count; FieldCritic.memory_horizon), ``tags`` is −1 at insertion and free for the learner
+    (learned_embedding's primitive of each particle)."""
 
     def __init__(self, capacity: int, dim: int) -> None:
         if capacity < 1:
@@ -53,8 +57,11 @@ class ParticleMemory:
         self.points = np.zeros((capacity, dim))
         self.values = np.zeros(capacity)
         self.last_used = np.zeros(capacity, dtype=np.int64)
+        self.tags = np.full(capacity, -1, dtype=np.int64)
+        self.born = np.zeros(capacity, dtype=np.int64)
         self.size = 0
         self.clock = 0
+        self.now = 0
 
     @property
     def Z(self) -> Array:
@@ -65,6 +72,18 @@ class ParticleMemory:
     def q(self) -> Array:
         """Active particle values, shape (N,) (a view)."""
         return self.values[: self.size]
+
+    def fill(self, j: int, z: Array, q: float) -> None:
+        """Write a new particle (z, q) into slot j: tag −1, born now (the field keeps its own caches)."""
+        self.points[j] = z
+        self.values[j] = q
+        self.tags[j] = -1
+        self.born[j] = self.now
+
+    def move(self, src: int, dst: int) -> None:
+        """Copy particle ``src``'s storage into slot ``dst`` (the field moves its own caches)."""
+        for buf in (self.points, self.values, self.last_used, self.tags, self.born):
+            buf[dst] = buf[src]
 
     def touch(self, idx: Array | int) -> None:
         """Stamp particles as used now (for the LRU eviction rule)."""

@@ -257,6 +257,25 @@ class ReinforcementField:
             self._alpha[:n] += self.precision_matvec(e)
         self.memory.touch(idx)
 
+    def add_to_weights(self, idx: Array, dalpha: Array) -> None:
+        """α_J += Δα, and the values that make that the GP solve: q += (K + σ_n² I)[:, J] Δα.
+
+        The field moves by Σ_J Δα_j k(·, z_j), exactly. Neither P (it depends on the points only)
+        nor the iterative field's residual (both sides of (K + σ_n² I) α = q − m₀ move alike)
+        changes, so the cost is one kernel block, O(N |J| d), for either solver: the step of a
+        learner whose parameters are the field's weights (field_policy_gradient)."""
+        idx, dalpha = self._checked_change(idx, dalpha)
+        e = np.zeros(self.size)
+        np.add.at(e, idx, dalpha)
+        J = np.flatnonzero(e)
+        if J.size == 0:
+            return
+        n = self.size
+        self._alpha[J] += e[J]
+        self.memory.values[:n] += self.cross_kernel(self.memory.points[J]).T @ e[J]
+        self.memory.values[J] += self.noise_variance * e[J]
+        self.memory.touch(J)
+
     def set_value(self, j: int, q: float) -> None:
         """q_j ← q (one column of P moves α). O(N)."""
         self.add_to_values(np.array([j]), np.array([q - self.memory.values[j]]))
@@ -314,19 +333,20 @@ class ReinforcementField:
         ``row`` is k(z_j, Z) if the caller has it.
         """
         row = self.cross_kernel(self.memory.points[j])[0] if row is None else row
-        S, dalpha, bounds = self._projections(np.array([j]), np.atleast_2d(row))
-        return S[0], dalpha[0], float(bounds[0])
+        S, e, spread = self.projections(np.array([j]), np.atleast_2d(row))
+        return S[0], self._alpha[j] * e[0], float(abs(self._alpha[j]) * spread[0])
 
-    def _projections(self, J: Array, rows: Array) -> tuple[Array, Array, Array]:
-        """:meth:`projection` of every particle in J at once (rows = k(z_J, Z)): S (|J|, m),
-        Δα (|J|, m), bounds (|J|,); one batched m × m solve."""
+    def projections(self, J: Array, rows: Array) -> tuple[Array, Array, Array]:
+        """The projection of every k(·, z_j), j ∈ J, onto its nearest particles, at once (rows =
+        k(z_J, Z)): S (|J|, m), the coefficients e (|J|, m) and ρ_j σ_f (|J|,), the RKHS-norm bound
+        of the projection per unit weight (:meth:`projection` multiplies by |α_j|; a multi-output
+        field by ‖A_j‖); one batched m × m solve."""
         n = self.size
         J = np.asarray(J, dtype=np.int64)
         kjj = self.kernel.diag(self.memory.points[J])
-        a = np.abs(self._alpha[J])
         m = min(self.PROJECTION_NEIGHBOURS, n - 1)
         if m <= 0:
-            return np.zeros((J.size, 0), dtype=np.int64), np.zeros((J.size, 0)), a * kjj
+            return np.zeros((J.size, 0), dtype=np.int64), np.zeros((J.size, 0)), kjj
         k = np.array(rows, dtype=np.float64)
         k[np.arange(J.size), J] = -np.inf
         S = np.argpartition(-k, m - 1, axis=1)[:, :m]
@@ -335,7 +355,7 @@ class ReinforcementField:
         jitter = 1e-8 * kjj * m
         e = np.linalg.solve(KSS + jitter[:, None, None] * np.eye(m), kS[:, :, None])[:, :, 0]
         rho2 = np.maximum(kjj - 2.0 * (e * kS).sum(1) + np.einsum("jm,jmk,jk->j", e, KSS, e), 0.0)
-        return S, self._alpha[J][:, None] * e, a * np.sqrt(rho2 * kjj)
+        return S, e, np.sqrt(rho2 * kjj)
 
     def project_out(self, j: int) -> float:
         """Remove particle j, its term of the field re-expressed on its neighbours (:meth:`projection`).
@@ -378,8 +398,8 @@ class ReinforcementField:
         n = self.size
         c = min(self.EVICTION_CANDIDATES, n)
         cands = np.argpartition(np.abs(self._alpha[:n]), c - 1)[:c] if c < n else np.arange(n)
-        _, _, bounds = self._projections(cands, self.cross_kernel(self.memory.points[cands]))
-        return int(cands[int(np.argmin(bounds))])
+        _, _, spread = self.projections(cands, self.cross_kernel(self.memory.points[cands]))
+        return int(cands[int(np.argmin(np.abs(self._alpha[cands]) * spread))])
 
     def set_kernel(self, kernel: ARDRBFKernel, noise_variance: float | None = None) -> None:
         """Replace the hyperparameters (after ARD) and refactor once."""
@@ -477,8 +497,7 @@ class ReinforcementField:
             alpha[j] = 0.0
             v -= p * ((p @ b) / pjj)
         v[j] = 0.0
-        mem.points[j] = z
-        mem.values[j] = q
+        mem.fill(j, z, q)
         self._scaled[j] = z * self._inv_ls
         self._sqnorm[j: j + 1] = (self._scaled[j: j + 1, self._rbf_dims] ** 2).sum(1)  # as _set_kernel_cache
         s = self._sf2 + self.noise_variance - b @ v
@@ -506,7 +525,8 @@ class ReinforcementField:
         self._set_column(src, e)
         self._alpha[dst], self._alpha[src] = self._alpha[src], 0.0
         mem = self.memory
-        for buf in (mem.points, mem.values, mem.last_used, self._scaled, self._sqnorm):
+        mem.move(src, dst)
+        for buf in (self._scaled, self._sqnorm):
             buf[dst] = buf[src]
 
     def _count_change(self) -> None:
@@ -535,7 +555,10 @@ class ReinforcementField:
             "points": m.points[:n].copy(),
             "values": m.values[:n].copy(),
             "last_used": m.last_used[:n].copy(),
+            "tags": m.tags[:n].copy(),
+            "born": m.born[:n].copy(),
             "clock": m.clock,
+            "now": m.now,
             "alpha": self._alpha[:n].copy(),
             **self._solver_state(),
         }
@@ -566,6 +589,11 @@ class ReinforcementField:
         m.points[:n] = pts
         m.values[:n] = np.asarray(state["values"])
         m.last_used[:n] = np.asarray(state["last_used"])
+        m.tags[:] = -1
+        m.born[:] = 0
+        m.tags[:n] = np.asarray(state.get("tags", m.tags[:n]))  # type: ignore[attr-defined]
+        m.born[:n] = np.asarray(state.get("born", m.born[:n]))  # type: ignore[attr-defined]
+        m.now = int(state.get("now", 0))  # type: ignore[attr-defined, call-overload]
         m.clock = int(state["clock"])  # type: ignore[call-overload]
         self._set_kernel_cache(self._kernel_from_state(np.asarray(state["log_lengthscales"]),
                                                        float(state["log_signal_variance"])))  # type: ignore[arg-type]

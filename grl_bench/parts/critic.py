@@ -69,13 +69,14 @@ class FieldConfig(AgentConfig):
 
     gamma: float = param(0.95, ge=0.0, lt=1.0)
     """Discount per decision under ``gamma_rule='fixed'`` (and until the episode length is known)."""
-    gamma_rule: str = param("fixed", choices=GAMMA_RULES)
+    gamma_rule: str = param("episode", choices=GAMMA_RULES)
     """'fixed': γ = ``gamma``; 'episode': γ = 1 − 1/H with the effective horizon H = T/5 decisions for
     episodes of T decisions (the task's control steps per episode over the run's action repeat),
     clipped to [0.9, 0.99]: 0.99 at T = 500 (dm_control at action repeat 2), 0.96 at T = 125
     (the point mass), 0.98 at T = 250 (the reacher) (issue 37; FieldCritic.set_episode_decisions)."""
-    capacity: int = param(1000, ge=1)
-    """N_max, particles kept in memory."""
+    capacity: int = param(3000, ge=1)
+    """N_max, particles kept in memory: under ``tau_rule='budget'`` the one resolution knob (issue 37:
+    3000 is the size the iterative field keeps within ``sac``'s cost per decision; docs/design.md §3.2)."""
     noise_variance: float = param(0.5, gt=0)
     """σ_n² of the GP, in value units (≈0.5 keeps bootstrapping stable)."""
     signal_variance: float = param(4.0, gt=0)
@@ -116,7 +117,7 @@ class FieldConfig(AgentConfig):
     lengthscales (field.ard; the product or the baseline kernel); 0 = no fit."""
     tau: float = param(0.6, gt=0.0, le=1.0)
     """Association threshold τ of MemoryUpdate under ``tau_rule='fixed'``."""
-    tau_rule: str = param("fixed", choices=TAU_RULES)
+    tau_rule: str = param("budget", choices=TAU_RULES)
     """'fixed': τ = ``tau``; 'budget': the memory's budget sets the resolution (issue 37; docs/design.md
     §3.2): until the memory is full τ = ``fill_tau`` (only near-duplicates associate, so it fills), then
     τ = the median nearest-particle association of the memory (re-estimated every ``rescale_every``
@@ -124,7 +125,7 @@ class FieldConfig(AgentConfig):
     is by its neighbour, and the capacity alone decides how fine the field is."""
     fill_tau: float = param(0.95, gt=0.0, le=1.0)
     """τ of ``tau_rule='budget'`` while the memory is not full (and its upper bound after)."""
-    field_solver: str = param("exact", choices=FIELD_SOLVERS)
+    field_solver: str = param("iterative", choices=FIELD_SOLVERS)
     """How α = (K + σ_n² I)⁻¹(q − m₀) is kept: 'exact', the precision matrix (O(N²) memory and insert);
     'iterative', its residual and block Gauss–Southwell steps (O(N d) memory, O(N B d) per change;
     grl_bench.field.iterative_field; the product kernel only)."""
@@ -137,7 +138,7 @@ class FieldConfig(AgentConfig):
     novelty: float = param(0.0, ge=0.0, lt=1.0)
     """ν ∈ [0, 1): insert an unassociated point only if its posterior variance ratio exceeds ν,
     else project the update onto the particles (grl_bench.field.AssociateOrInsert; 0 = off)."""
-    eviction: str = param("lru", choices=EVICTION_RULES)
+    eviction: str = param("redundant", choices=EVICTION_RULES)
     """Eviction rule at capacity: 'lru', 'loo', 'redundant' or 'project' (grl_bench.field.memory: what each
     forgets, measured)."""
     action_kernel: str = param("product", choices=ACTION_KERNELS)
@@ -193,6 +194,31 @@ class FieldConfig(AgentConfig):
     def rescales(self) -> bool:
         """Whether the critic rescales from the data (a 'data' lengthscale or prior-mean rule)."""
         return self.lengthscale_rule in DATA_RULES or self.prior_mean_rule == "data"
+
+
+def budget_tau(field: ReinforcementField, fill_tau: float, rng: np.random.Generator) -> float:
+    """τ of ``tau_rule='budget'`` (FieldConfig): ``fill_tau`` until ``field``'s memory is full, then the
+    median, over 64 particles drawn at random, of each one's largest association with another
+    particle (capped at ``fill_tau``): the memory's own resolution, which its capacity sets."""
+    n = field.size
+    if n < field.memory.capacity or n < 2:
+        return fill_tau
+    sample = rng.choice(n, size=min(n, 64), replace=False)
+    a = field.cross_kernel(field.memory.Z[sample]) / field.kernel.signal_variance
+    a[np.arange(sample.size), sample] = -np.inf
+    return float(min(fill_tau, np.median(a.max(1))))
+
+
+def resolution(field: ReinforcementField, config: FieldConfig, tau: float, due: int, clock: int,
+               rng: np.random.Generator) -> tuple[float, int]:
+    """(τ, due) of ``config.tau_rule`` at ``clock`` (the learner's count of its updates), given the τ in
+    use and the clock ``due`` at which 'budget' re-estimates it: 'fixed' keeps ``tau``; 'budget' takes
+    :func:`budget_tau` at every call until the memory is full, then once per ``rescale_every`` ticks."""
+    if config.tau_rule == "budget" and (field.size < field.memory.capacity or clock >= due):
+        tau = budget_tau(field, config.fill_tau, rng)
+        if field.size >= field.memory.capacity:
+            due = clock + config.rescale_every
+    return tau, due
 
 
 def episode_discount(decisions: int) -> float:
@@ -348,7 +374,6 @@ class FieldCritic:
         self.r_max = -np.inf
         self.updates = 0
         self.inserts = 0
-        self.born = np.zeros(config.capacity, dtype=np.int64)  # decision at which each slot was filled
         self.scale = StateScale(state_dim, config.rescale_every)
 
     def value(self, phi_s: Array, theta: Array) -> Array:
@@ -394,28 +419,24 @@ class FieldCritic:
             self.gamma = episode_discount(decisions)
 
     def budget_tau(self) -> float:
-        """τ of ``tau_rule='budget'`` now: ``fill_tau`` until the memory is full, then the median, over 64
-        particles drawn at random, of each one's largest association with another particle (capped at
-        ``fill_tau``): the memory's own resolution, which its capacity sets."""
-        f, cfg = self.field, self.config
-        n = f.size
-        if n < f.memory.capacity or n < 2:
-            return cfg.fill_tau
-        sample = self.rng.choice(n, size=min(n, 64), replace=False)
-        a = f.cross_kernel(f.memory.Z[sample]) / f.kernel.signal_variance
-        a[np.arange(sample.size), sample] = -np.inf
-        return float(min(cfg.fill_tau, np.median(a.max(1))))
+        """τ of ``tau_rule='budget'`` now (:func:`budget_tau` of this critic's field)."""
+        return budget_tau(self.field, self.config.fill_tau, self.rng)
+
+    def association_threshold(self, clock: int) -> float:
+        """τ of the memory update now: ``tau``, or under ``tau_rule='budget'`` :meth:`budget_tau`,
+        re-estimated at every call until the memory is full and then once per ``rescale_every``
+        ticks of ``clock`` (the caller's count of its updates)."""
+        tau, self.resolution_due = resolution(self.field, self.config, self.memory_update.tau, self.resolution_due,
+                                              clock, self.rng)
+        if tau != self.memory_update.tau:
+            self.memory_update = dataclasses.replace(self.memory_update, tau=tau)
+        return tau
 
     def reinforce(self, z: Array, y: float) -> tuple[float, str]:
         """MemoryUpdate with the particle (z, y); returns (δ, what was done)."""
         f = self.field
-        cfg = self.config
-        if cfg.tau_rule == "budget" and (f.size < f.memory.capacity or self.updates >= self.resolution_due):
-            tau = self.budget_tau()
-            if tau != self.memory_update.tau:
-                self.memory_update = dataclasses.replace(self.memory_update, tau=tau)
-            if f.size >= f.memory.capacity:
-                self.resolution_due = self.updates + cfg.rescale_every
+        f.memory.now = self.updates  # an insert's birth stamp (memory_horizon)
+        self.association_threshold(self.updates)
         if f.size:
             k = f.cross_kernel(z)[0]  # one kernel row gives both Q⁺(z) and the association
             delta = y - (f.prior_mean + float(k @ f.alpha))
@@ -423,9 +444,7 @@ class FieldCritic:
         else:
             delta = y - f.prior_mean
             report = self.memory_update(f, z, y, delta)
-        if report.kind == "insert":
-            self.inserts += 1
-            self.born[report.indices] = self.updates
+        self.inserts += report.kind == "insert"
         return delta, report.kind
 
     @property
@@ -434,7 +453,7 @@ class FieldCritic:
         update) — how far back the field remembers; a FIFO of N particles that all came from inserts
         has horizon N."""
         n = self.field.size
-        return int(self.updates - self.born[:n].min()) if n else 0
+        return int(self.updates - self.field.memory.born[:n].min()) if n else 0
 
     def update(
         self, phi_s: Array, theta: Array, r: float, phi_s2: Array, theta2: Array, terminated: bool, episode_end: bool
@@ -550,7 +569,7 @@ class FieldCritic:
             rep = {k: getattr(r, k).copy() for k in ("z", "z_next", "r", "terminal", "boundary")}
             rep.update(size=r.size, head=r.head)
         return {"field": self.field.state_dict(), "replay": rep, "r_min": self.r_min, "r_max": self.r_max,
-                "updates": self.updates, "inserts": self.inserts, "born": self.born.copy(),
+                "updates": self.updates, "inserts": self.inserts,
                 "tau": self.memory_update.tau, "resolution_due": self.resolution_due, "gamma": self.gamma,
                 "scale": self.scale.state_dict()}
 
@@ -567,7 +586,7 @@ class FieldCritic:
             self.memory_update = dataclasses.replace(self.memory_update, tau=float(state["tau"]))  # type: ignore[arg-type]
             self.resolution_due = int(state["resolution_due"])  # type: ignore[call-overload]
             self.gamma = float(state["gamma"])  # type: ignore[arg-type]
-        if "born" in state:  # states saved before the memory horizon was tracked lack it
-            self.born[:] = state["born"]
+        if "born" in state and "born" not in state["field"]:  # states of before the memory kept birth stamps
+            self.field.memory.born[: self.field.size] = np.asarray(state["born"])[: self.field.size]  # type: ignore[index]
         if "scale" in state:  # states saved before issue 22 lack the scale's statistics
             self.scale.load_state_dict(state["scale"])  # type: ignore[arg-type]

@@ -21,8 +21,10 @@ inner field's P* — no insert/evict maths is repeated, only its effect on A:
 A is rebuilt as P (Y − m₀) whenever the inner field refactors (kernel change) and every
 ``refresh_every`` structural changes, to wash out round-off. Eviction (memory full) is
 decided here, before the inner field is asked to insert: ``"lru"`` (least recently
-inserted or associated) or ``"loo"`` (smallest leave-one-out residual norm ‖A_i‖ / P_ii,
-the multi-output form of the scalar field's rule).
+inserted or associated), ``"loo"`` (smallest leave-one-out residual norm ‖A_i‖ / P_ii,
+the multi-output form of the scalar field's rule) or ``"redundant"`` (the scalar field's
+rule with ‖A_i‖ in place of |α_i|: the smallest projection bound among the particles of
+smallest ‖A_i‖, removed by the plain downdate).
 
 :meth:`MultiOutputField.memory_update` is the scalar field's AssociateOrInsert with a
 vector target: association a_i = k(z, z_i)/σ_f²; if max a_i ≥ τ, every associated particle
@@ -59,13 +61,13 @@ class MultiOutputField:
         n_outputs: m.
         noise_variance: σ_n² (shared).
         prior_mean: m₀, a scalar or one per output.
-        eviction: ``"lru"`` or ``"loo"``.
+        eviction: one of ``STRUCTURE_EVICTION_RULES`` (``"lru"``, ``"loo"``, ``"redundant"``).
         refresh_every: rebuild A (and P) from scratch after this many inserts/removals.
     """
 
     def __init__(self, kernel: ARDRBFKernel, state_dim: int, capacity: int, n_outputs: int,
                  noise_variance: float = 0.5, prior_mean: float | Array = 0.0,
-                 eviction: Literal["lru", "loo"] = "lru", refresh_every: int = 1000) -> None:
+                 eviction: Literal["lru", "loo", "redundant"] = "lru", refresh_every: int = 1000) -> None:
         if n_outputs < 1:
             raise ValueError(f"n_outputs must be >= 1, got {n_outputs}")
         if eviction not in STRUCTURE_EVICTION_RULES:
@@ -226,8 +228,16 @@ class MultiOutputField:
         n = self.size
         if self.eviction == "lru":
             return int(np.argmin(self.structure.memory.last_used[:n]))
-        loo = np.linalg.norm(self._A[:n], axis=1) / self.structure.precision_diagonal()
-        return int(np.argmin(loo))
+        size = np.linalg.norm(self._A[:n], axis=1)
+        if self.eviction == "loo":
+            return int(np.argmin(size / self.structure.precision_diagonal()))
+        # 'redundant': the scalar field's rule with ‖A_j‖ for |α_j| — among the particles of smallest
+        # ‖A_j‖, the one whose term the nearest particles re-express best (ReinforcementField.projections)
+        s = self.structure
+        c = min(s.EVICTION_CANDIDATES, n)
+        cands = np.argpartition(size, c - 1)[:c] if c < n else np.arange(n)
+        _, _, spread = s.projections(cands, s.cross_kernel(s.memory.points[cands]))
+        return int(cands[int(np.argmin(size[cands] * spread))])
 
     def memory_update(self, z: Array, target: Array, tau: float, eta: float,
                       delta: Array | None = None, association: Array | None = None) -> UpdateReport:
@@ -296,11 +306,11 @@ class DynamicsModel:
         noise_variance: σ_n² of the model GP (in the outputs' units: reward and feature units).
         tau: association threshold of the model's MemoryUpdate.
         eta: step of associated particles toward an observed outcome.
-        eviction: ``"lru"`` or ``"loo"``.
+        eviction: one of ``STRUCTURE_EVICTION_RULES`` (``"lru"``, ``"loo"``, ``"redundant"``).
     """
 
     def __init__(self, kernel: ARDRBFKernel, state_dim: int, capacity: int, noise_variance: float,
-                 tau: float, eta: float, eviction: Literal["lru", "loo"] = "lru") -> None:
+                 tau: float, eta: float, eviction: Literal["lru", "loo", "redundant"] = "lru") -> None:
         if not 0.0 < tau <= 1.0 or not 0.0 < eta <= 1.0:
             raise ValueError(f"need tau, eta in (0, 1], got tau={tau}, eta={eta}")
         self.state_dim = int(state_dim)

@@ -13,6 +13,14 @@ so the score of the energy policy is the exponential-family identity
     ∇_q log π_Ω(θ|s) = (∂Q⁺(s, θ)/∂q − E_{θ′∼π_Ω(·|s)}[∂Q⁺(s, θ′)/∂q]) / λ
                      = (k(z, Z) − E_{θ′}[k(z′, Z)]) P / λ,    z = (φ(s), θ), z′ = (φ(s), θ′).
 
+The same policy parametrised by the field's **weights** α (Q⁺ = m₀ + k(z, Z) α, the chapter's
+"adjust weights") has ∂Q⁺(z)/∂α = k(z, Z), hence the score without P,
+
+    ∇_α log π_Ω(θ|s) = (k(z, Z) − E_{θ′}[k(z′, Z)]) / λ,       ∇_q = P ∇_α,
+
+which every field solver computes in O(B M N d) (``wrt='weights'``; a step is applied by
+ReinforcementField.add_to_weights, again without P).
+
 The expectation is estimated with Langevin samples of π_Ω (:func:`sample_energy_policy`,
 batched over states and chains); :func:`exact_score_gradient_on_grid` computes it by
 quadrature on a 1-D action grid, for tests. P is symmetric, so the product with P is taken
@@ -52,18 +60,26 @@ def score_gradient(field: ReinforcementField, z: Array, samples_z: Array, lam: f
     return weighted_score_gradient(field, z, _rows(field, samples_z)[None], np.ones(1), lam)
 
 
+SCORE_PARAMETERS: tuple[str, ...] = ("values", "weights")
+"""What a score is the gradient with respect to: the particle values q or the weights α (module docstring)."""
+
+
 def weighted_score_gradient(field: ReinforcementField, Z: Array, samples_Z: Array, weights: Array,
-                            lam: float) -> Array:
-    """Σ_b w_b ∇_q log π_Ω(θ_b|s_b), shape (N,).
+                            lam: float, wrt: str = "values") -> Array:
+    """Σ_b w_b ∇ log π_Ω(θ_b|s_b) with respect to the values q (``wrt='values'``) or the weights α
+    (``'weights'``, no product with P), shape (N,).
 
     Args:
         Z: the decisions' augmented points (φ(s_b), θ_b), shape (B, d).
         samples_Z: samples (φ(s_b), θ′_bm) of π_Ω(·|s_b), shape (B, M, d).
         weights: w_b (e.g. advantages), shape (B,).
         lam: the temperature λ.
+        wrt: one of :data:`SCORE_PARAMETERS`.
     """
     if lam <= 0:
         raise ValueError(f"temperature must be > 0, got {lam}")
+    if wrt not in SCORE_PARAMETERS:
+        raise ValueError(f"wrt={wrt!r} is not one of {SCORE_PARAMETERS}")
     Z = _rows(field, Z)
     samples_Z = np.asarray(samples_Z, dtype=np.float64)
     B = Z.shape[0]
@@ -75,7 +91,8 @@ def weighted_score_gradient(field: ReinforcementField, Z: Array, samples_Z: Arra
     M = samples_Z.shape[1]
     k_taken = field.cross_kernel(Z)  # (B, N), from the field's cached z_i/ℓ
     k_expected = field.cross_kernel(samples_Z.reshape(B * M, -1)).reshape(B, M, -1).mean(1)
-    return field.precision_matvec(weights @ (k_taken - k_expected)) / lam
+    g = weights @ (k_taken - k_expected)
+    return (g if wrt == "weights" else field.precision_matvec(g)) / lam
 
 
 def sample_energy_policy(field: ReinforcementField, states: Array, sampler: LangevinSampler, n_chains: int,
