@@ -126,7 +126,8 @@ def test_state_dict_round_trips_and_keeps_the_kernel_class() -> None:
 
 
 def test_critic_option_builds_the_additive_field_and_refuses_ard_and_bad_names() -> None:
-    critic = FieldCritic(D_S, D_A, FieldConfig(action_kernel="additive", field_solver="exact"), np.random.default_rng(0))
+    additive = FieldConfig(action_kernel="additive", field_solver="exact")
+    critic = FieldCritic(D_S, D_A, additive, np.random.default_rng(0))
     assert isinstance(critic.field, AdditiveActionField)
     assert isinstance(FieldCritic(D_S, D_A, FieldConfig(), np.random.default_rng(0)).field.kernel, ARDRBFKernel)
     with pytest.raises(ValueError, match="ard_every=500.*additive"):
@@ -161,7 +162,8 @@ def test_an_agent_runs_and_checkpoints_on_the_additive_field() -> None:
 def test_the_lengthscale_rules_leave_the_additive_kernels_one_dimensional_action_blocks_alone() -> None:
     from grl_bench.parts.critic import kernel_lengthscales
 
-    add = kernel_lengthscales(FieldConfig(action_kernel="additive", field_solver="exact", lengthscale_rule="sqrt_dim"), 16, 8)
+    add = kernel_lengthscales(FieldConfig(action_kernel="additive", field_solver="exact",
+                                          lengthscale_rule="sqrt_dim"), 16, 8)
     prod = kernel_lengthscales(FieldConfig(lengthscale_rule="sqrt_dim"), 16, 8)
     np.testing.assert_allclose(add[:16], prod[:16])  # the state block widens as under the product kernel
     np.testing.assert_allclose(add[16:], 0.5)

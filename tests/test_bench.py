@@ -329,12 +329,13 @@ def test_memory_horizon_script_reports_a_short_horizon_for_a_small_full_memory(t
     oldest particle is younger than the run; an agent without a particle critic gets dashes."""
     script = Path(__file__).parents[1] / "benchmarks" / "memory_horizon.py"
     common = ["--tasks", "grl_bench/PointMass-d2-v0", "--steps", "400", "--workers", "1"]
+    variant = "small:capacity=5,tau=1.0,tau_rule=fixed,eviction=lru"
     done = subprocess.run([sys.executable, str(script), *common, "--agents", "continuous_rf_sarsa",
-                           "--variant", "small:capacity=5,tau=1.0,tau_rule=fixed,eviction=lru", "--out", str(tmp_path / "h.md")],
+                           "--variant", variant, "--out", str(tmp_path / "h.md")],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     page = (tmp_path / "h.md").read_text()
-    assert "--variant small:capacity=5,tau=1.0,tau_rule=fixed,eviction=lru" in page and "at commit " in page
+    assert f"--variant {variant}" in page and "at commit " in page
     row = next(ln for ln in done.stdout.splitlines() if ln.startswith("| PointMass-d2-v0"))
     assert row in page
     cells = [c.strip() for c in row.strip("|").split("|")]

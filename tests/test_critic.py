@@ -102,7 +102,8 @@ def test_the_reacher_marks_target_minus_fingertip_and_the_agents_use_it() -> Non
 def test_memory_horizon_is_the_age_of_the_oldest_particle() -> None:
     from grl_bench.parts.critic import FieldConfig, FieldCritic
 
-    cfg = FieldConfig(capacity=5, tau=1.0, tau_rule="fixed", eviction="lru", replay_per_step=0)  # τ = 1: every update inserts
+    # τ = 1: every update inserts
+    cfg = FieldConfig(capacity=5, tau=1.0, tau_rule="fixed", eviction="lru", replay_per_step=0)
     critic = FieldCritic(1, 1, cfg, np.random.default_rng(0))
     rng = np.random.default_rng(1)
     horizons = []
