@@ -11,7 +11,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e '.[test,baselines]'
+	$(BIN)/python -m pip install --quiet -e '.[test,baselines,tune]'
 	touch $(STAMP)
 
 install: $(STAMP)

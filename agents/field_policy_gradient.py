@@ -72,7 +72,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from grl_bench.config import param, part
+from grl_bench.config import Range, param, part
 from grl_bench.field import AssociateOrInsert, ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel, Array
 from grl_bench.parts.critic import DATA_RULES, FieldConfig, kernel_lengthscales
@@ -99,7 +99,7 @@ class FieldPolicyGradientConfig(LangevinAgentConfig):
     score assumes samples of π_Ω)."""
     explore: ExploreConfig = part(ExploreConfig, explore_hold_prob=0.0)
     """Held random actions off: they would make the data off-policy for the score function."""
-    pg_lr: float = param(30.0, gt=0)
+    pg_lr: float = param(30.0, gt=0, search=Range(3.0, 300.0, log=True))
     """β, the step of the particle values along the policy gradient (before the trust region)."""
     return_horizon: int = param(20, ge=1)
     """H, decisions summed into a return-to-go (γ^H = 0.012 at the defaults)."""

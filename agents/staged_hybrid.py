@@ -46,7 +46,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from grl_bench.config import param, part
+from grl_bench.config import Range, param, part
 from grl_bench.field.kernel import Array
 from grl_bench.parts.actor import ActorConfig, SampleLedger, actor_gradient
 from grl_bench.parts.discovery import choose_k, discover_actions
@@ -64,9 +64,9 @@ class StagedHybridConfig(LangevinAgentConfig):
     """The stage-3 actor. σ starts at 0.4, just above the floor ``std_min``, because stage 3 exploits.
     D = 128 Fourier features, more than rkhs_actor_critic's 64, because the mean must fit the
     discovered greedy policy by regression. ℓ = 2 in units of φ(s)."""
-    discovery_start: int = param(4, ge=0)
+    discovery_start: int = param(4, ge=0, search=Range(1, 6, integer=True))
     """First episode of stage 2 (discovered actions); episodes before it are stage 1 (Langevin)."""
-    actor_start: int = 8
+    actor_start: int = param(8, search=Range(6, 16, integer=True))
     """First episode of stage 3 (actor-critic); must be >= discovery_start."""
     k_max: int = param(10, ge=1)
     """Most discovered actions (k chosen by grl_bench.parts.discovery.choose_k up to this)."""

@@ -236,6 +236,8 @@ def describe_agent(name: str) -> dict[str, Any]:
         "config": f"{config.__module__}.{config.__qualname__}",
         "parts": parts,
         "hyperparameters": [{"name": h.name, "option": h.option, "type": h.type, "default": h.default,
-                             "constraint": h.rule or None, "doc": h.summary, "docstring": h.doc}
+                             "constraint": h.rule or None,
+                             "search": h.search.text() if h.search is not None else None,
+                             "doc": h.summary, "docstring": h.doc}
                             for h in hyperparameters(config)],
     }

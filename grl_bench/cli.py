@@ -118,18 +118,21 @@ def _cmd_describe(args: argparse.Namespace) -> int:
         print("hyperparameters: none")
         return 0
     print()
-    rows = [["hyperparameter", "-o name", "type", "default", "constraint", "meaning"]]
-    rows += [[h["name"], h["option"], h["type"], repr(h["default"]), h["constraint"] or "—", h["doc"] or "—"]
-             for h in hp]
-    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    rows = [["hyperparameter", "-o name", "type", "default", "constraint", "search space", "meaning"]]
+    rows += [[h["name"], h["option"], h["type"], repr(h["default"]), h["constraint"] or "—", h["search"] or "—",
+              h["doc"] or "—"] for h in hp]
+    widths = [max(len(r[i]) for r in rows) for i in range(6)]
     for r in rows:
-        print("  ".join(c.ljust(w) for c, w in zip(r[:5], widths, strict=True)) + "  " + r[5])
+        print("  ".join(c.ljust(w) for c, w in zip(r[:6], widths, strict=True)) + "  " + r[6])
     from grl_bench.harness.results import option_text
 
     first = hp[0]
     qualified = f" (or -o {first['name']}=...)" if first["name"] != first["option"] else ""
     print(f"\nSet one with -o NAME=VALUE, e.g. grl-bench run ... -o {first['option']}={option_text(first['default'])}"
           f"{qualified}; a rule that ties two fields is checked when the config is built.")
+    searched = sum(h["search"] is not None for h in hp)
+    if searched:
+        print(f"grl-bench tune {info['agent']} samples the {searched} search space(s) above (docs/design.md §12).")
     return 0
 
 

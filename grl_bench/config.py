@@ -43,6 +43,8 @@ from typing import Any, TypeVar
 
 _CHECK = "grl_bench.check"
 """dataclasses.field metadata key of a declared constraint."""
+_SEARCH = "grl_bench.search"
+"""dataclasses.field metadata key of a declared search space (:class:`Range`, :class:`Choice`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,11 +81,102 @@ class Constraint:
         return self.rule(name)
 
 
+Condition = tuple[str, Any]
+"""``(sibling field, value)``: a search dimension that exists only while the sibling (a field of the
+same config) has that value, sampled or default, e.g. ``("tau_rule", "fixed")`` for ``tau``."""
+
+
+def _when_text(when: Condition | None) -> str:
+    return f" if {when[0]}={when[1]!r}" if when is not None else ""
+
+
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """A tuner's search range of a number field: ``low`` to ``high`` (both included), on a log scale
+    when ``log``, whole numbers when ``integer``; only while ``when`` holds (:data:`Condition`)."""
+
+    low: float
+    high: float
+    log: bool = False
+    integer: bool = False
+    when: Condition | None = None
+
+    def __post_init__(self) -> None:
+        if not self.low < self.high:
+            raise ValueError(f"search range {self.low!r}..{self.high!r}: need low < high")
+        if self.log and self.low <= 0:
+            raise ValueError(f"search range {self.low!r}..{self.high!r} on a log scale: need low > 0")
+        if self.integer and not (isinstance(self.low, int) and isinstance(self.high, int)):
+            raise ValueError(f"integer search range {self.low!r}..{self.high!r}: need int bounds")
+
+    @property
+    def values(self) -> tuple[float, float]:
+        """The values a constraint must admit (the ends: every constraint is an interval)."""
+        return (self.low, self.high)
+
+    def text(self) -> str:
+        """As ``describe`` shows it: ``0.3..0.95``, ``log 0.1..2.0``, ``int 2..6``, ``… if tau_rule='fixed'``."""
+        kind = "log " if self.log else ""
+        kind += "int " if self.integer else ""
+        return f"{kind}{self.low!r}..{self.high!r}{_when_text(self.when)}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Choice:
+    """A tuner's choice list of a field (two or more distinct values), only while ``when`` holds."""
+
+    values: tuple[Any, ...]
+    when: Condition | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "values", tuple(self.values))
+        if len(self.values) < 2 or len(set(self.values)) != len(self.values):
+            raise ValueError(f"search choices {self.values!r}: need two or more distinct values")
+
+    def text(self) -> str:
+        """As ``describe`` shows it: ``{1000, 3000}``, ``{'fixed', 'episode'}``."""
+        return "{" + ", ".join(map(repr, self.values)) + "}" + _when_text(self.when)
+
+
+Search = Range | Choice
+"""A declared search space of one field."""
+
+
 def param(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,
-          lt: float | None = None, choices: Collection[Any] | None = None) -> Any:
-    """A config field with ``default`` and its constraint, checked by :meth:`AgentConfig.__post_init__`."""
-    check = Constraint(ge, gt, le, lt, tuple(choices) if choices is not None else None)
-    return dataclasses.field(default=default, metadata={_CHECK: check})
+          lt: float | None = None, choices: Collection[Any] | None = None, search: Search | None = None) -> Any:
+    """A config field with ``default``, its constraint (checked by :meth:`AgentConfig.__post_init__`)
+    and optionally its search space (``search``; checked against the constraint when the class is
+    defined, :meth:`AgentConfig.__init_subclass__`)."""
+    metadata: dict[str, Any] = {}
+    if (ge, gt, le, lt, choices) != (None,) * 5:
+        metadata[_CHECK] = Constraint(ge, gt, le, lt, tuple(choices) if choices is not None else None)
+    if search is not None:
+        if not isinstance(search, Range | Choice):
+            raise TypeError(f"search={search!r} is neither a Range nor a Choice")
+        metadata[_SEARCH] = search
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def _search_problem(name: str, typ: str, search: Search, check: Constraint | None,
+                    fields: Collection[str]) -> str | None:
+    """Why ``search`` cannot be field ``name``'s (of declared type ``typ``) search space, or None."""
+    if isinstance(search, Range):
+        if check is not None and check.choices is not None:
+            return f"a Range on a field with choices ({check.text(name)}); declare a Choice"
+        if typ.startswith("int") and not search.integer:
+            return "an int field needs Range(..., integer=True) or a Choice"
+        if typ.startswith("float") and search.integer:
+            return "an integer Range on a float field"
+        if not typ.startswith(("int", "float")):
+            return f"a Range on a {typ} field; declare a Choice"
+    for v in search.values:
+        if check is not None and not check.holds(v):
+            return f"{v!r} breaks the declared rule {check.rule(name)}"
+    if search.when is not None:
+        sibling = search.when[0]
+        if sibling == name or sibling not in fields:
+            return f"its condition names {sibling!r}, which is not another field of the config"
+    return None
 
 
 P = TypeVar("P", bound="AgentConfig")
@@ -100,6 +193,22 @@ class AgentConfig:
 
     Every bad value is reported the same way: its name, its value and the rule it broke.
     """
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Check the search spaces the class declares (:func:`param`'s ``search``) when it is defined:
+        each lies inside its field's constraint and fits its type; ValueError naming the field."""
+        super().__init_subclass__(**kwargs)
+        annotations: dict[str, Any] = {}
+        for klass in reversed(cls.__mro__):
+            annotations.update(klass.__dict__.get("__annotations__", {}))
+        for name, f in list(cls.__dict__.items()):
+            if not isinstance(f, dataclasses.Field) or _SEARCH not in f.metadata:
+                continue
+            typ = annotations.get(name, "")
+            typ = typ if isinstance(typ, str) else getattr(typ, "__name__", str(typ))
+            problem = _search_problem(name, typ, f.metadata[_SEARCH], f.metadata.get(_CHECK), annotations)
+            if problem:
+                raise ValueError(f"search space {f.metadata[_SEARCH].text()} of {cls.__name__}.{name}: {problem}")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -362,6 +471,16 @@ class Hyperparameter:
     """Rules of ``_check`` that tie this field to another (as the error states them)."""
     doc: str
     """The field's docstring ("" when it has none)."""
+    search: Search | None = None
+    """The declared search space (``param(…, search=…)``), or None."""
+
+    @property
+    def condition(self) -> Condition | None:
+        """The search space's condition with the sibling's qualified name (``("critic.tau_rule", "fixed")``)."""
+        if self.search is None or self.search.when is None:
+            return None
+        head = self.name.rpartition(".")[0]
+        return (f"{head}.{self.search.when[0]}" if head else self.search.when[0], self.search.when[1])
 
     @property
     def rule(self) -> str:
@@ -390,8 +509,14 @@ def hyperparameters(cls: type[AgentConfig]) -> list[Hyperparameter]:
         option = leaf if len(_names(cls).get(leaf, ())) == 1 else q
         out.append(Hyperparameter(name=q, option=option, type=type_name(f), default=defaults[q],
                                   constraint=f.metadata.get(_CHECK), checks=checks,
-                                  doc=field_docs(owner).get(leaf, "")))
+                                  doc=field_docs(owner).get(leaf, ""), search=f.metadata.get(_SEARCH)))
     return out
+
+
+def search_space(cls: type[AgentConfig]) -> list[Hyperparameter]:
+    """The hyperparameters of ``cls`` that declare a search space, in declaration order (what
+    ``grl-bench tune`` samples; a conditional one only while its condition holds)."""
+    return [h for h in hyperparameters(cls) if h.search is not None]
 
 
 def part_fields(cls: type[AgentConfig]) -> dict[str, AgentConfig]:

@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from grl_bench.config import AgentConfig, param
+from grl_bench.config import AgentConfig, Range, param
 from grl_bench.field.kernel import Array
 
 OPTIMIZERS: tuple[str, ...] = ("adam", "sgd")
@@ -349,7 +349,7 @@ def actor_gradient(actor: GaussianActor, phi: Array, u: Array | None, td_error: 
 class ActorConfig(AgentConfig):
     """Hyperparameters of the Gaussian actor and its update (a part of the agent configs that use it)."""
 
-    actor_lr: float = param(0.002, gt=0)
+    actor_lr: float = param(0.002, gt=0, search=Range(3e-4, 1e-2, log=True))
     """β, the actor's step size."""
     optimizer: str = param("adam", choices=OPTIMIZERS)
     """Actor step rule: 'adam' or 'sgd' (the chapter's plain gradient step)."""
@@ -369,7 +369,7 @@ class ActorConfig(AgentConfig):
     """σ_max, the ceiling of the actor's σ."""
     actor_warmup: int = param(0, ge=0)
     """Decisions before the first actor update."""
-    max_mean_step: float = param(0.01, ge=0)
+    max_mean_step: float = param(0.01, ge=0, search=Range(1e-3, 0.1, log=True))
     """ε of the trust region on the mean: one update moves μ(s) at its state by at most ε in any action
     coordinate (GaussianActor.step; 0 = no limit). 0.01: on Pusher-v5 the stage-3 actor of staged_hybrid
     no longer saturates (return −157 → −80 at 30k steps, against −296 without), PointMass-d8 is

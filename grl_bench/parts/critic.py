@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grl_bench.config import AgentConfig, param
+from grl_bench.config import AgentConfig, Choice, Range, param
 from grl_bench.field import (
     EVICTION_RULES,
     AdditiveActionField,
@@ -67,18 +67,18 @@ FIELD_SOLVERS: tuple[str, ...] = ("exact", "iterative")
 class FieldConfig(AgentConfig):
     """Hyperparameters of the particle critic (shared by every field agent)."""
 
-    gamma: float = param(0.95, ge=0.0, lt=1.0)
+    gamma: float = param(0.95, ge=0.0, lt=1.0, search=Range(0.8, 0.995, when=("gamma_rule", "fixed")))
     """Discount per decision under ``gamma_rule='fixed'`` (and until the episode length is known)."""
-    gamma_rule: str = param("fixed", choices=GAMMA_RULES)
+    gamma_rule: str = param("fixed", choices=GAMMA_RULES, search=Choice(GAMMA_RULES))
     """'fixed': γ = ``gamma``; 'episode': γ = 1 − 1/H with the effective horizon H = T/5 decisions for
     episodes of T decisions (the task's control steps per episode over the run's action repeat),
     clipped to [0.9, 0.99]: 0.99 at T = 500 (dm_control at action repeat 2), 0.96 at T = 125
     (the point mass), 0.98 at T = 250 (the reacher) (issue 37; FieldCritic.set_episode_decisions)."""
-    capacity: int = param(1000, ge=1)
+    capacity: int = param(1000, ge=1, search=Choice((1000, 3000)))
     """N_max, particles kept in memory."""
-    noise_variance: float = param(0.5, gt=0)
+    noise_variance: float = param(0.5, gt=0, search=Range(0.1, 2.0, log=True))
     """σ_n² of the GP, in value units (≈0.5 keeps bootstrapping stable)."""
-    signal_variance: float = param(4.0, gt=0)
+    signal_variance: float = param(4.0, gt=0, search=Range(0.5, 16.0, log=True))
     """Initial σ_f² of the kernel (ARD refits it)."""
     prior_mean: float = 0.0
     """m₀ under ``prior_mean_rule='fixed'`` (and before the first rescale under 'data')."""
@@ -114,15 +114,15 @@ class FieldConfig(AgentConfig):
     """s > 0: at every rescale, a MAP fit of the lengthscales and σ_f² on standardised states and
     standardised particle values, with a log-normal prior of width s centred at the 'data' rule's
     lengthscales (field.ard; the product or the baseline kernel); 0 = no fit."""
-    tau: float = param(0.6, gt=0.0, le=1.0)
+    tau: float = param(0.6, gt=0.0, le=1.0, search=Range(0.3, 0.95, when=("tau_rule", "fixed")))
     """Association threshold τ of MemoryUpdate under ``tau_rule='fixed'``."""
-    tau_rule: str = param("fixed", choices=TAU_RULES)
+    tau_rule: str = param("fixed", choices=TAU_RULES, search=Choice(TAU_RULES))
     """'fixed': τ = ``tau``; 'budget': the memory's budget sets the resolution (issue 37; docs/design.md
     §3.2): until the memory is full τ = ``fill_tau`` (only near-duplicates associate, so it fills), then
     τ = the median nearest-particle association of the memory (re-estimated every ``rescale_every``
     decisions on 64 particles), so a point is inserted when it is less covered than the typical particle
     is by its neighbour, and the capacity alone decides how fine the field is."""
-    fill_tau: float = param(0.95, gt=0.0, le=1.0)
+    fill_tau: float = param(0.95, gt=0.0, le=1.0, search=Range(0.8, 0.99, when=("tau_rule", "budget")))
     """τ of ``tau_rule='budget'`` while the memory is not full (and its upper bound after)."""
     field_solver: str = param("exact", choices=FIELD_SOLVERS)
     """How α = (K + σ_n² I)⁻¹(q − m₀) is kept: 'exact', the precision matrix (O(N²) memory and insert);
@@ -132,7 +132,7 @@ class FieldConfig(AgentConfig):
     """B of the iterative field: a particle and its B − 1 most coupled neighbours per step."""
     solver_steps: int = param(2, ge=0)
     """Gauss–Southwell steps of the iterative field per decision (IterativeField.settle)."""
-    eta: float = param(0.5, gt=0.0, le=1.0)
+    eta: float = param(0.5, gt=0.0, le=1.0, search=Range(0.1, 1.0))
     """Step η of associated particles toward the target."""
     novelty: float = param(0.0, ge=0.0, lt=1.0)
     """ν ∈ [0, 1): insert an unassociated point only if its posterior variance ratio exceeds ν,

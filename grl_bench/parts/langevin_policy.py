@@ -37,7 +37,7 @@ import gymnasium
 import numpy as np
 
 from grl_bench.agent import Agent
-from grl_bench.config import AgentConfig, param, part
+from grl_bench.config import AgentConfig, Range, param, part
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinChain, LangevinSampler
 from grl_bench.parts.critic import FieldConfig, FieldCritic
@@ -50,7 +50,7 @@ class LangevinPolicyConfig(AgentConfig):
 
     step_size: float = param(0.01, gt=0)
     """ε, the Langevin gradient step."""
-    temperature: float = param(0.1, gt=0)
+    temperature: float = param(0.1, gt=0, search=Range(0.01, 1.0, log=True))
     """λ of π(θ|s) ∝ exp(Q⁺(s, θ)/λ)."""
     langevin_steps: int = param(10, ge=0)
     """K_sample, Langevin steps per decision."""
