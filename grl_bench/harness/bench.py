@@ -42,6 +42,7 @@ gate (another commit, or uncommitted edits since) cannot pass the gate with old 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -49,7 +50,7 @@ import socket
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -401,8 +402,10 @@ def sweep_wall_time(results_dir: Path) -> tuple[float, list[int]] | None:
     return total, sorted({int(r["workers"]) for r in records})
 
 
-def _execute_local(todo: list[RunConfig], workers: int, finish: Any, out: Path,
-                   checkpoint_every_s: float | None) -> None:
+@contextlib.contextmanager
+def local_pool(workers: int) -> Iterator[Any]:
+    """A process pool of ``workers`` spawned workers with one BLAS/OpenMP thread each (set in the
+    environment before they import numpy): the local executor of ``bench`` and ``tune``."""
     import concurrent.futures as cf
     import multiprocessing as mp
 
@@ -410,6 +413,43 @@ def _execute_local(todo: list[RunConfig], workers: int, finish: Any, out: Path,
     os.environ.update({k: v for k, v in SINGLE_THREAD_ENV.items() if k != "MUJOCO_GL"})
     os.environ.setdefault("MUJOCO_GL", SINGLE_THREAD_ENV["MUJOCO_GL"])
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        yield pool
+
+
+@contextlib.contextmanager
+def ray_session(workers: int, address: str | None, command: str = "bench") -> Iterator[Any]:
+    """The ``ray`` module, joined to the cluster at ``address`` (or a local instance of ``workers``
+    CPUs) with the one-thread environment, shut down after if started here: the Ray executor of
+    ``bench`` and ``tune``. SystemExit with one line when Ray is missing or cannot start."""
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit(f"{command}: --executor ray needs ray (pip install 'grl-bench[ray]')") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        kwargs: dict[str, Any] = {"runtime_env": {"env_vars": SINGLE_THREAD_ENV}, "include_dashboard": False,
+                                  "log_to_driver": False}
+        try:
+            if address:
+                ray.init(address=address, **kwargs)
+            else:
+                ray.init(num_cpus=workers, **kwargs)
+        except (ConnectionError, RuntimeError, TimeoutError, ValueError) as exc:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
+            raise SystemExit(f"{command}: cannot start or join {where}: {first}") from None
+    try:
+        yield ray
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def _execute_local(todo: list[RunConfig], workers: int, finish: Any, out: Path,
+                   checkpoint_every_s: float | None) -> None:
+    import concurrent.futures as cf
+
+    with local_pool(workers) as pool:
         def checkpoint_of(c: RunConfig) -> str | None:
             return None if checkpoint_every_s is None else str(checkpoint_path(result_path(out, c)))
 
@@ -427,27 +467,10 @@ def _execute_local(todo: list[RunConfig], workers: int, finish: Any, out: Path,
 
 
 def _execute_ray(todo: list[RunConfig], workers: int, address: str | None, finish: Any) -> None:
-    try:
-        import ray
-    except ImportError:
-        raise SystemExit("bench: --executor ray needs ray (pip install 'grl-bench[ray]')") from None
-    started_here = not ray.is_initialized()
-    if started_here:
-        kwargs: dict[str, Any] = {"runtime_env": {"env_vars": SINGLE_THREAD_ENV}, "include_dashboard": False,
-                                  "log_to_driver": False}
-        try:
-            if address:
-                ray.init(address=address, **kwargs)
-            else:
-                ray.init(num_cpus=workers, **kwargs)
-        except (ConnectionError, RuntimeError, TimeoutError, ValueError) as exc:
-            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
-            raise SystemExit(f"bench: cannot start or join {where}: {first}") from None
-    remote = ray.remote(num_cpus=1, max_retries=0)(run_one)
-    refs = {remote.remote(dataclasses.asdict(c)): c for c in todo}
-    pending = list(refs)
-    try:
+    with ray_session(workers, address) as ray:
+        remote = ray.remote(num_cpus=1, max_retries=0)(run_one)
+        refs = {remote.remote(dataclasses.asdict(c)): c for c in todo}
+        pending = list(refs)
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
             cfg = refs[ready[0]]
@@ -455,9 +478,6 @@ def _execute_ray(todo: list[RunConfig], workers: int, address: str | None, finis
                 finish(cfg, ray.get(ready[0]), None)
             except Exception as exc:  # noqa: BLE001
                 finish(cfg, None, exc)
-    finally:
-        if started_here:
-            ray.shutdown()
 
 
 # ---------------------------------------------------------------------- regression
