@@ -47,6 +47,7 @@ import dataclasses
 import os
 import time
 from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -198,7 +199,7 @@ def make_pruner(name: str) -> Any:
     """The pruner named by :data:`PRUNERS`."""
     optuna = require_optuna()
     if name == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1)
+        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=2)
     if name == "halving":
         return optuna.pruners.SuccessiveHalvingPruner()
     return optuna.pruners.NopPruner()
@@ -447,7 +448,7 @@ def _tell(study: Any, trial: Any, configs: list[RunConfig], fut: cf.Future[Any],
     S = optuna.trial.TrialState
     try:
         outcome = fut.result()
-    except cf.process.BrokenProcessPool:
+    except BrokenProcessPool:
         raise SystemExit("tune: a worker process died (killed?); rerun the same command to resume") from None
     except Exception as exc:  # noqa: BLE001 — a failing setting is a finished trial, not the end of the study
         trial.set_user_attr("error", f"{type(exc).__name__}: {exc}")

@@ -1,0 +1,298 @@
+"""``grl-bench tune`` (issue 38): search spaces beside the fields, the splits, and a study that resumes.
+
+The studies here are tiny (one task, one seed, a few hundred steps, one evaluation episode), but their
+trials are real runs of the runner; only the test of a failing trial replaces the run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from grl_bench import cli
+from grl_bench.agent import agent_class, agent_names, describe_agent
+from grl_bench.config import AgentConfig, Choice, Range, build, flat_view, param, search_space
+from grl_bench.harness.results import load_result
+from grl_bench.harness.splits import (
+    MAX_TUNING_FRACTION,
+    check_splits,
+    check_tuning_tasks,
+    family_tasks,
+    split_of,
+    split_tasks,
+    tuning_split,
+)
+
+optuna = pytest.importorskip("optuna")
+
+from grl_bench.harness import tuning  # noqa: E402  (after the skip: it needs optuna)
+from grl_bench.harness.tuning import TuneSettings, finished, tune  # noqa: E402
+from grl_bench.harness.tuning_report import best_options, export, importances, load_study  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+AGENT = "continuous_rf_sarsa"
+TASK = "grl_bench/PointMass-d4-v0"
+FIELD_AGENTS = ("continuous_rf_sarsa", "rkhs_actor_critic", "learned_embedding", "action_discovery",
+                "field_policy_gradient", "staged_hybrid")
+"""The five solutions of Ch. 7a and staged_hybrid: the agents the protocol tunes."""
+
+
+def _settings(trials: int, steps: int = 300) -> TuneSettings:
+    return TuneSettings(agent=AGENT, tasks=(TASK,), seeds=1, steps=steps, trials=trials, eval_episodes=1)
+
+
+def _quiet(line: str) -> None:
+    pass
+
+
+# ----------------------------------------------------------------------------- search spaces
+def _corner(cls: type[AgentConfig], end: int) -> dict[str, object]:
+    """Every searched option at one end of its space (conditions met where they can be)."""
+    space = search_space(cls)
+    options = {h.option: (h.search.values[end] if isinstance(h.search, Range) else h.search.values[end])
+               for h in space if h.condition is None}
+    by_name = {h.name: h for h in space}
+    for h in space:
+        if h.condition is not None:
+            sibling = by_name.get(h.condition[0])
+            if sibling is None or options.get(sibling.option) == h.condition[1]:
+                options[h.option] = h.search.values[end]
+    return options
+
+
+@pytest.mark.parametrize("name", agent_names())
+def test_every_agents_search_space_lies_inside_its_constraints_and_builds(name: str) -> None:
+    cls = agent_class(name).Config
+    for h in search_space(cls):
+        for v in h.search.values:
+            assert h.constraint is None or h.constraint.holds(v), f"{name}: {h.name} searches {v!r}: {h.rule}"
+            sibling = {} if h.condition is None else {h.condition[0]: h.condition[1]}
+            build(cls, {**sibling, h.option: v})  # each end, alone, builds
+    for end in (0, -1):
+        build(cls, _corner(cls, end))  # and all ends at once (the rules that tie two fields hold)
+
+
+@pytest.mark.parametrize("name", FIELD_AGENTS)
+def test_every_tuned_agent_searches_the_critic_and_its_own_knobs(name: str) -> None:
+    options = {h.option for h in search_space(agent_class(name).Config)}
+    assert {"tau", "fill_tau", "tau_rule", "noise_variance", "signal_variance", "capacity", "gamma", "gamma_rule",
+            "eta"} <= options, name
+    own = {"rkhs_actor_critic": {"actor_lr", "max_mean_step"}, "staged_hybrid": {"discovery_start", "actor_start",
+           "actor_lr", "temperature"}, "field_policy_gradient": {"pg_lr", "temperature"}}
+    assert own.get(name, set()) <= options, name
+
+
+@pytest.mark.parametrize(("declaration", "message"), [
+    ("x: float = param(0.5, gt=0, search=Range(0.0, 1.0))", "0.0 breaks the declared rule x > 0"),
+    ("x: float = param(0.5, le=1.0, search=Range(0.1, 2.0, log=True))", "2.0 breaks the declared rule x <= 1.0"),
+    ("x: int = param(2, ge=1, search=Range(1, 4))", "an int field needs Range(..., integer=True)"),
+    ("x: float = param(2.0, search=Range(1, 4, integer=True))", "an integer Range on a float field"),
+    ("x: str = param('a', choices=('a', 'b'), search=Choice(('a', 'c')))", "'c' breaks the declared rule"),
+    ("x: str = param('a', choices=('a', 'b'), search=Range(0.0, 1.0))", "declare a Choice"),
+    ("x: float = param(0.5, search=Range(0.1, 0.9, when=('y', 1)))", "names 'y', which is not another field"),
+])
+def test_a_bad_search_declaration_raises_when_the_class_is_defined(declaration: str, message: str) -> None:
+    source = f"@dataclasses.dataclass(frozen=True)\nclass Bad(AgentConfig):\n    {declaration}\n"
+    with pytest.raises(ValueError, match="search space .* of Bad.x: ") as exc:
+        exec(source, {"dataclasses": dataclasses, "AgentConfig": AgentConfig, "param": param, "Range": Range,
+                      "Choice": Choice})
+    assert message in str(exc.value)
+
+
+@pytest.mark.parametrize("bad", [lambda: Range(1.0, 1.0), lambda: Range(0.0, 1.0, log=True),
+                                 lambda: Range(0.5, 2, integer=True), lambda: Choice((1,)), lambda: Choice((1, 1))])
+def test_a_malformed_range_or_choice_is_refused(bad: object) -> None:
+    with pytest.raises(ValueError, match="search"):
+        bad()  # type: ignore[operator]
+
+
+def test_describe_shows_the_search_space(capsys: pytest.CaptureFixture[str]) -> None:
+    rows = {h["name"]: h for h in describe_agent("staged_hybrid")["hyperparameters"]}
+    assert rows["critic.tau"]["search"] == "0.3..0.95 if tau_rule='fixed'"
+    assert rows["critic.capacity"]["search"] == "{1000, 3000}"
+    assert rows["actor.actor_lr"]["search"] == "log 0.0003..0.01"
+    assert rows["critic.n_step"]["search"] is None
+    assert cli.main(["describe", "staged_hybrid"]) == 0
+    out = capsys.readouterr().out
+    assert "search space" in out.splitlines()[next(i for i, x in enumerate(out.splitlines())
+                                                    if x.startswith("hyperparameter"))]
+    line = next(x for x in out.splitlines() if x.startswith("critic.noise_variance "))
+    assert "log 0.1..2.0" in line and "grl-bench tune staged_hybrid samples" in out
+
+
+# ----------------------------------------------------------------------------- splits
+def test_the_splits_keep_their_rules() -> None:
+    check_splits()
+    tuning, test = split_tasks("tuning"), split_tasks("test")
+    everything = {t for fam in tuning_split() for t in family_tasks(fam)}
+    assert set(tuning) | set(test) == everything and not set(tuning) & set(test)
+    assert len(tuning) <= MAX_TUNING_FRACTION * len(everything)
+    assert all(tuning_split()[fam] for fam in ("navigation", "point_mass", "reacher", "external"))
+    assert split_of(TASK) == "tuning" and split_of("grl_bench/PointMass-d2-v0") == "test"
+    specs = [json.loads((ROOT / "grl_bench" / "sweeps" / f"{fam}.json").read_text()) for fam in tuning_split()]
+    standard = {t for spec in specs for t in spec["suites"].get("standard", {}).get("tasks", [])}
+    assert standard <= set(test), "the standard pages are judged on tasks no study saw"
+
+
+def test_tune_refuses_a_test_split_task_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(ValueError, match="in the test split"):
+        check_tuning_tasks(["grl_bench/PointMass-d2-v0"])
+    args = ["tune", AGENT, "--trials", "1", "--steps", "100", "--study-dir", str(tmp_path / "s")]
+    assert cli.main([*args, "--tasks", "grl_bench/PointMass-d2-v0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'grl_bench/PointMass-d2-v0' is in the test split" in err
+    assert all(t in err for t in split_tasks("tuning")), "names the valid tuning tasks"
+    assert cli.main([*args, "--split", "test"]) == 2
+    assert "tune reads only the tuning split" in capsys.readouterr().err
+    assert cli.main(["tune", "sac", "--trials", "1", "--steps", "100", "--study-dir", str(tmp_path / "s")]) == 2
+    assert "declares no search space" in capsys.readouterr().err
+    assert not (tmp_path / "s" / tuning.JOURNAL_FILE).exists(), "refused before a study is made"
+
+
+# ----------------------------------------------------------------------------- the objective and pruning
+def test_the_objective_is_the_iqm_from_four_scores_and_the_mean_below() -> None:
+    assert tuning.aggregate([[0.0, 1.0, 2.0]]) == pytest.approx(1.0)
+    assert tuning.aggregate([[0.0, 10.0], [1.0, 2.0]]) == pytest.approx(1.5), "IQM: the middle two of four"
+
+
+def test_the_reporter_reports_the_running_mean_and_prunes_when_told() -> None:
+    class FakeTrial:
+        def __init__(self) -> None:
+            self.reports: list[tuple[float, int]] = []
+
+        def report(self, value: float, step: int) -> None:
+            self.reports.append((value, step))
+
+        def should_prune(self) -> bool:
+            return len(self.reports) >= 3
+
+    trial = FakeTrial()
+    r = tuning._Reporter(trial)
+    r.evaluation(0, 0.9)  # the untrained agent's evaluation is not reported
+    r.evaluation(100, 0.2)
+    r.finals.append(0.4)
+    r.evaluation(100, 0.6)
+    with pytest.raises(optuna.TrialPruned):
+        r.evaluation(200, 0.8)
+    assert trial.reports == [(0.2, 1), (pytest.approx(0.5), 2), (pytest.approx(0.6), 3)]
+
+
+def test_a_failing_setting_is_a_finished_failed_trial(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from grl_bench.harness import runner
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise FloatingPointError("the field diverged")
+
+    monkeypatch.setattr(runner, "run", broken)
+    study = tune(_settings(trials=2), tmp_path / "s", log=_quiet)
+    assert [t.state.name for t in study.trials] == ["FAIL", "FAIL"] and len(finished(study)) == 2
+    assert study.trials[0].user_attrs["error"] == "FloatingPointError: the field diverged"
+    with pytest.raises(ValueError, match="no complete trial"):
+        best_options(study)
+
+
+def test_importances_say_why_there_are_none_with_too_few_trials() -> None:
+    study = optuna.create_study(direction="maximize")
+    study.enqueue_trial({"x": 0.5})
+    study.optimize(lambda t: t.suggest_float("x", 0, 1), n_trials=1)
+    assert importances(study) == "too few complete trials (1) for parameter importances; need 2"
+
+
+# ----------------------------------------------------------------------------- real studies
+def _wait_for(study_dir: Path, predicate: object, timeout: float = 60.0) -> None:
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        if (study_dir / tuning.STUDY_FILE).is_file():
+            try:
+                if predicate(load_study(study_dir).trials):  # type: ignore[operator]
+                    return
+            except (KeyError, ValueError):  # the study is being created
+                pass
+        time.sleep(0.1)
+    raise TimeoutError(f"the study in {study_dir} did not get there in {timeout} s")
+
+
+def test_a_killed_study_resumes_and_ends_with_exactly_its_planned_trials(tmp_path: Path) -> None:
+    study_dir = tmp_path / "study"
+    # the command is killed (SIGKILL, with its workers) as soon as trial 1 is RUNNING after trial 0 COMPLETE
+    proc = subprocess.Popen([sys.executable, "-m", "grl_bench.cli", "tune", AGENT, "--tasks", TASK, "--trials", "2",
+                             "--steps", "1200", "--seeds", "1", "--eval-episodes", "1", "--study-dir", str(study_dir)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        _wait_for(study_dir, lambda ts: len(ts) == 2 and ts[0].state.name == "COMPLETE" and ts[1].state.name ==
+                  "RUNNING")
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    first = load_study(study_dir).trials[0]
+    first_file = study_dir / first.user_attrs["runs"][0]
+    stamp = first_file.stat().st_mtime_ns
+    cut = load_study(study_dir).trials[1]
+
+    study = tune(TuneSettings(agent=AGENT, tasks=(TASK,), seeds=1, steps=1200, trials=2, eval_episodes=1),
+                 study_dir, log=_quiet)
+    states = [t.state.name for t in study.trials]
+    assert states == ["COMPLETE", "FAIL", "COMPLETE"] and len(finished(study)) == 2, states
+    assert study.trials[1].user_attrs["stale"] and study.trials[2].user_attrs["retry_of"] == 1
+    assert study.trials[2].params == cut.params, "the cut-off trial's parameters are run again"
+    assert first_file.stat().st_mtime_ns == stamp, "the finished trial is neither lost nor run again"
+    assert len(list((study_dir / "runs").glob("*.json"))) == 2
+
+    # the best trial's setting builds, and it is the setting its run used
+    best = best_options(study)
+    best_trial = max((t for t in study.trials if t.state.name == "COMPLETE"), key=lambda t: t.value)
+    cls = agent_class(AGENT).Config
+    config = cls.build(**best)
+    result = load_result(study_dir / best_trial.user_attrs["runs"][0])
+    assert result.agent_config == json.loads(json.dumps(dataclasses.asdict(config)))
+    assert flat_view(config) != flat_view(cls()), "the tuned setting is not the defaults"
+    assert result.provenance.git_commit and result.config.agent_options
+
+    # a second command on the same study with other settings is refused, naming the setting
+    with pytest.raises(ValueError, match="was started with steps=1200, not 600"):
+        tune(TuneSettings(agent=AGENT, tasks=(TASK,), seeds=1, steps=600, trials=3, eval_episodes=1), study_dir,
+             log=_quiet)
+
+    # the page
+    out = tmp_path / "page"
+    names = {p.name for p in export(study_dir, out)}
+    assert {"trials.csv", "best_so_far.csv", "best_so_far.png", "importances.md", "best.md", "summary.json",
+            "journal.log"} <= names
+    rows = (out / "trials.csv").read_text().splitlines()
+    assert len(rows) == 4 and rows[2].split(",")[1:5] == ["FAIL", "", "", "1"]
+    assert "-o " in (out / "best.md").read_text()
+    from grl_bench.harness.splits import tuned_on
+
+    assert tuned_on(AGENT, tmp_path) == [] and tuned_on("page", tmp_path) == [TASK]
+    assert cli.main(["tune-report", str(study_dir), "--best"]) == 0
+
+
+def test_two_workers_on_one_study_run_disjoint_trials(tmp_path: Path) -> None:
+    study = tune(_settings(trials=2), tmp_path / "s", workers=2, log=_quiet)
+    trials = study.trials
+    assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]
+    pids = {t.user_attrs["worker_pid"] for t in trials}
+    assert len(pids) == 2 and os.getpid() not in pids, "each trial ran in a worker process of its own"
+    runs = [set(t.user_attrs["runs"]) for t in trials]
+    assert not runs[0] & runs[1] and trials[0].params != trials[1].params
+    assert all((tmp_path / "s" / r).is_file() for rs in runs for r in rs)
+
+
+def test_one_command_drives_a_study_at_a_time(tmp_path: Path) -> None:
+    (tmp_path / "s").mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        (tmp_path / "s" / tuning.LOCK_FILE).write_text(str(holder.pid))
+        with pytest.raises(ValueError, match=f"is being run by process {holder.pid}"):
+            tune(_settings(trials=1), tmp_path / "s", log=_quiet)
+    finally:
+        holder.kill()
+        holder.wait()
