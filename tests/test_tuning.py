@@ -206,6 +206,18 @@ def test_importances_say_why_there_are_none_with_too_few_trials() -> None:
     assert importances(study) == "too few complete trials (1) for parameter importances; need 2"
 
 
+def test_a_trial_cut_off_before_all_its_parameters_were_drawn_keeps_those_it_had(tmp_path: Path) -> None:
+    study = optuna.create_study(storage=tuning.open_storage(str(tmp_path / "journal.log")), direction="maximize")
+    cut = study.ask()
+    x = cut.suggest_float("x", 0.0, 1.0)  # killed here, before "y"
+    assert tuning.recover_stale(study) == [0]
+    retry = study.ask()
+    assert retry.suggest_float("x", 0.0, 1.0) == x and retry.user_attrs == {"retry_of": 0}
+    retry.suggest_float("y", 0.0, 1.0)  # drawn afresh
+    study.tell(retry, 1.0)
+    assert [t.state.name for t in study.trials] == ["FAIL", "COMPLETE"] and len(finished(study)) == 1
+
+
 # ----------------------------------------------------------------------------- real studies
 def _wait_for(study_dir: Path, predicate: object, timeout: float = 60.0) -> None:
     t0 = time.perf_counter()
@@ -216,19 +228,19 @@ def _wait_for(study_dir: Path, predicate: object, timeout: float = 60.0) -> None
                     return
             except (KeyError, ValueError):  # the study is being created
                 pass
-        time.sleep(0.1)
+        time.sleep(0.2)
     raise TimeoutError(f"the study in {study_dir} did not get there in {timeout} s")
 
 
 def test_a_killed_study_resumes_and_ends_with_exactly_its_planned_trials(tmp_path: Path) -> None:
     study_dir = tmp_path / "study"
-    # the command is killed (SIGKILL, with its workers) as soon as trial 1 is RUNNING after trial 0 COMPLETE
+    # the command is killed (SIGKILL, with its workers) as soon as trial 1 runs after trial 0 COMPLETE
     proc = subprocess.Popen([sys.executable, "-m", "grl_bench.cli", "tune", AGENT, "--tasks", TASK, "--trials", "2",
                              "--steps", "1200", "--seeds", "1", "--eval-episodes", "1", "--study-dir", str(study_dir)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
         _wait_for(study_dir, lambda ts: len(ts) == 2 and ts[0].state.name == "COMPLETE" and ts[1].state.name ==
-                  "RUNNING")
+                  "RUNNING" and "runs" in ts[1].user_attrs)  # mid-trial: its parameters drawn, its run started
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
@@ -296,3 +308,11 @@ def test_one_command_drives_a_study_at_a_time(tmp_path: Path) -> None:
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_the_ray_executor_gives_the_local_executors_trials(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    local = tune(_settings(trials=2), tmp_path / "local", log=_quiet)
+    ray = tune(_settings(trials=2), tmp_path / "ray", workers=2, executor="ray", log=_quiet)
+    assert [(t.params, t.value) for t in ray.trials] == [(t.params, t.value) for t in local.trials]
+    assert len(list((tmp_path / "ray" / "runs").glob("*.json"))) == 2, "the driver wrote the Ray workers' results"

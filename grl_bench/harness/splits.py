@@ -28,8 +28,8 @@ MAX_TUNING_FRACTION = 1 / 3
 SETTINGS_SUITES: tuple[str, ...] = ("standard", "axis", "section7", "full", "smoke")
 """The suites whose run settings (action repeat, evaluation episodes, budget) a tuning task's runs
 take, the first one of its family that lists it."""
-TUNING_PAGES = Path("leaderboards/tuning")
-"""Where ``grl-bench tune-report`` writes an agent's tuning page (``<agent>/``) by convention."""
+TUNING_PAGES = Path(__file__).resolve().parents[2] / "leaderboards" / "tuning"
+"""The checkout's tuning pages, one folder per agent (``grl-bench tune-report … --out leaderboards/tuning/<agent>``)."""
 TUNING_SUMMARY = "summary.json"
 """The file of a tuning page that :func:`tuned_on` reads (written by ``grl-bench tune-report``)."""
 
