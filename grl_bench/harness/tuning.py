@@ -110,7 +110,7 @@ class TuneSettings:
     """The fields a resumed study must share with the command that resumes it."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tasks", tuple(self.tasks))
+        object.__setattr__(self, "tasks", tuple(dict.fromkeys(self.tasks)))
         for name in ("seeds", "steps", "trials"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
