@@ -79,7 +79,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from grl_bench.config import param, part
+from grl_bench.config import Range, param, part
 from grl_bench.field import AssociateOrInsert, ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel, Array
 from grl_bench.parts.critic import DATA_RULES, FieldConfig, kernel_lengthscales
@@ -110,7 +110,7 @@ class FieldPolicyGradientConfig(LangevinAgentConfig):
     """Held random actions off: they would make the data off-policy for the score function."""
     pg_parameters: str = param("weights", choices=SCORE_PARAMETERS)
     """'weights': ascend in α (no product with P); 'values': ascend in the particle values q (module docstring)."""
-    pg_lr: float = param(30.0, gt=0)
+    pg_lr: float = param(30.0, gt=0, search=Range(3.0, 300.0, log=True))
     """β, the step of the parameters along the policy gradient (before the trust region)."""
     return_horizon: int = param(20, ge=1)
     """H, decisions summed into a return-to-go (γ^H = 0.012 at the defaults)."""
