@@ -156,3 +156,74 @@ def test_tiny_run_on_point_mass() -> None:
                         eval_every=800, eval_episodes=1, max_eval_steps=200))
     assert res.env_steps == 1600 and res.particles > 0
     assert all(np.isfinite(c.mean_score) for c in res.curve)
+
+
+def test_the_weights_score_is_the_derivative_of_log_pi_in_alpha() -> None:
+    """∇_α log π = (k(z, Z) − E k(z′, Z))/λ (wrt='weights') against finite differences of the grid's
+    log π through ``add_to_weights``, and ∇_q = P ∇_α."""
+    h = 1e-5
+    fd = np.zeros(FIELD.size)
+    for j in range(FIELD.size):
+        up, down = copy.deepcopy(FIELD), copy.deepcopy(FIELD)
+        up.add_to_weights([j], [h])
+        down.add_to_weights([j], [-h])
+        fd[j] = (log_prob_on_grid(up, [S], THETA, GRID, LAM) - log_prob_on_grid(down, [S], THETA, GRID, LAM)) / (2 * h)
+    np.testing.assert_allclose(FIELD.precision @ fd, EXACT, rtol=1e-6, atol=1e-8)
+    rng = np.random.default_rng(0)
+    samples = augment(np.array([[S]]), rng.uniform(-1, 1, (1, 64, 1)))
+    z = np.array([[S, THETA]])
+    g_alpha = weighted_score_gradient(FIELD, z, samples, np.ones(1), LAM, wrt="weights")
+    g_q = weighted_score_gradient(FIELD, z, samples, np.ones(1), LAM, wrt="values")
+    np.testing.assert_allclose(FIELD.precision @ g_alpha, g_q, rtol=1e-10, atol=1e-12)
+    with pytest.raises(ValueError, match="wrt='logits' is not one of"):
+        weighted_score_gradient(FIELD, z, samples, np.ones(1), LAM, wrt="logits")
+
+
+@pytest.mark.parametrize("solver", ["exact", "iterative"])
+def test_a_step_in_the_weights_moves_the_field_by_its_kernel_terms(solver: str) -> None:
+    """add_to_weights: Q⁺ moves by Σ_J Δα_j k(·, z_j) exactly, α stays the GP solve of the new values
+    (exact) and the iterative field's residual is unchanged."""
+    from grl_bench.field.iterative_field import IterativeField
+
+    kernel = ARDRBFKernel.from_lengthscales([1.0, 0.35], 1.0)
+    cls = ReinforcementField if solver == "exact" else IterativeField
+    f = cls(kernel, state_dim=1, capacity=8, noise_variance=0.1)
+    for s, th, q in [(S, -0.55, 1.0), (S, 0.1, 0.2), (S, 0.6, 0.8), (1.0, 0.0, 0.5), (-0.5, 0.9, -0.3)]:
+        f.insert([s, th], q)
+    if isinstance(f, IterativeField):
+        f.solve()
+    r0 = f.residual.copy() if isinstance(f, IterativeField) else None
+    Zq = np.random.default_rng(2).uniform(-1, 1, (20, 2))
+    before = f.value(Zq)
+    J, d = np.array([1, 3, 1]), np.array([0.4, -0.7, 0.1])  # a repeated index accumulates
+    f.add_to_weights(J, d)
+    expected = before + kernel(Zq, f.memory.Z[[1, 3]]) @ np.array([0.5, -0.7])
+    np.testing.assert_allclose(f.value(Zq), expected, rtol=1e-10, atol=1e-12)
+    if r0 is None:
+        A = kernel(f.memory.Z) + 0.1 * np.eye(f.size)
+        np.testing.assert_allclose(f.alpha, np.linalg.solve(A, f.memory.q - f.prior_mean), rtol=1e-9, atol=1e-10)
+    else:
+        np.testing.assert_allclose(f.residual, r0, atol=1e-12)
+
+
+def test_the_weights_step_runs_on_the_iterative_field_and_keeps_it_solved() -> None:
+    """field_policy_gradient at the defaults (iterative field, pg_parameters='weights'): after a short
+    run the stored residual equals the dense one, and the memory has grown."""
+    env = make_env("grl_bench/PointMass-d2-v0")
+    agent = FieldPolicyGradient(env, FieldPolicyGradientConfig.build(capacity=60, update_every=10), seed=0)
+    assert agent.config.pg_parameters == "weights" and agent.config.critic.field_solver == "iterative"
+    obs, _ = env.reset(seed=0)
+    a = agent.act(obs)
+    for _ in range(300):
+        obs2, r, term, trunc, _ = env.step(a)
+        a2 = agent.act(obs2)
+        agent.update(obs, a, float(r), obs2, a2, term, term or trunc)
+        obs, a = obs2, a2
+        if term or trunc:
+            agent.end_episode()
+            obs, _ = env.reset()
+            a = agent.act(obs)
+    f = agent.field
+    assert f.size == 60 and agent.pg_updates > 5
+    dense = f.memory.q - f.prior_mean - (f.kernel(f.memory.Z) + f.noise_variance * np.eye(f.size)) @ f.alpha
+    np.testing.assert_allclose(f.residual, dense, atol=1e-8)

@@ -34,7 +34,7 @@ def assert_fresh(f: MultiOutputField, tol: float = 1e-9) -> None:
     np.testing.assert_allclose(f.coefficients, np.linalg.solve(K, f.values - PRIOR), atol=tol, rtol=0)
 
 
-@pytest.mark.parametrize("eviction", ["lru", "loo"])
+@pytest.mark.parametrize("eviction", ["lru", "loo", "redundant"])
 def test_incremental_coefficients_equal_a_fresh_solve(eviction: str) -> None:
     rng = np.random.default_rng(0)
     f = make_mo(eviction=eviction)
@@ -203,3 +203,15 @@ def test_bad_config_is_named() -> None:
         RFDynaConfig.build(model_tau=0.0)
 
 
+
+
+def test_redundant_evicts_a_particle_of_small_coefficients_that_its_neighbours_cover() -> None:
+    """'redundant' on a multi-output field: of two particles, the duplicate of another goes first."""
+    f = make_mo(capacity=4, eviction="redundant")
+    rng = np.random.default_rng(0)
+    pts = [rng.uniform(-1, 1, f.kernel.dim) for _ in range(3)]
+    for z in pts:
+        f.insert(z, rng.normal(size=M))
+    twin = pts[0] + 1e-3
+    f.insert(twin, f.predict(twin)[0])  # a near copy that the field already predicts: tiny ‖A_j‖
+    assert f.eviction_index() == 3

@@ -170,3 +170,12 @@ def test_ard_on_q_values_refits_the_shared_kernel_consistently() -> None:
     Z = critic.psi.points
     K = critic.psi.kernel(Z) + critic.psi.noise_variance * np.eye(len(Z))
     np.testing.assert_allclose(critic.psi.coefficients, np.linalg.solve(K, critic.psi.values), atol=1e-8)
+
+
+def test_psi_stays_exact_and_refuses_the_iterative_solver_and_the_projection() -> None:
+    """ψ is one multi-output field: the critic's field_solver must be 'exact', its eviction not 'project'."""
+    assert SuccessorFieldConfig.build().critic.field_solver == "exact"
+    with pytest.raises(ValueError, match="critic.field_solver='iterative'.*need field_solver == 'exact'"):
+        SuccessorFieldConfig.build(field_solver="iterative")
+    with pytest.raises(ValueError, match="critic.eviction='project'"):
+        SuccessorFieldConfig.build(eviction="project")
