@@ -135,6 +135,8 @@ class FieldPolicyGradientConfig(LangevinAgentConfig):
         lv = self.langevin
         self._require(1 <= self.score_keep <= lv.langevin_steps + 1, "score_keep",
                       "1 <= score_keep <= langevin_steps + 1")
+        self._require(self.critic.novelty_reward == 0, "critic.novelty_reward",
+                      "novelty_reward == 0 (no TD here: the field is trained by REINFORCE)")
         # the score function assumes the actions were drawn from π_Ω ∝ exp(Q⁺/λ) itself
         self._require(lv.ucb_bonus == 0, "langevin.ucb_bonus", "ucb_bonus == 0 (actions must be samples of pi_Omega)")
         self._require(lv.temperature_spread == 0, "langevin.temperature_spread",

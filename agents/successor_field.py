@@ -107,6 +107,8 @@ class SuccessorFieldConfig(LangevinAgentConfig):
         super()._check()
         self._require(self.critic.field_solver == "exact", "critic.field_solver",
                       "field_solver == 'exact' (psi is a multi-output field, kept exactly)")
+        self._require(self.critic.novelty_reward == 0, "critic.novelty_reward",
+                      "novelty_reward == 0 (psi's TD is not FieldCritic's)")
         self._require(self.critic.eviction != "project", "critic.eviction",
                       "eviction in ('lru', 'loo', 'redundant') (psi's multi-output field has no projection)")
 

@@ -36,7 +36,7 @@ DEMO: dict[str, Any] = {
         "baseline_weight": 1.0, "gradient_scale": 1.0, "train_gradient": True,
         # issue 37's options, at the values that leave the demo as it was measured
         "tau_rule": "fixed", "fill_tau": 0.95, "field_solver": "exact", "solver_block": 32, "solver_steps": 2,
-        "gamma_rule": "fixed", "pg_parameters": "values",
+        "gamma_rule": "fixed", "pg_parameters": "values", "novelty_reward": 0.0,
     },
 }
 """The default main job (``grl-bench demo``, ``make demo``): the direct field policy gradient

@@ -114,3 +114,25 @@ def test_memory_horizon_is_the_age_of_the_oldest_particle() -> None:
     # a FIFO of 5 (LRU with no associations): once full the memory spans the last 5 decisions
     assert horizons[:5] == [1.0, 2.0, 3.0, 4.0, 5.0] and set(horizons[5:]) == {5.0}
     assert critic.field.size == 5
+
+
+def test_the_novelty_reward_is_beta_far_from_the_memory_and_zero_on_a_particle() -> None:
+    """critic.novelty_reward=β: the decision's reward gains β(1 − max association); a point the memory
+    holds gains nothing, an empty memory gives β; agents without FieldCritic's TD refuse it."""
+    from grl_bench.agents.field_policy_gradient import FieldPolicyGradientConfig
+    from grl_bench.agents.successor_field import SuccessorFieldConfig
+    from grl_bench.parts.critic import FieldConfig, FieldCritic
+
+    cfg = FieldConfig(novelty_reward=0.5, tau=1.0, tau_rule="fixed", replay_per_step=0, clip_targets=False)
+    critic = FieldCritic(1, 1, cfg, np.random.default_rng(0))
+    z = np.array([0.2, -0.3])
+    assert critic.novelty_reward(z) == 0.5
+    critic.update(z[:1], z[1:], 0.0, z[:1], z[1:], True, True)  # terminal: the target is the reward alone
+    assert critic.field.memory.q[0] == pytest.approx(0.5)  # inserted with r + β
+    assert critic.novelty_reward(z) == pytest.approx(0.0, abs=1e-12)
+    far = np.array([5.0, 0.9])
+    assert 0.49 < critic.novelty_reward(far) <= 0.5
+    assert FieldCritic(1, 1, FieldConfig(), np.random.default_rng(0)).novelty_reward(far) == 0.0
+    for cls in (SuccessorFieldConfig, FieldPolicyGradientConfig):
+        with pytest.raises(ValueError, match="critic.novelty_reward=0.5"):
+            cls.build(novelty_reward=0.5)

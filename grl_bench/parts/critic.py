@@ -138,6 +138,10 @@ class FieldConfig(AgentConfig):
     novelty: float = param(0.0, ge=0.0, lt=1.0)
     """ν ∈ [0, 1): insert an unassociated point only if its posterior variance ratio exceeds ν,
     else project the update onto the particles (grl_bench.field.AssociateOrInsert; 0 = off)."""
+    novelty_reward: float = param(0.0, ge=0)
+    """β ≥ 0 of the count-based novelty reward over the particles: every decision's reward gains
+    β (1 − max_i k(z, z_i)/σ_f²), 0 at a point the memory already holds and β far from it, so that TD
+    carries optimism toward what the memory has not seen (issue 37, directed exploration; 0 = off)."""
     eviction: str = param("redundant", choices=EVICTION_RULES)
     """Eviction rule at capacity: 'lru', 'loo', 'redundant' or 'project' (grl_bench.field.memory: what each
     forgets, measured)."""
@@ -461,9 +465,10 @@ class FieldCritic:
         """One SARSA decision update, then replay and the ARD schedule."""
         if not np.isfinite(r):
             raise ValueError(f"reward must be finite, got {r}")
+        z = np.concatenate([phi_s, theta])
+        r += self.novelty_reward(z)
         self.r_min, self.r_max = min(self.r_min, r), max(self.r_max, r)
         self.observe_state(phi_s)
-        z = np.concatenate([phi_s, theta])
         y = self.td_target(r, phi_s2, theta2, terminated)
         delta, _ = self.reinforce(z, y)
         cfg = self.config
@@ -480,6 +485,14 @@ class FieldCritic:
         if cfg.ard_every and self.updates % cfg.ard_every == 0:
             self.fit_hyperparameters()
         return {"td_error": delta, "particles": float(self.field.size), "memory_horizon": float(self.memory_horizon)}
+
+    def novelty_reward(self, z: Array) -> float:
+        """β (1 − max_i k(z, z_i)/σ_f²) of ``novelty_reward`` (β with an empty memory; 0 when off)."""
+        beta = self.config.novelty_reward
+        if beta == 0.0:
+            return 0.0
+        f = self.field
+        return beta * (1.0 - float(f.association(z).max())) if f.size else beta
 
     # ------------------------------------------------------------ the scale from the data
     def observe_state(self, phi_s: Array) -> bool:
