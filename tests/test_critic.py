@@ -121,6 +121,7 @@ def test_the_novelty_reward_is_beta_far_from_the_memory_and_zero_on_a_particle()
     holds gains nothing, an empty memory gives β; agents without FieldCritic's TD refuse it."""
     from grl_bench.agents.field_policy_gradient import FieldPolicyGradientConfig
     from grl_bench.agents.successor_field import SuccessorFieldConfig
+
     from grl_bench.parts.critic import FieldConfig, FieldCritic
 
     cfg = FieldConfig(novelty_reward=0.5, tau=1.0, tau_rule="fixed", replay_per_step=0, clip_targets=False)
