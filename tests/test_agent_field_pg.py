@@ -12,7 +12,7 @@ import copy
 
 import numpy as np
 import pytest
-from agent_loop import check_save_load_continues_exactly
+from agent_loop import check_save_load_continues_exactly, drive
 from grl_bench.agents.field_policy_gradient import FieldPolicyGradient, FieldPolicyGradientConfig
 
 from grl_bench.envs import make_env
@@ -64,14 +64,20 @@ def test_q_sensitivity_is_the_derivative_of_the_field_in_q() -> None:
         np.testing.assert_allclose(J[:, j], (up.value(Z) - down.value(Z)) / (2 * h), rtol=1e-6, atol=1e-9)
 
 
-def test_exact_grid_score_matches_finite_differences_of_log_pi() -> None:
-    h = 1e-5
+def fd_log_pi(change: str, h: float = 1e-5) -> np.ndarray:
+    """Central differences of the grid's log π(θ|s) in each particle's value (``change='add_to_values'``)
+    or weight (``'add_to_weights'``)."""
     fd = np.zeros(FIELD.size)
     for j in range(FIELD.size):
         up, down = copy.deepcopy(FIELD), copy.deepcopy(FIELD)
-        up.add_to_values([j], [h])
-        down.add_to_values([j], [-h])
+        getattr(up, change)([j], [h])
+        getattr(down, change)([j], [-h])
         fd[j] = (log_prob_on_grid(up, [S], THETA, GRID, LAM) - log_prob_on_grid(down, [S], THETA, GRID, LAM)) / (2 * h)
+    return fd
+
+
+def test_exact_grid_score_matches_finite_differences_of_log_pi() -> None:
+    fd = fd_log_pi("add_to_values")
     np.testing.assert_allclose(EXACT, fd, rtol=1e-6, atol=1e-8)
     assert np.abs(EXACT).max() > 1.0  # a non-trivial gradient
 
@@ -161,13 +167,7 @@ def test_tiny_run_on_point_mass() -> None:
 def test_the_weights_score_is_the_derivative_of_log_pi_in_alpha() -> None:
     """∇_α log π = (k(z, Z) − E k(z′, Z))/λ (wrt='weights') against finite differences of the grid's
     log π through ``add_to_weights``, and ∇_q = P ∇_α."""
-    h = 1e-5
-    fd = np.zeros(FIELD.size)
-    for j in range(FIELD.size):
-        up, down = copy.deepcopy(FIELD), copy.deepcopy(FIELD)
-        up.add_to_weights([j], [h])
-        down.add_to_weights([j], [-h])
-        fd[j] = (log_prob_on_grid(up, [S], THETA, GRID, LAM) - log_prob_on_grid(down, [S], THETA, GRID, LAM)) / (2 * h)
+    fd = fd_log_pi("add_to_weights")
     np.testing.assert_allclose(FIELD.precision @ fd, EXACT, rtol=1e-6, atol=1e-8)
     rng = np.random.default_rng(0)
     samples = augment(np.array([[S]]), rng.uniform(-1, 1, (1, 64, 1)))
@@ -212,17 +212,7 @@ def test_the_weights_step_runs_on_the_iterative_field_and_keeps_it_solved() -> N
     env = make_env("grl_bench/PointMass-d2-v0")
     agent = FieldPolicyGradient(env, FieldPolicyGradientConfig.build(capacity=60, update_every=10), seed=0)
     assert agent.config.pg_parameters == "weights" and agent.config.critic.field_solver == "iterative"
-    obs, _ = env.reset(seed=0)
-    a = agent.act(obs)
-    for _ in range(300):
-        obs2, r, term, trunc, _ = env.step(a)
-        a2 = agent.act(obs2)
-        agent.update(obs, a, float(r), obs2, a2, term, term or trunc)
-        obs, a = obs2, a2
-        if term or trunc:
-            agent.end_episode()
-            obs, _ = env.reset()
-            a = agent.act(obs)
+    drive(agent, env, 300)
     f = agent.field
     assert f.size == 60 and agent.pg_updates > 5
     dense = f.memory.q - f.prior_mean - (f.kernel(f.memory.Z) + f.noise_variance * np.eye(f.size)) @ f.alpha

@@ -422,12 +422,8 @@ class FieldCritic:
         if self.config.gamma_rule == "episode":
             self.gamma = episode_discount(decisions)
 
-    def budget_tau(self) -> float:
-        """τ of ``tau_rule='budget'`` now (:func:`budget_tau` of this critic's field)."""
-        return budget_tau(self.field, self.config.fill_tau, self.rng)
-
     def association_threshold(self, clock: int) -> float:
-        """τ of the memory update now: ``tau``, or under ``tau_rule='budget'`` :meth:`budget_tau`,
+        """τ of the memory update now: ``tau``, or under ``tau_rule='budget'`` :func:`budget_tau`,
         re-estimated at every call until the memory is full and then once per ``rescale_every``
         ticks of ``clock`` (the caller's count of its updates)."""
         tau, self.resolution_due = resolution(self.field, self.config, self.memory_update.tau, self.resolution_due,
