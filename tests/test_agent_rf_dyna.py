@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from field_changes import random_changes
 from grl_bench.agents.rf_dyna import RFDyna, RFDynaConfig
 
 import grl_bench
@@ -38,17 +39,7 @@ def assert_fresh(f: MultiOutputField, tol: float = 1e-9) -> None:
 def test_incremental_coefficients_equal_a_fresh_solve(eviction: str) -> None:
     rng = np.random.default_rng(0)
     f = make_mo(eviction=eviction)
-    evictions = 0
-    for _ in range(400):
-        r = rng.random()
-        if f.size < 2 or r < 0.5:
-            evictions += f.size == f.capacity
-            f.insert(rng.uniform(-1, 1, D_S + D_A), rng.normal(size=M))
-        elif r < 0.6:
-            f.remove(int(rng.integers(f.size)))
-        else:
-            f.add_to_values(rng.integers(0, f.size, 3), rng.normal(size=(3, M)))
-        assert f.size <= f.capacity
+    evictions = random_changes(f, rng, 400, D_S + D_A, M)
     assert evictions > 20
     assert_fresh(f)
 

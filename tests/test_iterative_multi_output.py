@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import field_changes
 import numpy as np
 import pytest
 
@@ -29,20 +30,7 @@ def gram(f: MultiOutputField) -> np.ndarray:
 
 
 def random_changes(f: IterativeMultiOutputField, rng: np.random.Generator, n: int, settle: bool) -> int:
-    """Inserts (evicting when full), removals and value changes; returns the evictions made."""
-    evictions = 0
-    for _ in range(n):
-        r = rng.random()
-        if f.size < 2 or r < 0.5:
-            evictions += f.size == f.capacity
-            f.insert(rng.uniform(-1, 1, D_S + D_A), rng.normal(size=M))
-        elif r < 0.6:
-            f.remove(int(rng.integers(f.size)))
-        else:
-            f.add_to_values(rng.integers(0, f.size, 3), rng.normal(size=(3, M)))
-        if settle:
-            f.settle()
-    return evictions
+    return field_changes.random_changes(f, rng, n, D_S + D_A, M, settle)
 
 
 @pytest.mark.parametrize("eviction", ["lru", "redundant"])
