@@ -34,6 +34,20 @@ def sq_dist_rows(A: Array, B: Array) -> Array:
     return np.maximum((A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * (A @ B.T), 0.0)
 
 
+def scaled_rbf(A: Array, sq_a: Array, B: Array, sq_b: Array) -> Array:
+    """exp(−½ ‖a − b‖²) for every row a of A against every row b of B, shape (len(A), len(B)), for
+    rows already divided by the lengthscales, given their squared norms ``sq_a``, ``sq_b``: one
+    matrix product, then in place in its buffer (no (n, m, d) difference array)."""
+    K = A @ B.T
+    K *= -2.0
+    K += sq_a[:, None]
+    K += sq_b
+    np.maximum(K, 0.0, out=K)
+    K *= -0.5
+    np.exp(K, out=K)
+    return K
+
+
 def rbf_weighted_gradient(W: Array, X: Array, Y: Array, inv_l2: Array) -> tuple[Array, Array]:
     """(W 1, Σ_j W_nj ∂k(x_n, y_j)/∂x_n) for an RBF block with W = K∘V, X and Y the rows' and the
     points' coordinates of the differentiated dims, ``inv_l2`` = 1/ℓ² of those dims.

@@ -17,7 +17,9 @@ every ``refresh_every`` structural changes, to wash out round-off — never per 
 
 The particles and the eviction rules are :mod:`grl_bench.field.memory`; the rule that reinforces
 the field with a new particle (MemoryUpdate) is :mod:`grl_bench.field.memory_update`; the fields on
-the other kernels are :mod:`grl_bench.field.additive_field` and :mod:`grl_bench.field.state_baseline_field`.
+the other kernels are :mod:`grl_bench.field.additive_field` and :mod:`grl_bench.field.state_baseline_field`;
+the projection of a particle onto its neighbours (eviction 'project', 'redundant') is
+:mod:`grl_bench.field.projection`.
 """
 
 from __future__ import annotations
@@ -27,8 +29,9 @@ from typing import Any
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from grl_bench.field.kernel import ARDRBFKernel, Array, rbf_weighted_gradient
+from grl_bench.field.kernel import ARDRBFKernel, Array, rbf_weighted_gradient, scaled_rbf
 from grl_bench.field.memory import EVICTION_RULES, EvictionName, ParticleMemory
+from grl_bench.field.projection import neighbour_projections, smallest_bound
 
 
 def default_refresh_every(capacity: int) -> int:
@@ -60,11 +63,6 @@ class ReinforcementField:
         refresh_every: rebuild P from a Cholesky factor after this many inserts/removals (None:
             :func:`default_refresh_every` of the capacity).
     """
-
-    PROJECTION_NEIGHBOURS = 8
-    """|S|, the particles a removed particle's term is projected onto (:meth:`projection`)."""
-    EVICTION_CANDIDATES = 8
-    """Particles whose projection bound ``eviction='project'`` compares (:meth:`_projection_candidate`)."""
 
     def __init__(
         self,
@@ -156,14 +154,7 @@ class ReinforcementField:
         ``dims``, over those dims of z instead (their ‖z_i/ℓ‖² formed here, not cached)."""
         n = self.size
         P = self._scaled[:n, self._rbf_dims if dims is None else dims]
-        K = A @ P.T
-        K *= -2.0
-        K += (A * A).sum(1)[:, None]
-        K += self._sqnorm[:n] if dims is None else (P * P).sum(1)
-        np.maximum(K, 0.0, out=K)
-        K *= -0.5
-        np.exp(K, out=K)
-        return K
+        return scaled_rbf(A, (A * A).sum(1), P, self._sqnorm[:n] if dims is None else (P * P).sum(1))
 
     def value(self, Z: Array) -> Array:
         """Q⁺(z) for every row of Z, shape (n,)."""
@@ -308,13 +299,7 @@ class ReinforcementField:
         S, sq = self._scaled[:n, self._rbf_dims], self._sqnorm[:n]
         for a in range(0, n, rows):
             b = min(a + rows, n)
-            K = S[a:b] @ S[a:].T  # rows a..b against columns a..n, as _particle_rbf
-            K *= -2.0
-            K += sq[a:b, None]
-            K += sq[None, a:]
-            np.maximum(K, 0.0, out=K)
-            K *= -0.5
-            np.exp(K, out=K)
+            K = scaled_rbf(S[a:b], sq[a:b], S[a:], sq[a:])  # rows a..b against columns a..n
             K *= self._sf2
             out[a:b] += K @ x[a:]
             out[b:] += K[:, b - a:].T @ x[a:b]  # the block below the diagonal, by symmetry
@@ -362,44 +347,15 @@ class ReinforcementField:
 
     # ------------------------------------------------------------------ forgetting nothing
     def projection(self, j: int, row: Array | None = None) -> tuple[Array, Array, float]:
-        """(S, Δα_S, bound): the term α_j k(·, z_j) re-expressed on the nearest particles S of j.
-
-        The KL-optimal deletion of the sparse online GP (Csató & Opper 2002, eq. 3.19) projects the
-        removed basis function onto the remaining ones, k(·, z_j) ≈ Σ_{i∈S} e_i k(·, z_i) with
-        e = K_SS⁻¹ k_S(z_j); here S is the ``PROJECTION_NEIGHBOURS`` particles of largest k(z_j, z_i)
-        (the ones that carry almost all of the projection), and Δα_S = α_j e. The field then moves by
-        Δf = α_j (k(·, z_j) − Σ_S e_i k(·, z_i)), whose RKHS norm is |α_j| ρ with
-        ρ² = k(z_j, z_j) − 2 eᵀk_S + eᵀK_SS e, so for every z (Cauchy–Schwarz in the RKHS)
-
-            |Q⁺_after(z) − Q⁺_before(z)| ≤ |α_j| ρ σ_f,      σ_f² = sup_z k(z, z),
-
-        the returned ``bound`` — it holds for the e actually used (jittered solve included).
-        ``row`` is k(z_j, Z) if the caller has it.
+        """(S, Δα_S, bound): the term α_j k(·, z_j) re-expressed on the nearest particles S of j
+        (:mod:`grl_bench.field.projection`), Δα_S = α_j e, and the bound |α_j| ρ σ_f on how far that
+        moves the field anywhere (it holds for the e actually used, jittered solve included). ``row``
+        is k(z_j, Z) if the caller has it.
         """
         row = self.cross_kernel(self.memory.points[j])[0] if row is None else row
-        S, e, spread = self.projections(np.array([j]), np.atleast_2d(row))
+        S, e, spread = neighbour_projections(self.kernel, self.memory.points[:self.size], np.array([j]),
+                                             np.atleast_2d(row))
         return S[0], self._alpha[j] * e[0], float(abs(self._alpha[j]) * spread[0])
-
-    def projections(self, J: Array, rows: Array) -> tuple[Array, Array, Array]:
-        """The projection of every k(·, z_j), j ∈ J, onto its nearest particles, at once (rows =
-        k(z_J, Z)): S (|J|, m), the coefficients e (|J|, m) and ρ_j σ_f (|J|,), the RKHS-norm bound
-        of the projection per unit weight (:meth:`projection` multiplies by |α_j|; a multi-output
-        field by ‖A_j‖); one batched m × m solve."""
-        n = self.size
-        J = np.asarray(J, dtype=np.int64)
-        kjj = self.kernel.diag(self.memory.points[J])
-        m = min(self.PROJECTION_NEIGHBOURS, n - 1)
-        if m <= 0:
-            return np.zeros((J.size, 0), dtype=np.int64), np.zeros((J.size, 0)), kjj
-        k = np.array(rows, dtype=np.float64)
-        k[np.arange(J.size), J] = -np.inf
-        S = np.argpartition(-k, m - 1, axis=1)[:, :m]
-        kS = np.take_along_axis(k, S, axis=1)  # (|J|, m)
-        KSS = np.stack([self.kernel(self.memory.points[s]) for s in S])  # (|J|, m, m)
-        jitter = 1e-8 * kjj * m
-        e = np.linalg.solve(KSS + jitter[:, None, None] * np.eye(m), kS[:, :, None])[:, :, 0]
-        rho2 = np.maximum(kjj - 2.0 * (e * kS).sum(1) + np.einsum("jm,jmk,jk->j", e, KSS, e), 0.0)
-        return S, e, np.sqrt(rho2 * kjj)
 
     def project_out(self, j: int) -> float:
         """Remove particle j, its term of the field re-expressed on its neighbours (:meth:`projection`).
@@ -435,15 +391,9 @@ class ReinforcementField:
         self._alpha[:last] += self.precision_matvec(dq)
 
     def _projection_candidate(self) -> int:
-        """The particle whose projection bound is smallest among the ``EVICTION_CANDIDATES`` of
-        smallest |α_j| (a particle the rest predicts well has a small α_j — the weight is the
-        leave-one-out residual times P_jj — and |α_j| σ_f² bounds its removal's effect without any
-        projection, so the candidates are the cheap ones to drop)."""
-        n = self.size
-        c = min(self.EVICTION_CANDIDATES, n)
-        cands = np.argpartition(np.abs(self._alpha[:n]), c - 1)[:c] if c < n else np.arange(n)
-        _, _, spread = self.projections(cands, self.cross_kernel(self.memory.points[cands]))
-        return int(cands[int(np.argmin(np.abs(self._alpha[cands]) * spread))])
+        """The particle of smallest projection bound among those of smallest |α_j| (eviction
+        'project' and 'redundant'; :func:`grl_bench.field.projection.smallest_bound`)."""
+        return smallest_bound(self, np.abs(self._alpha[:self.size]))
 
     def set_kernel(self, kernel: ARDRBFKernel, noise_variance: float | None = None) -> None:
         """Replace the hyperparameters (after ARD) and refactor once."""

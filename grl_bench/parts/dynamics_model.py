@@ -47,6 +47,7 @@ from grl_bench.field.kernel import ARDRBFKernel, Array, rbf_weighted_gradient
 from grl_bench.field.langevin import ValueAndGrad
 from grl_bench.field.maximise import product_kernel_value_and_grad
 from grl_bench.field.memory import STRUCTURE_EVICTION_RULES
+from grl_bench.field.projection import smallest_bound
 from grl_bench.field.reinforcement_field import default_refresh_every
 
 NEVER = 2**62
@@ -248,13 +249,7 @@ class MultiOutputField:
         size = np.linalg.norm(self._A[:n], axis=1)
         if self.eviction == "loo":
             return int(np.argmin(size / self.structure.precision_diagonal()))
-        # 'redundant': the scalar field's rule with ‖A_j‖ for |α_j| — among the particles of smallest
-        # ‖A_j‖, the one whose term the nearest particles re-express best (ReinforcementField.projections)
-        s = self.structure
-        c = min(s.EVICTION_CANDIDATES, n)
-        cands = np.argpartition(size, c - 1)[:c] if c < n else np.arange(n)
-        _, _, spread = s.projections(cands, s.cross_kernel(s.memory.points[cands]))
-        return int(cands[int(np.argmin(size[cands] * spread))])
+        return smallest_bound(self.structure, size)  # 'redundant': the scalar field's rule, ‖A_j‖ for |α_j|
 
     def memory_update(self, z: Array, target: Array, tau: float, eta: float,
                       delta: Array | None = None, association: Array | None = None) -> UpdateReport:
