@@ -52,7 +52,7 @@ Rules the chapter leaves open, chosen here:
   n = 8: 0.26/0.65/0.19/0.90 — n ≥ 4 propagates the reward faster than the bias costs — and
   on Navigation-Polar at 3000 decisions (seed 0) only n = 8 of the three reached the flag
   (SPL 0.24). Episode boundaries and terminals stop the
-  sum (grl_bench.parts.critic.TransitionReplay's rule). The critic's own SARSA replay is switched off.
+  sum (grl_bench.parts.replay.TransitionReplay's rule). The critic's own SARSA replay is switched off.
 * **Greedy evaluation** (``greedy_by_max=True``) acts with θ* = argmax_θ Q⁺(s, θ) by the same
   maximiser — the greedy policy Q-learning learns the value of; ``False`` uses the Langevin
   policy's greedy mode (low-temperature chains, best point).
@@ -77,8 +77,9 @@ from grl_bench.config import param
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinSampler
 from grl_bench.field.maximise import best_per_problem, field_value_and_grad, maximise_field_batch
-from grl_bench.parts.critic import FieldCritic, TransitionReplay
+from grl_bench.parts.critic import FieldCritic
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
+from grl_bench.parts.replay import TransitionReplay
 
 MAX_METHODS = ("ascent", "langevin")
 

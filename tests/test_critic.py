@@ -7,7 +7,7 @@ import pytest
 
 from grl_bench.field import ReinforcementField
 from grl_bench.field.kernel import ARDRBFKernel
-from grl_bench.parts.critic import TransitionReplay
+from grl_bench.parts.replay import TransitionReplay
 
 
 def loop_targets(rep: TransitionReplay, idx: np.ndarray, field: ReinforcementField, gamma: float,

@@ -13,9 +13,10 @@ chapter-literal preset turns the optional ones off):
 * **Target clipping** to [r_min/(1−γ), r_max/(1−γ)], with r_min/r_max the decision
   rewards seen so far: the GP mean is not an averaging operator and unclipped
   bootstrapping diverged in the prototype (docs/design.md §9, lesson 2).
-* **Replay with n-step returns**: after the online update, ``replay_per_step`` stored
-  transitions are drawn uniformly and reinforced with their n-step SARSA return
-  Σ_k γ^k r_{j+k} + γ^n Q⁺(s_{j+n}, θ_{j+n}) under the current field (lesson 5).
+* **Replay with n-step returns** (:class:`~grl_bench.parts.replay.TransitionReplay`): after the
+  online update, ``replay_per_step`` stored transitions are drawn uniformly and reinforced with
+  their n-step SARSA return Σ_k γ^k r_{j+k} + γ^n Q⁺(s_{j+n}, θ_{j+n}) under the current field
+  (lesson 5).
 * **Periodic ARD** every ``ard_every`` updates on a random subset of ``ard_subset``
   particles, noise σ_n² held fixed (a fitted σ_n² fell to where bootstrapping diverged).
   **Off by default**: fitted to the particles' TD targets — non-stationary, bootstrapped
@@ -51,6 +52,7 @@ from grl_bench.field.kernel import (
 )
 from grl_bench.field.maximise import field_value_and_grad
 from grl_bench.field.scale import StateScale
+from grl_bench.parts.replay import TransitionReplay
 
 LENGTHSCALE_RULES: tuple[str, ...] = ("data", "data_per_dim", "fixed", "sqrt_dim", "sqrt_rest")
 DATA_RULES: tuple[str, ...] = ("data", "data_per_dim")
@@ -301,48 +303,6 @@ def kernel_summary(kernel: ARDRBFKernel | StateBaselineKernel | AdditiveActionKe
 
 SEED_PRESET = {"replay_per_step": 0, "n_step": 1, "ard_every": 500}
 """Overrides that make a field agent follow the chapter's pseudocode literally (online, 1-step)."""
-
-
-class TransitionReplay:
-    """A ring buffer of decisions (z_t, r_t, z_{t+1}, terminal, episode end) for n-step replay."""
-
-    def __init__(self, capacity: int, dim: int) -> None:
-        self.capacity = capacity
-        self.z = np.zeros((capacity, dim))
-        self.z_next = np.zeros((capacity, dim))
-        self.r = np.zeros(capacity)
-        self.terminal = np.zeros(capacity, dtype=bool)
-        self.boundary = np.zeros(capacity, dtype=bool)
-        self.size = 0
-        self.head = 0  # next write position
-
-    def add(self, z: Array, r: float, z_next: Array, terminal: bool, boundary: bool) -> None:
-        """Store one decision; ``boundary`` marks the last decision of an episode."""
-        h = self.head
-        self.z[h], self.r[h], self.z_next[h] = z, r, z_next
-        self.terminal[h], self.boundary[h] = terminal, boundary or terminal
-        self.head = (h + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-
-    def nstep_targets(self, idx: Array, field: ReinforcementField, gamma: float, n: int) -> tuple[Array, Array]:
-        """(z_j, Σ_k γ^k r_{j+k} + γ^m Q⁺(z_{j+m})) for each j in ``idx`` (m ≤ n, stops at episode ends)."""
-        G, last, boot_w = self.nstep_returns(idx, gamma, n)
-        boot = boot_w * field.value(self.z_next[last]) if field.size else boot_w * field.prior_mean
-        return self.z[np.asarray(idx, dtype=np.int64).reshape(-1)], G + boot
-
-    def nstep_returns(self, idx: Array, gamma: float, n: int) -> tuple[Array, Array, Array]:
-        """The reward part of :meth:`nstep_targets`: (Σ_k γ^k r_{j+k}, the ring position of the
-        bootstrap's z_{j+m} (in ``z_next``), its weight γ^m, 0 after a terminal) for each j in ``idx``."""
-        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
-        newest = (self.head - 1) % self.capacity
-        pos = (idx[:, None] + np.arange(n)[None, :]) % self.capacity  # (B, n) ring positions
-        stop = self.boundary[pos] | (pos == newest)  # boundary includes terminal
-        stop[:, -1] = True
-        m = np.argmax(stop, axis=1)  # the first stop: the return has m + 1 rewards
-        disc = gamma ** np.arange(n)
-        G = ((np.arange(n)[None, :] <= m[:, None]) * disc[None, :] * self.r[pos]).sum(1)
-        last = pos[np.arange(idx.size), m]
-        return G, last, np.where(self.terminal[last], 0.0, gamma ** (m + 1.0))
 
 
 class FieldCritic:
