@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from bench_scripts import load_script
 
+from grl_bench.envs import make_env
 from grl_bench.harness.bench import execute, options_tag, plan, result_path
 from grl_bench.harness.regression import check_regression, final_scores, regress, suite_orderings, write_baseline
 from grl_bench.harness.runner import RunConfig, load_result
@@ -323,6 +324,21 @@ def test_diagnose_actions_reports_saturation(capsys: pytest.CaptureFixture[str])
     assert out.startswith("greedy evaluations") and len(rows) == 8
     saturated = [float(r.split("|")[3]) for r in rows]
     assert 0.01 < float(np.mean(saturated)) < 0.12, saturated  # uniform actions: 5 % of each coordinate
+    assert all(0.0 <= float(r.split("|")[4]) <= 1.0 for r in rows)  # joints at a limit: a fraction
+
+
+def test_joints_at_limit_counts_the_joints_held_at_their_range_ends() -> None:
+    """benchmarks/diagnose_actions.py's joints_at_limit on the point mass: 0 at the centre, the
+    pinned fraction when some joints sit at their stops, None when no joint has a range (navigation)."""
+    mod = load_script("diagnose_actions")
+    env = make_env("grl_bench/PointMass-d4-v0")
+    env.reset(seed=0)
+    physics = env.unwrapped.physics
+    physics.data.qpos[:] = 0.0
+    assert mod.joints_at_limit(env) == 0.0
+    physics.data.qpos[:] = [0.29, -0.285, 0.2, 0.0]  # range ±0.29: two of four within 5 % of an end
+    assert mod.joints_at_limit(env) == 0.5
+    assert mod.joints_at_limit(make_env("grl_bench/Navigation-Polar-v0")) is None  # its slides are unlimited
 
 
 def test_ablate_runs_each_variant_into_its_own_directory_resumes_and_rejects_bad_variants(tmp_path: Path) -> None:
