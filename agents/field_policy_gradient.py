@@ -21,8 +21,8 @@ Rules the chapter leaves open, chosen here:
 * **Returns**: R_t = Σ_{k<H} γ^k r_{t+k}, the discounted return-to-go over at most H =
   ``return_horizon`` decisions and never past the episode's end (a time-limit truncation
   cuts the last returns short; there is no critic to bootstrap from, "no TD needed").
-  Default γ = 0.8, H = 20 (γ^H = 0.012, so the horizon changes R_t by little): the variance
-  of R_t, not its bias, limits REINFORCE here. On PointMass-d2 (seed 0, 15k env steps,
+  Default γ = 0.884 (tuned, issue 38; the hand default was 0.8), H = 20 (γ^H = 0.085): the
+  variance of R_t, not its bias, limits REINFORCE here. On PointMass-d2 (seed 0, 15k env steps,
   β = 10, trust region 2λ) γ = 0.8 reached a normalised 0.58 where γ = 0.9 (H = 30) reached
   0.48 and γ = 0.95 (H = 60) stayed near 0.1–0.2.
 * **When to update**: every ``update_every`` decisions and at each episode end, on the
@@ -63,7 +63,7 @@ Rules the chapter leaves open, chosen here:
   last-use stamp, so LRU eviction drops the particles no recent decision needed).
 * **Trust region**: the step is scaled down so that the energy change |ΔQ⁺| at the batch's own
   points stays ≤ ``max_energy_step`` · λ (REINFORCE's steps are heavy-tailed); in weights that
-  change is k(Z, Z_J) Δα_J, exactly. With the defaults β = 30, 4λ the region is active in most
+  change is k(Z, Z_J) Δα_J, exactly. With β = 30 (the hand default; tuned 23.8) and 4λ the region is active in most
   updates, so the step is in effect "move the energy by up to 4λ along the gradient" and β
   matters little in either geometry (measured in q: at β = 1 the energies stayed within ±3λ and
   the policy near uniform; β = 30 / 4λ scored 0.83 and 0.77, seeds 0, 1, 15k and 20k env steps,
@@ -98,28 +98,34 @@ BASELINES: tuple[str, ...] = ("value", "mean", "none")
 class FieldPolicyGradientConfig(LangevinAgentConfig):
     """The field, Langevin policy and REINFORCE hyperparameters (TD options of FieldConfig unused)."""
 
-    critic: FieldConfig = part(FieldConfig, replay_per_step=0, prior_mean_rule="fixed", gamma=0.8,
-                               gamma_rule="fixed")
+    tuned_by = "leaderboards/tuning/field_policy_gradient"
+
+    critic: FieldConfig = part(FieldConfig, replay_per_step=0, prior_mean_rule="fixed", gamma=0.8842,
+                               gamma_rule="fixed", capacity=1000, noise_variance=0.9942, signal_variance=1.682,
+                               tau_rule="fixed", tau=0.3499, eta=0.2838)
     """The field of the energy policy. No replay (no TD here), so no buffer is allocated. m₀ stays 0,
     because the particle values are logits of π_Ω, not returns, so their mean is no value level
     (the state lengthscales still follow the visited spread under ``lengthscale_rule='data'``).
-    γ = 0.8 discounts the returns-to-go, fixed (``gamma_rule='fixed'``): REINFORCE's variance grows
+    γ discounts the returns-to-go, fixed (``gamma_rule='fixed'``): REINFORCE's variance grows
     with the horizon, and ``return_horizon`` cuts the return at H decisions whatever the task's
-    episode length (module docstring, "Returns")."""
+    episode length (module docstring, "Returns"). γ, capacity, σ_n², σ_f², τ (fixed rule) and η
+    are the tuned values (``tuned_by``; hand: γ 0.8, capacity 3000, σ_n² 0.5, σ_f² 4, the budget
+    rule with fill τ 0.95, η 0.5)."""
     langevin: LangevinPolicyConfig = part(LangevinPolicyConfig, step_size=0.05, langevin_steps=10, metropolis=True,
-                                          n_chains=4)
+                                          n_chains=4, temperature=0.183)
     """ε = 0.05, larger than continuous RF-SARSA's, because the chains must mix over π_Ω. K = 10 steps
     per decision and per score chain, C = 4 action chains (20 and 8 until issue 39's cost cut; module
     docstring, "Cost").
-    MALA is on, so that π_Ω is the chains' stationary law (the score assumes samples of π_Ω)."""
+    MALA is on, so that π_Ω is the chains' stationary law (the score assumes samples of π_Ω).
+    λ = 0.183 is tuned (hand 0.1)."""
     explore: ExploreConfig = part(ExploreConfig, explore_hold_prob=0.0)
     """Held random actions off: they would make the data off-policy for the score function."""
     pg_parameters: str = param("weights", choices=SCORE_PARAMETERS)
     """'weights': ascend in α (no product with P); 'values': ascend in the particle values q (module docstring)."""
-    pg_lr: float = param(30.0, gt=0, search=Range(3.0, 300.0, log=True))
+    pg_lr: float = param(23.82, gt=0, search=Range(3.0, 300.0, log=True))
     """β, the step of the parameters along the policy gradient (before the trust region)."""
     return_horizon: int = param(20, ge=1)
-    """H, decisions summed into a return-to-go (γ^H = 0.012 at the defaults)."""
+    """H, decisions summed into a return-to-go (γ^H = 0.085 at the defaults)."""
     update_every: int = param(25, ge=1)
     """Decisions between policy-gradient updates (and one at every episode end)."""
     baseline: str = param("value", choices=BASELINES)

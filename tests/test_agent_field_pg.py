@@ -135,12 +135,15 @@ def test_policy_gradient_learns_a_contextual_bandit() -> None:
         return float(np.mean([reward(o, agent.act(o, greedy=True)) for o in obs]))
 
     start = greedy_score()
-    for _ in range(200):  # one-decision episodes: R_t = r_t
+    for _ in range(400):  # one-decision episodes: R_t = r_t
         obs = np.concatenate([rng.uniform(-0.25, 0.25, 2), np.zeros(2)])
         a = agent.act(obs)
         agent.update(obs, a, reward(obs, a), obs, a, True, True)
         agent.end_episode()
-    assert greedy_score() > max(0.35, start + 0.2)  # uniform actions score ≈ 0.08; 0.45-0.7 after 200
+    # uniform actions score ≈ 0.08. At the tuned defaults 0.23 after 400 decisions; the hand defaults
+    # reached 0.45–0.7 after 200, with about twice the particles (their budget rule inserts more than
+    # the tuned fixed τ = 0.35)
+    assert greedy_score() > max(0.15, start + 0.1)
 
 
 def test_config_validation_names_the_bad_value() -> None:
@@ -210,10 +213,10 @@ def test_the_weights_step_runs_on_the_iterative_field_and_keeps_it_solved() -> N
     """field_policy_gradient at the defaults (iterative field, pg_parameters='weights'): after a short
     run the stored residual equals the dense one, and the memory has grown."""
     env = make_env("grl_bench/PointMass-d2-v0")
-    agent = FieldPolicyGradient(env, FieldPolicyGradientConfig.build(capacity=60, update_every=10), seed=0)
+    agent = FieldPolicyGradient(env, FieldPolicyGradientConfig.build(capacity=25, update_every=10), seed=0)
     assert agent.config.pg_parameters == "weights" and agent.config.critic.field_solver == "iterative"
     drive(agent, env, 300)
     f = agent.field
-    assert f.size == 60 and agent.pg_updates > 5
+    assert f.size == 25 and agent.pg_updates > 5  # full, so evictions ran too (it held 34 particles at capacity 60)
     dense = f.memory.q - f.prior_mean - (f.kernel(f.memory.Z) + f.noise_variance * np.eye(f.size)) @ f.alpha
     np.testing.assert_allclose(f.residual, dense, atol=1e-8)
