@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from bench_scripts import load_script
 
+from grl_bench.agent import make_agent
 from grl_bench.envs import make_env
 from grl_bench.harness.bench import execute, options_tag, plan, result_path
 from grl_bench.harness.regression import check_regression, final_scores, regress, suite_orderings, write_baseline
@@ -339,6 +340,24 @@ def test_joints_at_limit_counts_the_joints_held_at_their_range_ends() -> None:
     physics.data.qpos[:] = [0.29, -0.285, 0.2, 0.0]  # range ±0.29: two of four within 5 % of an end
     assert mod.joints_at_limit(env) == 0.5
     assert mod.joints_at_limit(make_env("grl_bench/Navigation-Polar-v0")) is None  # its slides are unlimited
+
+
+def test_rounded_oracle_sends_the_primitive_nearest_to_the_oracles_action() -> None:
+    """benchmarks/primitive_ceiling.py: every action is a row of the task's primitive set, the one
+    nearest to the oracle's action; the reference scores above random on PointMass-d2."""
+    mod = load_script("primitive_ceiling")
+    env = make_env("grl_bench/PointMass-d4-v0")
+    rounded, oracle = mod.RoundedOracle(env), make_agent("oracle", env)
+    vectors = mod.primitive_vectors_of(env)
+    obs, _ = env.reset(seed=3)
+    for _ in range(20):
+        a = rounded.act(obs, greedy=True)
+        dist = ((vectors - oracle.act(obs, greedy=True)) ** 2).sum(1)
+        assert any(np.array_equal(a, v) for v in vectors)
+        assert ((vectors - a) ** 2).sum(1).min() == 0.0 and dist[np.all(vectors == a, axis=1)][0] == dist.min()
+        obs, *_ = env.step(a)
+    r = mod.ceiling("grl_bench/PointMass-d2-v0", episodes=2)
+    assert r["random"] < r["rounded_oracle"] and r["primitives"] == 16
 
 
 def test_ablate_runs_each_variant_into_its_own_directory_resumes_and_rejects_bad_variants(tmp_path: Path) -> None:
