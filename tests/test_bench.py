@@ -18,6 +18,7 @@ from bench_scripts import load_script
 from grl_bench.agent import make_agent
 from grl_bench.envs import make_env
 from grl_bench.harness.bench import execute, options_tag, plan, result_path
+from grl_bench.harness.references import normalise
 from grl_bench.harness.regression import check_regression, final_scores, regress, suite_orderings, write_baseline
 from grl_bench.harness.runner import RunConfig, load_result
 
@@ -342,9 +343,10 @@ def test_joints_at_limit_counts_the_joints_held_at_their_range_ends() -> None:
     assert mod.joints_at_limit(make_env("grl_bench/Navigation-Polar-v0")) is None  # its slides are unlimited
 
 
-def test_rounded_oracle_sends_the_primitive_nearest_to_the_oracles_action() -> None:
+def test_rounded_oracle_sends_the_primitive_nearest_to_the_oracles_action(monkeypatch: pytest.MonkeyPatch) -> None:
     """benchmarks/primitive_ceiling.py: every action is a row of the task's primitive set, the one
-    nearest to the oracle's action; the reference scores above random on PointMass-d2."""
+    nearest (Euclidean, not max-norm) to the oracle's action; the reference scores above random on
+    PointMass-d2 and is normalised over the starts it played."""
     mod = load_script("primitive_ceiling")
     env = make_env("grl_bench/PointMass-d4-v0")
     rounded, oracle = mod.RoundedOracle(env), make_agent("oracle", env)
@@ -354,10 +356,18 @@ def test_rounded_oracle_sends_the_primitive_nearest_to_the_oracles_action() -> N
         a = rounded.act(obs, greedy=True)
         dist = ((vectors - oracle.act(obs, greedy=True)) ** 2).sum(1)
         assert any(np.array_equal(a, v) for v in vectors)
-        assert ((vectors - a) ** 2).sum(1).min() == 0.0 and dist[np.all(vectors == a, axis=1)][0] == dist.min()
+        assert dist[np.all(vectors == a, axis=1)][0] == dist.min()
         obs, *_ = env.step(a)
+    # the oracle at 0 and two primitives: Euclidean nearest (0.8, 0), max-norm nearest (0.6, 0.6)
+    monkeypatch.setattr(type(oracle), "act", lambda self, obs, greedy=False: np.zeros(2))
+    env2 = make_env("grl_bench/PointMass-d2-v0")
+    small = mod.RoundedOracle(env2)
+    small.vectors = np.array([[0.6, 0.6], [0.8, 0.0]])
+    assert np.array_equal(small.act(env2.reset(seed=0)[0]), [0.8, 0.0])
+    monkeypatch.undo()
     r = mod.ceiling("grl_bench/PointMass-d2-v0", episodes=2)
-    assert r["random"] < r["rounded_oracle"] and r["primitives"] == 16
+    assert r["reference_random"] < r["rounded_oracle"] and r["primitives"] == 16 and r["episodes"] == 2
+    assert r["rounded_oracle_normalised"] == normalise("grl_bench/PointMass-d2-v0", r["rounded_oracle"], 2)
 
 
 def test_ablate_runs_each_variant_into_its_own_directory_resumes_and_rejects_bad_variants(tmp_path: Path) -> None:
