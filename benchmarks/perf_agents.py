@@ -14,6 +14,8 @@ For each agent on PointMass-d2, PointMass-d8 and Reacher-2link (one BLAS thread)
    ``--rounds`` interleaved rounds (a random order per round), so load that comes and goes on shared
    cores falls on every agent alike (``--rounds 1``: one agent after another).
 4. a second table: each agent's ×cho against the cheapest field agent's at the same memory size.
+5. with ``--methods PATH ...`` (e.g. ``critic.update max_value``), a third table: the ms per timed decision
+   spent in each of those methods of the agents that have them (where an agent's decision goes).
 
 Each time is printed in ms and as a ratio to ``scipy.linalg.cho_solve`` of one right-hand side
 at N = 1000, d = 24, measured in the same run (issue 10's targets: a field agent ≤ 2× at d_a = 2
@@ -99,11 +101,38 @@ def top_up(mem: object, rng: np.random.Generator) -> None:
             mem.insert(z, mem.predict(z)[0])  # type: ignore[attr-defined]
 
 
+def wrap_methods(agent: Agent, paths: list[str]) -> dict[str, float]:
+    """Wrap each dotted method path of ``agent`` that it has (e.g. ``critic.update``, ``max_value``)
+    with a timer; returns the dict of seconds spent in each, which the wrappers fill (a path the
+    agent lacks is left out). Nested calls count in both: a method's time includes its callees'."""
+    spent: dict[str, float] = {}
+    for path in paths:
+        *owner_path, attr = path.split(".")
+        owner: object = agent
+        for part in owner_path:
+            owner = getattr(owner, part, None)
+        method = getattr(owner, attr, None)
+        if owner is None or not callable(method):
+            continue
+        spent[path] = 0.0
+
+        def timed(*args: object, _method=method, _path=path, **kwargs: object) -> object:  # noqa: ANN001
+            t0 = time.perf_counter()
+            try:
+                return _method(*args, **kwargs)
+            finally:
+                spent[_path] += time.perf_counter() - t0
+
+        setattr(owner, attr, timed)
+    return spent
+
+
 class TimedAgent:
     """One agent on its own env, run through ``warmup`` decisions of its training loop and with every
     memory topped up to capacity; :meth:`run` then times further decisions (act, update, env)."""
 
-    def __init__(self, name: str, task: str, warmup: int, seed: int = 0, options: list[str] | None = None) -> None:
+    def __init__(self, name: str, task: str, warmup: int, seed: int = 0, options: list[str] | None = None,
+                 methods: list[str] | None = None) -> None:
         self.name = name
         self.env = grl_bench.make_env(task)
         self.repeat = task_spec(task).default_action_repeat
@@ -117,6 +146,7 @@ class TimedAgent:
         rng = np.random.default_rng(seed)
         for mem in memories(self.agent):
             top_up(mem, rng)
+        self.method_s = wrap_methods(self.agent, methods or [])  # timed decisions only
 
     def run(self, decisions: int) -> dict[str, float]:
         """Seconds spent in act, update and env over ``decisions`` decisions."""
@@ -150,23 +180,25 @@ class TimedAgent:
 
 
 def time_agent(name: str, task: str, warmup: int, decisions: int, seed: int = 0,
-               options: list[str] | None = None) -> dict[str, float]:
+               options: list[str] | None = None, methods: list[str] | None = None) -> dict[str, float]:
     """Mean seconds per decision of act, update and env, after filling the memories (``options``:
     ``key=value`` overrides of the agent's config, as ``grl-bench run -o``)."""
-    timed = TimedAgent(name, task, warmup, seed, options)
+    timed = TimedAgent(name, task, warmup, seed, options, methods)
     out = {k: v / decisions for k, v in timed.run(decisions).items()}
+    out |= {f"method:{k}": v / decisions for k, v in timed.method_s.items()}
     out["particles"] = float(timed.agent.particle_count)
     return out
 
 
 def time_interleaved(names: list[str], task: str, warmup: int, decisions: int, rounds: int,
-                     options: list[str] | None = None, seed: int = 0) -> tuple[dict[str, dict[str, float]], float]:
+                     options: list[str] | None = None, seed: int = 0,
+                     methods: list[str] | None = None) -> tuple[dict[str, dict[str, float]], float]:
     """Every agent of ``names`` built and filled first, then timed in ``rounds`` rounds of
     decisions / rounds decisions each, the agents in a new random order every round, with a
     ``cho_solve`` reference in every round: load that comes and goes on shared cores falls on every
     agent alike. Returns (per agent: mean seconds per decision of act, update, env, and its
     particles; the mean cho_solve seconds)."""
-    timed = {n: TimedAgent(n, task, warmup, seed, options) for n in names}
+    timed = {n: TimedAgent(n, task, warmup, seed, options, methods) for n in names}
     totals = {n: {"act": 0.0, "update": 0.0, "env": 0.0} for n in names}
     chunk = max(decisions // rounds, 1)
     order_rng = np.random.default_rng(seed)
@@ -179,6 +211,7 @@ def time_interleaved(names: list[str], task: str, warmup: int, decisions: int, r
     out = {}
     for n in names:
         out[n] = {k: v / (chunk * rounds) for k, v in totals[n].items()}
+        out[n] |= {f"method:{k}": v / (chunk * rounds) for k, v in timed[n].method_s.items()}
         out[n]["particles"] = float(timed[n].agent.particle_count)
     return out, float(np.mean(cho))
 
@@ -200,6 +233,9 @@ def main(argv: list[str] | None = None) -> None:
                     "1: each agent's decisions in one go, one after the other")
     ap.add_argument("--option", "-o", dest="options", action="append", default=[], metavar="KEY=VALUE",
                     help="an agent option for every timed agent (repeatable), e.g. -o critic.capacity=3000")
+    ap.add_argument("--methods", nargs="+", default=[], metavar="PATH",
+                    help="also time these methods of each agent that has them (dotted paths from the agent, e.g. "
+                    "critic.update max_value critic.psi.settle): ms per timed decision, in a third table")
     args = ap.parse_args(argv)
     if args.rounds < 1 or args.decisions < args.rounds:
         ap.error(f"need 1 <= --rounds <= --decisions, got --rounds {args.rounds} --decisions {args.decisions}")
@@ -213,15 +249,17 @@ def main(argv: list[str] | None = None) -> None:
           "agent ms (×cho) | cho_solve ms |")
     print("|---|---|---|---|---|---|---|---|")
     per_task: dict[str, dict[str, tuple[float, float]]] = {}
+    method_rows: list[str] = []
     for task in args.tasks:
         if args.rounds > 1:
-            results, cho = time_interleaved(agents, task, args.warmup, args.decisions, args.rounds, args.options)
+            results, cho = time_interleaved(agents, task, args.warmup, args.decisions, args.rounds, args.options,
+                                            methods=args.methods)
             rows = [(name, results[name], cho) for name in agents]
         else:
             rows = []
             for name in agents:
                 before = cho_solve_reference()
-                r = time_agent(name, task, args.warmup, args.decisions, options=args.options)
+                r = time_agent(name, task, args.warmup, args.decisions, options=args.options, methods=args.methods)
                 rows.append((name, r, 0.5 * (before + cho_solve_reference())))
         for name, r, cho in rows:
             agent_s = r["act"] + r["update"]
@@ -229,7 +267,13 @@ def main(argv: list[str] | None = None) -> None:
             print(f"| {task.split('/')[-1]} | {name} | {r['particles']:.0f} | {' | '.join(cells)} | "
                   f"{agent_s * 1e3:.2f} ({agent_s / cho:.1f}×) | {cho * 1e3:.2f} |", flush=True)
             per_task.setdefault(task, {})[name] = (agent_s / cho, r["particles"])
+            method_rows += [f"| {task.split('/')[-1]} | {name} | `{k[7:]}` | {v * 1e3:.2f} | {v / agent_s:.2f} |"
+                            for k, v in r.items() if k.startswith("method:")]
     print_against_cheapest(per_task)
+    if method_rows:
+        print("\n| task | agent | method | ms per decision | share of agent ms |")
+        print("|---|---|---|---|---|")
+        print("\n".join(method_rows))
 
 
 def print_against_cheapest(per_task: dict[str, dict[str, tuple[float, float]]]) -> None:

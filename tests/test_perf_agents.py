@@ -21,3 +21,17 @@ def test_interleaved_rounds_time_every_agent_with_full_memories(capsys: pytest.C
     assert "interleaved in 2 rounds" in table and "| PointMass-d2-v0 | continuous_rf_sarsa | 40 |" in table
     with pytest.raises(SystemExit):
         perf.main(["--rounds", "5", "--decisions", "4"])
+
+
+def test_methods_are_timed_only_where_an_agent_has_them_and_within_its_update(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """--methods: a method the agent has gets its ms per decision, nested inside the update's own time;
+    a path it lacks is left out, not an error."""
+    perf = load_script("perf_agents")
+    r = perf.time_agent("rf_sarsa", "grl_bench/PointMass-d2-v0", warmup=30, decisions=10,
+                        options=["critic.capacity=40"], methods=["critic.update", "no_such.method"])
+    assert 0 < r["method:critic.update"] <= r["update"]
+    assert "method:no_such.method" not in r
+    perf.main(["--agents", "rf_sarsa", "--tasks", "grl_bench/PointMass-d2-v0", "--warmup", "30", "--decisions", "4",
+               "--rounds", "1", "-o", "critic.capacity=40", "--methods", "critic.update"])
+    assert "| PointMass-d2-v0 | rf_sarsa | `critic.update` |" in capsys.readouterr().out
