@@ -32,6 +32,9 @@ def add_tune_parsers(sub: Any) -> None:
     s.add_argument("--pruner", default="median", choices=("median", "halving", "none"),
                    help="median (default), halving (successive halving) or none")
     s.add_argument("--sampler-seed", type=int, default=0, help="seed of the TPE sampler (default 0)")
+    s.add_argument("--score-tail", type=int, default=1,
+                   help="a run's score in the objective: the mean normalised score of its last K greedy evaluations "
+                   "(default 1: the final one; more reads a curve that swings between evaluations as it is)")
     s.add_argument("--no-default-trial", action="store_true",
                    help="do not start the study with a trial of the agent's hand defaults")
     s.add_argument("--workers", type=int, default=1, help="trials run at once (default 1)")
@@ -74,7 +77,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         settings = TuneSettings(agent=args.agent, tasks=tuple(args.tasks or split_tasks("tuning")), seeds=args.seeds,
                                 steps=args.steps, trials=args.trials, eval_every=args.eval_every,
                                 eval_episodes=args.eval_episodes, pruner=args.pruner, sampler_seed=args.sampler_seed,
-                                from_defaults=not args.no_default_trial)
+                                from_defaults=not args.no_default_trial, score_tail=args.score_tail)
         tune(settings, args.study_dir, storage=args.storage, workers=args.workers, executor=args.executor,
              ray_address=args.ray_address)
     except (KeyError, ValueError) as exc:

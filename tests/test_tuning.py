@@ -166,6 +166,37 @@ def test_the_objective_is_the_iqm_from_four_scores_and_the_mean_below() -> None:
     assert tuning.aggregate([[0.0, 10.0], [1.0, 2.0]]) == pytest.approx(1.5), "IQM: the middle two of four"
 
 
+def test_a_runs_score_is_its_final_or_the_mean_of_its_last_evaluations() -> None:
+    result = load_result(next((ROOT / "leaderboards" / "results" / "standard").glob("*__rkhs_actor_critic__s0.json")))
+    curve = [ev.normalised_score for ev in result.curve]
+    assert len(curve) >= 3
+    assert tuning.run_score(result) == result.final.normalised_score == curve[-1]
+    assert tuning.run_score(result, 2) == pytest.approx(np.mean(curve[-2:]))
+    assert tuning.run_score(result, 1000) == pytest.approx(np.mean(curve)), "fewer evaluations: all of them"
+    with pytest.raises(ValueError, match="tail must be >= 1"):
+        tuning.run_score(result, 0)
+    with pytest.raises(ValueError, match="score_tail must be >= 1, got 0"):
+        dataclasses.replace(_settings(trials=1), score_tail=0)
+
+
+def test_a_study_scores_its_runs_by_its_tail_and_resumes_only_with_it(tmp_path: Path) -> None:
+    """The objective of a score_tail = 2 study is its runs' last-two means; resuming with another tail is
+    refused by name, and a record that predates score_tail resumes as 1."""
+    settings = dataclasses.replace(_settings(trials=1), eval_every=100, score_tail=2)
+    study = tune(settings, tmp_path / "s", log=_quiet)
+    (trial,) = study.trials
+    runs = [load_result(tmp_path / "s" / r) for r in trial.user_attrs["runs"]]
+    assert trial.value == pytest.approx(tuning.aggregate([[tuning.run_score(r, 2) for r in runs]]))
+    assert trial.value != pytest.approx(tuning.aggregate([[r.final.normalised_score for r in runs]]))
+    with pytest.raises(ValueError, match="score_tail=2"):
+        tune(dataclasses.replace(settings, score_tail=1, trials=2), tmp_path / "s", log=_quiet)
+    old = tune(_settings(trials=1), tmp_path / "v1", log=_quiet)
+    record = dict(old.user_attrs[tuning.SETTINGS_KEY])
+    record.pop("score_tail")
+    old.set_user_attr(tuning.SETTINGS_KEY, record)
+    assert len(tune(_settings(trials=1), tmp_path / "v1", log=_quiet).trials) == 1
+
+
 def test_the_reporter_reports_the_running_mean_and_prunes_when_told() -> None:
     class FakeTrial:
         def __init__(self) -> None:

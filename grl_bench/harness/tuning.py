@@ -19,8 +19,11 @@ database instead of ``journal.log``.
 TPE sampler (fixed seed, re-seeded with ``seed + number of trials`` before each ask, so a study's
 proposals follow from its history; ``constant_liar`` so parallel trials do not collide), then runs
 the agent with those options on every tuning task × seed (seed-major: seed 0 on every task, then
-seed 1, …) with the ordinary runner. **The objective** is the final normalised score aggregated over
-those runs: the IQM when there are at least 4, else the mean (grl_bench.harness.scoring). **Pruning**
+seed 1, …) with the ordinary runner. **The objective** is each run's score aggregated over those
+runs: the IQM when there are at least 4, else the mean (grl_bench.harness.scoring). A run's score is
+its final normalised score, or with ``score_tail`` k > 1 the mean of its last k greedy evaluations
+(:func:`run_score`), which reads a curve that swings between evaluations as what it is rather than as
+its last draw. **Pruning**
 (median or successive halving) sees each run's greedy evaluations after the first: at step k (the
 k-th evaluation of the trial, counted over its runs) the trial reports the mean of its finished runs'
 final scores and the current run's latest evaluation, so two trials compare at the same task, seed and
@@ -110,9 +113,14 @@ class TuneSettings:
     from_defaults: bool = True
     """Trial 0 runs the agent's hand defaults (the searched options at their defaults), so the study
     measures the defaults on the tuning split beside every proposal, and TPE starts from them."""
+    score_tail: int = 1
+    """A run's score in the objective: the mean normalised score of its last ``score_tail`` greedy
+    evaluations (1: the final one; :func:`run_score`). The v1 studies used 1; a tuned actor step whose
+    greedy policy swings between evaluations won them and lost a test task
+    (docs/results.md, "staged_hybrid on Navigation-Polar")."""
 
     IDENTITY = ("agent", "tasks", "seeds", "steps", "eval_every", "eval_episodes", "pruner", "sampler_seed",
-                "from_defaults")
+                "from_defaults", "score_tail")
     """The fields a resumed study must share with the command that resumes it."""
 
     def __post_init__(self) -> None:
@@ -120,6 +128,8 @@ class TuneSettings:
         for name in ("seeds", "steps", "trials"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.score_tail < 1:
+            raise ValueError(f"score_tail must be >= 1, got {self.score_tail}")
         for name in ("eval_every", "eval_episodes"):
             if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -162,6 +172,18 @@ def check_settings(settings: TuneSettings) -> list[Hyperparameter]:
         if reference_pair(t) is None:
             raise ValueError(f"task {t!r} has no references to normalise by; run grl-bench references --tasks {t}")
     return space
+
+
+def run_score(result: RunResult, tail: int = 1) -> float:
+    """A run's score in the objective: the mean normalised score of its last ``tail`` greedy
+    evaluations (all of them when it made fewer; ``tail`` 1: the final evaluation's). ValueError when
+    the run has no normalised score."""
+    if tail < 1:
+        raise ValueError(f"tail must be >= 1, got {tail}")
+    scores = [ev.normalised_score for ev in result.curve[-tail:]] if tail > 1 else [result.final.normalised_score]
+    if not scores or any(v is None for v in scores):
+        raise ValueError(f"run {result.config.run_name} has no normalised score")
+    return float(np.mean(scores))
 
 
 def aggregate(finals: np.ndarray) -> float:
@@ -272,7 +294,7 @@ def _probe(reporter: _Reporter) -> Any:
 
 
 def run_trial(storage: str, name: str, trial_id: int, configs: list[dict[str, Any]], runs_dir: str | None,
-              pruner: str, warmup: int = 2) -> dict[str, Any]:
+              pruner: str, warmup: int = 2, score_tail: int = 1) -> dict[str, Any]:
     """Worker body (in process, local pool, Ray): run one trial's runs, reporting to the study.
 
     Returns ``{"state": "complete" | "pruned", "value": objective or None, "results": [RunResult], "pid": …}``;
@@ -295,9 +317,7 @@ def run_trial(storage: str, name: str, trial_id: int, configs: list[dict[str, An
                     reporter.evaluation(ev.env_steps, ev.normalised_score)
             else:
                 result = run(cfg, out_dir=runs_dir, recorder=_probe(reporter))
-            if result.final.normalised_score is None:
-                raise ValueError(f"run {cfg.run_name} has no normalised score")
-            reporter.finals.append(result.final.normalised_score)
+            reporter.finals.append(run_score(result, score_tail))
             results.append(result)
     except optuna.TrialPruned:
         return {"state": "pruned", "value": None, "results": results, "pid": os.getpid()}
@@ -356,6 +376,10 @@ def _driver_lock(study_dir: Path) -> Iterator[None]:
         lock.unlink(missing_ok=True)
 
 
+IDENTITY_BEFORE = {"score_tail": 1}
+"""The value of an identity field that a study's record predates (the v1 studies have no ``score_tail``)."""
+
+
 def _settings_record(settings: TuneSettings, space: list[Hyperparameter]) -> dict[str, Any]:
     defaults = flat_view(build(agent_class(settings.agent).Config))
     return {"schema": TUNE_SCHEMA, **dataclasses.asdict(settings),
@@ -377,7 +401,7 @@ def open_study(settings: TuneSettings, study_dir: Path, storage: str | None, spa
     if old is not None:
         for key in (*TuneSettings.IDENTITY, "search_space"):
             mine = list(record[key]) if key == "tasks" else record[key]
-            if old.get(key) != mine:
+            if old.get(key, IDENTITY_BEFORE.get(key)) != mine:
                 raise ValueError(f"the study in {study_dir} was started with {key}={old.get(key)!r}, not "
                                  f"{mine!r}; resume it with its settings or give another --study-dir")
         if old["source_digest"] != record["source_digest"]:
@@ -451,7 +475,7 @@ def tune(settings: TuneSettings, study_dir: str | Path, storage: str | None = No
                     t0 = time.perf_counter()  # before submit: one worker runs the trial inside it
                     fut = submit(run_trial, spec, study.study_name, trial._trial_id,
                                  [dataclasses.asdict(c) for c in configs], runs_dir, settings.pruner,
-                                 settings.pruner_warmup)
+                                 settings.pruner_warmup, settings.score_tail)
                     pending[fut] = (trial, configs, t0)
                 if not pending:
                     break
