@@ -478,7 +478,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("bench", help="run a sweep suite (resumable) with a local pool or Ray")
     s.add_argument("--suite", required=True,
-                   help="smoke, standard, v4, axis, section7 or full (grl_bench.harness.bench.SUITES)")
+                   help="smoke, standard, v4, axis, axis_v4, section7 or full (grl_bench.harness.bench.SUITES)")
     s.add_argument("--families", nargs="*", default=None, help="task families (default: all with a sweep spec)")
     s.add_argument("--tasks", nargs="*", default=None, help="only these task ids of the suite")
     s.add_argument("--agents", nargs="*", default=None, help="only these agents of the suite")

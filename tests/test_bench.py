@@ -34,7 +34,7 @@ def test_plan_expands_the_grid_and_rejects_bad_names() -> None:
     cfgs = _tiny()
     assert len(cfgs) == 4 and {c.agent for c in cfgs} == {"random", "continuous_rf_sarsa"}
     assert all(c.steps == 400 for c in cfgs)
-    with pytest.raises(ValueError, match="valid: smoke, standard, v4, axis, section7, full"):
+    with pytest.raises(ValueError, match="valid: smoke, standard, v4, axis, axis_v4, section7, full"):
         plan("huge")
     with pytest.raises(ValueError, match="no sweep spec"):
         plan("smoke", families=["nope"])
@@ -66,6 +66,20 @@ def test_every_suite_a_spec_declares_can_be_planned() -> None:
             if "low_budget" in spec:  # a point of every run's curve, below its budget
                 low, every = int(spec["low_budget"]), int(spec.get("eval_every", spec["steps"]))
                 assert 0 < low < int(spec["steps"]) and low % every == 0, (fam, suite, low, every)
+
+
+@pytest.mark.parametrize("family", ["navigation", "point_mass", "reacher"])
+def test_axis_v4_is_the_axis_suite_at_v4s_budget_on_the_tasks_v4_does_not_run(family: str) -> None:
+    """The frozen commit of the v4 pages (7c3cf9d) has no axis_v4 suite: it runs the next axis page as
+    ``bench --suite axis --tasks <axis_v4's> --steps <v4's budget>``. Those runs must be exactly
+    axis_v4's, so that the page's results are runs of a suite the checks know."""
+    from grl_bench.harness.bench import load_sweep
+
+    suites = load_sweep(family)["suites"]
+    tasks = [t for t in suites["axis"]["tasks"] if t not in suites["v4"]["tasks"]]
+    assert suites["axis_v4"]["tasks"] == tasks and suites["axis_v4"].get("low_budget") == suites["v4"].get("low_budget")
+    assert plan("axis_v4", families=[family]) == plan("axis", families=[family], tasks=tasks,
+                                                      steps=suites["v4"]["steps"])
 
 
 def test_second_run_of_a_sweep_does_no_work(tmp_path: Path) -> None:

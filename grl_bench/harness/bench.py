@@ -66,7 +66,7 @@ from grl_bench.harness.results import (
 from grl_bench.io import atomic_write_json
 
 SWEEPS_DIR = Path(__file__).parents[1] / "sweeps"
-SUITES = ("smoke", "standard", "v4", "axis", "section7", "full")
+SUITES = ("smoke", "standard", "v4", "axis", "axis_v4", "section7", "full")
 """smoke: CI's regression gate; standard: the committed leaderboards (d_a in {2, 8} of every own
 family, all five solutions of Ch. 7a, staged_hybrid, sac, random and oracle; issue 24's v3 grid,
 which replaced the grid archived in leaderboards/archive/standard-v2-100k); v4: the next pages
