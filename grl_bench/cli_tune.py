@@ -69,15 +69,19 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         print(f"error: --ray-address {args.ray_address!r} is for --executor ray (the executor is "
               f"{args.executor!r})", file=sys.stderr)
         return 2
+    try:  # the settings first: a bad value makes no study directory
+        settings = TuneSettings(agent=args.agent, tasks=tuple(args.tasks or split_tasks("tuning")), seeds=args.seeds,
+                                steps=args.steps, trials=args.trials, eval_every=args.eval_every,
+                                eval_episodes=args.eval_episodes, pruner=args.pruner, sampler_seed=args.sampler_seed,
+                                from_defaults=not args.no_default_trial, score_tail=args.score_tail)
+    except (KeyError, ValueError) as exc:
+        print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+        return 2
     problem = check_out_dir(Path(args.study_dir), contents="a study is a directory (journal, settings, runs)")
     if problem:
         print(problem.replace("--out", "--study-dir"), file=sys.stderr)
         return 2
     try:
-        settings = TuneSettings(agent=args.agent, tasks=tuple(args.tasks or split_tasks("tuning")), seeds=args.seeds,
-                                steps=args.steps, trials=args.trials, eval_every=args.eval_every,
-                                eval_episodes=args.eval_episodes, pruner=args.pruner, sampler_seed=args.sampler_seed,
-                                from_defaults=not args.no_default_trial, score_tail=args.score_tail)
         tune(settings, args.study_dir, storage=args.storage, workers=args.workers, executor=args.executor,
              ray_address=args.ray_address)
     except (KeyError, ValueError) as exc:

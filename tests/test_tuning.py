@@ -158,6 +158,9 @@ def test_tune_refuses_a_test_split_task_in_one_line(tmp_path: Path, capsys: pyte
     assert cli.main(["tune", "sac", "--trials", "1", "--steps", "100", "--study-dir", str(tmp_path / "s")]) == 2
     assert "declares no search space" in capsys.readouterr().err
     assert not (tmp_path / "s" / tuning.JOURNAL_FILE).exists(), "refused before a study is made"
+    bad = ["tune", AGENT, "--trials", "1", "--steps", "100", "--score-tail", "0", "--study-dir", str(tmp_path / "t")]
+    assert cli.main(bad) == 2 and "score_tail must be >= 1, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists(), "a bad setting makes no study directory"
 
 
 # ----------------------------------------------------------------------------- the objective and pruning
