@@ -43,6 +43,8 @@ from grl_bench.field.kernel import ARDRBFKernel
 
 TASKS = ["grl_bench/PointMass-d2-v0", "grl_bench/PointMass-d8-v0", "grl_bench/Reacher-2link-v0"]
 SKIP = {"random", "oracle"}  # no learning: nothing to time
+METHOD = "method:"
+"""Prefix of a timed method's key in a timing dict (``--methods``), beside act, update and env."""
 
 
 def cho_solve_reference(repeats: int = 200) -> float:
@@ -112,7 +114,7 @@ def wrap_methods(agent: Agent, paths: list[str]) -> dict[str, float]:
         for part in owner_path:
             owner = getattr(owner, part, None)
         method = getattr(owner, attr, None)
-        if owner is None or not callable(method):
+        if not callable(method):
             continue
         spent[path] = 0.0
 
@@ -185,7 +187,7 @@ def time_agent(name: str, task: str, warmup: int, decisions: int, seed: int = 0,
     ``key=value`` overrides of the agent's config, as ``grl-bench run -o``)."""
     timed = TimedAgent(name, task, warmup, seed, options, methods)
     out = {k: v / decisions for k, v in timed.run(decisions).items()}
-    out |= {f"method:{k}": v / decisions for k, v in timed.method_s.items()}
+    out |= {METHOD + k: v / decisions for k, v in timed.method_s.items()}
     out["particles"] = float(timed.agent.particle_count)
     return out
 
@@ -211,7 +213,7 @@ def time_interleaved(names: list[str], task: str, warmup: int, decisions: int, r
     out = {}
     for n in names:
         out[n] = {k: v / (chunk * rounds) for k, v in totals[n].items()}
-        out[n] |= {f"method:{k}": v / (chunk * rounds) for k, v in timed[n].method_s.items()}
+        out[n] |= {METHOD + k: v / (chunk * rounds) for k, v in timed[n].method_s.items()}
         out[n]["particles"] = float(timed[n].agent.particle_count)
     return out, float(np.mean(cho))
 
@@ -267,8 +269,8 @@ def main(argv: list[str] | None = None) -> None:
             print(f"| {task.split('/')[-1]} | {name} | {r['particles']:.0f} | {' | '.join(cells)} | "
                   f"{agent_s * 1e3:.2f} ({agent_s / cho:.1f}×) | {cho * 1e3:.2f} |", flush=True)
             per_task.setdefault(task, {})[name] = (agent_s / cho, r["particles"])
-            method_rows += [f"| {task.split('/')[-1]} | {name} | `{k[7:]}` | {v * 1e3:.2f} | {v / agent_s:.2f} |"
-                            for k, v in r.items() if k.startswith("method:")]
+            method_rows += [f"| {task.split('/')[-1]} | {name} | `{k.removeprefix(METHOD)}` | {v * 1e3:.2f} | "
+                            f"{v / agent_s:.2f} |" for k, v in r.items() if k.startswith(METHOD)]
     print_against_cheapest(per_task)
     if method_rows:
         print("\n| task | agent | method | ms per decision | share of agent ms |")

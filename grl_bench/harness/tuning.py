@@ -125,11 +125,9 @@ class TuneSettings:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", tuple(dict.fromkeys(self.tasks)))
-        for name in ("seeds", "steps", "trials"):
+        for name in ("seeds", "steps", "trials", "score_tail"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.score_tail < 1:
-            raise ValueError(f"score_tail must be >= 1, got {self.score_tail}")
         for name in ("eval_every", "eval_episodes"):
             if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -401,8 +399,9 @@ def open_study(settings: TuneSettings, study_dir: Path, storage: str | None, spa
     if old is not None:
         for key in (*TuneSettings.IDENTITY, "search_space"):
             mine = list(record[key]) if key == "tasks" else record[key]
-            if old.get(key, IDENTITY_BEFORE.get(key)) != mine:
-                raise ValueError(f"the study in {study_dir} was started with {key}={old.get(key)!r}, not "
+            theirs = old.get(key, IDENTITY_BEFORE.get(key))
+            if theirs != mine:
+                raise ValueError(f"the study in {study_dir} was started with {key}={theirs!r}, not "
                                  f"{mine!r}; resume it with its settings or give another --study-dir")
         if old["source_digest"] != record["source_digest"]:
             raise ValueError(f"the study in {study_dir} ran on other code (source digest {old['source_digest']}, "
