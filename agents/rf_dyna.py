@@ -114,7 +114,8 @@ class RFDyna(LangevinAgent[RFDynaConfig]):
         B = phi_states.shape[0]
         low, high = self.info.action_low, self.info.action_high
         theta0 = self.rng.uniform(low, high, (B, self.action_dim))
-        vg = field_value_and_grad(self.critic.field, phi_states)
+        dtype = np.float32 if self.config.langevin.single_precision else np.float64  # as the behaviour's chains
+        vg = field_value_and_grad(self.critic.field, phi_states, dtype)
         return self.policy.sampler.sample(vg, theta0, self.rng).final
 
     def plan(self) -> int:
@@ -128,13 +129,13 @@ class RFDyna(LangevinAgent[RFDynaConfig]):
             thetas = self.rng.uniform(low, high, (cfg.plan_steps, self.action_dim))
         else:
             thetas = self.policy_actions(states)
-        r_hat, term_p, next_states, var = self.model.predict(states, thetas)
-        keep = var < cfg.plan_max_variance
+        keep = self.model.trusted(states, thetas, cfg.plan_max_variance)
         if not keep.any():
             return 0
-        states, thetas, next_states = states[keep], thetas[keep], next_states[keep]
-        r_hat = np.clip(r_hat[keep], self.critic.r_min, self.critic.r_max)
-        terminal = term_p[keep] > 0.5
+        states, thetas = states[keep], thetas[keep]
+        r_hat, term_p, next_states = self.model.mean(states, thetas)
+        r_hat = np.clip(r_hat, self.critic.r_min, self.critic.r_max)
+        terminal = term_p > 0.5
         next_thetas = self.policy_actions(next_states)
         boot = self.critic.field.value(np.hstack([next_states, next_thetas]))
         targets = np.atleast_1d(self.critic.clip(r_hat + self.critic.gamma * np.where(terminal, 0.0, boot)))

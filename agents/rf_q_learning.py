@@ -76,7 +76,7 @@ import numpy as np
 from grl_bench.config import param
 from grl_bench.field.kernel import Array
 from grl_bench.field.langevin import LangevinSampler
-from grl_bench.field.maximise import best_per_problem, field_value_and_grad, maximise_field_batch
+from grl_bench.field.maximise import best_per_problem, exact_values, field_value_and_grad, maximise_field_batch
 from grl_bench.parts.critic import FieldCritic
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 from grl_bench.parts.replay import TransitionReplay
@@ -114,6 +114,10 @@ class RFQLearningConfig(LangevinAgentConfig):
     """λ of the Langevin maximiser."""
     greedy_by_max: bool = True
     """Greedy evaluation acts with argmax_θ Q⁺(s, θ) by the maximiser (else the policy's greedy mode)."""
+    max_single_precision: bool = True
+    """The maximiser's search evaluates the field in float32 (about 3× faster at N = 3000, d_a = 8), and
+    the value at the θ* it finds is evaluated again in float64, so every TD target is exact
+    (grl_bench.field.maximise, "Single precision"; module docstring, "Cost")."""
 
 
 class RFQLearning(LangevinAgent[RFQLearningConfig]):
@@ -156,12 +160,23 @@ class RFQLearning(LangevinAgent[RFQLearningConfig]):
         if extra_starts is not None:
             starts = np.concatenate([np.atleast_2d(extra_starts)[:, None, :], starts], axis=1)
         C = starts.shape[1]
-        vg = field_value_and_grad(self.critic.field, phi_states)
+        field = self.critic.field
+        vg = field_value_and_grad(field, phi_states, np.float32 if cfg.max_single_precision else np.float64)
         if cfg.max_method == "ascent":
-            return maximise_field_batch(vg, starts, cfg.max_steps, cfg.max_step_size, low, high,
-                                        cfg.max_backtracking)
-        chain = self.max_sampler.sample(vg, starts.reshape(B * C, self.action_dim), self.rng)
-        return best_per_problem(chain.points, chain.values, B)
+            best, value = maximise_field_batch(vg, starts, cfg.max_steps, cfg.max_step_size, low, high,
+                                               cfg.max_backtracking)
+        else:
+            chain = self.max_sampler.sample(vg, starts.reshape(B * C, self.action_dim), self.rng)
+            best, value = best_per_problem(chain.points, chain.values, B)
+        best = np.asarray(best, dtype=np.float64)
+        if cfg.max_single_precision and field.size:
+            value = exact_values(field, phi_states, best)  # the target's value exact, at the θ* found
+            if extra_starts is not None:  # float32 ties aside: never below the extra start, exactly
+                extra = np.clip(np.atleast_2d(extra_starts), low, high)
+                at_extra = exact_values(field, phi_states, extra)
+                take = at_extra > value
+                best[take], value[take] = extra[take], at_extra[take]
+        return best, value
 
     # ------------------------------------------------------------------ acting
     def act(self, obs: Array, greedy: bool = False) -> Array:

@@ -205,10 +205,11 @@ class SuccessorFeatureCritic:
         """(Q⁺(Z), ∇_θ Q⁺(Z)) with ∇_θ Q⁺ = Σ_i (A w)_i ∇_θ k(z, z_i)."""
         return self.psi.weighted_value_and_action_gradient(Z, self.w)
 
-    def value_and_grad_fn(self, phi_s: Array) -> ValueAndGrad:
-        """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler."""
+    def value_and_grad_fn(self, phi_s: Array, dtype: type = np.float64) -> ValueAndGrad:
+        """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler (``dtype`` float32: in
+        single precision, grl_bench.field.maximise)."""
 
-        return self.psi.weighted_value_and_grad_at(phi_s, self.w)
+        return self.psi.weighted_value_and_grad_at(phi_s, self.w, dtype)
 
     # ------------------------------------------------------------------ reward weights
     def observe_reward(self, feature_state: Array, r: float) -> None:

@@ -16,6 +16,7 @@ from grl_bench.agents.rf_dyna import RFDyna, RFDynaConfig
 
 import grl_bench
 from grl_bench.field import ReinforcementField
+from grl_bench.field.iterative_field import IterativeField
 from grl_bench.field.kernel import ARDRBFKernel
 from grl_bench.parts.dynamics_model import DynamicsModel, MultiOutputField
 
@@ -139,6 +140,42 @@ def test_model_learns_a_known_linear_transition() -> None:
     assert np.all(var < 0.05)
     far = model.predict(np.array([[6.0, 6.0]]), np.array([[0.0]]))[3]
     assert far[0] > 0.9  # no data there: the trust gate of the planner rejects it
+
+
+@pytest.mark.parametrize(("d_a", "field_type"), [(1, ReinforcementField), (8, ReinforcementField),
+                                                (8, IterativeField)])
+def test_variance_gate_equals_the_exact_variance_and_skips_most_rows(d_a: int, field_type: type) -> None:
+    """posterior_variance_below is posterior_variance < bound, and its O(N) bounds settle the rows near
+    the data and those far from it without the O(N²) product."""
+    rng = np.random.default_rng(5)
+    kernel = ARDRBFKernel.from_lengthscales(np.full(2 + d_a, 0.7), 1.0)
+    f = field_type(kernel, 2, 300, 0.01, 0.0)
+    for _ in range(300):
+        f.insert(rng.uniform(-1, 1, 2 + d_a), 0.0)
+    near = f.memory.Z[rng.integers(300, size=100)] + 0.01 * rng.standard_normal((100, 2 + d_a))
+    far = rng.uniform(-1, 1, (100, 2 + d_a)) + 3.0  # ≥ 2.8 lengthscales off the data in every coordinate
+    Z = np.vstack([near, far, rng.uniform(-1, 1, (100, 2 + d_a))])
+    exact = f.posterior_variance(Z)
+    rows = []
+    real = f.precision_matvec
+    f.precision_matvec = lambda x: (rows.append(x.shape[1]), real(x))[1]  # type: ignore[method-assign]
+    for bound in (0.05, 0.3, 0.5, 0.9):
+        np.testing.assert_array_equal(f.posterior_variance_below(Z, bound), exact < bound)
+    if field_type is ReinforcementField:  # (an IterativeField's blocks of P are solves themselves)
+        assert max(rows) <= 100, rows  # the near rows and the far ones are settled by a bound
+
+
+def test_planning_with_the_gate_is_planning_with_the_exact_variance(monkeypatch: pytest.MonkeyPatch) -> None:
+    runs = []
+    for exact in (False, True):
+        if exact:
+            monkeypatch.setattr(DynamicsModel, "trusted", lambda self, s, th, v: self.predict(s, th)[3] < v)
+        agent = RFDyna(grl_bench.make_env("grl_bench/PointMass-d2-v0"),
+                       RFDynaConfig.build(plan_min_particles=5, model_capacity=60), seed=0)
+        runs.append((_drive(agent, 120), agent.critic.field.alpha.copy()))
+    assert sum(s["simulated"] for s in runs[0][0]) > 0
+    assert runs[0][0] == runs[1][0]
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
 
 
 def _drive(agent: RFDyna, steps: int) -> list[dict[str, float]]:

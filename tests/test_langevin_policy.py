@@ -106,7 +106,7 @@ class QuadraticCritic:
     def __init__(self, scale: float, target: np.ndarray) -> None:
         self.scale, self.target = scale, target
 
-    def value_and_grad_fn(self, phi_s: np.ndarray):  # noqa: ANN201
+    def value_and_grad_fn(self, phi_s: np.ndarray, dtype: type = np.float64):  # noqa: ANN201
         def f(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             diff = theta - self.target
             return -self.scale * (diff ** 2).sum(-1), -2.0 * self.scale * diff

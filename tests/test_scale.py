@@ -178,7 +178,7 @@ def test_checkpoint_round_trips_the_scale() -> None:
 class _Slope:
     """A critic stub whose field is Q⁺(θ) = 10 θ_0: a strong pull toward θ_0 = +1."""
 
-    def value_and_grad_fn(self, phi_s: np.ndarray):  # noqa: ANN201
+    def value_and_grad_fn(self, phi_s: np.ndarray, dtype: type = np.float64):  # noqa: ANN201
         return lambda th: (10.0 * th[:, 0], np.tile([10.0, 0.0], (th.shape[0], 1)))
 
 

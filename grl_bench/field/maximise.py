@@ -38,6 +38,13 @@ so :func:`field_value_and_grad` computes the state factor and its ‖θ_i/ℓ_a�
 (state, particle) pair, and each evaluation costs one d_a-wide matrix product, one exp and
 one d_a-wide product for the gradient — the same sums as
 ReinforcementField.value_and_action_gradient, in another order (equal to round-off).
+
+**Single precision** (``dtype=np.float32``, issue 39's cost target): the same sums in float32, where
+the SIMD exp and the matrix products are about 3× faster at N = 3000, d_a = 8 than in float64 (one
+BLAS thread, this suite's machines). The values then carry a relative error of about 10⁻⁶ —
+far below the field's own noise σ_n, so a search (which needs only the order of its values and a
+direction) lands on the same points, but a value that becomes a TD target is evaluated again in
+float64 at the point the search found (:func:`exact_values`), so the target is exact.
 """
 
 from __future__ import annotations
@@ -72,15 +79,18 @@ def batched_value_and_grad(field_value_and_grad: FieldValueAndGrad, phi_states: 
 
 
 def product_kernel_value_and_grad(kernel: ARDRBFKernel, points: Array, coef: Array, state_dim: int,
-                                  prior_mean: float, phi_states: Array, scaled_points: Array | None = None
-                                  ) -> ValueAndGrad:
+                                  prior_mean: float, phi_states: Array, scaled_points: Array | None = None,
+                                  dtype: type = np.float64) -> ValueAndGrad:
     """θ (B·C, d_a) → (m₀ + Σ_i c_i k(z, z_i)/σ_f², its ∇_θ) at B fixed states, rows grouped by state
     (C = rows / B, any C).
 
     ``points`` (N, d) are the particles z_i, ``coef`` (N,) the weights c_i/σ_f² (α, or A w of a
     multi-output field), ``scaled_points`` z_i/ℓ if the caller has them cached; the state factor
-    is formed once here (module docstring).
+    is formed once here (module docstring). ``dtype`` float32: the per-evaluation sums in single
+    precision (module docstring, "Single precision"); the values and gradients are returned in it.
     """
+    if dtype not in (np.float64, np.float32):
+        raise ValueError(f"dtype must be numpy.float64 or numpy.float32, got {dtype!r}")
     phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
     B, ds = phi.shape[0], int(state_dim)
     inv = np.exp(-kernel.log_lengthscales)
@@ -99,8 +109,12 @@ def product_kernel_value_and_grad(kernel: ARDRBFKernel, points: Array, coef: Arr
     base *= -0.5
     weight = kernel.signal_variance * np.asarray(coef, dtype=np.float64)
     inv_l2 = inv_a * inv_a
+    if dtype is np.float32:  # the state factor above stays float64; only the loop's sums are single
+        base, weight, scaled_a, theta_i = (x.astype(np.float32) for x in (base, weight, scaled_a, theta_i))
+        inv_a, inv_l2 = inv_a.astype(np.float32), inv_l2.astype(np.float32)
 
     def f(theta: Array) -> tuple[Array, Array]:
+        theta = np.asarray(theta, dtype=dtype)
         t = theta * inv_a
         X = t @ scaled_a.T  # θ·θ_i/ℓ_a², (B·C, N)
         X3 = X.reshape(B, -1, X.shape[1])
@@ -117,25 +131,34 @@ def product_kernel_value_and_grad(kernel: ARDRBFKernel, points: Array, coef: Arr
     return f
 
 
-def field_value_and_grad(field: ReinforcementField, phi_states: Array) -> ValueAndGrad:
+def field_value_and_grad(field: ReinforcementField, phi_states: Array, dtype: type = np.float64) -> ValueAndGrad:
     """θ (B·C, d_a) → (Q⁺, ∇_θ Q⁺) where rows b·C … b·C + C − 1 are chains at ``phi_states[b]``.
 
     As :func:`batched_value_and_grad` on ``field.value_and_action_gradient``, with the state
     factor formed once (:func:`product_kernel_value_and_grad`) when the field is a plain
     ReinforcementField or an IterativeField over the product RBF (both read only α and z_i/ℓ);
     other fields (baseline, additive) are evaluated as they are. The field must not change while
-    the returned function is in use.
+    the returned function is in use. ``dtype`` float32 asks for the single-precision sums (module
+    docstring); the other fields ignore it and evaluate in float64.
     """
     phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
     if type(field) in (ReinforcementField, IterativeField) and type(field.kernel) is ARDRBFKernel and field.size:
         return product_kernel_value_and_grad(field.kernel, field.memory.Z, field.alpha, field.state_dim,
-                                             field.prior_mean, phi, field._scaled[: field.size])  # cached z_i/ℓ
+                                             field.prior_mean, phi, field._scaled[: field.size],  # cached z_i/ℓ
+                                             dtype)
 
     def f(theta: Array) -> tuple[Array, Array]:
         return field.value_and_action_gradient(np.hstack([np.repeat(phi, theta.shape[0] // phi.shape[0], axis=0),
                                                           theta]))
 
     return f
+
+
+def exact_values(field: ReinforcementField, phi_states: Array, thetas: Array) -> Array:
+    """Q⁺(s_b, θ_b) (B,) in float64 at row b of ``phi_states`` (B, d_s) and ``thetas`` (B, d_a): the
+    value a single-precision search found, evaluated again exactly (module docstring)."""
+    phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
+    return np.asarray(field.value(np.hstack([phi, np.atleast_2d(np.asarray(thetas, dtype=np.float64))])))
 
 
 def best_per_problem(points: Array, values: Array, n_problems: int) -> tuple[Array, Array]:

@@ -45,6 +45,11 @@ def default_refresh_every(capacity: int) -> int:
     return max(1000, int(capacity))
 
 
+VARIANCE_BOUND_PARTICLES = 32
+"""|S| of :meth:`ReinforcementField.posterior_variance_below`'s lower bound: the particles nearest a query,
+whose block of P enters exactly (32 settles every row of RF-Dyna's plan at PointMass-d8, 8 settles 94 %)."""
+
+
 class ReinforcementField:
     """GPR posterior mean over a :class:`ParticleMemory`, with incrementally maintained α.
 
@@ -195,6 +200,44 @@ class ReinforcementField:
             return prior
         Kx = self.cross_kernel(Z)
         return np.maximum(prior - (Kx * self.precision_matvec(Kx.T).T).sum(1), 0.0)
+
+    def posterior_variance_below(self, Z: Array, bound: float) -> Array:
+        """posterior_variance(Z) < ``bound`` for every row of Z (bool (n,)), the O(N²) product P k only
+        for the rows that two cheap bounds leave open (P = (K + σ_n² I)⁻¹, k = k(Z, z_i), σ² = k(z,z) − kᵀPk):
+
+        * **"no"**: split k = k_S + k_R, S the ``VARIANCE_BOUND_PARTICLES`` largest |k_i|. P is positive
+          definite with P ≼ I/σ_n², so kᵀPk = ‖P^½ k‖² ≤ (√(k_Sᵀ P_SS k_S) + ‖k_R‖/σ_n)², P_SS the
+          S×S block of P: σ² at least k(z,z) minus that, ≥ ``bound``, settles it;
+        * **"yes"**: conditioning on one particle j alone leaves at least the variance of all of them, so
+          σ² ≤ k(z,z) − k_j²/(k(z_j,z_j) + σ_n²) for every j: < ``bound`` at the best j settles it.
+
+        Rows far from every particle (RF-Dyna's uniform plan actions at d_a = 8) end at the first,
+        rows next to a particle at the second, each in O(N + |S|²).
+        """
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        prior = self.kernel.diag(Z)
+        n = self.size
+        if n == 0:
+            return prior < bound
+        Kx = self.cross_kernel(Z)
+        upper = prior - np.max(Kx * Kx / (self.kernel.diag(self.memory.Z) + self.noise_variance), axis=1)
+        m = min(VARIANCE_BOUND_PARTICLES, n)
+        S = np.argpartition(-np.abs(Kx), m - 1, axis=1)[:, :m]
+        kS = np.take_along_axis(Kx, S, axis=1)
+        quad = np.einsum("bi,bij,bj->b", kS, self._precision_blocks(S), kS)
+        rest = np.maximum(np.einsum("ij,ij->i", Kx, Kx) - np.einsum("ij,ij->i", kS, kS), 0.0)
+        lower = prior - (np.sqrt(np.maximum(quad, 0.0)) + np.sqrt(rest / self.noise_variance)) ** 2
+        out = upper < bound
+        open_rows = np.flatnonzero(~out & (lower < bound))
+        if open_rows.size:
+            K_open = Kx[open_rows]
+            var = np.maximum(prior[open_rows] - (K_open * self.precision_matvec(K_open.T).T).sum(1), 0.0)
+            out[open_rows] = var < bound
+        return out
+
+    def _precision_blocks(self, S: Array) -> Array:
+        """P[S_b, S_b] for each row b of the index array S (B, m): shape (B, m, m), gathered from P."""
+        return self._P[S[:, :, None], S[:, None, :]]
 
     def value_gradient_and_std(self, Z: Array) -> tuple[Array, Array, Array, Array]:
         """(Q⁺, ∇_θ Q⁺, σ, ∇_θ σ) at every row of Z, σ² the posterior variance, from one Gram block.

@@ -350,11 +350,12 @@ class FieldCritic:
         theta = np.atleast_2d(theta)
         return self.field.value(state_action_points(phi_s, theta))
 
-    def value_and_grad_fn(self, phi_s: Array):  # noqa: ANN201
+    def value_and_grad_fn(self, phi_s: Array, dtype: type = np.float64):  # noqa: ANN201
         """θ (C, d_a) → (Q⁺, ∇_θ Q⁺) at a fixed state, for the Langevin sampler: the chains stay at one
         state, so the product kernel's state factor is formed once per decision
-        (grl_bench.field.maximise.field_value_and_grad; other kernels as they are)."""
-        return field_value_and_grad(self.field, phi_s)
+        (grl_bench.field.maximise.field_value_and_grad, whose ``dtype`` float32 sums in single
+        precision; other kernels as they are)."""
+        return field_value_and_grad(self.field, phi_s, dtype)
 
     def optimistic_value_and_grad_fn(self, phi_s: Array, beta: float):  # noqa: ANN201
         """θ (C, d_a) → (Q⁺ + β σ, ∇_θ(Q⁺ + β σ)) at a fixed state, σ the field's posterior std

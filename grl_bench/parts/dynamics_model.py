@@ -159,10 +159,11 @@ class MultiOutputField:
         s, grad = rbf_weighted_gradient(W, Z[:, a], self.points[:, a], np.exp(-2.0 * self.kernel.log_lengthscales[a]))
         return base + s, grad
 
-    def weighted_value_and_grad_at(self, phi_states: Array, w: Array) -> ValueAndGrad:
+    def weighted_value_and_grad_at(self, phi_states: Array, w: Array, dtype: type = np.float64) -> ValueAndGrad:
         """θ (B·C, d_a) → (F(z) w, ∇_θ F(z) w) for chains at the fixed states ``phi_states`` (B, d_s),
         rows grouped by state: the state factor of the kernel formed once
-        (grl_bench.field.maximise.product_kernel_value_and_grad). The field must not change meanwhile."""
+        (grl_bench.field.maximise.product_kernel_value_and_grad, ``dtype`` float32 in single
+        precision). The field must not change meanwhile."""
         w = np.asarray(w, dtype=np.float64)
         phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
         if self.size == 0:
@@ -173,7 +174,7 @@ class MultiOutputField:
             return f
         st = self.structure
         return product_kernel_value_and_grad(self.kernel, self.points, self.coefficients @ w, st.state_dim,
-                                             float(self.prior_mean @ w), phi, st._scaled[: self.size])
+                                             float(self.prior_mean @ w), phi, st._scaled[: self.size], dtype)
 
     def posterior_variance(self, Z: Array) -> Array:
         """The GP posterior variance (shared by every output), shape (n,)."""
@@ -346,11 +347,21 @@ class DynamicsModel:
     def predict(self, phi_s: Array, theta: Array) -> tuple[Array, Array, Array, Array]:
         """For rows of φ(s) (B, d_s) and θ (B, d_a): (r̂ (B,), P̂(terminated) (B,), φ̂(s′) (B, d_s),
         posterior variance / σ_f² (B,) ∈ [0, 1], 1 meaning no data nearby)."""
-        phi_s = np.atleast_2d(phi_s)
-        Z = np.hstack([phi_s, np.atleast_2d(theta)])
-        F = self.gp.predict(Z)
+        Z = np.hstack([np.atleast_2d(phi_s), np.atleast_2d(theta)])
         var = self.gp.posterior_variance(Z) / self.gp.kernel.signal_variance
-        return F[:, 0], F[:, 1], phi_s + F[:, 2:], var
+        return (*self.mean(phi_s, theta), var)
+
+    def mean(self, phi_s: Array, theta: Array) -> tuple[Array, Array, Array]:
+        """The means of :meth:`predict` alone: (r̂, P̂(terminated), φ̂(s′)), O(N) per row."""
+        phi_s = np.atleast_2d(phi_s)
+        F = self.gp.predict(np.hstack([phi_s, np.atleast_2d(theta)]))
+        return F[:, 0], F[:, 1], phi_s + F[:, 2:]
+
+    def trusted(self, phi_s: Array, theta: Array, max_variance: float) -> Array:
+        """Rows where :meth:`predict`'s variance / σ_f² is below ``max_variance`` (bool (B,)), mostly
+        without its O(N²) product (grl_bench.field.ReinforcementField.posterior_variance_below)."""
+        Z = np.hstack([np.atleast_2d(phi_s), np.atleast_2d(theta)])
+        return self.gp.structure.posterior_variance_below(Z, max_variance * self.gp.kernel.signal_variance)
 
     def stored_states(self) -> Array:
         """φ(s) of the model's particles (real states), shape (N, d_s) (a view)."""

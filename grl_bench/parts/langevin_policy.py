@@ -75,6 +75,10 @@ class LangevinPolicyConfig(AgentConfig):
     """Factor on ∇_θ of the energy in every Langevin step: 1 is the sampler of the chapter; 0 is
     the ablation of issue 22 (the chains become random walks and only the selection by Q⁺ is left;
     MALA then targets the same law with a random-walk proposal); −1 reverses the drift."""
+    single_precision: bool = True
+    """The chains evaluate Q⁺ in float32 (about 2–3× faster at N = 3000; the values' relative error,
+    about 10⁻⁶, is far below the chains' noise √(2ελ); grl_bench.field.maximise, "Single precision").
+    The UCB energy (``ucb_bonus`` > 0) is always float64."""
 
     def _check(self) -> None:
         self._require(0 <= self.elite_starts < self.n_chains, "elite_starts", "0 <= elite_starts < n_chains")
@@ -150,7 +154,7 @@ class LangevinPolicy:
                 theta0[1: 1 + len(self.elites)] = self.elites
         sampler = self.greedy_sampler if greedy else self.sampler
         if greedy or cfg.ucb_bonus == 0:
-            energy = self.critic.value_and_grad_fn(phi_s)
+            energy = self.critic.value_and_grad_fn(phi_s, dtype=np.float32 if cfg.single_precision else np.float64)
         else:
             energy = self.critic.optimistic_value_and_grad_fn(phi_s, cfg.ucb_bonus)
         scale = cfg.gradient_scale if greedy or cfg.train_gradient else 0.0
