@@ -21,7 +21,7 @@ Each time is printed in ms and as a ratio to ``scipy.linalg.cho_solve`` of one r
 at N = 1000, d = 24, measured in the same run (issue 10's targets: a field agent ≤ 2× at d_a = 2
 and ≤ 4× at d_a = 8, per decision).
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/perf_agents.py [--agents ...] [--tasks ...] [-o key=value ...]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/perf_agents.py [--agents ...] [--tasks ...] [-o [AGENT:]key=value ...]
 """
 
 from __future__ import annotations
@@ -129,6 +129,19 @@ def wrap_methods(agent: Agent, paths: list[str]) -> dict[str, float]:
     return spent
 
 
+def agent_options(name: str, options: list[str] | None) -> list[str]:
+    """The options of ``options`` that apply to agent ``name``: every ``key=value`` and every
+    ``name:key=value`` (its prefix dropped), so one run can change one agent and time the others as they are."""
+    out = []
+    for option in options or []:
+        scope, sep, rest = option.partition(":")
+        if not sep or "=" in scope:
+            out.append(option)
+        elif scope == name:
+            out.append(rest)
+    return out
+
+
 class TimedAgent:
     """One agent on its own env, run through ``warmup`` decisions of its training loop and with every
     memory topped up to capacity; :meth:`run` then times further decisions (act, update, env)."""
@@ -138,7 +151,7 @@ class TimedAgent:
         self.name = name
         self.env = grl_bench.make_env(task)
         self.repeat = task_spec(task).default_action_repeat
-        self.agent = make_agent(name, self.env, seed=seed, overrides=options)
+        self.agent = make_agent(name, self.env, seed=seed, overrides=agent_options(name, options))
         # a run of `warmup` decisions, as the runner tells it: the deep agents' warm-up is then 10 % of
         # it and their first gradient step comes after one batch (≤ 256 decisions), inside the warm-up
         self.agent.set_budget(warmup)
@@ -234,7 +247,8 @@ def main(argv: list[str] | None = None) -> None:
                     "evenly, a random agent order per round), so a load on shared cores falls on all alike; "
                     "1: each agent's decisions in one go, one after the other")
     ap.add_argument("--option", "-o", dest="options", action="append", default=[], metavar="KEY=VALUE",
-                    help="an agent option for every timed agent (repeatable), e.g. -o critic.capacity=3000")
+                    help="an agent option for every timed agent (repeatable), e.g. -o critic.capacity=3000, or "
+                    "for one: -o successor_field:critic.solver_steps=1")
     ap.add_argument("--methods", nargs="+", default=[], metavar="PATH",
                     help="also time these methods of each agent that has them (dotted paths from the agent, e.g. "
                     "critic.update max_value critic.psi.settle): ms per timed decision, in a third table")

@@ -35,3 +35,13 @@ def test_methods_are_timed_only_where_an_agent_has_them_and_within_its_update(
     perf.main(["--agents", "rf_sarsa", "--tasks", "grl_bench/PointMass-d2-v0", "--warmup", "30", "--decisions", "4",
                "--rounds", "1", "-o", "critic.capacity=40", "--methods", "critic.update"])
     assert "| PointMass-d2-v0 | rf_sarsa | `critic.update` |" in capsys.readouterr().out
+
+
+def test_an_option_scoped_to_one_agent_changes_that_agent_alone() -> None:
+    perf = load_script("perf_agents")
+    opts = ["critic.capacity=40", "rf_sarsa:critic.capacity=30", "continuous_rf_sarsa:critic.eta=0.3"]
+    assert perf.agent_options("rf_sarsa", opts) == ["critic.capacity=40", "critic.capacity=30"]
+    assert perf.agent_options("continuous_rf_sarsa", opts) == ["critic.capacity=40", "critic.eta=0.3"]
+    out, _ = perf.time_interleaved(["rf_sarsa", "continuous_rf_sarsa"], "grl_bench/PointMass-d2-v0", warmup=30,
+                                   decisions=4, rounds=2, options=opts)
+    assert out["rf_sarsa"]["particles"] == 30 and out["continuous_rf_sarsa"]["particles"] == 40

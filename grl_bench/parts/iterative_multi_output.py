@@ -37,6 +37,7 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+from scipy.linalg import blas
 
 from grl_bench.field.iterative_field import IterativeField
 from grl_bench.field.kernel import ARDRBFKernel, Array
@@ -104,7 +105,8 @@ class IterativeMultiOutputField(MultiOutputField):
             B, Kb, G = st.block(i)
             delta = np.linalg.solve(G, R[B])  # (B, m): one SPD system, m right-hand sides
             A[B] += delta
-            R[:n] -= Kb.T @ delta
+            # R[:n] −= Kb.T δ as one in-place BLAS call on R's transposed (Fortran-ordered) view
+            blas.dgemm(-1.0, delta.T, Kb, beta=1.0, c=R[:n].T, overwrite_c=True)
             R[B] -= self.noise_variance * delta
         return steps
 
