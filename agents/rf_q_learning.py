@@ -39,7 +39,13 @@ Rules the chapter leaves open, chosen here:
   ``max_from_chain`` with no uniform online start 0.41 / 0.33 / 0.34; with ``replay_write_back`` and 1
   uniform replay start 0.43 / 0.24 / 0.23; both with the cache alone and 3 ascent steps
   0.20 / 0.21 / 0.38 (leaderboards/ablations/cost39/round2/). The uniform starts are what the
-  max needs, and they are its cost.
+  max needs, and they are its cost. So the cut that meets issue 39's target (≤ 2× the cheapest field
+  agent per decision at d8) is precision, not starts: the search sums the field in float32
+  (``max_single_precision``, about 2.5× faster at N = 3000, d_a = 8; it lands on the float64 search's
+  θ* to 10⁻⁷ on a real memory) and the value at the θ* it found, and at the behaviour's θ′, is
+  evaluated again in float64, so the target is exact and never below the SARSA target
+  (docs/design.md §7). With the Langevin chains in float32 too, a decision cost 2.48× → 1.94× the
+  cheapest (leaderboards/ablations/cost39/perf_agents_d8_877f32b.txt).
 * **Method.** ``max_method="ascent"`` (default): projected gradient ascent with Armijo
   backtracking (step ``max_step_size`` is an upper bound), ``max_steps`` iterations.
   ``"langevin"``: ``max_steps`` Langevin steps at temperature ``max_temperature`` from the

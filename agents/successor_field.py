@@ -52,6 +52,17 @@ Rules the chapter leaves open, chosen here:
   policy needs resolved.
 * Kernel, MemoryUpdate (τ, η), eviction, Langevin policy, held random exploration: as in
   ``continuous_rf_sarsa`` (grl_bench.parts.critic / grl_bench.parts.langevin_policy options).
+* **Cost** (issue 39: at most 2× the cheapest field agent per decision at PointMass-d8, same memory).
+  ψ has 1 + K outputs, so every settle step, prediction and value change costs 1 + K times a scalar
+  field's. At K = 128 and two Gauss–Southwell blocks per decision a decision cost 2.6–2.9× the
+  cheapest. The defaults are now K = 64 and one block per decision (``critic.solver_steps=1``):
+  1.44× in one run (2.13× with one block alone, 2.07× with K = 64 alone, one run each; the residual's
+  update is one in-place BLAS call). What the cut costs in score, PointMass-d2 at 100k env steps,
+  final normalised score for seeds 0 / 1 / 2 (5 evaluation episodes; ``benchmarks/ablate.py``,
+  leaderboards/ablations/cost39/round3/): K = 128 with two blocks 0.56 / 0.83 / 0.40 (mean 0.60),
+  one block 0.65 / 0.64 / 0.85 (0.71), K = 64 0.87 / 0.65 / 0.53 (0.68), both 0.60 / 0.54 / 0.50 (0.55) —
+  all within the seeds' spread. At PointMass-d8 every variant ends near random at 100k
+  (−0.10 to −0.01).
 """
 
 from __future__ import annotations
@@ -87,13 +98,15 @@ FEATURE_OF = ("next", "current")
 class SuccessorFieldConfig(LangevinAgentConfig):
     """Successor-field hyperparameters: the critic's and Langevin policy's, plus features and reward fit."""
 
-    critic: FieldConfig = part(FieldConfig)
+    critic: FieldConfig = part(FieldConfig, solver_steps=1)
     """ψ's field and its TD options. ψ is a multi-output field over one memory: ``field_solver='iterative'``
     (default) keeps its residual and solves it by block Gauss–Southwell steps once per decision
-    (grl_bench.parts.iterative_multi_output); ``'exact'`` keeps one P for every feature
-    (grl_bench.parts.dynamics_model.MultiOutputField), O(N²) per insert."""
-    n_features: int = param(128, ge=1)
-    """K, the most RBF state features (centres); φ_sf has K + 1 entries with the constant."""
+    (grl_bench.parts.iterative_multi_output), here one block per decision (module docstring, "Cost");
+    ``'exact'`` keeps one P for every feature (grl_bench.parts.dynamics_model.MultiOutputField), O(N²)
+    per insert."""
+    n_features: int = param(64, ge=1)
+    """K, the most RBF state features (centres); φ_sf has K + 1 entries with the constant (64, was 128:
+    module docstring, "Cost")."""
     feature_lengthscale: float = param(1.5, gt=0)
     """ℓ_sf of the RBF state features, in φ units (the task's observation scale)."""
     feature_threshold: float = param(0.4, gt=0.0, le=1.0)
