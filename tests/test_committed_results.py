@@ -21,7 +21,7 @@ from grl_bench.harness.results import RunResult, load_result
 
 RESULTS = Path(__file__).parents[1] / "leaderboards" / "results"
 OWN = ["navigation", "point_mass", "reacher"]
-SWEEPS = {"standard": ("standard", OWN), "external": ("standard", ["external"]), "axis": ("axis", OWN)}
+SWEEPS = {"standard": ("v4", OWN), "external": ("standard", ["external"]), "axis": ("axis", OWN)}
 """Each committed sweep's directory under leaderboards/results/, the suite it runs and its families
 (a sweep in progress is checked as it lands: its files must already be runs of its suite, from one
 commit; the axis directory also holds the standard grid's d_a = 2 / 8 files of its agents, which are
