@@ -176,10 +176,12 @@ class RFQLearning(LangevinAgent[RFQLearningConfig]):
             best, value = best_per_problem(chain.points, chain.values, B)
         best = np.asarray(best, dtype=np.float64)
         if cfg.max_single_precision and field.size:
-            value = exact_values(field, phi_states, best)  # the target's value exact, at the θ* found
-            if extra_starts is not None:  # float32 ties aside: never below the extra start, exactly
+            if extra_starts is None:
+                value = exact_values(field, phi_states, best)  # the target's value exact, at the θ* found
+            else:  # and never below the extra start's, compared in float64 (one evaluation of both)
                 extra = np.clip(np.atleast_2d(extra_starts), low, high)
-                at_extra = exact_values(field, phi_states, extra)
+                value, at_extra = exact_values(field, np.vstack([phi_states, phi_states]),
+                                               np.vstack([best, extra])).reshape(2, B)
                 take = at_extra > value
                 best[take], value[take] = extra[take], at_extra[take]
         return best, value

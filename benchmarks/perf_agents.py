@@ -256,6 +256,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.rounds < 1 or args.decisions < args.rounds:
         ap.error(f"need 1 <= --rounds <= --decisions, got --rounds {args.rounds} --decisions {args.decisions}")
     agents = args.agents or [a for a in agent_names() if a not in SKIP]
+    scopes = {o.partition(":")[0] for o in args.options if ":" in o and "=" not in o.partition(":")[0]}
+    if scopes - set(agents):
+        ap.error(f"-o scoped to {sorted(scopes - set(agents))}, which are not timed here; timed: {', '.join(agents)}")
     how = (f"interleaved in {args.rounds} rounds, one cho_solve per round (their mean)" if args.rounds > 1 else
            "one agent after another, cho_solve measured just before and after each row (their mean)")
     print(f"BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}; {args.decisions} timed decisions after "

@@ -40,6 +40,8 @@ DEMO: dict[str, Any] = {
         # issue 37's options, at the values that leave the demo as it was measured
         "tau_rule": "fixed", "fill_tau": 0.95, "field_solver": "exact", "solver_block": 32, "solver_steps": 2,
         "gamma_rule": "fixed", "pg_parameters": "values", "novelty_reward": 0.0,
+        # issue 39's: the chains in float64, as the demo was measured
+        "single_precision": False,
     },
 }
 """The default main job (``grl-bench demo``, ``make demo``): the direct field policy gradient

@@ -142,27 +142,49 @@ def test_model_learns_a_known_linear_transition() -> None:
     assert far[0] > 0.9  # no data there: the trust gate of the planner rejects it
 
 
+@pytest.mark.parametrize("noise", [0.01, 0.3])
 @pytest.mark.parametrize(("d_a", "field_type"), [(1, ReinforcementField), (8, ReinforcementField),
                                                 (8, IterativeField)])
-def test_variance_gate_equals_the_exact_variance_and_skips_most_rows(d_a: int, field_type: type) -> None:
-    """posterior_variance_below is posterior_variance < bound, and its O(N) bounds settle the rows near
-    the data and those far from it without the O(N²) product."""
+def test_variance_bounds_hold_and_the_gate_equals_the_exact_variance(d_a: int, field_type: type,
+                                                                     noise: float) -> None:
+    """lower ≤ posterior variance ≤ upper on every row; posterior_variance_below is the exact variance
+    < bound at every quantile of it; near the data and far from it the bounds settle the rows without
+    the O(N²) product (the exact field)."""
     rng = np.random.default_rng(5)
     kernel = ARDRBFKernel.from_lengthscales(np.full(2 + d_a, 0.7), 1.0)
-    f = field_type(kernel, 2, 300, 0.01, 0.0)
+    f = field_type(kernel, 2, 300, noise, 0.0)
     for _ in range(300):
         f.insert(rng.uniform(-1, 1, 2 + d_a), 0.0)
     near = f.memory.Z[rng.integers(300, size=100)] + 0.01 * rng.standard_normal((100, 2 + d_a))
     far = rng.uniform(-1, 1, (100, 2 + d_a)) + 3.0  # ≥ 2.8 lengthscales off the data in every coordinate
     Z = np.vstack([near, far, rng.uniform(-1, 1, (100, 2 + d_a))])
     exact = f.posterior_variance(Z)
-    rows = []
-    real = f.precision_matvec
-    f.precision_matvec = lambda x: (rows.append(x.shape[1]), real(x))[1]  # type: ignore[method-assign]
-    for bound in (0.05, 0.3, 0.5, 0.9):
+    _, _, lower, upper = f.posterior_variance_bounds(Z)
+    assert np.all(lower <= exact + 1e-9) and np.all(exact <= upper + 1e-9)
+    assert np.all(upper[:100] < 2.0 * noise + 0.05) and np.all(lower[100:200] > 0.9)  # tight where they settle
+    for bound in np.quantile(exact, [0.1, 0.3, 0.5, 0.7, 0.9]):
         np.testing.assert_array_equal(f.posterior_variance_below(Z, bound), exact < bound)
-    if field_type is ReinforcementField:  # (an IterativeField's blocks of P are solves themselves)
-        assert max(rows) <= 100, rows  # the near rows and the far ones are settled by a bound
+    if field_type is ReinforcementField:  # a bound between the two groups: only the middle rows need the product
+        rows = []
+        real = f.precision_matvec
+        f.precision_matvec = lambda x: (rows.append(x.shape[1]), real(x))[1]  # type: ignore[method-assign]
+        bound = 0.5 * (upper[:100].max() + lower[100:200].min())
+        np.testing.assert_array_equal(f.posterior_variance_below(Z, bound), exact < bound)
+        assert sum(rows) <= 100, rows  # at most the middle rows
+
+
+def test_variance_bounds_hold_on_clustered_particles_with_a_tiny_noise() -> None:
+    """Four tight clusters of 30 particles, σ_n² = 1e-4: more near particles than |S|, so the lower
+    bound's ‖k_R‖/σ_n term carries weight (without its 1/σ_n the bound fails on this seed)."""
+    rng = np.random.default_rng(5)
+    f = ReinforcementField(ARDRBFKernel.from_lengthscales(np.full(3, 0.5), 1.0), 1, 200, 1e-4, 0.0)
+    centres = rng.uniform(-1, 1, (4, 3))
+    for i in range(120):
+        f.insert(centres[i % 4] + 0.05 * rng.standard_normal(3), 0.0)
+    Z = rng.uniform(-1.2, 1.2, (400, 3))
+    exact = f.posterior_variance(Z)
+    _, _, lower, upper = f.posterior_variance_bounds(Z)
+    assert np.all(lower <= exact + 1e-9) and np.all(exact <= upper + 1e-9)
 
 
 def test_planning_with_the_gate_is_planning_with_the_exact_variance(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -140,6 +140,10 @@ def test_agent_max_is_at_least_the_behaviour_value(method: str) -> None:
     assert np.all(q_cache >= q_behaviour - 1e-12)
     greedy = agent.act(obs, greedy=True)
     assert float(agent.critic.value(phi, greedy)[0]) >= q_behaviour.max() - 0.05
+    # the search runs in float32 (the default), but the value returned is the field's own, in float64
+    best, value = agent.max_value(np.repeat(phi[None], 6, axis=0), behaviour)
+    assert agent.config.max_single_precision and value.dtype == np.float64
+    np.testing.assert_array_equal(value, agent.critic.field.value(np.hstack([np.repeat(phi[None], 6, axis=0), best])))
 
 
 

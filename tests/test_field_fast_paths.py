@@ -132,3 +132,4 @@ def test_single_precision_chains_follow_the_float64_chains_on_one_seed() -> None
         policy.reset()
         chains[single] = policy.sample(phi, np.random.default_rng(7))[1].points
     np.testing.assert_allclose(chains[True], chains[False], rtol=0, atol=1e-5)
+    assert not np.array_equal(chains[True], chains[False])  # the flag is honoured: the sums differ

@@ -45,3 +45,5 @@ def test_an_option_scoped_to_one_agent_changes_that_agent_alone() -> None:
     out, _ = perf.time_interleaved(["rf_sarsa", "continuous_rf_sarsa"], "grl_bench/PointMass-d2-v0", warmup=30,
                                    decisions=4, rounds=2, options=opts)
     assert out["rf_sarsa"]["particles"] == 30 and out["continuous_rf_sarsa"]["particles"] == 40
+    with pytest.raises(SystemExit):  # a scope naming an agent that is not timed is a mistake, said so
+        perf.main(["--agents", "rf_sarsa", "--tasks", "grl_bench/PointMass-d2-v0", "-o", "rf_sarsaa:critic.eta=0.3"])

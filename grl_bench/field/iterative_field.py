@@ -198,12 +198,10 @@ class IterativeField(ReinforcementField):
         E[idx, np.arange(idx.size)] = 1.0
         return self.precision_matvec(E)
 
-    def _precision_blocks(self, S: Array) -> Array:
-        """P[S_b, S_b] from |∪ S_b| solves (the field keeps no P)."""
-        cols, inverse = np.unique(S, return_inverse=True)
-        block = self.precision_columns(cols)[cols]  # (|U|, |U|)
-        inverse = inverse.reshape(S.shape)
-        return block[inverse[:, :, None], inverse[:, None, :]]
+    def _precision_blocks(self, S: Array) -> None:
+        """None: the field keeps no P, and blocks of it would cost a solve per particle, so the
+        posterior-variance bounds use S = ∅ (ReinforcementField.posterior_variance_bounds)."""
+        return None
 
     def precision_matvec(self, x: Array) -> Array:
         """P x by conjugate gradients, x of shape (N,) or (N, m) (one solve per column; O(N² d) each iteration)."""

@@ -78,6 +78,18 @@ def batched_value_and_grad(field_value_and_grad: FieldValueAndGrad, phi_states: 
     return f
 
 
+def _search_dtype(dtype: object) -> type:
+    """numpy.float64 or numpy.float32 for any spelling numpy accepts (np.float32, np.dtype('float32'),
+    'float32'); ValueError naming the value for anything else."""
+    try:
+        name = np.dtype(dtype).name if dtype is not None else None  # type: ignore[call-overload]
+    except TypeError:
+        name = None
+    if name not in ("float64", "float32"):
+        raise ValueError(f"dtype must be float64 or float32 (numpy.float64, numpy.float32), got {dtype!r}")
+    return np.float32 if name == "float32" else np.float64
+
+
 def product_kernel_value_and_grad(kernel: ARDRBFKernel, points: Array, coef: Array, state_dim: int,
                                   prior_mean: float, phi_states: Array, scaled_points: Array | None = None,
                                   dtype: type = np.float64) -> ValueAndGrad:
@@ -89,8 +101,7 @@ def product_kernel_value_and_grad(kernel: ARDRBFKernel, points: Array, coef: Arr
     is formed once here (module docstring). ``dtype`` float32: the per-evaluation sums in single
     precision (module docstring, "Single precision"); the values and gradients are returned in it.
     """
-    if dtype not in (np.float64, np.float32):
-        raise ValueError(f"dtype must be numpy.float64 or numpy.float32, got {dtype!r}")
+    dtype = _search_dtype(dtype)
     phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
     B, ds = phi.shape[0], int(state_dim)
     inv = np.exp(-kernel.log_lengthscales)
@@ -142,6 +153,7 @@ def field_value_and_grad(field: ReinforcementField, phi_states: Array, dtype: ty
     docstring); the other fields ignore it and evaluate in float64.
     """
     phi = np.atleast_2d(np.asarray(phi_states, dtype=np.float64))
+    dtype = _search_dtype(dtype)
     if type(field) in (ReinforcementField, IterativeField) and type(field.kernel) is ARDRBFKernel and field.size:
         return product_kernel_value_and_grad(field.kernel, field.memory.Z, field.alpha, field.state_dim,
                                              field.prior_mean, phi, field._scaled[: field.size],  # cached z_i/ℓ

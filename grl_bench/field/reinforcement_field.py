@@ -203,30 +203,15 @@ class ReinforcementField:
 
     def posterior_variance_below(self, Z: Array, bound: float) -> Array:
         """posterior_variance(Z) < ``bound`` for every row of Z (bool (n,)), the O(N²) product P k only
-        for the rows that two cheap bounds leave open (P = (K + σ_n² I)⁻¹, k = k(Z, z_i), σ² = k(z,z) − kᵀPk):
-
-        * **"no"**: split k = k_S + k_R, S the ``VARIANCE_BOUND_PARTICLES`` largest |k_i|. P is positive
-          definite with P ≼ I/σ_n², so kᵀPk = ‖P^½ k‖² ≤ (√(k_Sᵀ P_SS k_S) + ‖k_R‖/σ_n)², P_SS the
-          S×S block of P: σ² at least k(z,z) minus that, ≥ ``bound``, settles it;
-        * **"yes"**: conditioning on one particle j alone leaves at least the variance of all of them, so
-          σ² ≤ k(z,z) − k_j²/(k(z_j,z_j) + σ_n²) for every j: < ``bound`` at the best j settles it.
-
-        Rows far from every particle (RF-Dyna's uniform plan actions at d_a = 8) end at the first,
-        rows next to a particle at the second, each in O(N + |S|²).
+        for the rows that the two bounds of :meth:`posterior_variance_bounds` leave open: a lower bound
+        ≥ ``bound`` settles "no", an upper bound < ``bound`` settles "yes". Rows far from every particle
+        (RF-Dyna's uniform plan actions at d_a = 8) end at the first, rows next to a particle at the
+        second, each in O(N + |S|²).
         """
         Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
-        prior = self.kernel.diag(Z)
-        n = self.size
-        if n == 0:
-            return prior < bound
-        Kx = self.cross_kernel(Z)
-        upper = prior - np.max(Kx * Kx / (self.kernel.diag(self.memory.Z) + self.noise_variance), axis=1)
-        m = min(VARIANCE_BOUND_PARTICLES, n)
-        S = np.argpartition(-np.abs(Kx), m - 1, axis=1)[:, :m]
-        kS = np.take_along_axis(Kx, S, axis=1)
-        quad = np.einsum("bi,bij,bj->b", kS, self._precision_blocks(S), kS)
-        rest = np.maximum(np.einsum("ij,ij->i", Kx, Kx) - np.einsum("ij,ij->i", kS, kS), 0.0)
-        lower = prior - (np.sqrt(np.maximum(quad, 0.0)) + np.sqrt(rest / self.noise_variance)) ** 2
+        if self.size == 0:
+            return self.kernel.diag(Z) < bound
+        prior, Kx, lower, upper = self.posterior_variance_bounds(Z)
         out = upper < bound
         open_rows = np.flatnonzero(~out & (lower < bound))
         if open_rows.size:
@@ -235,8 +220,36 @@ class ReinforcementField:
             out[open_rows] = var < bound
         return out
 
-    def _precision_blocks(self, S: Array) -> Array:
-        """P[S_b, S_b] for each row b of the index array S (B, m): shape (B, m, m), gathered from P."""
+    def posterior_variance_bounds(self, Z: Array) -> tuple[Array, Array, Array, Array]:
+        """(k(z,z), k(Z, z_i), lower, upper) with lower ≤ posterior_variance(Z) ≤ upper row by row
+        (a non-empty memory), from O(N + |S|²) work per row (P = (K + σ_n² I)⁻¹, k = k(z, Z), σ² = k(z,z) − kᵀPk):
+
+        * **lower**: split k = k_S + k_R, S the ``VARIANCE_BOUND_PARTICLES`` largest |k_i|. P is positive
+          definite with P ≼ I/σ_n², so kᵀPk = ‖P^½ k‖² ≤ (√(k_Sᵀ P_SS k_S) + ‖k_R‖/σ_n)², P_SS the S×S
+          block of P (S = ∅ where :meth:`_precision_blocks` has no cheap block: ‖k‖²/σ_n² alone);
+        * **upper**: conditioning on one particle j alone leaves at least the variance of all of them, so
+          σ² ≤ k(z,z) − k_j²/(k(z_j,z_j) + σ_n²) for every j, at the best j.
+        """
+        prior = self.kernel.diag(Z)
+        Kx = self.cross_kernel(Z)
+        sq = Kx * Kx
+        upper = prior - np.max(sq / (self.kernel.diag(self.memory.Z) + self.noise_variance), axis=1)
+        m = min(VARIANCE_BOUND_PARTICLES, self.size)
+        S = np.argpartition(-np.abs(Kx), m - 1, axis=1)[:, :m]
+        blocks = self._precision_blocks(S)
+        if blocks is None:
+            quad, rest = np.zeros(len(Z)), sq.sum(1)
+        else:
+            kS = np.take_along_axis(Kx, S, axis=1)
+            quad = np.maximum(np.einsum("bi,bij,bj->b", kS, blocks, kS), 0.0)
+            np.put_along_axis(sq, S, 0.0, axis=1)
+            rest = sq.sum(1)  # ‖k_R‖², summed over R itself (no cancellation)
+        lower = prior - (np.sqrt(quad) + np.sqrt(rest / self.noise_variance)) ** 2
+        return prior, Kx, lower, upper
+
+    def _precision_blocks(self, S: Array) -> Array | None:
+        """P[S_b, S_b] for each row b of the index array S (B, m): shape (B, m, m), gathered from P
+        (None where P is not kept: the bound then uses S = ∅)."""
         return self._P[S[:, :, None], S[:, None, :]]
 
     def value_gradient_and_std(self, Z: Array) -> tuple[Array, Array, Array, Array]:

@@ -105,8 +105,11 @@ class IterativeMultiOutputField(MultiOutputField):
             B, Kb, G = st.block(i)
             delta = np.linalg.solve(G, R[B])  # (B, m): one SPD system, m right-hand sides
             A[B] += delta
-            # R[:n] −= Kb.T δ as one in-place BLAS call on R's transposed (Fortran-ordered) view
-            blas.dgemm(-1.0, delta.T, Kb, beta=1.0, c=R[:n].T, overwrite_c=True)
+            Rt = R[:n].T  # Fortran-ordered while R is C-ordered (it always is: made here, loaded in place)
+            if Rt.flags.f_contiguous:  # R[:n] −= Kb.T δ as one in-place BLAS call (scipy would copy otherwise)
+                blas.dgemm(-1.0, delta.T, Kb, beta=1.0, c=Rt, overwrite_c=True)
+            else:
+                R[:n] -= Kb.T @ delta
             R[B] -= self.noise_variance * delta
         return steps
 
