@@ -56,8 +56,9 @@ Rules the chapter leaves open, chosen here:
   ψ has 1 + K outputs, so every settle step, prediction and value change costs 1 + K times a scalar
   field's. At K = 128 and two Gauss–Southwell blocks per decision a decision cost 2.6–2.9× the
   cheapest. The defaults are now K = 64 and one block per decision (``critic.solver_steps=1``):
-  1.44× in one run (2.13× with one block alone, 2.07× with K = 64 alone, one run each; the residual's
-  update is one in-place BLAS call). What the cut costs in score, PointMass-d2 at 100k env steps,
+  1.45× and 1.62× in two runs, against 2.17× with one block alone and 1.97× with K = 64 alone
+  (leaderboards/ablations/cost39/perf_agents_d8_3f3eb88.txt, perf_agents_d8_18b8c06_*.txt; the
+  residual's update is one in-place BLAS call). What the cut costs in score, PointMass-d2 at 100k env steps,
   final normalised score for seeds 0 / 1 / 2 (5 evaluation episodes; ``benchmarks/ablate.py``,
   leaderboards/ablations/cost39/round3/): K = 128 with two blocks 0.56 / 0.83 / 0.40 (mean 0.60),
   one block 0.65 / 0.64 / 0.85 (0.71), K = 64 0.87 / 0.65 / 0.53 (0.68), both 0.60 / 0.54 / 0.50 (0.55) —
