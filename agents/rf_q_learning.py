@@ -26,7 +26,7 @@ Rules the chapter leaves open, chosen here:
 * **Cost.** The max is most of a decision's work: one for the online target and one per replayed
   target, each over C chains × (``max_steps`` + 1) evaluations of the whole field. Issue 39 cut it
   so that a decision costs about what the other field agents' does: the online max has 3 uniform
-  starts plus the behaviour's θ′ and 5 ascent steps (were 8 and 15); a transition is stored with the
+  starts plus the behaviour's θ′ and 5 ascent steps (were 8 and 15; 3 since, below); a transition is stored with the
   θ* its online max found, and its replayed max starts from that θ* and 2 uniform points
   (``replay_max_starts``; were 8 plus the stored θ′) — a cache: the replayed target's max is never
   below Q⁺(s′, θ*) under the current field. On PointMass-d2 at 100k env steps (seeds 0–2) the old
@@ -45,7 +45,11 @@ Rules the chapter leaves open, chosen here:
   θ* to 10⁻⁷ on a real memory) and the value at the θ* it found, and at the behaviour's θ′, is
   evaluated again in float64, so the target is exact and never below the SARSA target
   (docs/design.md §7). With the Langevin chains in float32 too, a decision cost 2.48× → 1.94× the
-  cheapest (leaderboards/ablations/cost39/perf_agents_d8_877f32b.txt).
+  cheapest (leaderboards/ablations/cost39/perf_agents_d8_877f32b.txt), and 1.79–2.21× over four runs:
+  on the 2× line, not below it. So the ascent has 3 steps now (were 5): 1.84× against 1.97× in one run
+  (perf_agents_d8_18b8c06_steps3_k128.txt against …_defaults.txt), and on PointMass-d2 at 100k env steps
+  (seeds 0–5, 5 evaluation episodes) 0.56 / 0.58 / 0.48 / 0.35 / 0.87 / 0.33 (mean 0.53) against
+  0.06 / 0.67 / 0.75 / 0.43 / 0.67 / 0.41 (0.50) with 5 steps (leaderboards/ablations/cost39/round3/).
 * **Method.** ``max_method="ascent"`` (default): projected gradient ascent with Armijo
   backtracking (step ``max_step_size`` is an upper bound), ``max_steps`` iterations.
   ``"langevin"``: ``max_steps`` Langevin steps at temperature ``max_temperature`` from the
@@ -108,7 +112,7 @@ class RFQLearningConfig(LangevinAgentConfig):
     replay_write_back: bool = False
     """A replayed max writes its θ* back to the transition's cache, so the next replay of it goes on
     from there (a persistent maximiser; module docstring, "Cost")."""
-    max_steps: int = param(5, ge=0)
+    max_steps: int = param(3, ge=0)
     """Iterations of the maximiser (ascent steps or Langevin steps)."""
     max_step_size: float = param(0.05, gt=0)
     """Largest ascent step η (backtracking shrinks it); the Langevin ε for ``max_method='langevin'``."""
