@@ -32,11 +32,11 @@ Rules the chapter leaves open, chosen here:
   is decided by two exact bounds on the variance where they settle it, the O(N²) product only for the
   rest (grl_bench.field.ReinforcementField.posterior_variance_below): the same decisions, and at
   PointMass-d8, where the uniform plan actions are far from every model particle, no product at all
-  (the plan's share of a decision 18 % → 7 %; rf_dyna 2.47× → 1.80× the cheapest field agent, with
-  the float32 Langevin chains, leaderboards/ablations/cost39/perf_agents_d8_877f32b.txt). In that
-  measurement (a full model memory after 600 decisions) the gate dropped every planned transition
-  at d8: uniform actions in an 8-D box are not near the data, so planning at d8 does little under
-  this rule (at PointMass-d2 it kept 98 %).
+  (the plan's share of a decision 18 % → 8 %, leaderboards/ablations/cost39/perf_agents_d8_98c35e4_rf_dyna_pair.txt;
+  with the float32 Langevin chains rf_dyna went from 2.47× to 1.62–2.11× the cheapest field agent over
+  the committed runs, docs/results.md). In a one-off probe (a full model memory after 600 decisions, not
+  committed) the gate dropped every planned transition at d8: uniform actions in an 8-D box are not
+  near the data, so planning at d8 does little under this rule (at PointMass-d2 it kept 98 %).
   Planning starts once the model holds ``plan_min_particles``. Default 0.5; the stricter 0.2
   scored 0.29/0.56/0.51 on PointMass-d2 at 20k env steps (seeds 0–2) against 0.78/0.75/0.62,
   and on Navigation-Polar at 3000 decisions SPL 0.64/0/0/0 (seeds 0–3) against 0/0.17 (0/1).

@@ -41,8 +41,8 @@ Rules the chapter leaves open, chosen here:
   0.20 / 0.21 / 0.38 (leaderboards/ablations/cost39/round2/). The uniform starts are what the
   max needs, and they are its cost. So the cut that meets issue 39's target (≤ 2× the cheapest field
   agent per decision at d8) is precision, not starts: the search sums the field in float32
-  (``max_single_precision``, about 2.5× faster at N = 3000, d_a = 8; it lands on the float64 search's
-  θ* to 10⁻⁷ on a real memory) and the value at the θ* it found, and at the behaviour's θ′, is
+  (``max_single_precision``; in a one-off probe on a full memory at N = 3000, d_a = 8, about 2.5× faster,
+  landing on the float64 search's θ* to 10⁻⁷) and the value at the θ* it found, and at the behaviour's θ′, is
   evaluated again in float64, so the target is exact and never below the SARSA target
   (docs/design.md §7). With the Langevin chains in float32 too, a decision cost 2.48× → 1.94× the
   cheapest (leaderboards/ablations/cost39/perf_agents_d8_877f32b.txt), and 1.79–2.21× over four runs:

@@ -100,7 +100,7 @@ def measure_solvers(n: int, repeats: int, rng: np.random.Generator, exact: bool)
     """{operation: seconds} of the exact field (when ``exact``) and the iterative field at N = n, memory
     full: a value change, an evicting insert (the exact field's LRU rank-2 update; the iterative field's
     'redundant' eviction, its candidates' rows included) and value + ∇θ of the 88 chain points of one
-    default Langevin decision (8 chains × 11 points) through the fast path."""
+    default Langevin decision (8 chains × 11 points) through the fast path, in float64 and float32."""
     from grl_bench.field.maximise import field_value_and_grad
 
     out: dict[str, float] = {}
@@ -119,6 +119,8 @@ def measure_solvers(n: int, repeats: int, rng: np.random.Generator, exact: bool)
             lambda: (f.insert(new[next(counter) % 64], 0.5), f.settle()), repeats)  # noqa: B023
         out[f"{name}: Langevin decision's 88 points"] = timeit(
             lambda: field_value_and_grad(f, phi)(theta), repeats)  # noqa: B023
+        out[f"{name}: the same in float32 (the chains' default, docs/design.md §7)"] = timeit(
+            lambda: field_value_and_grad(f, phi, np.float32)(theta), repeats)  # noqa: B023
         out[f"{name}: memory (MB)"] = (f._P.nbytes if name == "exact" else 0) / 1e6 + 3 * f.memory.points.nbytes / 1e6
     return out
 
