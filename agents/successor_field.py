@@ -54,7 +54,7 @@ Rules the chapter leaves open, chosen here:
   ``continuous_rf_sarsa`` (grl_bench.parts.critic / grl_bench.parts.langevin_policy options).
 * **Cost** (issue 39: at most 2× the cheapest field agent per decision at PointMass-d8, same memory).
   ψ has 1 + K outputs, so every settle step, prediction and value change costs 1 + K times a scalar
-  field's. At K = 128 and two Gauss–Southwell blocks per decision a decision cost 2.6–2.9× the
+  field's. At K = 128 and two Gauss–Southwell blocks per decision a decision cost 2.6–3.2× the
   cheapest. The defaults are now K = 64 and one block per decision (``critic.solver_steps=1``):
   1.45× and 1.62× in two runs, against 2.17× with one block alone and 1.97× with K = 64 alone
   (leaderboards/ablations/cost39/perf_agents_d8_3f3eb88.txt, perf_agents_d8_18b8c06_*.txt; the
