@@ -235,6 +235,9 @@ def test_a_declared_low_budget_is_read_from_the_curve(tmp_path: Path, monkeypatc
     assert rows[(D2, "rf_sarsa")]["normalised at the low budget"] == "0.20 at 500"
     assert rows[(D4, "random")]["normalised at the low budget"] == "—"
     assert "read from these longer runs — not a run of that budget" in text
+    assert "warm-up and first gradient step come at 10 % of the run" in text
+    from grl_bench.agents.deep_rl import SACConfig, TD3Config  # the note's 10 % is their default
+    assert SACConfig().warmup_fraction == TD3Config().warmup_fraction == 0.1
 
 
 def test_low_budgets_read_the_sweep_specs(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -313,7 +313,10 @@ def _family_page(family: str, rows: Sequence[Row], prov: Mapping[str, Any], resu
     if with_low:
         lines += ["**Low budget, read from the curve:** \"normalised at the low budget\" is the median over seeds "
                   "of the normalised score of the evaluation each run made at the suite's `low_budget` env steps "
-                  "(the budget an earlier page ran), read from these longer runs — not a run of that budget.", ""]
+                  "(the budget an earlier page ran), read from these longer runs — not a run of that budget. An agent "
+                  "whose schedule scales with its run is at another point of it there than a run of that budget "
+                  "would be: `sac`'s and `td3`'s warm-up and first gradient step come at 10 % of the run's "
+                  "decisions (`warmup_fraction`).", ""]
     lines += _table(row_header(with_score, with_low),
                     [_row_cells(row, with_score, _low_cell(row, low) if with_low else None)
                      for row, low in zip(rows, lows, strict=True)])
