@@ -198,7 +198,10 @@ class ReinforcementField:
         prior = self.kernel.diag(Z)
         if self.size == 0:
             return prior
-        Kx = self.cross_kernel(Z)
+        return self._variance_given_kernel_rows(prior, self.cross_kernel(Z))
+
+    def _variance_given_kernel_rows(self, prior: Array, Kx: Array) -> Array:
+        """k(z,z) − kᵀPk for kernel rows Kx = k(Z, z_i), floored at 0 (the O(N²) product)."""
         return np.maximum(prior - (Kx * self.precision_matvec(Kx.T).T).sum(1), 0.0)
 
     def posterior_variance_below(self, Z: Array, bound: float) -> Array:
@@ -215,9 +218,7 @@ class ReinforcementField:
         out = upper < bound
         open_rows = np.flatnonzero(~out & (lower < bound))
         if open_rows.size:
-            K_open = Kx[open_rows]
-            var = np.maximum(prior[open_rows] - (K_open * self.precision_matvec(K_open.T).T).sum(1), 0.0)
-            out[open_rows] = var < bound
+            out[open_rows] = self._variance_given_kernel_rows(prior[open_rows], Kx[open_rows]) < bound
         return out
 
     def posterior_variance_bounds(self, Z: Array) -> tuple[Array, Array, Array, Array]:
