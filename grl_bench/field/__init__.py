@@ -2,7 +2,8 @@
 
 - :mod:`.kernel`: the ARD RBF, additive-action and state-baseline kernels;
 - :mod:`.memory`: the particle memory Ω and its eviction rules;
-- :mod:`.reinforcement_field`: the reinforcement field Q⁺ (the GP posterior mean over Ω);
+- :mod:`.reinforcement_field`: the reinforcement field Q⁺ (the GP posterior mean over Ω), and
+  :mod:`.posterior` its posterior variance and the variance's cheap bounds;
 - :mod:`.additive_field`, :mod:`.state_baseline_field`: the field on the other two kernels;
 - :mod:`.memory_update`: MemoryUpdate, how a new particle reinforces the field;
 - :mod:`.ard` (the ARD fit), :mod:`.langevin` (the Langevin / MALA sampler), :mod:`.maximise` (the
