@@ -36,6 +36,18 @@ Rules the chapter leaves open, chosen here:
   active above ``feature_threshold`` — until ``n_features`` centres exist, then frozen. The
   task gives no reward features, and fixed grids do not scale with d_s; a new centre's ψ
   column starts at 0 and TD fills it. Features are in [0, 1], so ψ ∈ [0, 1/(1−γ)].
+* **The features' width** (``feature_scale="data"``, default): ℓ_sf,j = ``feature_width`` · σ_j · √d_s,
+  σ_j the spread of coordinate j over the feature states of the first episode (or of a full reward
+  window, if that comes first); no centre is made before. Then E‖(x − y)/ℓ_sf‖² = 2/width² for two
+  states of that spread at every d_s, so a typical activation is e^{−1/width²} ≈ 0.37 at width 1
+  whatever the dimension. A width fixed in φ units (``feature_scale="fixed"``, ``feature_lengthscale``;
+  the rule before issue 39's diagnosis, 1.5) makes the bumps vanish as d_s grows: at PointMass-d8
+  (d_s = 16) the median activation between first-episode states was 0.04 (0.36 at d2), the
+  visited states' best activation fell to 0.05 by 30k env steps, and the ridge fit of the reward
+  explained R² = 0.01 of it (0.96 at d2): Q⁺ = ψᵀw was the constant feature plus noise, and the
+  greedy policy ended at or below random at every variant tried (−0.10 to −0.01). At d2 the
+  data rule's width 1 gives ℓ_sf ≈ 1.6, the hand-set 1.5 (benchmarks: docs/results.md, "successor_field's
+  feature width").
 * **Whose features.** ``feature_of="next"`` (default, Barreto et al. 2017's φ(s, a, s′)
   restricted to s′): f_t = φ_sf(s_{t+1}), r_t ≈ φ_sf(s_{t+1})ᵀw — the decision reward r̄ is
   earned *during* the held action, so it depends on where the action leads; then
@@ -93,6 +105,7 @@ from grl_bench.parts.iterative_multi_output import IterativeMultiOutputField
 from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
 FEATURE_OF = ("next", "current")
+FEATURE_SCALES = ("data", "fixed")
 
 
 @dataclass(frozen=True)
@@ -108,8 +121,13 @@ class SuccessorFieldConfig(LangevinAgentConfig):
     n_features: int = param(64, ge=1)
     """K, the most RBF state features (centres); φ_sf has K + 1 entries with the constant (64, was 128:
     module docstring, "Cost")."""
+    feature_scale: str = param("data", choices=FEATURE_SCALES)
+    """How ℓ_sf is set: 'data' from the first episode's spread × ``feature_width`` · √d_s; 'fixed'
+    ``feature_lengthscale`` (module docstring, "The features' width")."""
+    feature_width: float = param(1.0, gt=0)
+    """The 'data' rule's width, in units of the first episode's spread × √d_s."""
     feature_lengthscale: float = param(1.5, gt=0)
-    """ℓ_sf of the RBF state features, in φ units (the task's observation scale)."""
+    """The 'fixed' rule's ℓ_sf, in φ units (the task's observation scale)."""
     feature_threshold: float = param(0.4, gt=0.0, le=1.0)
     """A feature state becomes a new centre when no centre's activation reaches this."""
     feature_of: str = param("next", choices=FEATURE_OF)
@@ -130,13 +148,26 @@ class SuccessorFieldConfig(LangevinAgentConfig):
 
 
 class RBFStateFeatures:
-    """φ_sf(s) = [1, exp(−½‖(φ(s) − c_k)/ℓ‖²)]_{k<K} with a grown, then frozen, dictionary of centres."""
+    """φ_sf(s) = [1, exp(−½‖(φ(s) − c_k)/ℓ‖²)]_{k<K} with a grown, then frozen, dictionary of centres.
 
-    def __init__(self, state_dim: int, max_centres: int, lengthscale: float, threshold: float) -> None:
-        self.kernel = ARDRBFKernel.from_lengthscales(np.full(state_dim, lengthscale), 1.0)
+    ``lengthscale=None`` defers ℓ to :meth:`set_scale` (the 'data' rule): no centre grows before it.
+    """
+
+    def __init__(self, state_dim: int, max_centres: int, lengthscale: float | None, threshold: float) -> None:
+        self.kernel = ARDRBFKernel.from_lengthscales(np.full(state_dim, lengthscale or 1.0), 1.0)
+        self.scaled = lengthscale is not None
         self.threshold = float(threshold)
         self.centres = np.zeros((max_centres, state_dim))
         self.count = 0
+
+    def set_scale(self, states: Array, width: float) -> None:
+        """ℓ_j = width · σ_j · √d_s from the spread σ_j of ``states`` (n, d_s); a coordinate that did not
+        move is floored at 1e-3 of the largest spread (every σ_j = 0: ℓ_j = width · √d_s)."""
+        sd = np.asarray(states, dtype=np.float64).std(axis=0)
+        floor = 1e-3 * sd.max() if sd.max() > 0 else 1.0
+        d = sd.shape[0]
+        self.kernel = ARDRBFKernel.from_lengthscales(width * np.sqrt(d) * np.maximum(sd, floor), 1.0)
+        self.scaled = True
 
     @property
     def dim(self) -> int:
@@ -154,7 +185,7 @@ class RBFStateFeatures:
 
     def grow(self, phi_s: Array) -> bool:
         """Make ``phi_s`` a centre if it is novel and the dictionary has room; True if it did."""
-        if self.count == self.centres.shape[0]:
+        if not self.scaled or self.count == self.centres.shape[0]:
             return False
         if self.count and self.kernel(phi_s[None], self.centres[: self.count]).max() >= self.threshold:
             return False
@@ -175,7 +206,9 @@ class SuccessorFeatureCritic:
         self.rng = rng
         self.state_dim, self.action_dim = state_dim, action_dim
         c = config
-        self.features = RBFStateFeatures(state_dim, c.n_features, c.feature_lengthscale, c.feature_threshold)
+        self.features = RBFStateFeatures(state_dim, c.n_features,
+                                         c.feature_lengthscale if c.feature_scale == "fixed" else None,
+                                         c.feature_threshold)
         ls = kernel_lengthscales(c.critic, state_dim, action_dim, reward_dims)
         self.initial_lengthscales = ls
         self.scale = StateScale(state_dim, c.critic.rescale_every)
@@ -294,6 +327,8 @@ class SuccessorFeatureCritic:
         fs = self.feature_state(phi_s, phi_s2)
         self.features.grow(fs)
         self.observe_reward(fs, r)
+        if not self.features.scaled and (episode_end or self.reward_size == self.rewards.shape[0]):
+            self.features.set_scale(self.reward_states[: self.reward_size], cfg.feature_width)
         if self.updates % cfg.reward_refit_every == 0:
             self.refit_reward()
         z, z2 = np.concatenate([phi_s, theta]), np.concatenate([phi_s2, theta2])
@@ -387,7 +422,9 @@ class SuccessorFeatureCritic:
     def state_dict(self) -> dict[str, object]:
         """ψ field, dictionary, reward weights and data, replay, counters."""
         return {"psi": self.psi.state_dict(), "centres": self.features.centres.copy(),
-                "n_centres": self.features.count, "w": self.w.copy(), "reward_frozen": self.reward_frozen,
+                "n_centres": self.features.count, "features_scaled": self.features.scaled,
+                "feature_log_lengthscales": self.features.kernel.log_lengthscales.copy(),
+                "w": self.w.copy(), "reward_frozen": self.reward_frozen,
                 "reward_states": self.reward_states.copy(), "rewards": self.rewards.copy(),
                 "reward_size": self.reward_size, "reward_head": self.reward_head,
                 "replay": {k: v.copy() for k, v in self.replay.items()}, "replay_size": self.replay_size,
@@ -403,6 +440,10 @@ class SuccessorFeatureCritic:
         self.resolution_due = int(state.get("resolution_due", 0))  # type: ignore[call-overload]
         self.features.centres = np.asarray(state["centres"]).copy()
         self.features.count = int(state["n_centres"])  # type: ignore[call-overload]
+        if "feature_log_lengthscales" in state:  # absent from states saved before the 'data' rule
+            self.features.kernel = ARDRBFKernel.from_lengthscales(
+                np.exp(np.asarray(state["feature_log_lengthscales"])), 1.0)
+            self.features.scaled = bool(state["features_scaled"])
         self.w = np.asarray(state["w"]).copy()
         self.reward_frozen = bool(state["reward_frozen"])
         self.reward_states = np.asarray(state["reward_states"]).copy()

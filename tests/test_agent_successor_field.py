@@ -33,7 +33,8 @@ P = np.eye(N_STATES)[NEXT]
 
 
 def chain_critic(feature_of: str, solver: str = "iterative") -> SuccessorFeatureCritic:
-    cfg = SuccessorFieldConfig.build(gamma=GAMMA, n_features=N_STATES, feature_lengthscale=0.1, feature_threshold=0.5,
+    cfg = SuccessorFieldConfig.build(gamma=GAMMA, n_features=N_STATES, feature_scale="fixed", feature_lengthscale=0.1,
+                               feature_threshold=0.5,
                                feature_of=feature_of, state_lengthscale=0.3, replay_per_step=0, ard_every=0,
                                reward_refit_every=1, field_solver=solver)
     return SuccessorFeatureCritic(1, 1, cfg, np.random.default_rng(0))
@@ -104,7 +105,8 @@ def test_set_reward_weights_freezes_w() -> None:
 
 def test_value_gradient_is_the_field_gradient_with_alpha_a_w() -> None:
     rng = np.random.default_rng(0)
-    cfg = SuccessorFieldConfig.build(n_features=8, feature_lengthscale=0.8, replay_per_step=0, ard_every=0)
+    cfg = SuccessorFieldConfig.build(n_features=8, feature_scale="fixed", feature_lengthscale=0.8, replay_per_step=0,
+                                     ard_every=0)
     critic = SuccessorFeatureCritic(2, 2, cfg, rng)
     for _ in range(60):
         s, s2 = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2)
@@ -133,11 +135,53 @@ def test_feature_dictionary_grows_on_novel_states_then_freezes() -> None:
     assert f.shape == (2, 4) and np.all(f[:, 0] == 1.0) and f[0, 1] == 1.0 and f[1, 1:].max() < 1e-9
 
 
+@pytest.mark.parametrize("d", [2, 16])
+def test_data_width_gives_the_same_typical_activation_at_every_dimension(d: int) -> None:
+    """ℓ_j = width·σ_j·√d: E‖(x − y)/ℓ‖² = 2/width² for independent states of spread σ, whatever d and σ."""
+    rng = np.random.default_rng(d)
+    sigma = rng.uniform(0.1, 5.0, d)
+    X = rng.normal(0.0, sigma, (4000, d))
+    feats = RBFStateFeatures(state_dim=d, max_centres=4, lengthscale=None, threshold=0.5)
+    assert not feats.grow(X[0])  # the 'data' rule: no centre before the scale is set
+    for width in (0.5, 1.0):
+        feats.set_scale(X, width)
+        ls = np.exp(feats.kernel.log_lengthscales)
+        np.testing.assert_allclose(ls, width * np.sqrt(d) * X.std(axis=0))
+        sq = (((X[:2000] - X[2000:]) / ls) ** 2).sum(1)
+        assert abs(sq.mean() - 2.0 / width**2) < 0.06 * 2.0 / width**2
+    assert feats.grow(X[0])
+
+
+def test_data_rule_sets_the_width_at_the_first_episode_end_and_it_survives_a_reload() -> None:
+    rng = np.random.default_rng(0)
+    cfg = SuccessorFieldConfig.build(n_features=8, replay_per_step=0, ard_every=0)
+    critic = SuccessorFeatureCritic(3, 1, cfg, rng)
+    S = rng.normal(0.0, [0.5, 1.0, 2.0], (21, 3))
+    for t in range(20):
+        critic.update(S[t], rng.uniform(-1, 1, 1), 0.1, S[t + 1], rng.uniform(-1, 1, 1), False, False)
+    assert critic.features.count == 0 and not critic.features.scaled
+    critic.update(S[0], rng.uniform(-1, 1, 1), 0.1, S[1], rng.uniform(-1, 1, 1), False, True)  # the episode ends
+    assert critic.features.scaled
+    fs = np.vstack([S[1:21], S[1]])  # feature_of='next': the 21 arrival states the window holds
+    np.testing.assert_allclose(np.exp(critic.features.kernel.log_lengthscales), np.sqrt(3) * fs.std(axis=0))
+    critic.update(S[2], rng.uniform(-1, 1, 1), 0.1, S[3], rng.uniform(-1, 1, 1), False, False)
+    assert critic.features.count == 1
+    other = SuccessorFeatureCritic(3, 1, cfg, np.random.default_rng(1))
+    other.load_state_dict(critic.state_dict())
+    assert other.features.scaled
+    np.testing.assert_array_equal(other.features.kernel.log_lengthscales, critic.features.kernel.log_lengthscales)
+    fixed = SuccessorFeatureCritic(3, 1, SuccessorFieldConfig.build(feature_scale="fixed", feature_lengthscale=0.7),
+                                   np.random.default_rng(0))
+    assert fixed.features.scaled and np.allclose(np.exp(fixed.features.kernel.log_lengthscales), 0.7)
+
+
 def test_bad_config_is_named() -> None:
     with pytest.raises(ValueError, match="feature_of"):
         SuccessorFieldConfig.build(feature_of="previous")
     with pytest.raises(ValueError, match="n_features"):
         SuccessorFieldConfig.build(n_features=0)
+    with pytest.raises(ValueError, match="feature_scale"):
+        SuccessorFieldConfig.build(feature_scale="median")
 
 
 def test_agent_reset_reward_keeps_psi_and_acts() -> None:
@@ -145,10 +189,10 @@ def test_agent_reset_reward_keeps_psi_and_acts() -> None:
     agent = SuccessorField(env, SuccessorFieldConfig.build(replay_per_step=2, n_step=3), seed=0)
     obs, _ = env.reset(seed=0)
     a = agent.act(obs)
-    for _ in range(60):
+    for t in range(60):
         obs2, r, term, trunc, _ = env.step(a)
         a2 = agent.act(obs2)
-        stats = agent.update(obs, a, float(r), obs2, a2, term, term or trunc)
+        stats = agent.update(obs, a, float(r), obs2, a2, term, term or trunc or t == 29)  # an episode ends at 30
         obs, a = obs2, a2
     assert stats["features"] > 0 and agent.particle_count > 0
     Y = agent.critic.psi.values.copy()
@@ -160,7 +204,8 @@ def test_agent_reset_reward_keeps_psi_and_acts() -> None:
 @pytest.mark.parametrize("solver", ["exact", "iterative"])
 def test_ard_on_q_values_refits_the_shared_kernel_consistently(solver: str) -> None:
     rng = np.random.default_rng(1)
-    cfg = SuccessorFieldConfig.build(n_features=8, feature_lengthscale=0.8, replay_per_step=0, ard_every=0,
+    cfg = SuccessorFieldConfig.build(n_features=8, feature_scale="fixed", feature_lengthscale=0.8, replay_per_step=0,
+                                     ard_every=0,
                                      ard_subset=30, field_solver=solver)
     critic = SuccessorFeatureCritic(2, 1, cfg, rng)
     for _ in range(80):
