@@ -44,10 +44,12 @@ Rules the chapter leaves open, chosen here:
   the rule before issue 39's diagnosis, 1.5) makes the bumps vanish as d_s grows: at PointMass-d8
   (d_s = 16) the median activation between first-episode states was 0.04 (0.36 at d2), the
   visited states' best activation fell to 0.05 by 30k env steps, and the ridge fit of the reward
-  explained R² = 0.01 of it (0.96 at d2): Q⁺ = ψᵀw was the constant feature plus noise, and the
-  greedy policy ended at or below random at every variant tried (−0.10 to −0.01). At d2 the
-  data rule's width 1 gives ℓ_sf ≈ 1.6, the hand-set 1.5 (benchmarks: docs/results.md, "successor_field's
-  feature width").
+  explained R² = 0.01 of it (0.96 at d2): Q⁺ = ψᵀw was the constant feature plus noise. With the
+  data rule the fit explains R² = 0.70 there, but the score did not follow: PointMass-d8 at 100k env
+  steps −0.06 / −0.06 / 0.05 against −0.06 / −0.06 / −0.07 for the fixed width, and an exact ψ
+  solver does no better, so the reward fit was one cause, not the only one. At d2 the data rule's
+  width 1 gives ℓ_sf ≈ 1.6, near the hand-set 1.5, and scores 0.60 / 0.48 / 0.34 against
+  0.60 / 0.54 / 0.50 (docs/results.md, "successor_field at d_a = 8: the features' width").
 * **Whose features.** ``feature_of="next"`` (default, Barreto et al. 2017's φ(s, a, s′)
   restricted to s′): f_t = φ_sf(s_{t+1}), r_t ≈ φ_sf(s_{t+1})ᵀw — the decision reward r̄ is
   earned *during* the held action, so it depends on where the action leads; then
@@ -132,6 +134,10 @@ class SuccessorFieldConfig(LangevinAgentConfig):
     """A feature state becomes a new centre when no centre's activation reaches this."""
     feature_of: str = param("next", choices=FEATURE_OF)
     """'next': f_t = φ_sf(s_{t+1}) (reward of arriving); 'current': f_t = φ_sf(s_t) (module docstring)."""
+    reward_feature: bool = param(False)
+    """Append the reward r_t itself to f_t, so the reward lies in the features' span by construction:
+    ψ's last column is then the behaviour's value, and w can put all its weight on it (a diagnostic
+    of how Q⁺ is built from ψ; docs/results.md, "successor_field at d_a = 8: the features' width")."""
     reward_ridge: float = param(1e-3, gt=0)
     """λ of the ridge fit of w."""
     reward_window: int = param(4000, ge=1)
@@ -209,6 +215,7 @@ class SuccessorFeatureCritic:
         self.features = RBFStateFeatures(state_dim, c.n_features,
                                          c.feature_lengthscale if c.feature_scale == "fixed" else None,
                                          c.feature_threshold)
+        self.dim = self.features.dim + int(c.reward_feature)  # ψ's outputs: the state features (+ r)
         ls = kernel_lengthscales(c.critic, state_dim, action_dim, reward_dims)
         self.initial_lengthscales = ls
         self.scale = StateScale(state_dim, c.critic.rescale_every)
@@ -216,12 +223,12 @@ class SuccessorFeatureCritic:
         kernel = ARDRBFKernel.from_lengthscales(ls, cc.signal_variance)
         if cc.field_solver == "iterative":
             self.psi: MultiOutputField = IterativeMultiOutputField(
-                kernel, state_dim, cc.capacity, self.features.dim, cc.noise_variance, 0.0,
+                kernel, state_dim, cc.capacity, self.dim, cc.noise_variance, 0.0,
                 cc.eviction, block_size=cc.solver_block, relax_blocks=cc.solver_steps)  # type: ignore[arg-type]
         else:
-            self.psi = MultiOutputField(kernel, state_dim, cc.capacity, self.features.dim, cc.noise_variance, 0.0,
+            self.psi = MultiOutputField(kernel, state_dim, cc.capacity, self.dim, cc.noise_variance, 0.0,
                                         cc.eviction)  # type: ignore[arg-type]
-        self.w = np.zeros(self.features.dim)
+        self.w = np.zeros(self.dim)
         self.gamma = cc.gamma  # the discount in use (critic.gamma_rule; set_episode_decisions)
         self.tau = cc.fill_tau if cc.tau_rule == "budget" else cc.tau  # ψ's association threshold (critic.tau_rule)
         self.resolution_due = 0
@@ -231,7 +238,8 @@ class SuccessorFeatureCritic:
         self.reward_size = self.reward_head = 0
         dz = state_dim + action_dim
         R = c.critic.replay_capacity if c.critic.replay_per_step else 1
-        self.replay = {"z": np.zeros((R, dz)), "f_state": np.zeros((R, state_dim)), "z_next": np.zeros((R, dz)),
+        self.replay = {"z": np.zeros((R, dz)), "f_state": np.zeros((R, state_dim)), "reward": np.zeros(R),
+                       "z_next": np.zeros((R, dz)),
                        "terminal": np.zeros(R, dtype=bool), "boundary": np.zeros(R, dtype=bool)}
         self.replay_size = self.replay_head = 0
         self.updates = 0
@@ -271,31 +279,40 @@ class SuccessorFeatureCritic:
         if self.reward_frozen or self.reward_size == 0:
             return
         n = self.reward_size
-        F = self.features(self.reward_states[:n])
+        F = self.transition_features(self.reward_states[:n], self.rewards[:n])
         G = F.T @ F
         G[np.diag_indices_from(G)] += self.config.reward_ridge
         self.w = scipy.linalg.solve(G, F.T @ self.rewards[:n], assume_a="pos", check_finite=False)
 
     def reset_reward(self) -> None:
         """Forget w and its data (ψ is kept): the next rewards define a new task."""
-        self.w = np.zeros(self.features.dim)
+        self.w = np.zeros(self.dim)
         self.reward_size = self.reward_head = 0
         self.reward_frozen = False
 
     def set_reward_weights(self, w: Array) -> None:
         """Install known reward weights (length 1 + K) and freeze them."""
         w = np.asarray(w, dtype=np.float64).reshape(-1)
-        if w.shape[0] != self.features.dim or not np.all(np.isfinite(w)):
-            raise ValueError(f"reward weights must be {self.features.dim} finite values, got shape {w.shape}")
+        if w.shape[0] != self.dim or not np.all(np.isfinite(w)):
+            raise ValueError(f"reward weights must be {self.dim} finite values, got shape {w.shape}")
         self.w = w.copy()
         self.reward_frozen = True
 
     # ------------------------------------------------------------------ TD on ψ
+    def transition_features(self, feature_states: Array, rewards: Array) -> Array:
+        """f_t for rows of feature states (B, d_s) and their rewards (B,): φ_sf, and r when ``reward_feature``."""
+        F = self.features(feature_states)
+        return np.column_stack([F, rewards]) if self.config.reward_feature else F
+
     def clip(self, target: Array) -> Array:
-        """Clip ψ targets to [0, 1/(1−γ)] (features are in [0, 1]), when enabled."""
+        """Clip ψ targets to [0, 1/(1−γ)] (features are in [0, 1]), when enabled; a reward column is
+        not clipped (a reward has no sign or bound)."""
         if not self.config.critic.clip_targets:
             return target
-        return np.clip(target, 0.0, 1.0 / (1.0 - self.gamma))
+        out = np.clip(target, 0.0, 1.0 / (1.0 - self.gamma))
+        if self.config.reward_feature:
+            out[..., -1] = target[..., -1]
+        return out
 
     def reinforce(self, z: Array, target: Array) -> Array:
         """MemoryUpdate of ψ with the particle (z, target); returns the vector TD error δ."""
@@ -332,11 +349,11 @@ class SuccessorFeatureCritic:
         if self.updates % cfg.reward_refit_every == 0:
             self.refit_reward()
         z, z2 = np.concatenate([phi_s, theta]), np.concatenate([phi_s2, theta2])
-        f = self.features(fs)[0]
+        f = self.transition_features(fs[None], np.array([r]))[0]
         boot = 0.0 if terminated else self.gamma * self.psi.predict(z2)[0]
         delta = self.reinforce(z, self.clip(f + boot))
         if cfg.critic.replay_per_step:
-            self._store(z, fs, z2, terminated, episode_end)
+            self._store(z, fs, r, z2, terminated, episode_end)
             self._replay()
         self.psi.settle()
         self.updates += 1
@@ -345,9 +362,9 @@ class SuccessorFeatureCritic:
         return {"td_error": float(delta @ self.w), "td_error_psi": float(np.linalg.norm(delta)),
                 "particles": float(self.psi.size), "features": float(self.features.count)}
 
-    def _store(self, z: Array, fs: Array, z2: Array, terminal: bool, boundary: bool) -> None:
+    def _store(self, z: Array, fs: Array, r: float, z2: Array, terminal: bool, boundary: bool) -> None:
         h, rep = self.replay_head, self.replay
-        rep["z"][h], rep["f_state"][h], rep["z_next"][h] = z, fs, z2
+        rep["z"][h], rep["f_state"][h], rep["reward"][h], rep["z_next"][h] = z, fs, r, z2
         rep["terminal"][h], rep["boundary"][h] = terminal, boundary or terminal
         cap = rep["terminal"].shape[0]
         self.replay_head = (h + 1) % cap
@@ -376,7 +393,7 @@ class SuccessorFeatureCritic:
             boot_rows.append(chain[-1])
             boot_w.append(weight)
         flat = np.concatenate(chains)
-        F = self.features(rep["f_state"][flat])
+        F = self.transition_features(rep["f_state"][flat], rep["reward"][flat])
         disc = np.concatenate([self.gamma ** np.arange(len(c)) for c in chains])
         owner = np.repeat(np.arange(len(chains)), [len(c) for c in chains])
         G = np.zeros((len(chains), F.shape[1]))
@@ -450,6 +467,7 @@ class SuccessorFeatureCritic:
         self.rewards = np.asarray(state["rewards"]).copy()
         self.reward_size, self.reward_head = int(state["reward_size"]), int(state["reward_head"])  # type: ignore[call-overload]
         self.replay = {k: v.copy() for k, v in state["replay"].items()}  # type: ignore[attr-defined]
+        self.replay.setdefault("reward", np.zeros(self.replay["terminal"].shape[0]))  # saved before reward_feature
         self.replay_size, self.replay_head = int(state["replay_size"]), int(state["replay_head"])  # type: ignore[call-overload]
         self.updates, self.inserts = int(state["updates"]), int(state["inserts"])  # type: ignore[call-overload]
         if "scale" in state:  # states saved before issue 22 lack the scale's statistics

@@ -93,6 +93,24 @@ def test_transfer_refits_w_and_keeps_psi() -> None:
     assert np.argmax(q_b) != np.argmax(q_a)  # the new goal is valued where it is, at once
 
 
+@pytest.mark.parametrize("replay", [0, 2])
+def test_reward_feature_learns_the_value_in_psis_last_column(replay: int) -> None:
+    """``reward_feature``: f_t = [φ_sf(s′), r_t], so ψ's last column is the chain's value
+    (I − γP)⁻¹ P r (``feature_of="next"``), through the TD step and the replay alike (one-step returns:
+    the sweep's consecutive updates are not one trajectory, so an n-step return would cross its wrap)."""
+    cfg = SuccessorFieldConfig.build(gamma=GAMMA, n_features=N_STATES, feature_scale="fixed", feature_lengthscale=0.1,
+                                     feature_threshold=0.5, state_lengthscale=0.3, replay_per_step=replay, n_step=1,
+                                     ard_every=0, reward_refit_every=1, field_solver="exact", reward_feature=True)
+    critic = SuccessorFeatureCritic(1, 1, cfg, np.random.default_rng(0))
+    goal = 0.5 * np.eye(N_STATES)[4] - 0.25 * np.eye(N_STATES)[1]  # a reward of both signs: not clipped
+    sweep(critic, goal, 400)
+    psi = psi_on_chain(critic)
+    assert psi.shape[1] == critic.features.dim + 1 == critic.dim
+    want = np.linalg.solve(np.eye(N_STATES) - GAMMA * P, P @ goal)
+    np.testing.assert_allclose(psi[:, -1], want, atol=1e-3)
+    np.testing.assert_allclose(psi @ critic.w, want, atol=1e-3)
+
+
 def test_set_reward_weights_freezes_w() -> None:
     critic = chain_critic("next")
     w = np.arange(critic.features.dim, dtype=float)

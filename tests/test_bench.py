@@ -343,6 +343,37 @@ def test_diagnose_actions_reports_saturation(capsys: pytest.CaptureFixture[str])
     assert all(0.0 <= float(r.split("|")[4]) <= 1.0 for r in rows)  # joints at a limit: a fraction
 
 
+def test_successor_reward_fit_is_exact_on_a_reward_in_the_features_span() -> None:
+    """benchmarks/successor_reward_fit.py's reward_fit: R² = 1 when the rewards are a combination of
+    the features (ridge λ tiny), below 1 for rewards the features cannot carry; a table row per evaluation."""
+    from grl_bench.agents.successor_field import SuccessorFeatureCritic, SuccessorFieldConfig
+
+    mod = load_script("successor_reward_fit")
+    rng = np.random.default_rng(0)
+    cfg = SuccessorFieldConfig.build(n_features=6, feature_scale="fixed", feature_lengthscale=0.5, reward_ridge=1e-9,
+                                     replay_per_step=0, ard_every=0, reward_refit_every=1)
+    critic = SuccessorFeatureCritic(2, 1, cfg, rng)
+    S = rng.uniform(-2, 2, (200, 2))
+    for s in S[:6]:
+        critic.features.grow(s)
+    w_true = rng.normal(size=critic.features.dim)
+    for s in S:
+        critic.observe_reward(s, float(critic.features(s)[0] @ w_true))
+    critic.refit_reward()
+    fit = mod.reward_fit(critic)
+    assert fit["r2"] > 0.999 and fit["centres"] == critic.features.count and 0.0 < fit["best_activation"] <= 1.0
+    critic.rewards[: critic.reward_size] = rng.normal(size=critic.reward_size)  # noise: nothing to fit
+    critic.refit_reward()
+    assert mod.reward_fit(critic)["r2"] < 0.2
+
+
+def test_successor_reward_fit_prints_a_row_per_evaluation(capsys: pytest.CaptureFixture[str]) -> None:
+    mod = load_script("successor_reward_fit")
+    mod.main(["--task", "grl_bench/PointMass-d2-v0", "--steps", "400", "--eval-every", "200"])
+    rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| ") and not ln.startswith("| env")]
+    assert [int(r.split("|")[1]) for r in rows] == [0, 200, 400]
+
+
 def test_joints_at_limit_counts_the_joints_held_at_their_range_ends() -> None:
     """benchmarks/diagnose_actions.py's joints_at_limit on the point mass: 0 at the centre, the
     pinned fraction when some joints sit at their stops, None when no joint has a range (navigation)."""
