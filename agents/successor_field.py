@@ -47,8 +47,10 @@ Rules the chapter leaves open, chosen here:
   explained R² = 0.01 of it (0.96 at d2): Q⁺ = ψᵀw was the constant feature plus noise. With the
   data rule the fit explains R² = 0.70 there, but the score did not follow: PointMass-d8 at 100k env
   steps −0.06 / −0.06 / 0.05 against −0.06 / −0.06 / −0.07 for the fixed width, and an exact ψ
-  solver does no better, so the reward fit was one cause, not the only one. At d2 the data rule's
-  width 1 gives ℓ_sf ≈ 1.6, near the hand-set 1.5, and scores 0.60 / 0.48 / 0.34 against
+  solver does no better, so the reward fit was one cause, not the only one. The other is that the
+  reward reaches Q⁺ only through 65 ridge-weighted ψ columns: with the reward itself as a feature
+  (``reward_feature``) d8 ends at 0.09 / 0.08 / 0.00, but that option breaks transfer, so it is off.
+  At d2 the data rule's width 1 gives ℓ_sf ≈ 1.6, near the hand-set 1.5, and scores 0.60 / 0.48 / 0.34 against
   0.60 / 0.54 / 0.50 (docs/results.md, "successor_field at d_a = 8: the features' width").
 * **Whose features.** ``feature_of="next"`` (default, Barreto et al. 2017's φ(s, a, s′)
   restricted to s′): f_t = φ_sf(s_{t+1}), r_t ≈ φ_sf(s_{t+1})ᵀw — the decision reward r̄ is
