@@ -26,7 +26,8 @@ the old ψ. tests/test_agent_successor_field.py shows this exactly on a chain wi
 (ψᵀw_new equals the closed-form value of the policy under the new reward, ψ untouched). On
 PointMass-d2 with the goal moved 8 cm (15k env steps on the task's reward, then 4k on the new
 one, greedy return under the new reward, 10 episodes) the benefit was not robust: seed 0 —
-ψ kept with TD 673, ψ frozen and only w refitted 463, a fresh agent 225; seed 1 — 160, 391, 407.
+ψ kept with TD 673, ψ frozen and only w refitted 463, a fresh agent 225; seed 1 — 160, 391, 407
+(measured with the features' fixed width, before the data rule; not re-measured).
 
 Rules the chapter leaves open, chosen here:
 
