@@ -111,6 +111,8 @@ from grl_bench.parts.langevin_policy import LangevinAgent, LangevinAgentConfig
 
 FEATURE_OF = ("next", "current")
 FEATURE_SCALES = ("data", "fixed")
+SPREAD_FLOOR = 0.25
+"""The 'data' rule's floor on a coordinate's spread, as a fraction of the RMS spread (RBFStateFeatures.set_scale)."""
 
 
 @dataclass(frozen=True)
@@ -170,10 +172,13 @@ class RBFStateFeatures:
         self.count = 0
 
     def set_scale(self, states: Array, width: float) -> None:
-        """ℓ_j = width · σ_j · √d_s from the spread σ_j of ``states`` (n, d_s); a coordinate that did not
-        move is floored at 1e-3 of the largest spread (every σ_j = 0: ℓ_j = width · √d_s)."""
+        """ℓ_j = width · σ_j · √d_s from the spread σ_j of ``states`` (n, d_s). σ_j is floored at a quarter of
+        the RMS spread over the coordinates, so a coordinate that hardly moved in the first episode does
+        not make every later value of it a new centre (PointMass's first episodes: σ_j ≥ 0.30 RMS, so the
+        floor leaves them alone); every σ_j = 0: ℓ_j = width · √d_s."""
         sd = np.asarray(states, dtype=np.float64).std(axis=0)
-        floor = 1e-3 * sd.max() if sd.max() > 0 else 1.0
+        rms = float(np.sqrt(np.mean(sd**2)))
+        floor = SPREAD_FLOOR * rms if rms > 0 else 1.0
         d = sd.shape[0]
         self.kernel = ARDRBFKernel.from_lengthscales(width * np.sqrt(d) * np.maximum(sd, floor), 1.0)
         self.scaled = True
@@ -250,7 +255,7 @@ class SuccessorFeatureCritic:
 
     # ------------------------------------------------------------------ field queries
     def successor_features(self, Z: Array) -> Array:
-        """ψ(z) for every row of Z, shape (n, 1 + K)."""
+        """ψ(z) for every row of Z, shape (n, dim): 1 + K, and 2 + K with ``reward_feature``."""
         return self.psi.predict(Z)
 
     def value(self, phi_s: Array, theta: Array) -> Array:
@@ -294,7 +299,7 @@ class SuccessorFeatureCritic:
         self.reward_frozen = False
 
     def set_reward_weights(self, w: Array) -> None:
-        """Install known reward weights (length 1 + K) and freeze them."""
+        """Install known reward weights (length ``dim``: 1 + K, 2 + K with ``reward_feature``) and freeze them."""
         w = np.asarray(w, dtype=np.float64).reshape(-1)
         if w.shape[0] != self.dim or not np.all(np.isfinite(w)):
             raise ValueError(f"reward weights must be {self.dim} finite values, got shape {w.shape}")
@@ -453,17 +458,25 @@ class SuccessorFeatureCritic:
                 "resolution_due": self.resolution_due}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
-        """Inverse of :meth:`state_dict`."""
+        """Inverse of :meth:`state_dict`; a state of another ψ width (another ``n_features`` or
+        ``reward_feature``) is refused, naming both."""
+        w = np.asarray(state["w"])
+        if w.shape != (self.dim,):
+            raise ValueError(f"saved successor_field state has {w.shape[0]} reward weights, this config "
+                             f"{self.dim} (n_features, reward_feature must match)")
         self.psi.load_state_dict(state["psi"])  # type: ignore[arg-type]
         self.gamma = float(state.get("gamma", self.config.critic.gamma))  # type: ignore[arg-type]
         self.tau = float(state.get("tau", self.tau))  # type: ignore[arg-type]
         self.resolution_due = int(state.get("resolution_due", 0))  # type: ignore[call-overload]
         self.features.centres = np.asarray(state["centres"]).copy()
         self.features.count = int(state["n_centres"])  # type: ignore[call-overload]
-        if "feature_log_lengthscales" in state:  # absent from states saved before the 'data' rule
-            self.features.kernel = ARDRBFKernel.from_lengthscales(
-                np.exp(np.asarray(state["feature_log_lengthscales"])), 1.0)
+        if "feature_log_lengthscales" in state:
+            ls = np.exp(np.asarray(state["feature_log_lengthscales"]))
             self.features.scaled = bool(state["features_scaled"])
+        else:  # saved before the 'data' rule: its centres were made at the fixed width
+            ls = np.full(self.state_dim, self.config.feature_lengthscale)
+            self.features.scaled = True
+        self.features.kernel = ARDRBFKernel.from_lengthscales(ls, 1.0)
         self.w = np.asarray(state["w"]).copy()
         self.reward_frozen = bool(state["reward_frozen"])
         self.reward_states = np.asarray(state["reward_states"]).copy()
@@ -500,7 +513,7 @@ class SuccessorField(LangevinAgent[SuccessorFieldConfig]):
         self.critic.reset_reward()
 
     def set_reward_weights(self, w: Array) -> None:
-        """Install known reward weights w (length 1 + n_features) and freeze them."""
+        """Install known reward weights w (length 1 + n_features, one more with ``reward_feature``) and freeze them."""
         self.critic.set_reward_weights(w)
 
     @property

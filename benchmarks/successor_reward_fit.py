@@ -29,19 +29,20 @@ from probe import add_run_arguments, run_config  # noqa: E402  (a sibling module
 
 
 def reward_fit(critic: Any) -> dict[str, float]:
-    """R² of r ≈ φ_sfᵀw over ``critic``'s reward window, the mean best activation of its states, the
-    centres in use, the mean reward and ‖w‖ without the constant (an empty window: centres only)."""
+    """R² of r ≈ f_tᵀw over ``critic``'s reward window, the mean best activation of its states, the
+    centres in use, the mean reward and ‖w‖ of the bumps (without the constant and a reward feature;
+    an empty window: centres only)."""
     n, K = critic.reward_size, critic.features.count
     out = {"centres": float(K)}
     if n == 0:
         return out
     r = critic.rewards[:n]
-    F = critic.features(critic.reward_states[:n])
+    F = critic.transition_features(critic.reward_states[:n], r)  # with r itself when reward_feature
     ss = float(((r - r.mean()) ** 2).sum())
     out["r2"] = 1.0 - float(((r - F @ critic.w) ** 2).sum()) / ss if ss > 0 else float("nan")
     out["best_activation"] = float(F[:, 1 : 1 + K].max(axis=1).mean()) if K else 0.0
     out["mean_reward"] = float(r.mean())
-    out["w_norm"] = float(np.linalg.norm(critic.w[1:]))
+    out["w_norm"] = float(np.linalg.norm(critic.w[1 : critic.features.dim]))  # the bumps' weights
     return out
 
 

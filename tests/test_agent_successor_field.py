@@ -102,7 +102,7 @@ def test_reward_feature_learns_the_value_in_psis_last_column(replay: int) -> Non
                                      feature_threshold=0.5, state_lengthscale=0.3, replay_per_step=replay, n_step=1,
                                      ard_every=0, reward_refit_every=1, field_solver="exact", reward_feature=True)
     critic = SuccessorFeatureCritic(1, 1, cfg, np.random.default_rng(0))
-    goal = 0.5 * np.eye(N_STATES)[4] - 0.25 * np.eye(N_STATES)[1]  # a reward of both signs: not clipped
+    goal = -0.5 * np.eye(N_STATES)[4] + 0.25 * np.eye(N_STATES)[1]  # values < 0: clipping this column fails
     sweep(critic, goal, 400)
     psi = psi_on_chain(critic)
     assert psi.shape[1] == critic.features.dim + 1 == critic.dim
@@ -157,7 +157,7 @@ def test_feature_dictionary_grows_on_novel_states_then_freezes() -> None:
 def test_data_width_gives_the_same_typical_activation_at_every_dimension(d: int) -> None:
     """ℓ_j = width·σ_j·√d: E‖(x − y)/ℓ‖² = 2/width² for independent states of spread σ, whatever d and σ."""
     rng = np.random.default_rng(d)
-    sigma = rng.uniform(0.1, 5.0, d)
+    sigma = rng.uniform(1.0, 3.0, d)  # every σ_j above the floor (a quarter of the RMS spread)
     X = rng.normal(0.0, sigma, (4000, d))
     feats = RBFStateFeatures(state_dim=d, max_centres=4, lengthscale=None, threshold=0.5)
     assert not feats.grow(X[0])  # the 'data' rule: no centre before the scale is set
@@ -191,6 +191,28 @@ def test_data_rule_sets_the_width_at_the_first_episode_end_and_it_survives_a_rel
     fixed = SuccessorFeatureCritic(3, 1, SuccessorFieldConfig.build(feature_scale="fixed", feature_lengthscale=0.7),
                                    np.random.default_rng(0))
     assert fixed.features.scaled and np.allclose(np.exp(fixed.features.kernel.log_lengthscales), 0.7)
+    old = critic.state_dict()  # a state saved before the rule: its centres were made at the fixed width
+    del old["feature_log_lengthscales"], old["features_scaled"]
+    other.load_state_dict(old)
+    assert other.features.scaled and np.allclose(np.exp(other.features.kernel.log_lengthscales), 1.5)
+    with pytest.raises(ValueError, match="reward weights"):
+        SuccessorFeatureCritic(3, 1, SuccessorFieldConfig.build(n_features=8, reward_feature=True),
+                               np.random.default_rng(0)).load_state_dict(critic.state_dict())
+
+
+def test_data_rule_floors_a_coordinate_that_did_not_move() -> None:
+    """A coordinate constant over the first episode gets a quarter of the RMS spread, not a width near 0."""
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.normal(0.0, 2.0, 500), np.zeros(500)])
+    feats = RBFStateFeatures(state_dim=2, max_centres=4, lengthscale=None, threshold=0.5)
+    feats.set_scale(X, 1.0)
+    ls = np.exp(feats.kernel.log_lengthscales)
+    rms = np.sqrt(np.mean(X.std(axis=0) ** 2))
+    np.testing.assert_allclose(ls, np.sqrt(2) * np.array([X[:, 0].std(), 0.25 * rms]))
+    feats.grow(np.zeros(2))
+    assert feats(np.array([[0.0, 0.1]]))[0, 1] > 0.95  # a small later move of it stays on the same centre
+    feats.set_scale(np.zeros((3, 2)), 2.0)  # nothing moved at all: ℓ = width · √d
+    np.testing.assert_allclose(np.exp(feats.kernel.log_lengthscales), 2.0 * np.sqrt(2))
 
 
 def test_bad_config_is_named() -> None:

@@ -369,9 +369,13 @@ def test_successor_reward_fit_is_exact_on_a_reward_in_the_features_span() -> Non
 
 def test_successor_reward_fit_prints_a_row_per_evaluation(capsys: pytest.CaptureFixture[str]) -> None:
     mod = load_script("successor_reward_fit")
-    mod.main(["--task", "grl_bench/PointMass-d2-v0", "--steps", "400", "--eval-every", "200"])
+    mod.main(["--task", "grl_bench/PointMass-d2-v0", "--steps", "400", "--eval-every", "200",
+              "-o", "feature_scale=fixed", "-o", "reward_feature=true"])
     rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| ") and not ln.startswith("| env")]
     assert [int(r.split("|")[1]) for r in rows] == [0, 200, 400]
+    last = [c.strip() for c in rows[-1].split("|")]
+    assert int(last[5]) > 0 and 0.0 < float(last[4]) <= 1.0  # centres grew; a state's best activation
+    assert float(last[3]) > 0.99  # the reward itself is a feature: the fit is exact
 
 
 def test_joints_at_limit_counts_the_joints_held_at_their_range_ends() -> None:

@@ -200,7 +200,7 @@ class IterativeField(ReinforcementField):
 
     def _precision_blocks(self, S: Array) -> None:
         """None: the field keeps no P, and blocks of it would cost a solve per particle, so the
-        posterior-variance bounds use S = ∅ (ReinforcementField.posterior_variance_bounds)."""
+        posterior-variance bounds use S = ∅ (grl_bench.field.posterior.PosteriorVariance.posterior_variance_bounds)."""
         return None
 
     def precision_matvec(self, x: Array) -> Array:
