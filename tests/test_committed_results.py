@@ -21,11 +21,13 @@ from grl_bench.harness.results import RunResult, load_result
 
 RESULTS = Path(__file__).parents[1] / "leaderboards" / "results"
 OWN = ["navigation", "point_mass", "reacher"]
-SWEEPS = {"standard": ("v4", OWN), "external": ("standard", ["external"]), "axis": ("axis", OWN)}
-"""Each committed sweep's directory under leaderboards/results/, the suite it runs and its families
-(a sweep in progress is checked as it lands: its files must already be runs of its suite, from one
-commit; the axis directory also holds the standard grid's d_a = 2 / 8 files of its agents, which are
-the same runs)."""
+SWEEPS = {"standard": (("v4",), OWN), "external": (("standard",), ["external"]),
+          "axis": (("axis", "axis_v4", "v4"), OWN)}
+"""Each committed sweep's directory under leaderboards/results/, the suites it runs and its families
+(a sweep in progress is checked as it lands: its files must already be runs of its suites, from one
+commit). The axis directory holds the runs of one axis suite: ``axis`` (the v3 page, whose grid has
+the standard d_a too) or ``axis_v4`` with the v4 grid's d_a = 2 / 8 files of its agents, which are
+the same runs; the one-commit check keeps the two pages from mixing."""
 
 
 def _files(sweep: str) -> list[Path]:
@@ -53,18 +55,22 @@ def test_a_sweeps_results_come_from_one_clean_commit(sweep: str) -> None:
 
 @pytest.mark.parametrize("sweep", sorted(SWEEPS))
 def test_every_result_is_a_run_of_its_sweeps_specs_where_it_belongs(sweep: str) -> None:
-    """No stray files: each one is at ``result_path`` of a config of the sweep's suite of its
-    families (so the pages hold only what ``grl-bench bench --suite <suite>`` would run)."""
+    """No stray files: each one is at ``result_path`` of a config of one of the sweep's suites of its
+    families, with that config (so the pages hold only what ``grl-bench bench --suite <suite>`` would run)."""
     out = RESULTS / sweep
-    suite, families = SWEEPS[sweep]
-    configs = plan(suite, families=families)
-    # a variant written before file names carried the options digest sits at its legacy path (an alias)
-    expected = {result_path(out, c): c for c in configs} | {legacy_result_path(out, c): c for c in configs}
+    suites, families = SWEEPS[sweep]
+    # a path → every planned config written there (two suites can plan one path at two budgets); a
+    # variant written before file names carried the options digest sits at its legacy path (an alias)
+    expected: dict[Path, list[tuple[object, ...]]] = {}
+    for suite in suites:
+        for c in plan(suite, families=families):
+            key = (c.task, c.agent, c.seed, c.steps, c.eval_every, c.agent_options)
+            for path in {result_path(out, c), legacy_result_path(out, c)}:
+                expected.setdefault(path, []).append(key)
     for path in _files(sweep):
-        assert path in expected, f"{path} is not a run of the current {suite} suite of {families}"
-        got, want = load_result(path).config, expected[path]
-        assert (got.task, got.agent, got.seed, got.steps, got.eval_every, got.agent_options) == (
-            want.task, want.agent, want.seed, want.steps, want.eval_every, want.agent_options), path
+        assert path in expected, f"{path} is not a run of the current {'/'.join(suites)} suites of {families}"
+        got = load_result(path).config
+        assert (got.task, got.agent, got.seed, got.steps, got.eval_every, got.agent_options) in expected[path], path
 
 
 COMPLETE = ("standard", "external")
@@ -75,7 +81,7 @@ COMPLETE = ("standard", "external")
 def test_a_finished_sweep_has_every_run_of_its_suite(sweep: str) -> None:
     """A rendered page is of the whole grid: no planned run is missing."""
     out = RESULTS / sweep
-    suite, families = SWEEPS[sweep]
+    (suite,), families = SWEEPS[sweep]
     have = set(_files(sweep))
     missing = [c for c in plan(suite, families=families)
                if result_path(out, c) not in have and legacy_result_path(out, c) not in have]
