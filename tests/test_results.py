@@ -186,3 +186,16 @@ def test_provenance_is_built_in_one_module() -> None:
                      "datetime.now("):
             assert name not in text, (module, name)
     assert results.RESULT_SCHEMA == RESULT_SCHEMA
+
+
+def test_source_digest_does_not_depend_on_the_working_directory(tmp_path: Path) -> None:
+    """The packages are located as installed (grl_bench.tasks, grl_bench.agents), so a process started in
+    an empty folder (no top-level ``tasks`` or ``agents`` importable) and one started at the repository
+    root (both importable) hash the same files as this one."""
+    import subprocess
+    import sys
+
+    code = "from grl_bench.harness.provenance import source_digest; print(source_digest())"
+    digests = {subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True,
+                              check=True).stdout.strip() for cwd in (tmp_path, Path(__file__).parents[1])}
+    assert digests == {provenance.source_digest()}  # the repository root puts top-level tasks/ on sys.path

@@ -32,7 +32,10 @@ from pathlib import Path
 PACKAGES = ("grl-bench", "numpy", "scipy", "mujoco", "dm-control", "gymnasium", "rerun-sdk")
 """Packages whose versions a result records (besides Python)."""
 SOURCE_PACKAGES = ("grl_bench", "tasks", "agents")
-"""Packages whose files :func:`source_digest` hashes."""
+"""Packages whose files :func:`source_digest` hashes, by the names their paths are hashed under. The
+last two are installed as ``grl_bench.tasks`` and ``grl_bench.agents`` (pyproject's package-dir) and
+located under those names, so the digest does not depend on whether the working directory is on
+``sys.path`` (``python -m pytest`` puts it there, the ``pytest`` script does not)."""
 SOURCE_SUFFIXES = (".py", ".json", ".xml")
 """File types :func:`source_digest` hashes."""
 
@@ -143,7 +146,7 @@ def source_digest() -> str:
     """
     h = hashlib.sha256()
     for pkg in SOURCE_PACKAGES:
-        spec = importlib.util.find_spec(pkg)
+        spec = importlib.util.find_spec(pkg if pkg == "grl_bench" else f"grl_bench.{pkg}")
         if spec is None or not spec.submodule_search_locations:
             h.update(f"{pkg}: missing".encode())
             continue
