@@ -477,7 +477,7 @@ class SuccessorFeatureCritic:
             ls = np.full(self.state_dim, self.config.feature_lengthscale)
             self.features.scaled = True
         self.features.kernel = ARDRBFKernel.from_lengthscales(ls, 1.0)
-        self.w = np.asarray(state["w"]).copy()
+        self.w = w.copy()
         self.reward_frozen = bool(state["reward_frozen"])
         self.reward_states = np.asarray(state["reward_states"]).copy()
         self.rewards = np.asarray(state["rewards"]).copy()

@@ -31,11 +31,11 @@ from pathlib import Path
 
 PACKAGES = ("grl-bench", "numpy", "scipy", "mujoco", "dm-control", "gymnasium", "rerun-sdk")
 """Packages whose versions a result records (besides Python)."""
-SOURCE_PACKAGES = ("grl_bench", "tasks", "agents")
-"""Packages whose files :func:`source_digest` hashes, by the names their paths are hashed under. The
-last two are installed as ``grl_bench.tasks`` and ``grl_bench.agents`` (pyproject's package-dir) and
-located under those names, so the digest does not depend on whether the working directory is on
-``sys.path`` (``python -m pytest`` puts it there, the ``pytest`` script does not)."""
+SOURCE_PACKAGES = {"grl_bench": "grl_bench", "tasks": "grl_bench.tasks", "agents": "grl_bench.agents"}
+"""Packages whose files :func:`source_digest` hashes: the name their paths are hashed under → the name
+they are installed as (pyproject's package-dir). Located as installed, so the digest does not depend on
+whether the working directory, with its top-level ``tasks/`` and ``agents/``, is on ``sys.path``
+(``python -m pytest`` puts it there, the ``pytest`` script does not)."""
 SOURCE_SUFFIXES = (".py", ".json", ".xml")
 """File types :func:`source_digest` hashes."""
 
@@ -145,8 +145,8 @@ def source_digest() -> str:
     imports the tree as it is when the worker starts).
     """
     h = hashlib.sha256()
-    for pkg in SOURCE_PACKAGES:
-        spec = importlib.util.find_spec(pkg if pkg == "grl_bench" else f"grl_bench.{pkg}")
+    for pkg, installed in SOURCE_PACKAGES.items():
+        spec = importlib.util.find_spec(installed)
         if spec is None or not spec.submodule_search_locations:
             h.update(f"{pkg}: missing".encode())
             continue
