@@ -476,3 +476,22 @@ def test_tuned_vs_hand_restores_the_hand_defaults_and_compares_runs_of_one_code(
     script.check_same_code(tuned, tmp_path / "tuned")
     with pytest.raises(ValueError, match="holds runs made by other code .*0123456789abcdef"):
         script.check_same_code(hand, tmp_path / "hand")
+
+
+def test_the_committed_own_test_split_page_is_the_scripts_report_of_the_committed_runs() -> None:
+    """leaderboards/tuning/tuned_vs_hand_own.md (issue 38's test on the own families) is what
+    benchmarks/tuned_vs_hand.py reports from the committed runs: the v4 standard grid (tuned) and
+    leaderboards/tuning/hand/ (hand), every planned run of both sides present. Only the header's
+    commit, date and command lines may differ (they name where and when it was written)."""
+    from bench_scripts import load_script
+
+    script = load_script("tuned_vs_hand")
+    leaderboards = ROOT / "leaderboards"
+    tuned, hand = script.split_runs(script.tuned_agents(), ["navigation", "point_mass", "reacher"], suite="v4")
+    entries = script.compare(tuned, hand, leaderboards / "results" / "standard", leaderboards / "tuning" / "hand")
+    assert [e["missing"] for e in entries] == [0] * len(entries) and len(entries) == 6
+    want = script.page(entries, "cmd", standard=True, suite="v4").splitlines()
+    got = (leaderboards / "tuning" / "tuned_vs_hand_own.md").read_text().splitlines()
+    header = {2, 3, 4}
+    assert len(got) == len(want)
+    assert [g for i, g in enumerate(got) if i not in header] == [w for i, w in enumerate(want) if i not in header]
