@@ -75,11 +75,11 @@ def tiny_agent(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
 
 @pytest.fixture(scope="module")
 def yours(tiny_agent: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The user's results: the standard suite's PointMass-d2 runs of ``tiny`` (two seeds, the first of
+    """The user's results: the standard page's suite's (v4's) PointMass-d2 runs of ``tiny`` (two seeds, the first of
     the README's two commands), a shorter run at seed 0 in a folder sorted before them, and a run of a
     task the standard page does not have."""
     out = tmp_path_factory.mktemp("yours")
-    assert cli.main(["bench", "--suite", "standard", "--families", "point_mass", "--tasks", D2, "--agents", "tiny",
+    assert cli.main(["bench", "--suite", "v4", "--families", "point_mass", "--tasks", D2, "--agents", "tiny",
                      "--seeds", "0", "1", "--workers", "1", "--out", str(out), "--no-progress"]) == 0
     short = ["--agent", "tiny", "--steps", "400", "--eval-every", "400", "--eval-episodes", "1", "--no-progress"]
     assert cli.main(["run", "--task", D2, "--out", str(out / "a_short"), *short]) == 0
@@ -152,7 +152,24 @@ def test_a_run_of_another_suite_or_budget_is_refused_by_name(yours: Path) -> Non
     other = dataclasses.replace(run, result=dataclasses.replace(
         run.result, config=dataclasses.replace(run.result.config, eval_episodes=3)))
     why = refusal(other, PAGES["standard"], protocols)
-    assert why is not None and why.startswith("suite (standard) does not match the standard page on")
+    assert why is not None and why.startswith("suite (v4) does not match the standard page on")
     assert "evaluation episodes 3 here, 10 on the page" in why and "\n" not in why
     assert json.dumps(found.coverage()) and found.coverage() == {
         f"tiny{YOURS}": sorted(t for t in protocols if t != D2)}
+
+
+@pytest.mark.parametrize("name", sorted(PAGES))
+def test_each_pages_declared_suite_is_the_one_its_committed_runs_ran(name: str) -> None:
+    """A user told to run ``page.bench_command()`` makes runs the page accepts: every committed run of
+    the page is a planned run of its declared suite and families, at that run's path."""
+    from grl_bench.harness.bench import plan, result_path
+
+    page = PAGES[name]
+    files = sorted(p for p in page.results.glob("*__s*.json"))
+    if not files:
+        pytest.skip(f"no committed runs of the {name} page")
+    planned = {result_path(page.results, c): c for c in plan(page.suite, families=list(page.families))}
+    for path in files:
+        assert path in planned, f"{path.name} is not a run of suite {page.suite} of {page.families}"
+        got, want = load_result(path).config, planned[path]
+        assert (got.steps, got.eval_every, got.eval_episodes) == (want.steps, want.eval_every, want.eval_episodes), path

@@ -67,12 +67,15 @@ class Page:
 
 _OWN = ("navigation", "point_mass", "reacher")
 PAGES: dict[str, Page] = {
-    "standard": Page("standard", LEADERBOARDS / "results" / "standard", LEADERBOARDS, "standard", _OWN),
+    "standard": Page("standard", LEADERBOARDS / "results" / "standard", LEADERBOARDS, "v4", _OWN),
     "external": Page("external", LEADERBOARDS / "results" / "external", LEADERBOARDS / "external", "standard",
                      ("external",)),
     "axis": Page("axis", LEADERBOARDS / "results" / "axis", LEADERBOARDS / "axis", "axis", _OWN),
 }
-"""The committed pages ``compare`` can add runs to (README, *Reproducing each page*)."""
+"""The committed pages ``compare`` can add runs to (README, *Reproducing each page*). Each page's
+``suite`` is the one its committed runs ran (tests/test_compare.py checks it on the committed files):
+the standard pages are suite v4's grid (issue 39), the external page is still the external family's
+``standard`` suite, the axis page the ``axis`` suite."""
 
 PROTOCOL_FIELDS = ("steps", "action_repeat", "eval_every", "eval_episodes", "max_eval_steps")
 """The run settings a user run must share with the page's runs of its task."""
