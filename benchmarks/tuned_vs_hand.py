@@ -12,7 +12,13 @@ code is refused before anything runs), and the same runs at the hand defaults in
 ``--hand``. The hand defaults are the page's ``settings.defaults`` (the searched knobs' values when
 the study started), given as ``-o`` options where they differ from the tuned ones. Both sides run
 through ``grl_bench.harness.bench.execute``, so they resume, checkpoint and carry provenance.
-``--report`` runs nothing.
+On a family's tasks only the agents its suite lists are judged (the external page runs three).
+``--report`` runs nothing; with it each side may name several folders, each run read from the
+first that has it, so one page covers the own families and the external one:
+
+    python benchmarks/tuned_vs_hand.py --suite v4 --report \
+        --tuned leaderboards/results/standard leaderboards/results/external \
+        --hand leaderboards/tuning/hand leaderboards/tuning/hand-external --page tuned_vs_hand.md
 
 **The report** (``--page`` writes it): per agent, over the test tasks where both sides have every
 seed, P(tuned > hand) (grl_bench.harness.scoring.probability_of_improvement: per task the fraction
@@ -29,6 +35,7 @@ import dataclasses
 import shlex
 import sys
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +44,7 @@ import numpy as np
 from grl_bench.agent import agent_class
 from grl_bench.config import canonical_options, flat_view, search_space
 from grl_bench.harness import scoring
-from grl_bench.harness.bench import SUITES, done_path, execute, plan, sweep_families
+from grl_bench.harness.bench import SUITES, done_path, execute, load_sweep, plan, sweep_families
 from grl_bench.harness.provenance import git_commit, source_digest, utc_now
 from grl_bench.harness.results import RunConfig, RunResult, load_result
 from grl_bench.harness.splits import TUNING_PAGES, split_of, tuning_page
@@ -82,19 +89,35 @@ def split_runs(agents: list[str], families: list[str], seeds: list[int] | None =
               suite: str = "standard") -> tuple[list[RunConfig], list[RunConfig]]:
     """(tuned, hand): ``suite``'s runs of ``agents`` on its test-split tasks of ``families``, and the
     same runs at the hand defaults (``seeds`` and ``steps`` override the suite's, for a quick look;
-    the page then says the budget is not the suite's)."""
-    tuned = [c for c in plan(suite, families, agents=agents, seeds=seeds, steps=steps)
-             if split_of(c.task) == "test" and not c.agent_options]
+    the page then says the budget is not the suite's). A family's runs are those of the agents its
+    suite lists: the external page runs three of the six tuned agents, so only those three are
+    judged on its tasks."""
+    tuned = [c for fam in families for c in plan(suite, [fam], agents=agents, seeds=seeds, steps=steps)
+             if split_of(c.task) == "test" and not c.agent_options and c.agent in _listed(suite, fam)]
     hand = [dataclasses.replace(c, agent_options=hand_options(c.agent, pages)) for c in tuned]
     return tuned, hand
 
 
-def _finished(out: Path, configs: list[RunConfig]) -> dict[tuple[str, str, int], RunResult]:
+def _listed(suite: str, family: str) -> set[str]:
+    """The agents ``suite`` of ``family`` runs (none when the family has no such suite)."""
+    spec = load_sweep(family)["suites"].get(suite, {"agents": []})
+    return {e if isinstance(e, str) else e["agent"] for e in spec["agents"]}
+
+
+def _folders(out: Path | Sequence[Path]) -> list[Path]:
+    return [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
+
+
+def _finished(out: Path | Sequence[Path], configs: list[RunConfig]) -> dict[tuple[str, str, int], RunResult]:
+    """(agent, task, seed) → the finished run of each config, from the first of the folders ``out``
+    that has it (the own families' runs and the external ones live in different folders)."""
     found = {}
     for c in configs:
-        p = done_path(out, c)
-        if p is not None:
-            found[(c.agent, c.task, c.seed)] = load_result(p)
+        for folder in _folders(out):
+            p = done_path(folder, c)
+            if p is not None:
+                found[(c.agent, c.task, c.seed)] = load_result(p)
+                break
     return found
 
 
@@ -111,12 +134,14 @@ def check_same_code(configs: list[RunConfig], out: Path) -> None:
                          "results folder of this commit, or an empty one")
 
 
-def compare(tuned: list[RunConfig], hand: list[RunConfig], tuned_dir: Path, hand_dir: Path) -> list[dict[str, Any]]:
+def compare(tuned: list[RunConfig], hand: list[RunConfig], tuned_dir: Path | Sequence[Path],
+            hand_dir: Path | Sequence[Path]) -> list[dict[str, Any]]:
     """One entry per agent, over the tasks both sides finished for every seed of the task (the own
     families have 3 seeds, the external one 5): P(tuned > hand), the mean over those tasks of each
     task's P over its own seeds; both IQMs, over every final normalised score of those tasks pooled;
     the per-task means; and how many planned runs, of either side, are not finished (None values
-    without a complete task). ValueError when the runs were made by different code (source digests,
+    without a complete task). Each side's runs are read from its folder, or from the first of its
+    folders that has the run. ValueError when the runs were made by different code (source digests,
     a run without one counting as other code)."""
     t_res, h_res = _finished(tuned_dir, tuned), _finished(hand_dir, hand)
     digests = {r.provenance.source_digest for r in [*t_res.values(), *h_res.values()]}
@@ -175,8 +200,11 @@ def page(entries: list[dict[str, Any]], command: str, standard: bool, suite: str
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--tuned", type=Path, required=True, help="results folder of the tuned-default runs (bench's)")
-    ap.add_argument("--hand", type=Path, required=True, help="results folder of the hand-default runs")
+    ap.add_argument("--tuned", type=Path, nargs="+", required=True,
+                    help="results folder of the tuned-default runs (bench's); several with --report (each run "
+                         "is read from the first that has it)")
+    ap.add_argument("--hand", type=Path, nargs="+", required=True,
+                    help="results folder of the hand-default runs; several with --report")
     ap.add_argument("--suite", default="standard", choices=SUITES,
                     help="the suite whose runs (budgets, seeds) are compared (default standard)")
     ap.add_argument("--agents", nargs="+", default=None, help="default: every agent with a tuning page")
@@ -196,15 +224,22 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyError, ValueError) as exc:
         sys.exit(f"error: {exc}")
     if not args.report:
+        if len(args.tuned) > 1 or len(args.hand) > 1:
+            sys.exit(f"error: several --tuned ({len(args.tuned)}) or --hand ({len(args.hand)}) folders need "
+                     "--report: runs are written into one folder per side")
         try:
-            check_same_code(tuned, args.tuned)
-            check_same_code(hand, args.hand)
+            check_same_code(tuned, args.tuned[0])
+            check_same_code(hand, args.hand[0])
         except ValueError as exc:
             sys.exit(f"error: {exc}")
-        execute(tuned, args.tuned, workers=args.workers, progress=False)
-        execute(hand, args.hand, workers=args.workers, progress=False)
+        execute(tuned, args.tuned[0], workers=args.workers, progress=False)
+        execute(hand, args.hand[0], workers=args.workers, progress=False)
     command = "python benchmarks/tuned_vs_hand.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    text = page(compare(tuned, hand, args.tuned, args.hand), command, args.seeds is None and args.steps is None,
+    try:
+        entries = compare(tuned, hand, args.tuned, args.hand)
+    except ValueError as exc:
+        sys.exit(f"error: {exc}")
+    text = page(entries, command, args.seeds is None and args.steps is None,
                 args.suite)
     print(text)
     if args.page is not None:

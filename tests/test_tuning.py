@@ -495,3 +495,34 @@ def test_the_committed_own_test_split_page_is_the_scripts_report_of_the_committe
     header = {2, 3, 4}
     assert len(got) == len(want)
     assert [g for i, g in enumerate(got) if i not in header] == [w for i, w in enumerate(want) if i not in header]
+
+
+def test_tuned_vs_hand_judges_a_family_on_its_suites_agents_and_reads_several_folders(tmp_path: Path) -> None:
+    """The external page runs three of the six tuned agents, so only they are judged on its tasks;
+    with --report each side may name several folders (own and external runs live apart), and a run
+    split over two folders is read as from one; running into several folders is refused."""
+    import shutil
+
+    from bench_scripts import load_script
+
+    script = load_script("tuned_vs_hand")
+    tuned, _ = script.split_runs(script.tuned_agents(), ["external"], suite="v4")
+    listed = set(json.loads((ROOT / "grl_bench" / "sweeps" / "external.json").read_text())["suites"]["v4"]["agents"])
+    assert tuned and {c.agent for c in tuned} == listed & set(script.tuned_agents())
+    assert {c.agent for c in tuned} == {"staged_hybrid", "rkhs_actor_critic", "field_policy_gradient"}
+    leaderboards = ROOT / "leaderboards"
+    tuned, hand = script.split_runs(["rkhs_actor_critic"], ["point_mass"], suite="v4")
+    one = script.compare(tuned, hand, leaderboards / "results" / "standard", leaderboards / "tuning" / "hand")
+    halves = [tmp_path / "a", tmp_path / "b"]
+    for i, c in enumerate(hand):
+        src = script.done_path(leaderboards / "tuning" / "hand", c)
+        dst = halves[i % 2] / src.relative_to(leaderboards / "tuning" / "hand")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(src, dst)
+    assert script.compare(tuned, hand, [leaderboards / "results" / "standard"], halves) == one
+    assert one[0]["missing"] == 0
+    (entry,) = script.compare(tuned, hand, leaderboards / "results" / "standard", halves[:1])
+    assert entry["missing"] == len(hand) // 2 and entry["tasks"] == []
+    with pytest.raises(SystemExit, match="need --report"):
+        script.main(["--suite", "v4", "--families", "point_mass", "--agents", "rkhs_actor_critic",
+                     "--tuned", str(tmp_path / "t"), "--hand", *map(str, halves)])
