@@ -22,12 +22,13 @@ from grl_bench.harness.results import RunResult, load_result
 RESULTS = Path(__file__).parents[1] / "leaderboards" / "results"
 OWN = ["navigation", "point_mass", "reacher"]
 SWEEPS = {"standard": (("v4",), OWN), "external": (("standard",), ["external"]),
-          "axis": (("axis", "axis_v4", "v4"), OWN)}
+          "axis": (("axis", "axis_v4", "v4"), OWN), "section7": (("section7",), OWN)}
 """Each committed sweep's directory under leaderboards/results/, the suites it runs and its families
 (a sweep in progress is checked as it lands: its files must already be runs of its suites, from one
 commit). The axis directory holds the runs of one axis suite: ``axis`` (the v3 page, whose grid has
 the standard d_a too) or ``axis_v4`` with the v4 grid's d_a = 2 / 8 files of its agents, which are
-the same runs; the one-commit check keeps the two pages from mixing."""
+the same runs; the one-commit check keeps the two pages from mixing. The §7 page's own runs (its
+agents beside the standard grid's, which it reads with ``--also``) are ``section7``'s."""
 
 
 def _files(sweep: str) -> list[Path]:
@@ -73,7 +74,7 @@ def test_every_result_is_a_run_of_its_sweeps_specs_where_it_belongs(sweep: str) 
         assert (got.task, got.agent, got.seed, got.steps, got.eval_every, got.agent_options) in expected[path], path
 
 
-COMPLETE = ("standard", "external")
+COMPLETE = ("standard", "external", "section7")
 """The sweeps whose pages are rendered from a finished grid (the axis sweep runs chosen agents only)."""
 
 
