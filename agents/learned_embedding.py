@@ -61,7 +61,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 
-from grl_bench.agent import Agent
+from grl_bench.agent import Agent, TaskUnsupportedError
 from grl_bench.config import AgentConfig, param, part
 from grl_bench.field.kernel import Array
 from grl_bench.parts.critic import FieldConfig, FieldCritic
@@ -157,7 +157,8 @@ class LearnedEmbedding(Agent[LearnedEmbeddingConfig]):
         cfg = self.config
         self.n_primitives = len(self.info.primitives)
         if self.n_primitives < 2:
-            raise ValueError(f"learned_embedding needs at least 2 primitives, the task has {self.n_primitives}")
+            raise TaskUnsupportedError(f"learned_embedding needs at least 2 primitives, the task has "
+                                       f"{self.n_primitives}")
         d_e = cfg.embedding_dim
         self.weights = self.rng.standard_normal((self.n_primitives, d_e))
         self.embedding = sphere_normalise(self.weights)

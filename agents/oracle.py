@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
-from grl_bench.agent import Agent, AgentConfig
+from grl_bench.agent import Agent, AgentConfig, TaskUnsupportedError
 from grl_bench.field.kernel import Array
 
 
@@ -26,7 +26,9 @@ class OracleAgent(Agent[OracleConfig]):
     def __init__(self, env: gymnasium.Env, config: OracleConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         if self.info.oracle is None:
-            raise ValueError(f"task {env.spec.id if env.spec else env!r} has no oracle; use the 'random' reference")
+            task = self.info.task_id or (env.spec.id if env.spec else type(env.unwrapped).__name__)
+            raise TaskUnsupportedError(f"task {task} has no oracle (the own families' tasks have one: navigation, "
+                                       "point_mass, reacher; `grl-bench list`); use the 'random' reference")
 
     def act(self, obs: Array, greedy: bool = False) -> Array:
         """The oracle's action, clipped to the box."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
-from grl_bench.agent import Agent
+from grl_bench.agent import Agent, TaskUnsupportedError
 from grl_bench.config import AgentConfig, param, part
 from grl_bench.field.kernel import Array
 from grl_bench.parts.critic import FieldConfig, FieldCritic
@@ -52,7 +52,7 @@ class RFSarsa(Agent[RFSarsaConfig]):
     def __init__(self, env: gymnasium.Env, config: RFSarsaConfig | None = None, seed: int = 0) -> None:
         super().__init__(env, config, seed)
         if self.info.discrete_actions is None:
-            raise ValueError("rf_sarsa needs the task's discrete action set f_A+; this task has none")
+            raise TaskUnsupportedError("rf_sarsa needs the task's discrete action set f_A+; this task has none")
         self.actions = np.asarray(self.info.discrete_actions, dtype=np.float64)
         self.critic = FieldCritic(self.obs_dim, self.action_dim, self.config.critic, self.rng, self.info.reward_dims)
 

@@ -42,6 +42,11 @@ C = TypeVar("C", bound=AgentConfig)
 """An agent's config type."""
 
 
+class TaskUnsupportedError(ValueError):
+    """An agent cannot run this task (no oracle, no discrete action set, too few primitives, not a
+    Box action space): bad input, reported by the CLI as one ``error:`` line, not a traceback."""
+
+
 class Agent(abc.ABC, Generic[C]):
     """An agent: ``act`` then ``update`` in SARSA order (the runner chooses a′ before updating).
 
@@ -64,7 +69,7 @@ class Agent(abc.ABC, Generic[C]):
         self.config = config
         space = env.action_space
         if not isinstance(space, gymnasium.spaces.Box):
-            raise TypeError(f"{self.name} needs a Box action space, got {space}")
+            raise TaskUnsupportedError(f"{self.name} needs a Box action space, got {space}")
         self.obs_dim = int(np.prod(env.observation_space.shape))
         self.action_dim = int(np.prod(space.shape))
         self.info: TaskInfo = task_info(env)

@@ -174,7 +174,13 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
 
         check_record_path(record)
         recorder = RerunRecorder(record, task)
-    result = run(cfg, out_dir=out, recorder=recorder, progress=progress, overwrite=overwrite)
+    from grl_bench.agent import TaskUnsupportedError
+
+    try:
+        result = run(cfg, out_dir=out, recorder=recorder, progress=progress, overwrite=overwrite)
+    except TaskUnsupportedError as exc:
+        print(f"error: {exc} (task {task}, agent {agent})", file=sys.stderr)
+        return 2
     fin = result.final
     norm = fin.normalised_score
     start = result.curve[0]

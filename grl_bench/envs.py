@@ -15,7 +15,7 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib.metadata import entry_points
 from typing import Any, ClassVar
 
@@ -190,6 +190,8 @@ class TaskInfo:
         reward_dims: indices of the observation that decide the reward on their own (the
             reacher's target − fingertip), or () when the task marks none; the kernel rule
             ``lengthscale_rule='sqrt_rest'`` keeps them at the base lengthscale.
+        task_id: the grl-bench id the env was made as (set by :func:`make_env`; an adapter's
+            wrapped env has no Gymnasium spec to name it), or "" for an env made otherwise.
     """
 
     obs_scale: Array
@@ -201,6 +203,7 @@ class TaskInfo:
     action_high: float = 1.0
     arena: ArenaLayout | None = None
     reward_dims: tuple[int, ...] = ()
+    task_id: str = ""
 
 
 @dataclass(frozen=True)
@@ -319,8 +322,10 @@ def make_env(task_id: str, seed: int | None = None, **kwargs: Any) -> gymnasium.
                 kwargs=dict(spec.kwargs),
             )
         env = gymnasium.make(spec.id, **kwargs)
-    if not isinstance(getattr(env.unwrapped, "task_info", None), TaskInfo):
+    info = getattr(env.unwrapped, "task_info", None)
+    if not isinstance(info, TaskInfo):
         raise TypeError(f"env of {task_id!r} has no TaskInfo on env.unwrapped.task_info")
+    env.unwrapped.task_info = replace(info, task_id=spec.id)  # type: ignore[attr-defined]
     if seed is not None:
         env.reset(seed=int(seed))
         env.action_space.seed(int(seed))

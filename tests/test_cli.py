@@ -78,6 +78,18 @@ def test_run_result_path_taken_by_a_directory_is_refused_before_training(tmp_pat
     assert "is a directory; the result file cannot be written there" in capsys.readouterr().err
 
 
+def test_run_of_an_agent_the_task_cannot_serve_is_one_error_line_and_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """An external task has no oracle: the run names the task and what has one, without a traceback."""
+    out = tmp_path / "out"
+    assert cli.main(["run", "--task", "dm_control/point_mass-easy-v0", "--agent", "oracle", "--steps", "10",
+                     "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: task dm_control/point_mass-easy-v0 has no oracle") and "Traceback" not in err
+    assert "navigation, point_mass, reacher" in err and "'random'" in err
+    assert not any(out.rglob("*.json"))
+
+
 def test_run_prints_the_score_at_the_start_and_at_the_end(tmp_path: Path,
                                                           capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(_run_args(tmp_path)) == 0
