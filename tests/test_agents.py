@@ -57,6 +57,20 @@ def test_runs_a_tiny_budget_on_every_family(name: str, task_id: str) -> None:
     assert (res.particles > 0) == (name not in ("random", "oracle", *BASELINES)), "field agents store particles"
 
 
+UNLISTED = "Pendulum-v1"
+"""A Gymnasium id no sweep spec lists, through the adapter: d_a = 1, its action box [-2, 2]."""
+
+
+@pytest.mark.parametrize("name", [n for n in agent_names() if n not in ("oracle", *BASELINES)])
+def test_runs_on_a_task_no_spec_lists_with_one_action_dimension(name: str) -> None:
+    """The defaults are judged on tasks no issue names: every field agent runs on an unlisted id
+    with d_a = 1 (a one-dimensional Langevin chain, embedding and primitive set)."""
+    assert UNLISTED not in task_registry()
+    res = run(RunConfig(task=UNLISTED, agent=name, seed=0, steps=300, eval_every=300, eval_episodes=1))
+    assert res.env_steps == 300 and np.isfinite(res.final.mean_score)
+    assert (res.particles > 0) == (name != "random")
+
+
 @pytest.mark.parametrize("name", LEARNERS)
 def test_save_load_continue_gives_the_same_actions(name: str, tmp_path: Path) -> None:
     """Through the agent's file (``save`` → ``load``), after 150 decisions: every later action repeats."""
