@@ -1,11 +1,11 @@
 """The tuning protocol's test (issue 38; docs/design.md §12): each tuned agent's committed defaults
-against its hand defaults, on the test split only, at the standard suite's budgets.
+against its hand defaults, on the test split only, at a suite's budgets (default v4, the standard pages').
 
     python benchmarks/tuned_vs_hand.py --suite v4 --tuned results/v4 --hand results/v4-hand \\
         --families point_mass reacher navigation --workers 2 --page tuned_vs_hand.md
 
 **The runs.** For every agent with a tuning page (``leaderboards/tuning/<agent>/summary.json``) and
-every task of the standard suite (``--suite``) that is in the test split (grl_bench.harness.splits): the suite's
+every task of the suite (``--suite``) that is in the test split (grl_bench.harness.splits): the suite's
 runs at the agent's defaults, which are the tuned ones, in ``--tuned`` (the pages' own results
 folder of this code serves: finished runs are read, not run again; a folder holding runs of other
 code is refused before anything runs), and the same runs at the hand defaults in
@@ -105,7 +105,7 @@ def _listed(suite: str, family: str) -> set[str]:
 
 
 def _folders(out: Path | Sequence[Path]) -> list[Path]:
-    return [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
+    return [Path(out)] if isinstance(out, str | Path) else [Path(o) for o in out]
 
 
 def _finished(out: Path | Sequence[Path], configs: list[RunConfig]) -> dict[tuple[str, str, int], RunResult]:
@@ -205,12 +205,13 @@ def main(argv: list[str] | None = None) -> int:
                          "is read from the first that has it)")
     ap.add_argument("--hand", type=Path, nargs="+", required=True,
                     help="results folder of the hand-default runs; several with --report")
-    ap.add_argument("--suite", default="standard", choices=SUITES,
-                    help="the suite whose runs (budgets, seeds) are compared (default standard)")
+    ap.add_argument("--suite", default="v4", choices=SUITES,
+                    help="the suite whose runs (budgets, seeds) are compared (default v4, the committed standard "
+                         "pages' suite)")
     ap.add_argument("--agents", nargs="+", default=None, help="default: every agent with a tuning page")
     ap.add_argument("--families", nargs="+", default=None, choices=sweep_families(), help="default: every family")
-    ap.add_argument("--seeds", nargs="+", type=int, default=None, help="default: the standard suite's")
-    ap.add_argument("--steps", type=int, default=None, help="default: the standard suite's budget")
+    ap.add_argument("--seeds", nargs="+", type=int, default=None, help="default: the suite's")
+    ap.add_argument("--steps", type=int, default=None, help="default: the suite's budget")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--report", action="store_true", help="run nothing; report the finished runs")
     ap.add_argument("--page", type=Path, default=None, help="write the report here (markdown)")

@@ -145,8 +145,8 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
 def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[str], action_repeat: int | None,
          eval_every: int, eval_episodes: int, record: str | None, progress: bool, overwrite: bool = False) -> int:
-    from grl_bench.agent import agent_options
-    from grl_bench.envs import task_spec
+    from grl_bench.agent import TaskUnsupportedError, agent_options, make_agent
+    from grl_bench.envs import make_env, task_spec
     from grl_bench.harness.runner import RunConfig, run
 
     try:
@@ -168,19 +168,28 @@ def _run(task: str, agent: str, seed: int, steps: int, out: Path, options: list[
     except RunExistsError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    def unsupported(exc: TaskUnsupportedError) -> int:
+        where = "" if task in str(exc) else f" (task {task}, agent {agent})"
+        print(f"error: {exc}{where}", file=sys.stderr)
+        return 2
+
     recorder = None
     if record:
         from grl_bench.harness.recording import RerunRecorder, check_record_path
 
         check_record_path(record)
+        probe = make_env(task)  # the recorder replaces the file when it opens: first build the agent once
+        try:
+            make_agent(agent, probe, overrides=overrides)
+        except TaskUnsupportedError as exc:
+            return unsupported(exc)
+        finally:
+            probe.close()
         recorder = RerunRecorder(record, task)
-    from grl_bench.agent import TaskUnsupportedError
-
     try:
         result = run(cfg, out_dir=out, recorder=recorder, progress=progress, overwrite=overwrite)
     except TaskUnsupportedError as exc:
-        print(f"error: {exc} (task {task}, agent {agent})", file=sys.stderr)
-        return 2
+        return unsupported(exc)
     fin = result.final
     norm = fin.normalised_score
     start = result.curve[0]
@@ -525,7 +534,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "numbers. A run whose task, budget or suite settings do not match the page's runs is refused "
                        "with a one-line reason.")
     s.add_argument("results_dir", metavar="RESULTS", help="directory of your result files (searched recursively), "
-                   "e.g. what `grl-bench bench --suite standard --agents <yours> --out RESULTS` wrote")
+                   "e.g. what `grl-bench bench --suite v4 --agents <yours> --out RESULTS` wrote (the standard "
+                   "page's suite; the external page's is standard, the axis page's axis)")
     s.add_argument("--page", required=True, choices=("standard", "external", "axis"),
                    help="the committed page: standard (leaderboards/), external (leaderboards/external/) or axis "
                         "(leaderboards/axis/)")

@@ -190,8 +190,9 @@ class TaskInfo:
         reward_dims: indices of the observation that decide the reward on their own (the
             reacher's target − fingertip), or () when the task marks none; the kernel rule
             ``lengthscale_rule='sqrt_rest'`` keeps them at the base lengthscale.
-        task_id: the grl-bench id the env was made as (set by :func:`make_env`; an adapter's
-            wrapped env has no Gymnasium spec to name it), or "" for an env made otherwise.
+        task_id: the grl-bench id the env was made as (set by :func:`make_env`, which replaces
+            ``env.unwrapped.task_info``, so a task's ``task_info`` must be a plain attribute; an
+            adapter's wrapped env has no Gymnasium spec to name it), or "" for an env made otherwise.
     """
 
     obs_scale: Array

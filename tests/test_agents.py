@@ -9,12 +9,13 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 from agent_loop import check_save_load_continues_exactly
 
-from grl_bench.agent import agent_class, agent_names, parse_overrides
-from grl_bench.envs import task_registry
+from grl_bench.agent import TaskUnsupportedError, agent_class, agent_names, make_agent, parse_overrides
+from grl_bench.envs import PrimitiveActions, TaskInfo, task_registry, task_spec
 from grl_bench.harness.runner import RunConfig, run
 
 BASELINES = ("sac", "td3")  # the reference deep-RL agents: tests/test_baselines.py
@@ -63,12 +64,36 @@ UNLISTED = "Pendulum-v1"
 
 @pytest.mark.parametrize("name", [n for n in agent_names() if n not in ("oracle", *BASELINES)])
 def test_runs_on_a_task_no_spec_lists_with_one_action_dimension(name: str) -> None:
-    """The defaults are judged on tasks no issue names: every field agent runs on an unlisted id
-    with d_a = 1 (a one-dimensional Langevin chain, embedding and primitive set)."""
-    assert UNLISTED not in task_registry()
+    """The defaults are judged on tasks no issue names: every field agent (and random) runs on an
+    unlisted id with d_a = 1 (a one-dimensional Langevin chain, embedding and primitive set)."""
+    assert UNLISTED not in task_registry() and task_spec(UNLISTED).action_dim == 1
     res = run(RunConfig(task=UNLISTED, agent=name, seed=0, steps=300, eval_every=300, eval_episodes=1))
     assert res.env_steps == 300 and np.isfinite(res.final.mean_score)
     assert (res.particles > 0) == (name != "random")
+
+
+class StubEnv(gymnasium.Env):  # type: ignore[type-arg]
+    """An env whose TaskInfo lacks what some agents need (no f_A+, one primitive) or whose action
+    space is not a Box."""
+
+    def __init__(self, discrete: bool = False) -> None:
+        self.observation_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float64)
+        self.action_space = (gymnasium.spaces.Discrete(3) if discrete
+                             else gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float64))
+        self.task_info = TaskInfo(obs_scale=np.ones(2), discrete_actions=None,
+                                  primitives=PrimitiveActions(np.zeros((1, 2))), oracle=None, task_id="stub/Task-v0")
+
+
+@pytest.mark.parametrize(("name", "env", "message"), [
+    ("rf_sarsa", StubEnv(), "rf_sarsa needs the task's discrete action set f_A\\+"),
+    ("learned_embedding", StubEnv(), "learned_embedding needs at least 2 primitives, the task has 1"),
+    ("oracle", StubEnv(), "task stub/Task-v0 has no oracle"),
+    ("continuous_rf_sarsa", StubEnv(discrete=True), "continuous_rf_sarsa needs a Box action space, got Discrete"),
+])
+def test_an_agent_that_cannot_serve_a_task_says_why(name: str, env: gymnasium.Env, message: str) -> None:
+    """TaskUnsupportedError (bad input, one CLI line) names what the task lacks."""
+    with pytest.raises(TaskUnsupportedError, match=message):
+        make_agent(name, env)
 
 
 @pytest.mark.parametrize("name", LEARNERS)

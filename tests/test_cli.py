@@ -85,9 +85,14 @@ def test_run_of_an_agent_the_task_cannot_serve_is_one_error_line_and_writes_noth
     assert cli.main(["run", "--task", "dm_control/point_mass-easy-v0", "--agent", "oracle", "--steps", "10",
                      "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: task dm_control/point_mass-easy-v0 has no oracle") and "Traceback" not in err
-    assert "navigation, point_mass, reacher" in err and "'random'" in err
+    assert err.startswith("error: task dm_control/point_mass-easy-v0 has no oracle") and err.count("\n") == 1
+    assert "navigation, point_mass, reacher" in err and "'random'" in err and err.count("point_mass-easy") == 1
     assert not any(out.rglob("*.json"))
+    rrd = tmp_path / "kept.rrd"
+    rrd.write_bytes(b"an earlier recording")
+    assert cli.main(["run", "--task", "dm_control/point_mass-easy-v0", "--agent", "oracle", "--steps", "10",
+                     "--out", str(out), "--no-progress", "--record", str(rrd)]) == 2
+    assert rrd.read_bytes() == b"an earlier recording", "a refused run leaves an existing recording as it was"
 
 
 def test_run_prints_the_score_at_the_start_and_at_the_end(tmp_path: Path,

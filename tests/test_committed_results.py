@@ -28,7 +28,8 @@ SWEEPS = {"standard": (("v4",), OWN), "external": (("standard",), ["external"]),
 commit). The axis directory holds the runs of one axis suite: ``axis`` (the v3 page, whose grid has
 the standard d_a too) or ``axis_v4`` with the v4 grid's d_a = 2 / 8 files of its agents, which are
 the same runs; the one-commit check keeps the two pages from mixing. The §7 page's own runs (its
-agents beside the standard grid's, which it reads with ``--also``) are ``section7``'s."""
+agents beside the standard grid's, which it reads with ``--also``) are ``section7``'s; that folder
+is committed once, with its grid complete (it is in COMPLETE)."""
 
 
 def _files(sweep: str) -> list[Path]:

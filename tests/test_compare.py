@@ -165,7 +165,7 @@ def test_each_pages_declared_suite_is_the_one_its_committed_runs_ran(name: str) 
     from grl_bench.harness.bench import plan, result_path
 
     page = PAGES[name]
-    files = sorted(p for p in page.results.glob("*__s*.json"))
+    files = sorted(p for p in page.results.rglob("*__s*.json"))
     if not files:
         pytest.skip(f"no committed runs of the {name} page")
     planned = {result_path(page.results, c): c for c in plan(page.suite, families=list(page.families))}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import gymnasium
@@ -11,7 +12,7 @@ from grl_bench.tasks import external
 from gymnasium.utils.env_checker import check_env
 
 import grl_bench
-from grl_bench.agent import make_agent
+from grl_bench.agent import TaskUnsupportedError, make_agent
 from grl_bench.envs import TaskInfo, task_info, task_spec
 
 PM = "dm_control/point_mass-easy-v0"
@@ -51,7 +52,7 @@ def test_make_env_runs(task_id: str, obs_dim: int) -> None:
     info = task_info(env)
     assert isinstance(info, TaskInfo) and info.oracle is None and info.score == "return"
     assert info.task_id == task_id, "make_env names the task in its TaskInfo (an adapter's env has no spec)"
-    with pytest.raises(ValueError, match=f"task {task_id} has no oracle .*navigation, point_mass, reacher"):
+    with pytest.raises(TaskUnsupportedError, match=f"task {re.escape(task_id)} has no oracle .*navigation, point_mass"):
         make_agent("oracle", env)
     assert info.obs_scale.shape == (obs_dim,) and np.all(info.obs_scale >= external.OBS_SCALE_FLOOR)
     assert info.discrete_actions is not None and info.discrete_actions.shape == (5, 2)

@@ -67,17 +67,17 @@ from grl_bench.io import atomic_write_json
 
 SWEEPS_DIR = Path(__file__).parents[1] / "sweeps"
 SUITES = ("smoke", "standard", "v4", "axis", "axis_v4", "section7", "full")
-"""smoke: CI's regression gate; standard: the committed leaderboards (d_a in {2, 8} of every own
-family, all five solutions of Ch. 7a, staged_hybrid, sac, random and oracle; issue 24's v3 grid,
-which replaced the grid archived in leaderboards/archive/standard-v2-100k); v4: the next pages
-(issue 39): the standard grid at the calibrated budgets (point mass 100k env steps, reacher 300k,
-navigation 30k decisions; the reacher and navigation with the old budget as their ``low_budget``),
-and on the external
-page eight tasks up to d_a 12; axis: every d_a of
-each own family, for the axis page (run with ``--agents sac <the best field agent of the standard
-pages>``); section7: rf_sarsa and the §7 agents on the standard grid, a page of their own (issue 24
-item 5: too costly per decision for the standard grid's wall-time budget); full: every id, every
-agent, 10 seeds (a cluster)."""
+"""smoke: CI's regression gate; standard: issue 24's v3 grid (d_a in {2, 8} of every own family,
+all five solutions of Ch. 7a, staged_hybrid, sac, random and oracle; its pages are archived in
+leaderboards/archive/standard-v3-100k), and on the external family the committed external page's
+runs; v4: the committed standard pages since 2026-12-25 (issue 39), the same grid at the calibrated
+budgets (point mass 100k env steps, reacher 300k, navigation 30k decisions; the reacher and
+navigation with the old budget as their ``low_budget``), and on the external family the next
+external page, eight tasks up to d_a 12; axis: every d_a of each own family, for the committed axis
+page (run with ``--agents sac <the best field agent of the standard pages>``); axis_v4: the next
+axis page, the axis tasks v4 does not run, at v4's budgets; section7: rf_sarsa and the §7 agents on
+the standard grid at v4's budgets, a page of their own (issue 24 item 5: too costly per decision for
+the standard grid's wall-time budget); full: every id, every agent, 10 seeds (a cluster)."""
 EXECUTORS = ("local", "ray")
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                      "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MUJOCO_GL": "egl",

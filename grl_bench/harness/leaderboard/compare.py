@@ -75,7 +75,9 @@ PAGES: dict[str, Page] = {
 """The committed pages ``compare`` can add runs to (README, *Reproducing each page*). Each page's
 ``suite`` is the one its committed runs ran (tests/test_compare.py checks it on the committed files):
 the standard pages are suite v4's grid (issue 39), the external page is still the external family's
-``standard`` suite, the axis page the ``axis`` suite."""
+``standard`` suite, the axis page the ``axis`` suite. The next axis page holds two suites' runs
+(``axis_v4`` and v4's at d_a = 2 / 8), which one declared suite cannot say: its entry changes when
+it lands."""
 
 PROTOCOL_FIELDS = ("steps", "action_repeat", "eval_every", "eval_episodes", "max_eval_steps")
 """The run settings a user run must share with the page's runs of its task."""
