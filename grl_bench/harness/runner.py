@@ -14,8 +14,9 @@ Rules chosen here:
 
 * **Decision reward** r̄ = mean of the control-step rewards over the held decision (in
   [0, 1] for own tasks); the *return* reported is the plain sum of control-step rewards.
-* **Seeds**: ``numpy.random.SeedSequence(seed).spawn(3)`` gives the train env, the eval env
-  and the agent their own streams. The agent's generator is restored after each evaluation,
+* **Seeds**: ``numpy.random.SeedSequence(seed).spawn(3)`` gives the train env and the agent
+  their own streams (the third child, once the eval env's, is unused and kept so that the two
+  streams stay what they were). The agent's generator is restored after each evaluation,
   so the evaluation schedule never changes the training run. Evaluation episode i resets with
   seed ``EVAL_START_SEED + i`` in every run, whatever its seed (the fixed evaluation starts of
   grl_bench.harness.evaluation), so checkpoints, seeds and agents are compared on the same start
