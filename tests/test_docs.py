@@ -162,3 +162,48 @@ def test_every_benchmark_command_in_the_docs_names_a_script_and_its_options() ->
             if f'"{opt}"' not in source and "bench_family" not in source:
                 missing.append(f"benchmarks/{script}.py {opt}")
     assert not missing, missing
+
+
+HEADLINE_PAGES = {"navigation": "navigation.md", "point mass": "point_mass.md", "reacher": "reacher.md"}
+"""The README headline table's family labels → the committed family page each row is read from."""
+
+
+def _page_rows(page: Path) -> dict[tuple[int, str], dict[str, str]]:
+    """(d_a, agent) → the page's results-table row as column → cell (one task per d_a on these pages)."""
+    lines = page.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| task | d_a | agent |"))
+    header = [c.strip() for c in lines[start].strip("|").split("|")]
+    rows = {}
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        cells = dict(zip(header, (c.strip() for c in line.strip("|").split("|")), strict=True))
+        rows[(int(cells["d_a"]), cells["agent"].rstrip(" ‡"))] = cells
+    return rows
+
+
+def test_the_readme_headline_table_is_read_from_the_committed_pages() -> None:
+    """Every `agent` score in the README's headline table is its page's IQM at that d_a (2 decimals),
+    and a bracketed score is the page's reading at the low budget: a re-rendered page with a stale
+    headline fails here."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    start = lines.index("| family | d_a = 2 | d_a = 8 |")
+    checked = 0
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        family, *cells = (c.strip() for c in line.strip("|").split("|"))
+        label = next(k for k in HEADLINE_PAGES if family.startswith(k))
+        rows = _page_rows(ROOT / "leaderboards" / HEADLINE_PAGES[label])
+        for d_a, cell in zip((2, 8), cells, strict=True):
+            for agent, score, low in re.findall(r"`(\w+)` (-?\d+\.\d\d)(?: \[(-?\d+\.\d\d)\])?", cell):
+                row = rows[(d_a, agent)]
+                iqm = float(row["normalised IQM [95% CI]"].split()[0])
+                assert abs(iqm - float(score)) <= 0.005 + 1e-9, \
+                    f"README {family} d_a={d_a} {agent}: {score}, the page: {iqm}"
+                if low:
+                    page_low = float(row["normalised at the low budget"].split()[0])
+                    assert abs(page_low - float(low)) <= 0.005 + 1e-9, \
+                        f"README {family} d_a={d_a} {agent} low budget: {low}, the page: {page_low}"
+                checked += 1
+    assert checked >= 12, f"only {checked} headline scores found; has the table's format changed?"
