@@ -207,3 +207,19 @@ def test_the_readme_headline_table_is_read_from_the_committed_pages() -> None:
                         f"README {family} d_a={d_a} {agent} low budget: {low}, the page: {page_low}"
                 checked += 1
     assert checked >= 12, f"only {checked} headline scores found; has the table's format changed?"
+
+
+def test_the_readme_all_task_ranking_is_the_summary_pages() -> None:
+    """The README's "Over all six tasks" IQMs are leaderboards/summary.md's (2 decimals)."""
+    text = (ROOT / "README.md").read_text()
+    sentence = re.search(r"Over all six tasks: ([^.]*\.\d\d[^.]*(?:\.\d\d[^.]*)*)\.", text)
+    assert sentence, "the README's all-task ranking is gone; update this test with it"
+    summary = {}
+    for line in (ROOT / "leaderboards" / "summary.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if line.startswith("| ") and len(cells) > 3 and re.match(r"-?\d+\.\d+ \[", cells[3]):
+            summary.setdefault(cells[0].rstrip(" ‡"), float(cells[3].split()[0]))
+    found = re.findall(r"`(\w+)` (−?-?\d+\.\d\d)", sentence.group(1))
+    assert len(found) >= 6, found
+    for agent, score in found:
+        assert abs(summary[agent] - float(score.replace("−", "-"))) <= 0.005 + 1e-9, (agent, score, summary[agent])
