@@ -169,6 +169,18 @@ def test_readme_states_the_demo_configuration() -> None:
     assert m and int(m.group(1)) <= 150, para
 
 
+def test_readme_names_the_result_file_the_demo_writes() -> None:
+    """The README's sample output names the demo's result file, whose name carries the digest of
+    its pinned options: a changed option must change the README too."""
+    from grl_bench.agent import agent_options
+    from grl_bench.harness.runner import RunConfig
+
+    d = cli.DEMO
+    cfg = RunConfig(task=str(d["task"]), agent=str(d["agent"]), seed=int(d["seed"]), steps=int(d["steps"]),
+                    agent_options=agent_options(str(d["agent"]), cli.demo_options()))
+    assert f"result: results/demo/{cfg.file_stem}.json" in (ROOT / "README.md").read_text(encoding="utf-8")
+
+
 def test_demo_command_is_the_run_the_demo_makes(tmp_path: Path) -> None:
     """``grl-bench demo`` and its documented ``grl-bench run`` equivalent parse to the same run."""
     args = cli.build_parser().parse_args(cli.demo_command(str(tmp_path)))
