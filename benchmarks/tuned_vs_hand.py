@@ -44,7 +44,7 @@ import numpy as np
 from grl_bench.agent import agent_class
 from grl_bench.config import canonical_options, flat_view, search_space
 from grl_bench.harness import scoring
-from grl_bench.harness.bench import SUITES, done_path, execute, load_sweep, plan, sweep_families
+from grl_bench.harness.bench import SUITES, done_path, execute, plan, sweep_families
 from grl_bench.harness.provenance import git_commit, source_digest, utc_now
 from grl_bench.harness.results import RunConfig, RunResult, load_result
 from grl_bench.harness.splits import TUNING_PAGES, split_of, tuning_page
@@ -92,16 +92,13 @@ def split_runs(agents: list[str], families: list[str], seeds: list[int] | None =
     the page then says the budget is not the suite's). A family's runs are those of the agents its
     suite lists: the external page runs three of the six tuned agents, so only those three are
     judged on its tasks."""
-    tuned = [c for fam in families for c in plan(suite, [fam], agents=agents, seeds=seeds, steps=steps)
-             if split_of(c.task) == "test" and not c.agent_options and c.agent in _listed(suite, fam)]
+    tuned: list[RunConfig] = []
+    for fam in families:
+        listed = {c.agent for c in plan(suite, [fam])}  # the agents the family's suite runs
+        tuned += [c for c in plan(suite, [fam], agents=agents, seeds=seeds, steps=steps)
+                  if split_of(c.task) == "test" and not c.agent_options and c.agent in listed]
     hand = [dataclasses.replace(c, agent_options=hand_options(c.agent, pages)) for c in tuned]
     return tuned, hand
-
-
-def _listed(suite: str, family: str) -> set[str]:
-    """The agents ``suite`` of ``family`` runs (none when the family has no such suite)."""
-    spec = load_sweep(family)["suites"].get(suite, {"agents": []})
-    return {e if isinstance(e, str) else e["agent"] for e in spec["agents"]}
 
 
 def _folders(out: Path | Sequence[Path]) -> list[Path]:
